@@ -1,0 +1,1 @@
+//! burn-comm-envs: the paper's environments (matrix game, error correction, MPE scenarios), batched and seeded.

@@ -1,0 +1,80 @@
+//! The extension trait itself.
+// The `NdArray` selector names Burn's deprecated NdArray backend, which burn-comm supports.
+#![allow(deprecated)]
+
+use burn::backend::{Backend, backend_extension, tensor::FloatTensor};
+
+use super::composite;
+
+/// Burn backend extension that runs the discretization units.
+///
+/// Implemented for `Autodiff<B>` (custom backward), Flex and NdArray (single-pass kernels),
+/// and the CubeCL backend behind the `wgpu` feature (the composite default bodies).
+/// Use it through [`crate::Discretizer`]; the methods here work on backend primitives.
+#[backend_extension(
+    Autodiff,
+    Flex: cfg(feature = "flex"),
+    NdArray: cfg(feature = "ndarray"),
+    Cube: cfg(feature = "wgpu")
+)]
+pub trait DiscretizeBackend: Backend {
+    /// H(x) with H(0) = 0. No gradient.
+    fn heaviside(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::heaviside::<Self>(x)
+    }
+
+    /// H(x + noise). No gradient.
+    fn heaviside_shifted(x: FloatTensor<Self>, noise: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::heaviside_shifted::<Self>(x, noise)
+    }
+
+    /// Logistic(0, 1) noise L = ln u − ln(1 − u) from uniform draws u ∈ [0, 1), with u clamped
+    /// to [ε, 1 − ε] (ε = [`LOGISTIC_EPS`](super::LOGISTIC_EPS)) so that L is always finite. No gradient.
+    fn logistic_from_uniform(u: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::logistic_from_uniform::<Self>(u)
+    }
+
+    /// Straight-through estimator: forward H(x), backward identity.
+    fn ste(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::heaviside(x)
+    }
+
+    /// DRU / GS training output σ((x + noise)/τ); backward its own derivative.
+    fn relaxed(
+        x: FloatTensor<Self>,
+        noise: FloatTensor<Self>,
+        temperature: f32,
+    ) -> FloatTensor<Self> {
+        composite::relaxed::<Self>(x, noise, temperature)
+    }
+
+    /// Input gradient of [`DiscretizeBackend::relaxed`] from its saved output s:
+    /// grad · s(1 − s)/τ.
+    fn relaxed_backward(
+        output: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        temperature: f32,
+    ) -> FloatTensor<Self> {
+        composite::relaxed_backward::<Self>(output, grad, temperature)
+    }
+
+    /// ST-DRU / ST-GS training output: forward H(x + noise), backward σ'((x + noise)/τ)/τ.
+    fn straight_through(
+        x: FloatTensor<Self>,
+        noise: FloatTensor<Self>,
+        temperature: f32,
+    ) -> FloatTensor<Self> {
+        let _ = temperature;
+        Self::heaviside_shifted(x, noise)
+    }
+
+    /// Forward of [`DiscretizeBackend::straight_through`] together with the saved surrogate
+    /// derivative d = σ'((x + noise)/τ)/τ, so that the backward is a single product grad · d.
+    fn straight_through_forward(
+        x: FloatTensor<Self>,
+        noise: FloatTensor<Self>,
+        temperature: f32,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        composite::straight_through_forward::<Self>(x, noise, temperature)
+    }
+}

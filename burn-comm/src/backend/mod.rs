@@ -1,0 +1,140 @@
+//! The discretization units as a Burn backend extension with custom backward passes.
+//!
+//! [`DiscretizeBackend`] declares the units' primitive operations. Its default bodies compose
+//! Burn's primitive ops, so any listed backend works; Flex and NdArray override them with
+//! single-pass kernels on the raw buffers (see `kernels.rs`), and `Autodiff<B>` implements
+//! the custom backward of each unit as one autodiff node (see `autodiff.rs`).
+//!
+//! The five units of the paper reduce to three differentiable operations and two constant ones:
+//!
+//! | unit   | train forward          | backward (d/dx)               | op                        |
+//! |--------|------------------------|-------------------------------|---------------------------|
+//! | STE    | H(x)                   | 1                             | [`DiscretizeBackend::ste`] |
+//! | DRU    | σ(x + n)               | σ'(x + n)                     | `relaxed(x, n, 1)`        |
+//! | GS     | σ((x + L)/τ)           | σ'((x + L)/τ)/τ               | `relaxed(x, L, τ)`        |
+//! | ST-DRU | H(x + n)               | σ'(x + n)                     | `straight_through(x, n, 1)` |
+//! | ST-GS  | H(x + L)               | σ'((x + L)/τ)/τ               | `straight_through(x, L, τ)` |
+//!
+//! Evaluation outputs (`heaviside`, `heaviside_shifted`) carry no gradient: the derivative of H
+//! is zero almost everywhere. The noise never receives a gradient.
+
+mod autodiff;
+#[cfg(feature = "wgpu")]
+mod cube;
+mod extension;
+#[cfg(feature = "flex")]
+mod flex;
+pub(crate) mod kernels;
+#[cfg(feature = "ndarray")]
+mod ndarray;
+
+pub use extension::DiscretizeBackend;
+
+use burn::backend::{
+    Backend, Dispatch, TensorMetadata, get_or_init_device_settings, tensor::FloatTensor,
+};
+use burn::tensor::Tensor;
+
+/// Uniform draws are clamped to [ε, 1 − ε] before the logistic transform: |L| ≤ ln((1 − ε)/ε) ≈ 16.1.
+pub const LOGISTIC_EPS: f32 = 1e-7;
+
+/// Default bodies composed from Burn's primitive ops (any backend).
+pub(crate) mod composite {
+    use super::*;
+
+    pub(crate) fn heaviside<B: Backend>(z: FloatTensor<B>) -> FloatTensor<B> {
+        let dtype = z.dtype();
+        let bool_dtype = get_or_init_device_settings::<B>(&z.device()).bool_dtype;
+        let mask = B::float_greater_elem(z, 0f32.into(), bool_dtype);
+        B::bool_into_float(mask, dtype.into())
+    }
+
+    pub(crate) fn logistic_from_uniform<B: Backend>(u: FloatTensor<B>) -> FloatTensor<B> {
+        let u = B::float_clamp(u, LOGISTIC_EPS.into(), (1.0 - LOGISTIC_EPS).into());
+        let one_minus_u = B::float_add_scalar(B::float_neg(u.clone()), 1f32.into());
+        B::float_sub(B::float_log(u), B::float_log(one_minus_u))
+    }
+
+    pub(crate) fn heaviside_shifted<B: Backend>(
+        x: FloatTensor<B>,
+        noise: FloatTensor<B>,
+    ) -> FloatTensor<B> {
+        heaviside::<B>(B::float_add(x, noise))
+    }
+
+    pub(crate) fn relaxed_backward<B: Backend>(
+        output: FloatTensor<B>,
+        grad: FloatTensor<B>,
+        temperature: f32,
+    ) -> FloatTensor<B> {
+        B::float_div_scalar(B::sigmoid_backward(output, grad), temperature.into())
+    }
+
+    pub(crate) fn relaxed<B: Backend>(
+        x: FloatTensor<B>,
+        noise: FloatTensor<B>,
+        temperature: f32,
+    ) -> FloatTensor<B> {
+        let z = B::float_div_scalar(B::float_add(x, noise), temperature.into());
+        B::sigmoid(z)
+    }
+
+    pub(crate) fn straight_through_forward<B: Backend>(
+        x: FloatTensor<B>,
+        noise: FloatTensor<B>,
+        temperature: f32,
+    ) -> (FloatTensor<B>, FloatTensor<B>) {
+        let z = B::float_add(x, noise);
+        let out = heaviside::<B>(z.clone());
+        let s = B::sigmoid(B::float_div_scalar(z, temperature.into()));
+        let one_minus_s = B::float_add_scalar(B::float_neg(s.clone()), 1f32.into());
+        let d = B::float_mul(s, one_minus_s);
+        (out, B::float_div_scalar(d, temperature.into()))
+    }
+}
+
+// Backend-free entry points used by `Discretizer` (the dispatch layer routes to the backend
+// of the tensors' device).
+
+pub(crate) fn heaviside<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::heaviside(x.into_dispatch()))
+}
+
+pub(crate) fn heaviside_shifted<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::heaviside_shifted(
+        x.into_dispatch(),
+        noise.into_dispatch(),
+    ))
+}
+
+pub(crate) fn logistic_from_uniform<const D: usize>(u: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::logistic_from_uniform(u.into_dispatch()))
+}
+
+pub(crate) fn ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::ste(x.into_dispatch()))
+}
+
+pub(crate) fn relaxed<const D: usize>(
+    x: Tensor<D>,
+    noise: Tensor<D>,
+    temperature: f32,
+) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::relaxed(
+        x.into_dispatch(),
+        noise.into_dispatch(),
+        temperature,
+    ))
+}
+
+pub(crate) fn straight_through<const D: usize>(
+    x: Tensor<D>,
+    noise: Tensor<D>,
+    temperature: f32,
+) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::straight_through(
+        x.into_dispatch(),
+        noise.into_dispatch(),
+        temperature,
+    ))
+}

@@ -1,0 +1,190 @@
+//! The bit-flip error channel of the paper's error-correction experiment.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::tensor::{Distribution, Tensor, TensorCreationOptions};
+
+use crate::ConfigError;
+
+/// Configuration of a [`BitFlipChannel`].
+#[derive(Config, Debug, PartialEq)]
+pub struct BitFlipChannelConfig {
+    /// p, the probability that a message is corrupted (paper: 0.5).
+    #[config(default = 0.5)]
+    pub error_prob: f64,
+    /// k, the number of distinct bits flipped in a corrupted message (paper: 1).
+    #[config(default = 1)]
+    pub flips: usize,
+    /// Whether each receiver gets its own independently corrupted copy (`true`) or all
+    /// receivers see one corrupted copy (`false`).
+    #[config(default = true)]
+    pub per_receiver: bool,
+}
+
+impl BitFlipChannelConfig {
+    /// Checks p ∈ [0, 1].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(0.0..=1.0).contains(&self.error_prob) {
+            return Err(ConfigError::ErrorProb(self.error_prob));
+        }
+        Ok(())
+    }
+
+    /// Checks p ∈ [0, 1] and k ≤ `bits`, the message size.
+    pub fn validate_for_bits(&self, bits: usize) -> Result<(), ConfigError> {
+        self.validate()?;
+        if self.flips > bits {
+            return Err(ConfigError::TooManyFlips {
+                flips: self.flips,
+                bits,
+            });
+        }
+        Ok(())
+    }
+
+    /// Builds the channel, or returns the validation error.
+    pub fn try_init(&self) -> Result<BitFlipChannel, ConfigError> {
+        self.validate()?;
+        Ok(BitFlipChannel {
+            error_prob: self.error_prob,
+            flips: self.flips,
+            per_receiver: self.per_receiver,
+        })
+    }
+
+    /// Builds the channel.
+    ///
+    /// # Panics
+    /// If p ∉ [0, 1]; use [`BitFlipChannelConfig::try_init`] for user input.
+    pub fn init(&self) -> BitFlipChannel {
+        self.try_init()
+            .unwrap_or_else(|err| panic!("invalid BitFlipChannelConfig: {err}"))
+    }
+}
+
+/// A noisy channel: with probability p a message gets exactly k flips at distinct, uniformly
+/// random bit positions.
+///
+/// Differentiable: m' = m + f ⊙ (1 − 2m), with f the 0/1 flip mask, so ∂m'/∂m = 1 − 2f: the
+/// gradient passes unchanged on kept bits and negated on flipped ones. For continuous messages
+/// (DRU / GS in training) a flip maps m to 1 − m.
+#[derive(Module, Debug)]
+pub struct BitFlipChannel {
+    error_prob: f64,
+    flips: usize,
+    per_receiver: bool,
+}
+
+impl BitFlipChannel {
+    /// p.
+    pub fn error_prob(&self) -> f64 {
+        self.error_prob
+    }
+
+    /// k.
+    pub fn flips(&self) -> usize {
+        self.flips
+    }
+
+    /// Whether receivers get independent copies.
+    pub fn per_receiver(&self) -> bool {
+        self.per_receiver
+    }
+
+    /// Draws a flip mask for messages of shape `[.., bits]` from the device RNG: each message
+    /// (a row along the last dimension) is corrupted with probability p, and then has exactly k
+    /// ones at distinct positions (ranks of i.i.d. uniform keys, so every k-subset is equally
+    /// likely).
+    ///
+    /// # Panics
+    /// If k exceeds the number of bits.
+    pub fn sample_flip_mask<const D: usize>(&self, like: &Tensor<D>) -> Tensor<D> {
+        let shape = like.shape();
+        let bits = shape[D - 1];
+        assert!(
+            self.flips <= bits,
+            "BitFlipChannel: flips (k) = {} exceeds the message size of {bits} bits",
+            self.flips
+        );
+        let options = TensorCreationOptions::new(like.device()).with_dtype(like.dtype());
+        let keys: Tensor<D> = Tensor::random(shape.clone(), Distribution::Default, options.clone());
+        // argsort of argsort = the rank of each key within its message: a permutation of 0..bits.
+        let ranks = keys.argsort(D - 1).argsort(D - 1);
+        let chosen = ranks.lower_elem(self.flips as i64).float();
+        let mut row_shape = shape;
+        row_shape[D - 1] = 1;
+        let corrupted = Tensor::<D>::random(row_shape, Distribution::Default, options)
+            .lower_elem(self.error_prob)
+            .float();
+        chosen * corrupted
+    }
+
+    /// Applies a given flip mask f: m' = m + f ⊙ (1 − 2m).
+    ///
+    /// # Shapes
+    /// - `message`, `flip_mask`, output: `[.., bits]`
+    pub fn forward_with_mask<const D: usize>(
+        &self,
+        message: Tensor<D>,
+        flip_mask: Tensor<D>,
+    ) -> Tensor<D> {
+        let sign = message.clone().mul_scalar(-2.0).add_scalar(1.0);
+        message + flip_mask.detach() * sign
+    }
+
+    /// One corrupted copy of `message`.
+    ///
+    /// # Shapes
+    /// - `message`, output: `[.., bits]`
+    pub fn forward<const D: usize>(&self, message: Tensor<D>) -> Tensor<D> {
+        let mask = self.sample_flip_mask(&message);
+        self.forward_with_mask(message, mask)
+    }
+
+    /// What `n_receivers` receivers of `message` get: independent corrupted copies, or one
+    /// corrupted copy shared by all, as configured.
+    pub fn deliver<const D: usize>(
+        &self,
+        message: Tensor<D>,
+        n_receivers: usize,
+    ) -> Vec<Tensor<D>> {
+        if self.per_receiver {
+            (0..n_receivers)
+                .map(|_| self.forward(message.clone()))
+                .collect()
+        } else {
+            vec![self.forward(message); n_receivers]
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn invalid_values_give_errors_that_name_the_value() {
+        let c = BitFlipChannelConfig::new().with_error_prob(1.5);
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "error_prob (p) must be in [0, 1], got 1.5"
+        );
+        let c = BitFlipChannelConfig::new().with_error_prob(f64::NAN);
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "error_prob (p) must be in [0, 1], got NaN"
+        );
+        let c = BitFlipChannelConfig::new().with_flips(4);
+        assert_eq!(
+            c.validate_for_bits(3).unwrap_err().to_string(),
+            "flips (k) = 4 exceeds the message size of 3 bits"
+        );
+        assert!(BitFlipChannelConfig::new().validate_for_bits(3).is_ok());
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let c = BitFlipChannelConfig::new();
+        assert_eq!((c.error_prob, c.flips, c.per_receiver), (0.5, 1, true));
+    }
+}

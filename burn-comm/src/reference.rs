@@ -1,0 +1,69 @@
+//! The five units written with plain tensor ops: the composite reference implementation.
+//!
+//! Works on any Burn backend. The straight-through units use the detach trick
+//! `hard.detach() + (soft − soft.detach())`, whose forward value is exactly `hard` and whose
+//! gradient is that of `soft`. Unlike the backend extension, a noise tensor that requires a
+//! gradient gets one here. The tests compare [`crate::Discretizer`] with these functions.
+
+use burn::tensor::Tensor;
+
+use crate::{Discretizer, Method, Mode};
+
+/// H(z) = 1 where z > 0, else 0 (no gradient).
+pub fn heaviside<const D: usize>(z: Tensor<D>) -> Tensor<D> {
+    z.detach().greater_elem(0.0).float()
+}
+
+/// `hard` forward, gradient of `soft`.
+fn straight_through<const D: usize>(hard: Tensor<D>, soft: Tensor<D>) -> Tensor<D> {
+    hard.detach() + (soft.clone() - soft.detach())
+}
+
+/// STE training output: H(x), gradient 1.
+pub fn ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    straight_through(heaviside(x.clone()), x)
+}
+
+/// DRU training output σ(x + n).
+pub fn dru<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    burn::tensor::activation::sigmoid(x + noise)
+}
+
+/// GS training output σ((x + L)/τ).
+pub fn gs<const D: usize>(x: Tensor<D>, logistic: Tensor<D>, temperature: f64) -> Tensor<D> {
+    burn::tensor::activation::sigmoid((x + logistic) / temperature)
+}
+
+/// ST-DRU training output: H(x + n), gradient of σ(x + n).
+pub fn st_dru<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    let z = x + noise;
+    straight_through(heaviside(z.clone()), burn::tensor::activation::sigmoid(z))
+}
+
+/// ST-GS training output: H(x + L), gradient of σ((x + L)/τ).
+pub fn st_gs<const D: usize>(x: Tensor<D>, logistic: Tensor<D>, temperature: f64) -> Tensor<D> {
+    let z = x + logistic;
+    straight_through(
+        heaviside(z.clone()),
+        burn::tensor::activation::sigmoid(z / temperature),
+    )
+}
+
+/// What [`Discretizer::forward_with_noise`] computes, in plain tensor ops.
+pub fn forward_with_noise<const D: usize>(
+    unit: &Discretizer,
+    x: Tensor<D>,
+    noise: Tensor<D>,
+    mode: Mode,
+) -> Tensor<D> {
+    let tau = unit.temperature();
+    match (unit.method(), mode) {
+        (Method::Ste, Mode::Train) => ste(x),
+        (Method::Dru, Mode::Train) => dru(x, noise),
+        (Method::Gs, Mode::Train) => gs(x, noise, tau),
+        (Method::StDru, Mode::Train) => st_dru(x, noise),
+        (Method::StGs, Mode::Train) => st_gs(x, noise, tau),
+        (Method::Gs | Method::StGs, Mode::Eval) if unit.gs_eval_noise() => heaviside(x + noise),
+        (_, Mode::Eval) => heaviside(x),
+    }
+}

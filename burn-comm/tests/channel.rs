@@ -1,0 +1,131 @@
+//! The bit-flip channel of §Error Correction.
+
+mod common;
+
+use burn::tensor::{Device, Tensor, TensorCreationOptions};
+use burn_comm::{BitFlipChannelConfig, comm_amplitude};
+use common::*;
+
+const MESSAGES: usize = 20_000;
+
+fn random_bits(device: &Device, bits: usize) -> Tensor<2> {
+    Tensor::<2>::random(
+        [MESSAGES, bits],
+        burn::tensor::Distribution::Bernoulli(0.5),
+        TensorCreationOptions::new(device.clone()),
+    )
+}
+
+/// Per message, how many bits differ between `a` and `b`.
+fn flips_per_message(a: Tensor<2>, b: Tensor<2>) -> Vec<usize> {
+    let bits = a.dims()[1];
+    values((a - b).abs())
+        .chunks(bits)
+        .map(|row| row.iter().filter(|v| **v > 0.5).count())
+        .collect()
+}
+
+fn corrupts_a_fraction_p_of_messages_with_exactly_k_distinct_flips(device: Device) {
+    device.seed(5);
+    for (p, k, bits) in [(0.5, 1, 3), (0.2, 2, 5), (1.0, 3, 3), (0.0, 1, 4)] {
+        let channel = BitFlipChannelConfig::new()
+            .with_error_prob(p)
+            .with_flips(k)
+            .init();
+        let m = random_bits(&device, bits);
+        let flips = flips_per_message(m.clone(), channel.forward(m));
+        assert!(
+            flips.iter().all(|&f| f == 0 || f == k),
+            "p={p} k={k}: a message had another count"
+        );
+        let frac = flips.iter().filter(|&&f| f == k).count() as f64 / MESSAGES as f64;
+        let se = (p * (1.0 - p) / MESSAGES as f64).sqrt();
+        assert!(
+            (frac - p).abs() <= 4.0 * se + 1e-12,
+            "p={p}: corrupted fraction {frac}"
+        );
+    }
+}
+
+fn flip_positions_are_uniform(device: Device) {
+    device.seed(6);
+    let bits = 4;
+    let channel = BitFlipChannelConfig::new()
+        .with_error_prob(1.0)
+        .with_flips(1)
+        .init();
+    let mask = values(channel.sample_flip_mask(&random_bits(&device, bits)));
+    for pos in 0..bits {
+        let count = mask.chunks(bits).filter(|row| row[pos] == 1.0).count() as f64;
+        let p = 1.0 / bits as f64;
+        let se = (p * (1.0 - p) / MESSAGES as f64).sqrt();
+        assert!(
+            (count / MESSAGES as f64 - p).abs() <= 4.0 * se,
+            "bit {pos}: {count}"
+        );
+    }
+}
+
+fn gradient_is_negated_on_flipped_bits(device: Device) {
+    let device = device.autodiff();
+    let channel = BitFlipChannelConfig::new().init();
+    let m = Tensor::<2>::from_floats([[1.0, 0.0, 0.3], [0.0, 1.0, 0.8]], &device).require_grad();
+    let mask = Tensor::<2>::from_floats([[1.0, 0.0, 1.0], [0.0, 0.0, 0.0]], &device);
+    let out = channel.forward_with_mask(m.clone(), mask);
+    // m' = m + f(1 − 2m): a flipped bit becomes 1 − m, continuous values included.
+    assert_close(&values(out.clone()), &[0.0, 0.0, 0.7, 0.0, 1.0, 0.8], 1e-6);
+    let grads = (out * Tensor::<2>::from_floats([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], &device))
+        .sum()
+        .backward();
+    // ∂m'/∂m = 1 − 2f.
+    assert_eq!(
+        values(m.grad(&grads).unwrap()),
+        [-1.0, 2.0, -3.0, 4.0, 5.0, 6.0]
+    );
+}
+
+fn receivers_get_independent_or_shared_copies_as_configured(device: Device) {
+    device.seed(8);
+    let m = random_bits(&device, 3);
+    let independent = BitFlipChannelConfig::new().init().deliver(m.clone(), 2);
+    let differing = flips_per_message(independent[0].clone(), independent[1].clone());
+    let frac = differing.iter().filter(|&&d| d > 0).count() as f64 / MESSAGES as f64;
+    // Two independent copies differ unless neither or both flipped the same bit:
+    // P(differ) = 1 − (0.25 + 0.25·1/3) = 2/3.
+    let se = (2.0 / 9.0 / MESSAGES as f64).sqrt();
+    assert!(
+        (frac - 2.0 / 3.0).abs() <= 4.0 * se,
+        "independent copies differ in {frac}"
+    );
+    let shared = BitFlipChannelConfig::new()
+        .with_per_receiver(false)
+        .init()
+        .deliver(m.clone(), 3);
+    assert_eq!(values(shared[0].clone()), values(shared[2].clone()));
+    assert_ne!(values(shared[0].clone()), values(m));
+}
+
+fn more_flips_than_bits_is_refused(device: Device) {
+    let channel = BitFlipChannelConfig::new().with_flips(4).init();
+    channel.forward(random_bits(&device, 3));
+}
+
+fn comm_amplitude_is_the_mean_absolute_input(device: Device) {
+    let x = Tensor::<2>::from_floats([[-2.0, 1.0], [0.0, 3.0]], &device);
+    assert_eq!(values(comm_amplitude(x)), [1.5]);
+}
+
+on_each_backend!(
+    corrupts_a_fraction_p_of_messages_with_exactly_k_distinct_flips,
+    flip_positions_are_uniform,
+    gradient_is_negated_on_flipped_bits,
+    receivers_get_independent_or_shared_copies_as_configured,
+    comm_amplitude_is_the_mean_absolute_input,
+);
+
+#[cfg(feature = "flex")]
+#[test]
+#[should_panic = "flips (k) = 4 exceeds the message size of 3 bits"]
+fn more_flips_than_bits_is_refused_flex() {
+    more_flips_than_bits_is_refused(Device::flex());
+}
