@@ -23,14 +23,13 @@ macro_rules! by_dtype {
 pub(crate) use by_dtype;
 
 /// The float element types the CPU kernels run on.
-pub(crate) trait Real: Copy + PartialOrd + Send + Sync + 'static {
+pub(crate) trait Real: Copy + PartialOrd + Send + Sync + NegAbsExp + 'static {
     const ZERO: Self;
     const ONE: Self;
     fn from_f32(v: f32) -> Self;
     fn add(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
     fn div(self, o: Self) -> Self;
-    fn neg_abs_exp(self) -> Self;
     fn logit_clamped(self, eps: f32) -> Self;
 }
 
@@ -56,10 +55,6 @@ macro_rules! impl_real {
                 self / o
             }
             #[inline(always)]
-            fn neg_abs_exp(self) -> Self {
-                (-self.abs()).exp()
-            }
-            #[inline(always)]
             fn logit_clamped(self, eps: f32) -> Self {
                 let eps = eps as $t;
                 let u = self.clamp(eps, 1.0 - eps);
@@ -70,6 +65,56 @@ macro_rules! impl_real {
 }
 impl_real!(f32);
 impl_real!(f64);
+
+impl NegAbsExp for f32 {
+    #[inline(always)]
+    fn neg_abs_exp(self) -> Self {
+        exp_nonpositive_f32(-self.abs())
+    }
+}
+
+impl NegAbsExp for f64 {
+    #[inline(always)]
+    fn neg_abs_exp(self) -> Self {
+        (-self.abs()).exp()
+    }
+}
+
+/// e^(−|z|), the only exponential the units need (it never overflows).
+pub(crate) trait NegAbsExp {
+    fn neg_abs_exp(self) -> Self;
+}
+
+/// e^x for x ≤ 0 in f32, branch-free so that loops over it vectorize: Cephes' `expf`
+/// (range reduction by ln 2 split in two constants, a degree-6 polynomial, scaling by 2ⁿ
+/// through the exponent bits), ≈ 1 ulp. Below ln(f32::MIN_POSITIVE) ≈ −87.34 it returns 0
+/// (a select, not a branch) instead of a subnormal.
+#[inline(always)]
+fn exp_nonpositive_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // 1.5 · 2²³: adding it rounds x·log₂e to the nearest integer n, which then sits in the low
+    // mantissa bits of t (no float→int conversion, which Rust saturates lane by lane).
+    const ROUND: f32 = 12_582_912.0;
+    const MIN: f32 = -87.336_54;
+    let underflow = x < MIN;
+    let x = if underflow { MIN } else { x };
+    let t = x * LOG2E + ROUND;
+    let n = t - ROUND;
+    let r = x - n * 0.693_359_4 - n * -2.121_944_4e-4;
+    let r2 = r * r;
+    let p = (((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2)
+        * r
+        + 1.666_666_5e-1)
+        * r
+        + 5.000_000_1e-1)
+        * r2
+        + r
+        + 1.0;
+    // 2ⁿ: biased exponent n + 127 = (bits(t) − bits(ROUND)) + 127, for n ∈ [−126, 0].
+    let exponent = t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127);
+    let y = p * f32::from_bits(exponent << 23);
+    if underflow { 0.0 } else { y }
+}
 
 /// H(z) with H(0) = 0 (and H(NaN) = 0).
 #[inline(always)]
@@ -142,12 +187,24 @@ pub(crate) fn straight_through_into<T: Real>(
     temperature: f32,
 ) -> (Vec<T>, Vec<T>) {
     let inv_t = T::ONE.div(T::from_f32(temperature));
-    let mut out = Vec::with_capacity(x.len());
-    let mut deriv = Vec::with_capacity(x.len());
-    for (&v, &n) in x.iter().zip(noise) {
-        let z = v.add(n);
-        out.push(heaviside(z));
-        deriv.push(sigmoid_derivative_from(z.mul(inv_t).neg_abs_exp()).mul(inv_t));
+    let n = x.len().min(noise.len());
+    let mut out = Vec::with_capacity(n);
+    let mut deriv = Vec::with_capacity(n);
+    // Written through the spare capacity: no zero-fill pass before the real one.
+    for (((o, d), &v), &e) in out.spare_capacity_mut()[..n]
+        .iter_mut()
+        .zip(&mut deriv.spare_capacity_mut()[..n])
+        .zip(x)
+        .zip(noise)
+    {
+        let z = v.add(e);
+        o.write(heaviside(z));
+        d.write(sigmoid_derivative_from(z.mul(inv_t).neg_abs_exp()).mul(inv_t));
+    }
+    // SAFETY: the loop above initialized the first `n` elements of both vectors.
+    unsafe {
+        out.set_len(n);
+        deriv.set_len(n);
     }
     (out, deriv)
 }
@@ -155,6 +212,21 @@ pub(crate) fn straight_through_into<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_exp_is_within_two_ulp_of_std_exp() {
+        let mut worst = 0.0f64;
+        for i in 0..=200_000 {
+            let x = -87.0 * i as f32 / 200_000.0;
+            let (fast, exact) = (exp_nonpositive_f32(x) as f64, (x as f64).exp());
+            worst = worst.max((fast - exact).abs() / exact);
+        }
+        // 2 ulp of f32 = 2 · 2⁻²³ ≈ 2.4e−7 relative.
+        assert!(worst < 2.4e-7, "worst relative error {worst}");
+        assert_eq!(exp_nonpositive_f32(0.0), 1.0);
+        assert_eq!(exp_nonpositive_f32(-1e4), 0.0);
+        assert_eq!(exp_nonpositive_f32(f32::NEG_INFINITY), 0.0);
+    }
 
     #[test]
     fn heaviside_is_zero_at_zero_and_for_nan() {
