@@ -2,7 +2,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::{Distribution, Tensor, TensorCreationOptions};
+use burn::tensor::Tensor;
 
 use crate::method::NoiseKind;
 use crate::{ConfigError, Method, Mode, backend};
@@ -126,21 +126,16 @@ impl Discretizer {
 
     /// Draws the noise `forward` would use for `x` in `mode` from the device RNG
     /// (seed it with `device.seed(..)`): n ~ N(0, σ_G²) or L ~ Logistic(0, 1), or `None`.
+    ///
+    /// On the CPU backends a 64-bit seed is drawn from the device RNG and a fast generator
+    /// makes the draws (Gaussian |n| ≤ 5.9σ_G, logistic |L| ≤ 16.6); see
+    /// [`DiscretizeBackend`](crate::backend::DiscretizeBackend).
     pub fn sample_noise<const D: usize>(&self, x: &Tensor<D>, mode: Mode) -> Option<Tensor<D>> {
-        let options = TensorCreationOptions::new(x.device()).with_dtype(x.dtype());
+        let like = x.clone().detach();
         match self.noise_kind(mode) {
             NoiseKind::None => None,
-            NoiseKind::Gaussian if self.noise_std == 0.0 => Some(x.zeros_like()),
-            NoiseKind::Gaussian => Some(Tensor::random(
-                x.shape(),
-                Distribution::Normal(0.0, self.noise_std),
-                options,
-            )),
-            NoiseKind::Logistic => Some(backend::logistic_from_uniform(Tensor::random(
-                x.shape(),
-                Distribution::Default,
-                options,
-            ))),
+            NoiseKind::Gaussian => Some(backend::gaussian_noise(like, self.noise_std as f32)),
+            NoiseKind::Logistic => Some(backend::logistic_noise(like)),
         }
     }
 

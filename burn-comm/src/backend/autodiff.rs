@@ -64,8 +64,12 @@ impl<B: DiscretizeBackend, C: CheckpointStrategy> DiscretizeBackend for Autodiff
         ))
     }
 
-    fn logistic_from_uniform(u: FloatTensor<Self>) -> FloatTensor<Self> {
-        <Self as AutodiffBackend>::from_inner(B::logistic_from_uniform(u.into_primitive()))
+    fn gaussian_noise(like: FloatTensor<Self>, std: f32) -> FloatTensor<Self> {
+        <Self as AutodiffBackend>::from_inner(B::gaussian_noise(like.into_primitive(), std))
+    }
+
+    fn logistic_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
+        <Self as AutodiffBackend>::from_inner(B::logistic_noise(like.into_primitive()))
     }
 
     fn ste(x: FloatTensor<Self>) -> FloatTensor<Self> {

@@ -28,10 +28,16 @@ pub trait DiscretizeBackend: Backend {
         composite::heaviside_shifted::<Self>(x, noise)
     }
 
-    /// Logistic(0, 1) noise L = ln u − ln(1 − u) from uniform draws u ∈ [0, 1), with u clamped
-    /// to [ε, 1 − ε] (ε = [`LOGISTIC_EPS`](super::LOGISTIC_EPS)) so that L is always finite. No gradient.
-    fn logistic_from_uniform(u: FloatTensor<Self>) -> FloatTensor<Self> {
-        composite::logistic_from_uniform::<Self>(u)
+    /// Gaussian noise n ~ N(0, σ²) of the shape, dtype and device of `like`, drawn from the
+    /// device RNG. No gradient.
+    fn gaussian_noise(like: FloatTensor<Self>, std: f32) -> FloatTensor<Self> {
+        composite::gaussian_noise::<Self>(like, std)
+    }
+
+    /// Logistic(0, 1) noise L = g₁ − g₂ (two Gumbel(0, 1) draws) of the shape, dtype and device
+    /// of `like`, drawn from the device RNG. No gradient.
+    fn logistic_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::logistic_noise::<Self>(like)
     }
 
     /// Straight-through estimator: forward H(x), backward identity.

@@ -2,10 +2,11 @@
 
 use burn::backend::TensorMetadata;
 use burn::backend::flex::{Flex, FlexTensor};
-use burn::tensor::TensorData;
+use burn::backend::ops::FloatTensorOps;
+use burn::tensor::{Distribution, FloatDType, Shape, TensorData};
 
-use super::kernels::{self, Real, by_dtype};
-use super::{DiscretizeBackend, LOGISTIC_EPS, composite};
+use super::kernels::{self, Real, by_dtype, widen};
+use super::{DiscretizeBackend, composite, noise};
 
 /// A contiguous view of `t` (copies only if `t` is a strided view).
 fn contiguous(t: FlexTensor) -> FlexTensor {
@@ -26,10 +27,19 @@ fn from_vec<T: burn::tensor::Element>(v: Vec<T>, like: &FlexTensor) -> FlexTenso
 }
 
 impl DiscretizeBackend for Flex {
-    fn logistic_from_uniform(u: FlexTensor) -> FlexTensor {
-        let u = contiguous(u);
-        by_dtype!(u, T => from_vec(kernels::logistic_into::<T>(slice(&u), LOGISTIC_EPS), &u),
-            _ => composite::logistic_from_uniform::<Flex>(u))
+    fn gaussian_noise(like: FlexTensor, std: f32) -> FlexTensor {
+        if std == 0.0 {
+            return composite::gaussian_noise::<Flex>(like, std);
+        }
+        let draws = || noise::gaussian(like.shape().num_elements(), std, device_seed(&like));
+        by_dtype!(like, T => from_vec(widen::<T>(draws()), &like),
+            _ => composite::gaussian_noise::<Flex>(like, std))
+    }
+
+    fn logistic_noise(like: FlexTensor) -> FlexTensor {
+        let draws = || noise::logistic(like.shape().num_elements(), device_seed(&like));
+        by_dtype!(like, T => from_vec(widen::<T>(draws()), &like),
+            _ => composite::logistic_noise::<Flex>(like))
     }
 
     fn heaviside(x: FlexTensor) -> FlexTensor {
@@ -69,4 +79,15 @@ impl DiscretizeBackend for Flex {
             },
             _ => composite::straight_through_forward::<Flex>(x, noise, temperature))
     }
+}
+
+/// A 64-bit seed drawn from the Flex device RNG (so that `device.seed(..)` governs the noise).
+fn device_seed(like: &FlexTensor) -> u64 {
+    let seed_u = Flex::float_random(
+        Shape::new([4]),
+        Distribution::Default,
+        &like.device(),
+        FloatDType::F32,
+    );
+    noise::seed_from_uniforms(seed_u.as_slice::<f32>().expect("f32 uniforms"))
 }

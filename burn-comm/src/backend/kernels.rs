@@ -30,7 +30,6 @@ pub(crate) trait Real: Copy + PartialOrd + Send + Sync + NegAbsExp + 'static {
     fn add(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
     fn div(self, o: Self) -> Self;
-    fn logit_clamped(self, eps: f32) -> Self;
 }
 
 macro_rules! impl_real {
@@ -53,12 +52,6 @@ macro_rules! impl_real {
             #[inline(always)]
             fn div(self, o: Self) -> Self {
                 self / o
-            }
-            #[inline(always)]
-            fn logit_clamped(self, eps: f32) -> Self {
-                let eps = eps as $t;
-                let u = self.clamp(eps, 1.0 - eps);
-                u.ln() - (1.0 - u).ln()
             }
         }
     };
@@ -136,9 +129,9 @@ fn sigmoid_derivative_from<T: Real>(e: T) -> T {
     e.mul(inv).mul(inv)
 }
 
-/// `out[i] = ln u − ln(1 − u)` with `u = clamp(u[i], ε, 1 − ε)`.
-pub(crate) fn logistic_into<T: Real>(u: &[T], eps: f32) -> Vec<T> {
-    u.iter().map(|&u| u.logit_clamped(eps)).collect()
+/// f32 noise in the kernel's element type.
+pub(crate) fn widen<T: Real>(v: Vec<f32>) -> Vec<T> {
+    v.into_iter().map(T::from_f32).collect()
 }
 
 /// `out[i] = H(x[i])`.

@@ -15,6 +15,8 @@
 //! | ST-DRU | H(x + n)               | σ'(x + n)                     | `straight_through(x, n, 1)` |
 //! | ST-GS  | H(x + L)               | σ'((x + L)/τ)/τ               | `straight_through(x, L, τ)` |
 //!
+//! Noise comes from `gaussian_noise` and `logistic_noise` (on the CPU backends, a fast
+//! generator seeded from the device RNG; see `noise.rs`).
 //! Evaluation outputs (`heaviside`, `heaviside_shifted`) carry no gradient: the derivative of H
 //! is zero almost everywhere. The noise never receives a gradient.
 
@@ -27,15 +29,17 @@ mod flex;
 pub(crate) mod kernels;
 #[cfg(feature = "ndarray")]
 mod ndarray;
+mod noise;
 
 pub use extension::DiscretizeBackend;
 
 use burn::backend::{
     Backend, Dispatch, TensorMetadata, get_or_init_device_settings, tensor::FloatTensor,
 };
-use burn::tensor::Tensor;
+use burn::tensor::{Distribution, Tensor};
 
-/// Uniform draws are clamped to [ε, 1 − ε] before the logistic transform: |L| ≤ ln((1 − ε)/ε) ≈ 16.1.
+/// In the composite logistic noise, uniform draws are clamped to [ε, 1 − ε]:
+/// |L| ≤ ln((1 − ε)/ε) ≈ 16.1.
 pub const LOGISTIC_EPS: f32 = 1e-7;
 
 /// Default bodies composed from Burn's primitive ops (any backend).
@@ -49,6 +53,26 @@ pub(crate) mod composite {
         B::bool_into_float(mask, dtype.into())
     }
 
+    pub(crate) fn gaussian_noise<B: Backend>(like: FloatTensor<B>, std: f32) -> FloatTensor<B> {
+        let (shape, device, dtype) = (like.shape(), like.device(), like.dtype().into());
+        if std == 0.0 {
+            B::float_zeros(shape, &device, dtype)
+        } else {
+            B::float_random(shape, Distribution::Normal(0.0, std as f64), &device, dtype)
+        }
+    }
+
+    pub(crate) fn logistic_noise<B: Backend>(like: FloatTensor<B>) -> FloatTensor<B> {
+        let (shape, device, dtype) = (like.shape(), like.device(), like.dtype().into());
+        logistic_from_uniform::<B>(B::float_random(
+            shape,
+            Distribution::Default,
+            &device,
+            dtype,
+        ))
+    }
+
+    /// L = ln u − ln(1 − u) with u clamped to [ε, 1 − ε], ε = [`LOGISTIC_EPS`].
     pub(crate) fn logistic_from_uniform<B: Backend>(u: FloatTensor<B>) -> FloatTensor<B> {
         let u = B::float_clamp(u, LOGISTIC_EPS.into(), (1.0 - LOGISTIC_EPS).into());
         let one_minus_u = B::float_add_scalar(B::float_neg(u.clone()), 1f32.into());
@@ -107,8 +131,12 @@ pub(crate) fn heaviside_shifted<const D: usize>(x: Tensor<D>, noise: Tensor<D>) 
     ))
 }
 
-pub(crate) fn logistic_from_uniform<const D: usize>(u: Tensor<D>) -> Tensor<D> {
-    Tensor::from_dispatch(Dispatch::logistic_from_uniform(u.into_dispatch()))
+pub(crate) fn gaussian_noise<const D: usize>(like: Tensor<D>, std: f32) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::gaussian_noise(like.into_dispatch(), std))
+}
+
+pub(crate) fn logistic_noise<const D: usize>(like: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(Dispatch::logistic_noise(like.into_dispatch()))
 }
 
 pub(crate) fn ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {

@@ -7,10 +7,11 @@ use std::borrow::Cow;
 
 use burn::backend::TensorMetadata;
 use burn::backend::ndarray::{NdArray, NdArrayTensor};
-use burn::tensor::TensorData;
+use burn::backend::ops::FloatTensorOps;
+use burn::tensor::{Distribution, FloatDType, Shape, TensorData};
 
-use super::kernels::{self, Real, by_dtype};
-use super::{DiscretizeBackend, LOGISTIC_EPS, composite};
+use super::kernels::{self, Real, by_dtype, widen};
+use super::{DiscretizeBackend, composite, noise};
 
 /// Element types whose NdArray storage the kernels read directly.
 trait NdElem: Real + burn::tensor::Element {
@@ -48,9 +49,19 @@ fn from_vec<T: burn::tensor::Element>(v: Vec<T>, like: &NdArrayTensor) -> NdArra
 }
 
 impl DiscretizeBackend for NdArray {
-    fn logistic_from_uniform(u: NdArrayTensor) -> NdArrayTensor {
-        by_dtype!(u, T => from_vec(kernels::logistic_into(&T::elems(&u), LOGISTIC_EPS), &u),
-            _ => composite::logistic_from_uniform::<NdArray>(u))
+    fn gaussian_noise(like: NdArrayTensor, std: f32) -> NdArrayTensor {
+        if std == 0.0 {
+            return composite::gaussian_noise::<NdArray>(like, std);
+        }
+        let draws = || noise::gaussian(like.shape().num_elements(), std, device_seed(&like));
+        by_dtype!(like, T => from_vec(widen::<T>(draws()), &like),
+            _ => composite::gaussian_noise::<NdArray>(like, std))
+    }
+
+    fn logistic_noise(like: NdArrayTensor) -> NdArrayTensor {
+        let draws = || noise::logistic(like.shape().num_elements(), device_seed(&like));
+        by_dtype!(like, T => from_vec(widen::<T>(draws()), &like),
+            _ => composite::logistic_noise::<NdArray>(like))
     }
 
     fn heaviside(x: NdArrayTensor) -> NdArrayTensor {
@@ -89,4 +100,15 @@ impl DiscretizeBackend for NdArray {
             },
             _ => composite::straight_through_forward::<NdArray>(x, noise, temperature))
     }
+}
+
+/// A 64-bit seed drawn from the NdArray device RNG (so that `device.seed(..)` governs the noise).
+fn device_seed(like: &NdArrayTensor) -> u64 {
+    let seed_u = NdArray::float_random(
+        Shape::new([4]),
+        Distribution::Default,
+        &like.device(),
+        FloatDType::F32,
+    );
+    noise::seed_from_uniforms(&f32::elems(&seed_u))
 }
