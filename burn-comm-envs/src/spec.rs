@@ -1,0 +1,81 @@
+//! What an environment declares about itself: agents, sizes, actions, communication topology.
+
+/// When a message reaches its receivers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Delivery {
+    /// In the same round, before the receivers act (the matrix game's single message round).
+    SameRound,
+    /// At the next step: a message sent at step t is read at step t + 1; receivers read zeros
+    /// at t = 0 (MPE, as in mpe2 and the original DIAL).
+    NextStep,
+}
+
+/// A directed message link: `sender` → `receiver`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Link {
+    /// Sending agent (index in [`EnvSpec::agents`]).
+    pub sender: usize,
+    /// Receiving agent.
+    pub receiver: usize,
+}
+
+/// The communication topology. Messages are not part of the environment: they are tensors
+/// owned by the trainer, so that gradients flow through them. This only says who talks to whom.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CommSpec {
+    /// Bits each sending agent emits per step (0 for agents that do not send).
+    pub bits: Vec<usize>,
+    /// Who receives from whom, in a fixed order: a receiver reads its incoming messages in the
+    /// order of the links that name it.
+    pub links: Vec<Link>,
+    /// When messages are delivered.
+    pub delivery: Delivery,
+}
+
+impl CommSpec {
+    /// The senders whose messages `receiver` reads, in order.
+    pub fn senders_of(&self, receiver: usize) -> Vec<usize> {
+        self.links
+            .iter()
+            .filter(|l| l.receiver == receiver)
+            .map(|l| l.sender)
+            .collect()
+    }
+
+    /// Total incoming message bits of `receiver`.
+    pub fn incoming_bits(&self, receiver: usize) -> usize {
+        self.senders_of(receiver)
+            .iter()
+            .map(|&s| self.bits[s])
+            .sum()
+    }
+}
+
+/// The static description of an environment (PettingZoo's spaces, flattened).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EnvSpec {
+    /// Registry name, e.g. `"matrix-v0"`, `"speaker-listener-v0"`.
+    pub name: String,
+    /// Agent names in the fixed order used by every per-agent array.
+    pub agents: Vec<String>,
+    /// Size of each agent's physical observation (without messages).
+    pub obs_sizes: Vec<usize>,
+    /// Number of discrete actions of each agent (1 for an agent that only communicates).
+    pub action_counts: Vec<usize>,
+    /// Steps per episode; every episode is truncated there (no termination).
+    pub episode_length: usize,
+    /// Who sends how many bits to whom, and when.
+    pub comm: CommSpec,
+}
+
+impl EnvSpec {
+    /// Number of agents, N.
+    pub fn n_agents(&self) -> usize {
+        self.agents.len()
+    }
+
+    /// The largest physical observation: the row width of the batched observation buffer.
+    pub fn max_obs_size(&self) -> usize {
+        self.obs_sizes.iter().copied().max().unwrap_or(0)
+    }
+}
