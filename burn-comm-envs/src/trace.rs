@@ -5,7 +5,7 @@ use serde_json::{Map, Value, json};
 use thiserror::Error;
 
 use crate::env::Environment;
-use crate::mpe::{MpeEnv, ParallelSpeakerListener, Scenario, SimpleReference, SpeakerListener};
+use crate::mpe::{MpeEnv, Scenario, SimpleReference, SpeakerListener};
 use crate::rng::EnvRng;
 
 /// Why a trace could not be replayed; the message names the problem.
@@ -73,7 +73,7 @@ pub fn replay(trace: &Value) -> Result<Value, TraceError> {
             .as_array()
             .map_or(0, Vec::len);
             let listeners = agents.saturating_sub(1);
-            let scen = ParallelSpeakerListener::new(listeners, 2)
+            let scen = SpeakerListener::parallel(listeners, 2)
                 .map_err(|e| TraceError::Malformed(e.to_string()))?;
             replay_with(MpeEnv::new(scen), trace)
         }

@@ -1,6 +1,6 @@
 //! The environment checker on every environment, and the batched form against the single one.
 
-use burn_comm_envs::mpe::{MpeEnv, ParallelSpeakerListener, SimpleReference, SpeakerListener};
+use burn_comm_envs::mpe::{MpeEnv, SimpleReference, SpeakerListener};
 use burn_comm_envs::{
     Environment, ParallelEnv, VecEnv, check_env, episode_seed, matrix::MatrixConfig,
 };
@@ -28,11 +28,11 @@ fn every_environment_passes_the_checker() {
         "simple reference",
     );
     report(
-        check_env(&MpeEnv::new(ParallelSpeakerListener::default())),
+        check_env(&MpeEnv::new(SpeakerListener::parallel(2, 2).unwrap())),
         "parallel speaker listener",
     );
     report(
-        check_env(&MpeEnv::new(ParallelSpeakerListener::new(4, 2).unwrap())),
+        check_env(&MpeEnv::new(SpeakerListener::parallel(4, 2).unwrap())),
         "parallel speaker listener, 4 listeners",
     );
 }
@@ -103,7 +103,7 @@ fn the_batched_env_matches_single_episodes_and_is_seeded() {
 
 #[test]
 fn mpe_episodes_are_truncated_at_25_steps_and_speakers_talk_next_step() {
-    let mut p = ParallelEnv::new(MpeEnv::new(ParallelSpeakerListener::default()));
+    let mut p = ParallelEnv::new(MpeEnv::new(SpeakerListener::parallel(2, 2).unwrap()));
     p.reset(Some(0));
     for t in 1..=25 {
         let r = p.step(&[0, 1, 2]);

@@ -20,10 +20,15 @@ fn replays_a_directory_reports_bad_files_by_name_and_exits_2() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(input.join("sl")).unwrap();
     std::fs::create_dir_all(input.join("sr")).unwrap();
-    std::fs::write(input.join("sl/a.json"), golden("simple_speaker_listener_v4", 1000)).unwrap();
+    std::fs::write(
+        input.join("sl/a.json"),
+        golden("simple_speaker_listener_v4", 1000),
+    )
+    .unwrap();
     std::fs::write(input.join("sr/b.json"), golden("simple_reference_v3", 2003)).unwrap();
     std::fs::write(input.join("sr/broken.json"), "{\"scenario\": ").unwrap();
-    let unknown = golden("simple_reference_v3", 2004).replace("simple_reference_v3", "simple_push_v3");
+    let unknown =
+        golden("simple_reference_v3", 2004).replace("simple_reference_v3", "simple_push_v3");
     std::fs::write(input.join("unknown.json"), unknown).unwrap();
 
     let run = Command::new(env!("CARGO_BIN_EXE_burn-comm-replay"))
@@ -35,16 +40,26 @@ fn replays_a_directory_reports_bad_files_by_name_and_exits_2() {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("broken.json: malformed JSON"), "{stderr}");
-    assert!(stderr.contains("unknown.json: unknown scenario `simple_push_v3`"), "{stderr}");
+    assert!(
+        stderr.contains("unknown.json: unknown scenario `simple_push_v3`"),
+        "{stderr}"
+    );
 
     // The good traces were still written, under the same relative paths, and they replay
     // exactly: the written floats round-trip.
-    for (rel, scenario, seed) in [("sl/a.json", "simple_speaker_listener_v4", 1000), ("sr/b.json", "simple_reference_v3", 2003)] {
+    for (rel, scenario, seed) in [
+        ("sl/a.json", "simple_speaker_listener_v4", 1000),
+        ("sr/b.json", "simple_reference_v3", 2003),
+    ] {
         let written: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join(rel)).unwrap()).unwrap();
         let reference: serde_json::Value = serde_json::from_str(&golden(scenario, seed)).unwrap();
         assert_eq!(max_deviation(&reference, &written).unwrap(), 0.0, "{rel}");
-        assert_eq!(replay(&written).unwrap()["steps"], written["steps"], "{rel}");
+        assert_eq!(
+            replay(&written).unwrap()["steps"],
+            written["steps"],
+            "{rel}"
+        );
     }
     assert!(!out.join("sr/broken.json").exists());
     std::fs::remove_dir_all(&dir).unwrap();
@@ -52,7 +67,11 @@ fn replays_a_directory_reports_bad_files_by_name_and_exits_2() {
 
 #[test]
 fn missing_arguments_exit_2_with_usage() {
-    let run = Command::new(env!("CARGO_BIN_EXE_burn-comm-replay")).output().unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_burn-comm-replay"))
+        .output()
+        .unwrap();
     assert_eq!(run.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&run.stderr).contains("usage: burn-comm-replay INPUT --out OUTDIR"));
+    assert!(
+        String::from_utf8_lossy(&run.stderr).contains("usage: burn-comm-replay INPUT --out OUTDIR")
+    );
 }

@@ -1,20 +1,24 @@
 //! The multi-agent particle environments (MPE) of the paper, bit-exact to `mpe2` 1.1.1:
 //! `simple_speaker_listener_v4`, `simple_reference_v3` (local_ratio 0.5), and the parallel
 //! speaker listener (one speaker, K listeners; not in any package — defined in
-//! `shared/notes/mpe-spec.md` §4 on the unmodified mpe2 core).
+//! `shared/notes/mpe-spec.md` §4 on the unmodified mpe2 core), the last two in
+//! [`SpeakerListener`].
 //!
 //! Each scenario is a world builder + reset + reward + observation ([`Scenario`]) over the shared
 //! particle world ([`World`]); [`MpeEnv`] runs one episode of 25 steps (truncation only).
 //! Observations are the physical part only (velocity, landmark offsets, goal colour): messages
 //! are the trainer's, delivered at the next step as in mpe2.
+//!
+//! The physics, rewards and observations are mpe2's to the bit (the golden traces replay with
+//! deviation 0). Resets draw in mpe2's order (goals, agents, landmarks; uniform in [−1, 1)) but
+//! from this crate's [`EnvRng`], not numpy's PCG64: a seed does not give mpe2's episode for that
+//! seed. To reproduce an mpe2 episode, set its state with [`MpeEnv::set_state`].
 
 mod core;
-mod parallel_speaker_listener;
 mod simple_reference;
 mod speaker_listener;
 
 pub use self::core::{DAMPING, DT, MASS, Particle, SENSITIVITY, World, move_force};
-pub use parallel_speaker_listener::ParallelSpeakerListener;
 pub use simple_reference::SimpleReference;
 pub use speaker_listener::SpeakerListener;
 
