@@ -126,6 +126,8 @@ impl Discretizer {
 
     /// Draws the noise `forward` would use for `x` in `mode` from the device RNG
     /// (seed it with `device.seed(..)`): n ~ N(0, σ_G²) or L ~ Logistic(0, 1), or `None`.
+    /// The same seed and the same order of draws give the same noise; on Flex and NdArray the
+    /// RNG is one per process, so draws from other threads change the stream.
     ///
     /// On the CPU backends a 64-bit seed is drawn from the device RNG and a fast generator
     /// makes the draws (Gaussian |n| ≤ 5.9σ_G, logistic |L| ≤ 16.6); see

@@ -26,6 +26,7 @@ fn flips_per_message(a: Tensor<2>, b: Tensor<2>) -> Vec<usize> {
 }
 
 fn corrupts_a_fraction_p_of_messages_with_exactly_k_distinct_flips(device: Device) {
+    let _rng = rng_lock();
     device.seed(5);
     for (p, k, bits) in [(0.5, 1, 3), (0.2, 2, 5), (1.0, 3, 3), (0.0, 1, 4)] {
         let channel = BitFlipChannelConfig::new()
@@ -48,6 +49,7 @@ fn corrupts_a_fraction_p_of_messages_with_exactly_k_distinct_flips(device: Devic
 }
 
 fn flip_positions_are_uniform(device: Device) {
+    let _rng = rng_lock();
     device.seed(6);
     let bits = 4;
     let channel = BitFlipChannelConfig::new()
@@ -85,6 +87,7 @@ fn gradient_is_negated_on_flipped_bits(device: Device) {
 }
 
 fn receivers_get_independent_or_shared_copies_as_configured(device: Device) {
+    let _rng = rng_lock();
     device.seed(8);
     let m = random_bits(&device, 3);
     let independent = BitFlipChannelConfig::new().init().deliver(m.clone(), 2);
@@ -106,6 +109,7 @@ fn receivers_get_independent_or_shared_copies_as_configured(device: Device) {
 }
 
 fn more_flips_than_bits_is_refused(device: Device) {
+    let _rng = rng_lock();
     let channel = BitFlipChannelConfig::new().with_flips(4).init();
     channel.forward(random_bits(&device, 3));
 }

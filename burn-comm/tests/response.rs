@@ -14,6 +14,7 @@ const TEMPERATURE: f64 = 1.0;
 
 /// Outputs of `method` in `mode` for DRAWS copies of each grid value: one row per value.
 fn responses(device: &Device, method: Method, mode: Mode) -> Vec<Vec<f32>> {
+    let _rng = rng_lock();
     device.seed(2024);
     let data: Vec<f32> = GRID.iter().flat_map(|&x| [x as f32; DRAWS]).collect();
     let x = Tensor::<2>::from_data(

@@ -129,6 +129,7 @@ fn eval_outputs_are_bits_without_gradient(device: Device) {
 }
 
 fn extension_matches_reference_forward_and_gradients(device: Device) {
+    let _rng = rng_lock();
     let ad = device.clone().autodiff();
     ad.seed(7);
     let shape = [16, 8];
@@ -261,6 +262,7 @@ fn finite_differences_match_the_smooth_units_in_f64(device: Device) {
 }
 
 fn no_nan_or_inf_for_extreme_inputs(device: Device) {
+    let _rng = rng_lock();
     let device = device.autodiff();
     device.seed(3);
     let x0 = [-1e4, -90.0, -1.0, 0.0, 1.0, 90.0, 1e4];
@@ -285,6 +287,7 @@ fn no_nan_or_inf_for_extreme_inputs(device: Device) {
 }
 
 fn forward_samples_noise_from_the_seeded_device_rng(device: Device) {
+    let _rng = rng_lock();
     let draw = |seed| {
         device.seed(seed);
         let x = Tensor::<2>::zeros([4, 8], TensorCreationOptions::new(device.clone()));
