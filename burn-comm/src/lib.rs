@@ -30,6 +30,7 @@
 //! assert_eq!(eval.into_data().try_to_vec::<f32>().unwrap(), vec![1.0, 0.0, 1.0, 0.0]);
 //! ```
 
+pub mod agents;
 pub mod backend;
 mod channel;
 pub mod device;
@@ -40,6 +41,7 @@ mod metrics;
 mod mode;
 pub mod reference;
 
+pub use agents::{ANet, ANetConfig, CNet, CNetConfig};
 pub use channel::{BitFlipChannel, BitFlipChannelConfig};
 pub use discretizer::{Discretizer, DiscretizerConfig};
 pub use error::ConfigError;

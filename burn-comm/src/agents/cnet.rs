@@ -1,0 +1,66 @@
+//! The C-Net: an agent's communication network.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+
+use super::mlp::{Mlp, MlpConfig};
+use super::with_agent_index;
+
+/// Configuration of a [`CNet`].
+#[derive(Config, Debug)]
+pub struct CNetConfig {
+    /// Size of the agent's (physical) observation.
+    pub obs_size: usize,
+    /// B, message bits: one logit per bit, the input of the discretization unit.
+    pub bits: usize,
+    /// Hidden layer sizes (the paper's setup: one layer of 64).
+    #[config(default = "vec![64]")]
+    pub hidden: Vec<usize>,
+    /// With parameter sharing, the number of agents whose one-hot index is appended to the
+    /// observation (0: no index input).
+    #[config(default = 0)]
+    pub n_agent_ids: usize,
+}
+
+impl CNetConfig {
+    /// Builds the network on `device`.
+    pub fn init(&self, device: &Device) -> CNet {
+        CNet {
+            mlp: MlpConfig::new(
+                self.obs_size + self.n_agent_ids,
+                self.hidden.clone(),
+                self.bits,
+            )
+            .init(device),
+            n_agent_ids: self.n_agent_ids,
+        }
+    }
+}
+
+/// Observation → message logits x (one per bit), fed to a [`crate::Discretizer`].
+/// It does not see incoming messages.
+#[derive(Module, Debug)]
+pub struct CNet {
+    pub(crate) mlp: Mlp,
+    n_agent_ids: usize,
+}
+
+impl CNet {
+    /// # Shapes
+    /// - `obs`: `[batch, obs_size (+ n_agent_ids if the caller appended the index)]`
+    /// - output: `[batch, bits]`
+    pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
+        self.mlp.forward(obs)
+    }
+
+    /// The logits of agent `index` of a parameter-sharing group (the index is appended as a
+    /// one-hot when the network was configured with `n_agent_ids > 0`).
+    pub fn forward_for_agent(&self, obs: Tensor<2>, index: usize) -> Tensor<2> {
+        if self.n_agent_ids > 0 {
+            self.forward(with_agent_index(obs, index, self.n_agent_ids))
+        } else {
+            self.forward(obs)
+        }
+    }
+}
