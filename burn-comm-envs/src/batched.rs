@@ -88,13 +88,18 @@ impl<E: Environment> VecEnv<E> {
         &self.envs
     }
 
+    /// Re-seeds every episode's RNG from `seed` without starting an episode.
+    pub fn seed(&mut self, seed: u64) {
+        for (e, rng) in self.rngs.iter_mut().enumerate() {
+            *rng = EnvRng::new(episode_seed(seed, e));
+        }
+    }
+
     /// Starts a new episode in every slot (`Some(seed)` re-seeds all RNGs) and returns the
     /// `[E, N, W]` observations.
     pub fn reset(&mut self, seed: Option<u64>) -> &[f32] {
         if let Some(seed) = seed {
-            for (e, rng) in self.rngs.iter_mut().enumerate() {
-                *rng = EnvRng::new(episode_seed(seed, e));
-            }
+            self.seed(seed);
         }
         for (env, rng) in self.envs.iter_mut().zip(&mut self.rngs) {
             env.reset(rng);
