@@ -1,6 +1,7 @@
 //! Quick DIAL run on a matrix game, printing the evaluation curve:
 //! `cargo run --release -p burn-comm-train --example dial_matrix -- simple st-dru 2000 0`
-//! (game: simple | complex | error-correction; method; iterations; seed).
+//! (game: simple | complex | error-correction; method; iterations; seed; optional `shared`:
+//! one corrupted copy for all receivers instead of one per receiver).
 
 use burn_comm::{BitFlipChannelConfig, DiscretizerConfig, Method};
 use burn_comm_envs::matrix::MatrixConfig;
@@ -22,10 +23,11 @@ fn main() {
     let (env, channel) = match game {
         "simple" => (MatrixConfig::simple(), None),
         "complex" => (MatrixConfig::complex(), None),
-        "error-correction" => (
-            MatrixConfig::error_correction(),
-            Some(BitFlipChannelConfig::new()),
-        ),
+        "error-correction" => {
+            let shared = args.get(4).is_some_and(|a| a == "shared");
+            let channel = BitFlipChannelConfig::new().with_per_receiver(!shared);
+            (MatrixConfig::error_correction(), Some(channel))
+        }
         other => {
             eprintln!("error: unknown game `{other}` (simple, complex, error-correction)");
             std::process::exit(2)

@@ -133,3 +133,31 @@ on_each_backend!(
 fn more_flips_than_bits_is_refused_flex() {
     more_flips_than_bits_is_refused(Device::flex());
 }
+
+fn corrupts_three_dimensional_messages_too(device: Device) {
+    let _rng = rng_lock();
+    device.seed(9);
+    // [episodes, links, bits], as the trainer delivers per-link copies.
+    let m = Tensor::<3>::random(
+        [2000, 9, 3],
+        burn::tensor::Distribution::Bernoulli(0.5),
+        TensorCreationOptions::new(device.clone()),
+    );
+    let channel = BitFlipChannelConfig::new().init();
+    let out = channel.forward(m.clone());
+    let flips: Vec<usize> = values((m - out).abs().reshape([2000 * 9, 3]))
+        .chunks(3)
+        .map(|row| row.iter().filter(|v| **v > 0.5).count())
+        .collect();
+    let frac = flips.iter().filter(|&&f| f == 1).count() as f64 / flips.len() as f64;
+    assert!(flips.iter().all(|&f| f <= 1));
+    assert!(
+        (frac - 0.5).abs() < 4.0 * (0.25 / flips.len() as f64).sqrt(),
+        "corrupted fraction {frac}"
+    );
+}
+
+mod three_d {
+    use super::*;
+    on_each_backend!(corrupts_three_dimensional_messages_too);
+}
