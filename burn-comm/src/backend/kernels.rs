@@ -165,8 +165,8 @@ pub(crate) fn relaxed_backward_into<T: Real>(s: &[T], grad: &[T], temperature: f
     s.iter()
         .zip(grad)
         .map(|(&s, &g)| {
-            // s − s² instead of s(1 − s): one multiply fewer, same rounding class.
-            let d = s.add(s.mul(s).mul(T::from_f32(-1.0)));
+            // s(1 − s), the formula of Burn's `sigmoid_backward`.
+            let d = s.mul(T::ONE.add(s.mul(T::from_f32(-1.0))));
             g.mul(d).mul(inv_t)
         })
         .collect()

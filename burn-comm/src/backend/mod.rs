@@ -2,7 +2,7 @@
 //!
 //! [`DiscretizeBackend`] declares the units' primitive operations. Its default bodies compose
 //! Burn's primitive ops, so any listed backend works; Flex and NdArray override them with
-//! single-pass kernels on the raw buffers (see `kernels.rs`), and `Autodiff<B>` implements
+//! single-pass kernels on the raw buffers (see `cpu.rs` and `kernels.rs`), and `Autodiff<B>` implements
 //! the custom backward of each unit as one autodiff node (see `autodiff.rs`).
 //!
 //! The five units of the paper reduce to three differentiable operations and two constant ones:
@@ -21,6 +21,8 @@
 //! is zero almost everywhere. The noise never receives a gradient.
 
 mod autodiff;
+#[cfg(any(feature = "flex", feature = "ndarray"))]
+mod cpu;
 #[cfg(feature = "wgpu")]
 mod cube;
 mod extension;

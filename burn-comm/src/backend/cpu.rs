@@ -1,0 +1,170 @@
+//! The units on the CPU backends (Flex, NdArray): the kernels of `kernels.rs` and `noise.rs`
+//! run on the backends' raw buffers. A backend only says how to view its buffers and wrap a
+//! `Vec` ([`CpuBuffers`]); [`impl_discretize_on_cpu!`] implements the extension on it.
+
+use std::borrow::Cow;
+
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Backend, TensorMetadata};
+use burn::tensor::{Distribution, Element, FloatDType, Shape};
+
+use super::kernels::{self, Real, by_dtype, widen};
+use super::{composite, noise};
+
+/// A CPU backend whose float buffers the kernels read directly.
+pub(crate) trait CpuBuffers: Backend {
+    /// The f32 elements of `t` in logical order (borrowed where the layout allows).
+    fn f32s(t: &FloatTensor<Self>) -> Cow<'_, [f32]>;
+    /// The f64 elements of `t` in logical order.
+    fn f64s(t: &FloatTensor<Self>) -> Cow<'_, [f64]>;
+    /// A tensor of the shape of `like` holding `v`.
+    fn from_vec<T: Element>(v: Vec<T>, like: &FloatTensor<Self>) -> FloatTensor<Self>;
+}
+
+/// The kernels' element types, viewed in a backend's buffers.
+pub(crate) trait CpuElem: Real + Element {
+    fn view<B: CpuBuffers>(t: &FloatTensor<B>) -> Cow<'_, [Self]>;
+}
+
+impl CpuElem for f32 {
+    fn view<B: CpuBuffers>(t: &FloatTensor<B>) -> Cow<'_, [Self]> {
+        B::f32s(t)
+    }
+}
+
+impl CpuElem for f64 {
+    fn view<B: CpuBuffers>(t: &FloatTensor<B>) -> Cow<'_, [Self]> {
+        B::f64s(t)
+    }
+}
+
+/// A 64-bit seed drawn from the backend's device RNG (so that `device.seed(..)` governs the noise).
+fn device_seed<B: CpuBuffers>(like: &FloatTensor<B>) -> u64 {
+    let u = B::float_random(
+        Shape::new([4]),
+        Distribution::Default,
+        &like.device(),
+        FloatDType::F32,
+    );
+    noise::seed_from_uniforms(&B::f32s(&u))
+}
+
+pub(crate) fn gaussian_noise<B: CpuBuffers>(like: FloatTensor<B>, std: f32) -> FloatTensor<B> {
+    if std == 0.0 {
+        return composite::gaussian_noise::<B>(like, std);
+    }
+    let draws = || noise::gaussian(like.shape().num_elements(), std, device_seed::<B>(&like));
+    by_dtype!(like, T => B::from_vec(widen::<T>(draws()), &like),
+        _ => composite::gaussian_noise::<B>(like, std))
+}
+
+pub(crate) fn logistic_noise<B: CpuBuffers>(like: FloatTensor<B>) -> FloatTensor<B> {
+    let draws = || noise::logistic(like.shape().num_elements(), device_seed::<B>(&like));
+    by_dtype!(like, T => B::from_vec(widen::<T>(draws()), &like),
+        _ => composite::logistic_noise::<B>(like))
+}
+
+pub(crate) fn heaviside<B: CpuBuffers>(x: FloatTensor<B>) -> FloatTensor<B> {
+    by_dtype!(x, T => B::from_vec(kernels::heaviside_into(&T::view::<B>(&x)), &x),
+        _ => composite::heaviside::<B>(x))
+}
+
+pub(crate) fn heaviside_shifted<B: CpuBuffers>(
+    x: FloatTensor<B>,
+    noise: FloatTensor<B>,
+) -> FloatTensor<B> {
+    by_dtype!(x, T => B::from_vec(
+            kernels::heaviside_shifted_into(&T::view::<B>(&x), &T::view::<B>(&noise)), &x),
+        _ => composite::heaviside_shifted::<B>(x, noise))
+}
+
+pub(crate) fn relaxed<B: CpuBuffers>(
+    x: FloatTensor<B>,
+    noise: FloatTensor<B>,
+    temperature: f32,
+) -> FloatTensor<B> {
+    by_dtype!(x, T => B::from_vec(
+            kernels::relaxed_into(&T::view::<B>(&x), &T::view::<B>(&noise), temperature), &x),
+        _ => composite::relaxed::<B>(x, noise, temperature))
+}
+
+pub(crate) fn relaxed_backward<B: CpuBuffers>(
+    output: FloatTensor<B>,
+    grad: FloatTensor<B>,
+    temperature: f32,
+) -> FloatTensor<B> {
+    by_dtype!(output, T => B::from_vec(
+            kernels::relaxed_backward_into(&T::view::<B>(&output), &T::view::<B>(&grad), temperature),
+            &output),
+        _ => composite::relaxed_backward::<B>(output, grad, temperature))
+}
+
+pub(crate) fn straight_through_forward<B: CpuBuffers>(
+    x: FloatTensor<B>,
+    noise: FloatTensor<B>,
+    temperature: f32,
+) -> (FloatTensor<B>, FloatTensor<B>) {
+    by_dtype!(x, T => {
+            let (out, d) = kernels::straight_through_into(
+                &T::view::<B>(&x), &T::view::<B>(&noise), temperature);
+            (B::from_vec(out, &x), B::from_vec(d, &x))
+        },
+        _ => composite::straight_through_forward::<B>(x, noise, temperature))
+}
+
+/// Implements [`DiscretizeBackend`](super::DiscretizeBackend) on a [`CpuBuffers`] backend with
+/// the single-pass kernels (`ste` and `straight_through` keep their default bodies, which call
+/// these ops; the custom backward lives on `Autodiff<B>`).
+macro_rules! impl_discretize_on_cpu {
+    ($backend:ty) => {
+        impl $crate::backend::DiscretizeBackend for $backend {
+            fn gaussian_noise(
+                like: ::burn::backend::tensor::FloatTensor<Self>,
+                std: f32,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::gaussian_noise::<Self>(like, std)
+            }
+            fn logistic_noise(
+                like: ::burn::backend::tensor::FloatTensor<Self>,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::logistic_noise::<Self>(like)
+            }
+            fn heaviside(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::heaviside::<Self>(x)
+            }
+            fn heaviside_shifted(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+                noise: ::burn::backend::tensor::FloatTensor<Self>,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::heaviside_shifted::<Self>(x, noise)
+            }
+            fn relaxed(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+                noise: ::burn::backend::tensor::FloatTensor<Self>,
+                temperature: f32,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::relaxed::<Self>(x, noise, temperature)
+            }
+            fn relaxed_backward(
+                output: ::burn::backend::tensor::FloatTensor<Self>,
+                grad: ::burn::backend::tensor::FloatTensor<Self>,
+                temperature: f32,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::relaxed_backward::<Self>(output, grad, temperature)
+            }
+            fn straight_through_forward(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+                noise: ::burn::backend::tensor::FloatTensor<Self>,
+                temperature: f32,
+            ) -> (
+                ::burn::backend::tensor::FloatTensor<Self>,
+                ::burn::backend::tensor::FloatTensor<Self>,
+            ) {
+                $crate::backend::cpu::straight_through_forward::<Self>(x, noise, temperature)
+            }
+        }
+    };
+}
+pub(crate) use impl_discretize_on_cpu;
