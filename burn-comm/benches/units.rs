@@ -115,7 +115,9 @@ fn bench_backend(name: &str, device: Device, opts: &Opts, floor_1m: f64) {
                 })
             };
             let fmt = |s: f64| {
-                if s < 1e-3 {
+                if s.is_nan() {
+                    "—".to_string() // not measured (--ext-only)
+                } else if s < 1e-3 {
                     format!("{:.1} µs", s * 1e6)
                 } else {
                     format!("{:.2} ms", s * 1e3)
@@ -129,12 +131,16 @@ fn bench_backend(name: &str, device: Device, opts: &Opts, floor_1m: f64) {
             });
         }
         println!(
-            "| {method} | {} | {} | {} | {} | {:.1}× | {:.1}× | {:.2} ms |",
+            "| {method} | {} | {} | {} | {} | {} | {:.1}× | {:.2} ms |",
             cells[0],
             cells[1],
             cells[2],
             cells[3],
-            at_1m.1 / at_1m.0,
+            if opts.ext_only {
+                "—".to_string()
+            } else {
+                format!("{:.1}×", at_1m.1 / at_1m.0)
+            },
             at_1m.0 / floor_1m,
             sampling * 1e3
         );
