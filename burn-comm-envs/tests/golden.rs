@@ -1,12 +1,12 @@
 //! Replays the golden traces recorded from mpe2 1.1.1 (`tools/mpe_golden.py`): positions,
 //! velocities, physical observations and rewards must match within 1e-9.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use burn_comm_envs::trace::{max_deviation, replay};
 
 fn traces(scenario: &str) -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+    let dir = manifest_dir()
         .join("tests/golden")
         .join(scenario);
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -84,4 +84,12 @@ fn bad_traces_give_errors_that_name_the_problem() {
         replay(&short).unwrap_err().to_string(),
         "step 3: expected 2 actions, got 1"
     );
+}
+
+/// The crate's directory: cargo's run-time value first, so that a test binary reused from a
+/// target directory built at another checkout path still finds this checkout's files.
+fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }

@@ -1,12 +1,12 @@
 //! `burn-comm-replay` as a user runs it.
 
-use std::path::Path;
+use std::path::PathBuf;
 use std::process::Command;
 
 use burn_comm_envs::trace::{max_deviation, replay};
 
 fn golden(scenario: &str, seed: u64) -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+    let p = manifest_dir()
         .join("tests/golden")
         .join(scenario)
         .join(format!("seed_{seed}.json"));
@@ -74,4 +74,12 @@ fn missing_arguments_exit_2_with_usage() {
     assert!(
         String::from_utf8_lossy(&run.stderr).contains("usage: burn-comm-replay INPUT --out OUTDIR")
     );
+}
+
+/// The crate's directory: cargo's run-time value first, so that a test binary reused from a
+/// target directory built at another checkout path still finds this checkout's files.
+fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }

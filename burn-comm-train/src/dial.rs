@@ -1,302 +1,512 @@
-//! DIAL — Differentiable Inter-Agent Learning (Foerster et al., 2016) with deep Q-learning, on
-//! the matrix communication games of the paper (simple, complex, error correction).
+//! DIAL — Differentiable Inter-Agent Learning (Foerster et al., 2016) with deep Q-learning.
 //!
-//! One iteration plays a batch of E one-step episodes: every agent's C-Net turns its one-hot
-//! number into message logits; the discretization unit (training mode) makes the message; the
-//! message of every other agent (through the bit-flip channel where there is one) reaches each
-//! agent's A-Net in the same round; the A-Net gives Q(Same), Q(Different); actions are ε-greedy.
-//! Episodes have one step, so the Q target is the team reward r (the paper's Eq. dqn_loss with
-//! no bootstrap term, hence no target network), and the loss is mean (Q(o, m, a) − r)² over
-//! episodes and agents. Its gradient flows from every receiver's A-Net back through the channel
-//! and the unit into the senders' C-Net — this is DIAL. All agents share one C-Net and one
-//! A-Net, as in the paper (and the PyTorch reference in `shared/bench`). Evaluation plays
-//! fresh episodes from a separate RNG stream, greedily, with the unit in evaluation mode.
+//! One training iteration plays a batch of E parallel episodes of T steps (T = 1 in the matrix
+//! games, 25 in MPE) and takes one optimizer step on their loss:
+//!
+//! - every sender's C-Net turns its observation into message logits; the discretization unit
+//!   (training mode) makes the message; the bit-flip channel corrupts it where the experiment
+//!   has one; each receiver's A-Net reads the messages of its senders — in the same round in
+//!   the matrix game, at the next step in MPE (zeros at t = 0) — and gives one Q-value per
+//!   action; actions are ε-greedy;
+//! - the loss is the paper's Eq. dqn_loss, mean over steps, episodes and acting agents of
+//!   (y_t − Q(o_t, m_t, u_t; θ))², with y_t = r_t + γ max_u Q(o_{t+1}, m_{t+1}, u; θ⁻) and
+//!   y_{T−1} = r_{T−1}; the target network θ⁻ plays along on the same observations with its own
+//!   messages and follows θ by the soft update θ⁻ ← τθ + (1 − τ)θ⁻ after every iteration (Eq.
+//!   target_network_update). One-step episodes have y = r, so they need no target network;
+//! - the loss is back-propagated through the whole episode (no replay, as in the original
+//!   DIAL): from every receiver's A-Net through the channel and the unit into the senders'
+//!   C-Nets. This is what makes it DIAL.
+//!
+//! Agents with the same role share their networks (matrix: all agents; speaker listener: none),
+//! as in the paper; a role is (observation size, message bits, actions, incoming messages).
+//! Evaluation plays fresh episodes greedily with the unit in evaluation mode.
+//!
+//! Seeding: every random draw of iteration i (unit noise and channel flips from the device RNG,
+//! episodes, exploration) comes from streams derived from (seed, i), and every evaluation's
+//! from (seed, i) on other streams. A run is therefore fixed by its seed, and a checkpoint needs
+//! no RNG state beyond the iteration count: resuming replays exactly what an uninterrupted run
+//! does.
 
-use burn::config::Config;
-use burn::module::Module;
+use std::collections::HashMap;
+use std::path::Path;
+
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::{
-    ANet, ANetConfig, BitFlipChannel, BitFlipChannelConfig, CNet, CNetConfig, ConfigError,
-    Discretizer, DiscretizerConfig, Mode, comm_amplitude,
+    ANet, ANetConfig, BitFlipChannel, CNet, CNetConfig, Discretizer, Mode, comm_amplitude,
 };
-use burn_comm_envs::matrix::{MatrixConfig, MatrixGame};
-use burn_comm_envs::{EnvError, EnvRng, VecEnv};
-use thiserror::Error;
+use burn_comm_envs::{Delivery, EnvRng, splitmix64};
 
-/// A configuration value out of range; the message names it.
-#[derive(Debug, Error)]
-pub enum DialError {
-    /// The environment's configuration.
-    #[error(transparent)]
-    Env(#[from] EnvError),
-    /// The unit's or the channel's configuration.
-    #[error(transparent)]
-    Comm(#[from] ConfigError),
-    /// A trainer value.
-    #[error("{field} must be {expected}, got {value}")]
-    Value {
-        /// The field.
-        field: &'static str,
-        /// What was expected.
-        expected: &'static str,
-        /// What came in.
-        value: String,
-    },
+pub use crate::config::DialConfig;
+use crate::config::{OptimizerKind, RunConfig};
+use crate::env::TrainEnv;
+use crate::error::{TrainError, io_err};
+
+/// The networks of one role.
+#[derive(Module, Debug)]
+pub struct RoleNets {
+    /// Observation → message logits (senders only).
+    pub cnet: Option<CNet>,
+    /// Observation + received messages → one Q-value per action (actors only).
+    pub anet: Option<ANet>,
 }
 
-/// Every hyperparameter of a DIAL run on a matrix game; the defaults are the issue's, the same
-/// for every discretization method.
-#[derive(Config, Debug)]
-pub struct DialConfig {
-    /// The matrix game (N, M, message bits).
-    pub env: MatrixConfig,
-    /// The discretization unit (method, σ_G, τ).
-    pub discretizer: DiscretizerConfig,
-    /// The bit-flip channel between senders and receivers (error correction), if any.
-    #[config(default = "None")]
-    pub channel: Option<BitFlipChannelConfig>,
-    /// E, episodes per training iteration.
-    #[config(default = 64)]
-    pub episodes_per_iteration: usize,
-    /// Adam's learning rate.
-    #[config(default = 1e-3)]
-    pub learning_rate: f64,
-    /// ε of the ε-greedy exploration.
-    #[config(default = 0.05)]
-    pub epsilon: f64,
-    /// Hidden layers of the C-Net.
-    #[config(default = "vec![64]")]
-    pub cnet_hidden: Vec<usize>,
-    /// Hidden layers of the A-Net.
-    #[config(default = "vec![128, 128]")]
-    pub anet_hidden: Vec<usize>,
-    /// Gradient-norm clipping (0: off).
-    #[config(default = 0.0)]
-    pub grad_clip_norm: f64,
-    /// Episodes per evaluation.
-    #[config(default = 100)]
-    pub eval_episodes: usize,
-    /// The run's seed (parameters, noise, episodes, exploration).
-    #[config(default = 0)]
-    pub seed: u64,
-}
-
-impl DialConfig {
-    /// Checks every value.
-    pub fn validate(&self) -> Result<(), DialError> {
-        self.env.validate()?;
-        self.discretizer.validate()?;
-        if let Some(c) = &self.channel {
-            c.validate_for_bits(self.env.bits)?;
-        }
-        let bad = |field, expected, value: String| {
-            Err(DialError::Value {
-                field,
-                expected,
-                value,
-            })
-        };
-        if self.episodes_per_iteration == 0 {
-            return bad("episodes_per_iteration", "at least 1", "0".into());
-        }
-        if self.eval_episodes == 0 {
-            return bad("eval_episodes", "at least 1", "0".into());
-        }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return bad(
-                "learning_rate",
-                "a finite number > 0",
-                self.learning_rate.to_string(),
-            );
-        }
-        if !(0.0..=1.0).contains(&self.epsilon) {
-            return bad("epsilon", "in [0, 1]", self.epsilon.to_string());
-        }
-        if !(self.grad_clip_norm.is_finite() && self.grad_clip_norm >= 0.0) {
-            return bad(
-                "grad_clip_norm",
-                "a finite number ≥ 0",
-                self.grad_clip_norm.to_string(),
-            );
-        }
-        Ok(())
-    }
-}
-
-/// The shared networks of all agents.
+/// Every role's networks and the unit.
 #[derive(Module, Debug)]
 pub struct DialAgents {
-    /// Observation → message logits.
-    pub cnet: CNet,
-    /// Observation + received messages → Q(Same), Q(Different).
-    pub anet: ANet,
+    /// One entry per role, in the order of [`Dial::roles`].
+    pub roles: Vec<RoleNets>,
     /// The discretization unit.
     pub disc: Discretizer,
+}
+
+/// Agents that share networks.
+#[derive(Clone, Debug)]
+pub struct Role {
+    /// The agents, in order.
+    pub members: Vec<usize>,
+    /// Physical observation size.
+    pub obs_size: usize,
+    /// One-hot agent-index columns appended to the observation (0 or `members.len()`).
+    pub index_cols: usize,
+    /// Message bits sent per step (0: not a sender).
+    pub bits: usize,
+    /// Actions (1: does not act).
+    pub n_actions: usize,
+    /// Messages each member reads per step.
+    pub n_in: usize,
+}
+
+impl Role {
+    fn sends(&self) -> bool {
+        self.bits > 0
+    }
+
+    fn acts(&self) -> bool {
+        self.n_actions > 1
+    }
 }
 
 /// What one training iteration did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IterationStats {
-    /// The TD (here: regression-to-reward) loss.
+    /// The TD loss.
     pub loss: f32,
-    /// Mean team reward of the batch (ε-greedy, training-mode units).
-    pub team_reward: f32,
+    /// Mean team return of the batch (ε-greedy, training-mode unit).
+    pub team_return: f32,
     /// Mean |x| of the units' inputs, the paper's communication amplitude.
     pub comm_amplitude: f32,
 }
 
-/// One batch of played episodes.
-struct Played {
-    q: Tensor<2>,
-    logits: Tensor<2>,
-    actions: Vec<usize>,
-    rewards: Vec<f32>,
+/// What an evaluation measured (greedy, units in evaluation mode).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalResult {
+    /// Mean over episodes of the team return: the mean over agents of their returns (with a
+    /// shared reward, as in all DIAL experiments, the team reward counted once).
+    pub team_mean: f32,
+    /// Standard deviation over episodes of the team return.
+    pub team_std: f32,
+    /// Mean over episodes of the sum over agents of their returns.
+    pub sum_mean: f32,
+    /// Each agent's mean return.
+    pub per_agent: Vec<f32>,
+    /// Communication amplitude of the units' inputs.
+    pub comm_amplitude: f32,
 }
 
-/// The agents' networks with what connects them: the channel and who hears whom.
-struct Team {
-    agents: DialAgents,
+/// One played batch: per-step tensors kept for the loss.
+struct Played {
+    /// Per step: Q(o_t, m_t, u_t) of every acting row, `[R, 1]`.
+    q_taken: Vec<Tensor<2>>,
+    /// Per step: max_u Q⁻ of every acting row, `[R, 1]` (with a target network).
+    target_max: Vec<Tensor<2>>,
+    /// Per step: the reward of every acting row.
+    rewards: Vec<Vec<f32>>,
+    /// `[E, N]` returns.
+    returns: Vec<f32>,
+    /// Per step: the unit inputs of every sending row.
+    logits: Vec<Tensor<2>>,
+}
+
+/// Stream purposes (mixed into the per-iteration seeds).
+const TRAIN_DEVICE: u64 = 1;
+const TRAIN_EPISODES: u64 = 2;
+const TRAIN_EXPLORE: u64 = 3;
+const EVAL_DEVICE: u64 = 4;
+const EVAL_EPISODES: u64 = 5;
+
+/// The seed of stream `purpose` at `iteration` of a run seeded with `seed`.
+fn stream(seed: u64, purpose: u64, iteration: usize) -> u64 {
+    let mut s = seed
+        .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        .wrapping_add(purpose.wrapping_mul(0xd1b5_4a32_d192_ed03))
+        ^ (iteration as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    splitmix64(&mut s)
+}
+
+/// The fixed wiring: roles, who hears whom, the channel, the device.
+struct Wiring {
+    roles: Vec<Role>,
+    /// Per role: for each member, the sender slots it reads (member-major), as an index tensor.
+    inbox: Vec<Option<Tensor<1, Int>>>,
+    n_slots: usize,
+    bits: usize,
+    delivery: Delivery,
     channel: Option<BitFlipChannel>,
-    /// For each receiver in order, the other agents (receiver-major, ascending).
-    senders: Tensor<1, Int>,
+    n_agents: usize,
+    episode_length: usize,
     device: Device,
 }
 
-impl Team {
-    /// Plays one batch of episodes from `env` with the unit in `mode` and ε-greedy actions.
-    fn play(
-        &self,
-        env: &mut VecEnv<MatrixGame>,
-        mode: Mode,
-        epsilon: f64,
-        rng: &mut EnvRng,
-    ) -> Played {
-        let (agents, channel, device) = (&self.agents, self.channel.as_ref(), &self.device);
+impl Wiring {
+    fn new(config: &RunConfig, env: &TrainEnv, device: &Device) -> Result<Self, TrainError> {
         let spec = env.spec();
-        let (e, n, m, bits) = (
-            env.n_episodes(),
-            spec.n_agents(),
-            spec.obs_sizes[0],
-            spec.comm.bits[0],
-        );
-        let obs = env.reset(None);
-        let obs = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [e * n, m]), device);
-        let logits = agents.cnet.forward(obs.clone());
-        let mut messages = agents
-            .disc
-            .forward(logits.clone(), mode)
-            .reshape([e, n, bits]);
-        let shared_channel = channel.filter(|c| !c.per_receiver());
-        if let Some(c) = shared_channel {
-            messages = c.forward(messages);
+        let n = spec.n_agents();
+        let comm = &spec.comm;
+        let key = |a: usize| {
+            (
+                spec.obs_sizes[a],
+                comm.bits[a],
+                spec.action_counts[a],
+                comm.senders_of(a).len(),
+            )
+        };
+        let mut roles: Vec<Role> = Vec::new();
+        for a in 0..n {
+            let (obs_size, bits, n_actions, n_in) = key(a);
+            match roles.iter_mut().find(|r| key(r.members[0]) == key(a)) {
+                Some(r) => r.members.push(a),
+                None => roles.push(Role {
+                    members: vec![a],
+                    obs_size,
+                    index_cols: 0,
+                    bits,
+                    n_actions,
+                    n_in,
+                }),
+            }
         }
-        // Receiver r reads the messages of every other agent, in ascending order.
-        let mut received = messages.select(1, self.senders.clone());
-        if let Some(c) = channel.filter(|c| c.per_receiver()) {
-            received = c.forward(received);
+        if config.dial.agent_index {
+            for r in roles.iter_mut().filter(|r| r.members.len() > 1) {
+                r.index_cols = r.members.len();
+            }
         }
-        let received = received.reshape([e * n, (n - 1) * bits]);
-        let q = agents.anet.forward(obs, received);
-        let q_host = q
-            .clone()
-            .detach()
-            .into_data()
-            .try_into_vec_as::<f32>()
-            .expect("f32 Q-values");
-        let actions: Vec<usize> = q_host
-            .chunks(2)
-            .map(|qa| {
-                if epsilon > 0.0 && rng.bernoulli(epsilon) {
-                    rng.below(2)
-                } else {
-                    usize::from(qa[1] > qa[0])
+        let bits = config.bits();
+        if comm.bits.iter().any(|&b| b != 0 && b != bits) {
+            return Err(TrainError::Unsupported(format!(
+                "DIAL here needs equal message sizes for all senders, got {:?}",
+                comm.bits
+            )));
+        }
+        // Sender slots: senders in role order, members in order.
+        let mut slot_of = vec![usize::MAX; n];
+        let mut n_slots = 0;
+        for r in roles.iter().filter(|r| r.sends()) {
+            for &a in &r.members {
+                slot_of[a] = n_slots;
+                n_slots += 1;
+            }
+        }
+        let inbox = roles
+            .iter()
+            .map(|r| {
+                (r.acts() && r.n_in > 0).then(|| {
+                    let idx: Vec<i64> = r
+                        .members
+                        .iter()
+                        .flat_map(|&a| comm.senders_of(a))
+                        .map(|s| slot_of[s] as i64)
+                        .collect();
+                    let len = idx.len();
+                    Tensor::from_data(TensorData::new(idx, [len]), device)
+                })
+            })
+            .collect();
+        Ok(Self {
+            roles,
+            inbox,
+            n_slots,
+            bits,
+            delivery: comm.delivery,
+            channel: config.channel_config().map(|c| c.try_init()).transpose()?,
+            n_agents: n,
+            episode_length: spec.episode_length,
+            device: device.clone(),
+        })
+    }
+
+    fn init_agents(&self, config: &RunConfig) -> Result<DialAgents, TrainError> {
+        let d = &config.dial;
+        let roles = self
+            .roles
+            .iter()
+            .map(|r| {
+                let input = r.obs_size + r.index_cols;
+                RoleNets {
+                    cnet: r.sends().then(|| {
+                        CNetConfig::new(input, r.bits)
+                            .with_hidden(d.cnet_hidden.clone())
+                            .init(&self.device)
+                    }),
+                    anet: r.acts().then(|| {
+                        ANetConfig::new(input, r.n_in * self.bits, r.n_actions)
+                            .with_hidden(d.anet_hidden.clone())
+                            .init(&self.device)
+                    }),
                 }
             })
             .collect();
-        let rewards = env.step(&actions).rewards.to_vec();
-        Played {
-            q,
-            logits,
-            actions,
-            rewards,
+        Ok(DialAgents {
+            roles,
+            disc: config.discretizer().try_init()?,
+        })
+    }
+
+    /// The `[E·k, obs + index]` input rows of role `r` (episode-major) from `[E, N, W]`.
+    fn role_obs(&self, r: &Role, obs: &[f32], e: usize, width: usize) -> Tensor<2> {
+        let k = r.members.len();
+        let cols = r.obs_size + r.index_cols;
+        let mut rows = Vec::with_capacity(e * k * cols);
+        for ep in 0..e {
+            for (j, &a) in r.members.iter().enumerate() {
+                let start = (ep * self.n_agents + a) * width;
+                rows.extend_from_slice(&obs[start..start + r.obs_size]);
+                rows.extend((0..r.index_cols).map(|i| if i == j { 1.0 } else { 0.0 }));
+            }
         }
+        Tensor::from_data(TensorData::new(rows, [e * k, cols]), &self.device)
+    }
+
+    /// Plays one batch. With `target`, also evaluates the target network's max Q along.
+    fn play(
+        &self,
+        nets: &DialAgents,
+        target: Option<&DialAgents>,
+        env: &mut TrainEnv,
+        env_seed: u64,
+        mode: Mode,
+        mut explore: Option<(f64, &mut EnvRng)>,
+    ) -> Played {
+        let (e, n, width) = (env.n_episodes(), self.n_agents, env.obs_width());
+        let mut obs = env.reset(env_seed).to_vec();
+        let zeros = || Tensor::<3>::zeros([e, self.n_slots.max(1), self.bits], &self.device);
+        // Messages in flight (sent at t − 1), for next-step delivery.
+        let (mut inflight, mut inflight_target) = (zeros(), zeros());
+        let mut played = Played {
+            q_taken: Vec::new(),
+            target_max: Vec::new(),
+            rewards: Vec::new(),
+            returns: vec![0.0; e * n],
+            logits: Vec::new(),
+        };
+        for _t in 0..self.episode_length {
+            let inputs: Vec<Tensor<2>> = self
+                .roles
+                .iter()
+                .map(|r| self.role_obs(r, &obs, e, width))
+                .collect();
+            let (sent, logits) = self.send(nets, &inputs, mode);
+            played.logits.extend(logits);
+            let heard = match self.delivery {
+                Delivery::SameRound => sent.clone(),
+                Delivery::NextStep => std::mem::replace(&mut inflight, sent),
+            };
+            let q = self.act(nets, &inputs, &heard);
+            if let Some(tn) = target {
+                let (sent_t, _) = self.send(tn, &inputs, mode);
+                let heard_t = match self.delivery {
+                    Delivery::SameRound => sent_t,
+                    Delivery::NextStep => std::mem::replace(&mut inflight_target, sent_t),
+                };
+                let q_t = self.act(tn, &inputs, &heard_t);
+                let maxes: Vec<Tensor<2>> =
+                    q_t.into_iter().flatten().map(|q| q.max_dim(1)).collect();
+                if !maxes.is_empty() {
+                    played.target_max.push(Tensor::cat(maxes, 0).detach());
+                }
+            }
+            // ε-greedy actions: the one host read per step.
+            let mut actions = vec![0usize; e * n];
+            let mut taken = Vec::new();
+            for (r, q) in self.roles.iter().zip(&q) {
+                let Some(q) = q else { continue };
+                let values = q
+                    .clone()
+                    .detach()
+                    .into_data()
+                    .try_into_vec_as::<f32>()
+                    .expect("f32 Q-values");
+                let k = r.members.len();
+                let mut idx = Vec::with_capacity(e * k);
+                for (row, qa) in values.chunks(r.n_actions).enumerate() {
+                    let random = match explore.as_mut() {
+                        Some((eps, rng)) if *eps > 0.0 => {
+                            rng.bernoulli(*eps).then(|| rng.below(r.n_actions))
+                        }
+                        _ => None,
+                    };
+                    let a = random.unwrap_or_else(|| argmax(qa));
+                    actions[(row / k) * n + r.members[row % k]] = a;
+                    idx.push(a as i64);
+                }
+                let idx =
+                    Tensor::<2, Int>::from_data(TensorData::new(idx, [e * k, 1]), &self.device);
+                taken.push(q.clone().gather(1, idx));
+            }
+            let step = env.step(&actions);
+            let mut rewards = Vec::new();
+            for r in self.roles.iter().filter(|r| r.acts()) {
+                for ep in 0..e {
+                    rewards.extend(r.members.iter().map(|&a| step.rewards[ep * n + a]));
+                }
+            }
+            for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
+                *ret += rew;
+            }
+            obs.copy_from_slice(step.observations);
+            if !taken.is_empty() {
+                played.q_taken.push(Tensor::cat(taken, 0));
+                played.rewards.push(rewards);
+            }
+        }
+        played
+    }
+
+    /// Every sender's message this step, `[E, slots, bits]`, and the units' inputs.
+    fn send(
+        &self,
+        nets: &DialAgents,
+        inputs: &[Tensor<2>],
+        mode: Mode,
+    ) -> (Tensor<3>, Vec<Tensor<2>>) {
+        let e = inputs[0].dims()[0] / self.roles[0].members.len();
+        let mut messages = Vec::new();
+        let mut logits = Vec::new();
+        for ((r, net), x) in self.roles.iter().zip(&nets.roles).zip(inputs) {
+            if let Some(cnet) = &net.cnet {
+                let l = cnet.forward(x.clone());
+                let m = nets.disc.forward(l.clone(), mode);
+                messages.push(m.reshape([e, r.members.len(), self.bits]));
+                logits.push(l);
+            }
+        }
+        let mut sent = if messages.is_empty() {
+            Tensor::zeros([e, 1, self.bits], &self.device)
+        } else {
+            Tensor::cat(messages, 1)
+        };
+        if let Some(c) = self.channel.as_ref().filter(|c| !c.per_receiver()) {
+            sent = c.forward(sent);
+        }
+        (sent, logits)
+    }
+
+    /// Every acting role's Q-values, `[E·k, actions]`, from what it heard.
+    fn act(
+        &self,
+        nets: &DialAgents,
+        inputs: &[Tensor<2>],
+        heard: &Tensor<3>,
+    ) -> Vec<Option<Tensor<2>>> {
+        self.roles
+            .iter()
+            .zip(&nets.roles)
+            .zip(inputs)
+            .zip(&self.inbox)
+            .map(|(((r, net), x), inbox)| {
+                let anet = net.anet.as_ref()?;
+                let rows = x.dims()[0];
+                let received = match inbox {
+                    Some(idx) => {
+                        let mut m = heard.clone().select(1, idx.clone());
+                        if let Some(c) = self.channel.as_ref().filter(|c| c.per_receiver()) {
+                            m = c.forward(m);
+                        }
+                        m.reshape([rows, r.n_in * self.bits])
+                    }
+                    None => Tensor::zeros([rows, 0], &self.device),
+                };
+                Some(anet.forward(x.clone(), received))
+            })
+            .collect()
     }
 }
 
-/// A DIAL run on a matrix game.
+fn argmax(values: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// A DIAL run: the networks, their target copy, the optimizer, the environments.
 pub struct Dial {
-    config: DialConfig,
-    team: Team,
+    config: RunConfig,
+    wiring: Wiring,
+    agents: DialAgents,
+    target: Option<DialAgents>,
     optim: ModuleOptimizer,
-    train_env: VecEnv<MatrixGame>,
-    eval_env: VecEnv<MatrixGame>,
-    explore_rng: EnvRng,
+    train_env: TrainEnv,
+    eval_env: TrainEnv,
     iteration: usize,
 }
 
 impl Dial {
     /// Builds the run on an autodiff `device` (e.g. `default_cpu_device().autodiff()`).
-    pub fn new(config: DialConfig, device: &Device) -> Result<Self, DialError> {
+    pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
         config.validate()?;
-        // ---- seeding: parameters and unit noise from the device RNG; episodes and exploration
-        // from the environments' own RNGs, each stream derived from the run's seed ----
+        let d = &config.dial;
+        // ---- seeding: parameters from the device RNG seeded with the run's seed; everything
+        // drawn while training or evaluating from streams of (seed, iteration), see `stream` ----
         device.seed(config.seed);
-        let train_seed = config.seed.wrapping_mul(2).wrapping_add(1);
-        let eval_seed = config.seed.wrapping_mul(2).wrapping_add(2);
-        let explore_rng = EnvRng::new(config.seed ^ 0x0e7a_1b5e_ed00_0000);
-
-        let env = &config.env;
-        let (n, m, bits) = (env.n_agents, env.n_values, env.bits);
-        let agents = DialAgents {
-            cnet: CNetConfig::new(m, bits)
-                .with_hidden(config.cnet_hidden.clone())
-                .init(device),
-            anet: ANetConfig::new(m, (n - 1) * bits, 2)
-                .with_hidden(config.anet_hidden.clone())
-                .init(device),
-            disc: config.discretizer.try_init()?,
+        let train_env = TrainEnv::new(&config.env, d.episodes_per_iteration)?;
+        let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;
+        let wiring = Wiring::new(&config, &train_env, device)?;
+        let agents = wiring.init_agents(&config)?;
+        // The target network starts as a copy. Not `no_grad()`: on a clone in Burn 0.22.1 that
+        // left the online network's loss untracked; the target's outputs are detached instead.
+        let target = (wiring.episode_length > 1).then(|| agents.clone());
+        let clip = (d.grad_clip_norm > 0.0)
+            .then_some(GradientClippingConfig::Norm(d.grad_clip_norm as f32));
+        let optim = match d.optimizer {
+            OptimizerKind::Adam => AdamConfig::new().with_grad_clipping(clip).init(),
+            OptimizerKind::Rmsprop => RmsPropConfig::new().with_grad_clipping(clip).init(),
         };
-        let mut adam = AdamConfig::new();
-        if config.grad_clip_norm > 0.0 {
-            adam = adam.with_grad_clipping(Some(GradientClippingConfig::Norm(
-                config.grad_clip_norm as f32,
-            )));
-        }
-        let channel = config.channel.as_ref().map(|c| c.try_init()).transpose()?;
-        let mut train_env = VecEnv::new(env.build()?, config.episodes_per_iteration)?;
-        train_env.seed(train_seed);
-        let mut eval_env = VecEnv::new(env.build()?, config.eval_episodes)?;
-        eval_env.seed(eval_seed);
-        let senders: Vec<i64> = (0..n)
-            .flat_map(|r| (0..n).filter(move |&s| s != r).map(|s| s as i64))
-            .collect();
-        let senders = Tensor::from_data(TensorData::new(senders, [n * (n - 1)]), device);
         Ok(Self {
-            optim: adam.init(),
             config,
-            team: Team {
-                agents,
-                channel,
-                senders,
-                device: device.clone(),
-            },
+            wiring,
+            agents,
+            target,
+            optim,
             train_env,
             eval_env,
-            explore_rng,
             iteration: 0,
         })
     }
 
     /// The configuration.
-    pub fn config(&self) -> &DialConfig {
+    pub fn config(&self) -> &RunConfig {
         &self.config
     }
 
     /// The networks.
     pub fn agents(&self) -> &DialAgents {
-        &self.team.agents
+        &self.agents
+    }
+
+    /// Who shares which networks.
+    pub fn roles(&self) -> &[Role] {
+        &self.wiring.roles
+    }
+
+    /// N, the agents of the environment.
+    pub fn n_agents(&self) -> usize {
+        self.wiring.n_agents
     }
 
     /// Training iterations done.
@@ -304,86 +514,351 @@ impl Dial {
         self.iteration
     }
 
-    /// One training iteration: a batch of ε-greedy episodes, the loss, one Adam step.
+    /// Environment steps per training iteration (E · T).
+    pub fn env_steps_per_iteration(&self) -> usize {
+        self.config.dial.episodes_per_iteration * self.wiring.episode_length
+    }
+
+    /// One training iteration: a batch of ε-greedy episodes, the loss, one optimizer step, the
+    /// target network's soft update.
     pub fn train_iteration(&mut self) -> IterationStats {
-        let played = self.team.play(
+        let (seed, it) = (self.config.seed, self.iteration);
+        let device = self.wiring.device.clone();
+        device.seed(stream(seed, TRAIN_DEVICE, it));
+        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        let played = self.wiring.play(
+            &self.agents,
+            self.target.as_ref(),
             &mut self.train_env,
+            stream(seed, TRAIN_EPISODES, it),
             Mode::Train,
-            self.config.epsilon,
-            &mut self.explore_rng,
+            Some((self.config.dial.epsilon, &mut rng)),
         );
-        let device = &self.team.device;
-        let rows = played.actions.len();
-        let actions: Vec<i64> = played.actions.iter().map(|&a| a as i64).collect();
-        let actions = Tensor::<2, Int>::from_data(TensorData::new(actions, [rows, 1]), device);
-        let target =
-            Tensor::<2>::from_data(TensorData::new(played.rewards.clone(), [rows, 1]), device);
-        let q_taken = played.q.gather(1, actions);
-        let loss = (q_taken - target).powi_scalar(2).mean();
+        let (loss, returns, logits) = self.loss(played);
         let loss_value = loss.clone().into_scalar::<f32>();
-        let grads = GradientsParams::from_grads(loss.backward(), &self.team.agents);
-        let agents = self.team.agents.clone();
-        self.team.agents = self.optim.step(self.config.learning_rate, agents, grads);
+        let grads = GradientsParams::from_grads(loss.backward(), &self.agents);
+        let agents = self.agents.clone();
+        self.agents = self
+            .optim
+            .step(self.config.dial.learning_rate, agents, grads);
+        if let Some(target) = self.target.take() {
+            self.target = Some(soft_update(
+                target,
+                &self.agents,
+                self.config.dial.target_update,
+            ));
+        }
         self.iteration += 1;
-        let n = self.train_env.spec().n_agents();
         IterationStats {
             loss: loss_value,
-            team_reward: team_reward(&played.rewards, n),
-            comm_amplitude: comm_amplitude(played.logits.detach()).into_scalar::<f32>(),
+            team_return: team_mean(&returns, self.wiring.n_agents),
+            comm_amplitude: amplitude(logits),
         }
     }
 
-    /// Mean team reward (the shared reward, counted once) over `eval_episodes` fresh episodes,
-    /// greedy, units in evaluation mode.
-    pub fn evaluate(&mut self) -> f32 {
-        let mut no_rng = EnvRng::new(0); // ε = 0 never draws
-        let played = self
-            .team
-            .play(&mut self.eval_env, Mode::Eval, 0.0, &mut no_rng);
-        team_reward(&played.rewards, self.eval_env.spec().n_agents())
+    /// The paper's Eq. dqn_loss over a played batch: mean (y_t − Q(o_t, m_t, u_t))², with
+    /// y_t = r_t + γ max_u Q⁻(o_{t+1}, m_{t+1}, u) before the last step and r_t at it.
+    fn loss(&self, played: Played) -> (Tensor<1>, Vec<f32>, Vec<Tensor<2>>) {
+        let device = &self.wiring.device;
+        let steps = played.q_taken.len();
+        let gamma = self.config.dial.gamma;
+        let targets: Vec<Tensor<2>> = (0..steps)
+            .map(|t| {
+                let r = &played.rewards[t];
+                let r = Tensor::<2>::from_data(TensorData::new(r.clone(), [r.len(), 1]), device);
+                match played.target_max.get(t + 1) {
+                    Some(next) => r + next.clone() * gamma,
+                    None => r,
+                }
+            })
+            .collect();
+        let q = Tensor::cat(played.q_taken, 0);
+        let y = Tensor::cat(targets, 0);
+        let loss = (q - y).powi_scalar(2).mean();
+        (loss, played.returns, played.logits)
+    }
+
+    /// Plays one training batch and computes its loss without the backward pass or the
+    /// optimizer step (for the benchmark's breakdown).
+    pub fn forward_only(&mut self) -> f32 {
+        let (seed, it) = (self.config.seed, self.iteration);
+        let device = self.wiring.device.clone();
+        device.seed(stream(seed, TRAIN_DEVICE, it));
+        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        let played = self.wiring.play(
+            &self.agents,
+            self.target.as_ref(),
+            &mut self.train_env,
+            stream(seed, TRAIN_EPISODES, it),
+            Mode::Train,
+            Some((self.config.dial.epsilon, &mut rng)),
+        );
+        self.loss(played).0.into_scalar::<f32>()
+    }
+
+    /// `eval_episodes` fresh greedy episodes, units in evaluation mode (streams of the current
+    /// iteration, separate from training's).
+    pub fn evaluate(&mut self) -> EvalResult {
+        let (seed, it) = (self.config.seed, self.iteration);
+        self.wiring.device.seed(stream(seed, EVAL_DEVICE, it));
+        let agents = self.agents.valid();
+        let played = self.wiring.play(
+            &agents,
+            None,
+            &mut self.eval_env,
+            stream(seed, EVAL_EPISODES, it),
+            Mode::Eval,
+            None,
+        );
+        eval_result(
+            &played.returns,
+            self.wiring.n_agents,
+            amplitude(played.logits),
+        )
+    }
+
+    /// The learned protocol of a matrix game: for each input value, `samples` eval-mode
+    /// messages and what the receivers get after the channel (the paper's Figure
+    /// confusion_matrices), as counts per message code (bit i of the code = bit i of the
+    /// message).
+    pub fn protocol(&mut self, samples: usize) -> Option<Protocol> {
+        let m = self.config.matrix()?.n_values;
+        let device = self.wiring.device.clone();
+        device.seed(stream(self.config.seed, EVAL_DEVICE, usize::MAX));
+        let agents = self.agents.valid();
+        let cnet = agents.roles[0].cnet.as_ref()?;
+        let bits = self.wiring.bits;
+        let codes = 1usize << bits;
+        let mut sent = vec![vec![0usize; codes]; m];
+        let mut received = vec![vec![0usize; codes]; m];
+        for (v, (sent_v, recv_v)) in sent.iter_mut().zip(&mut received).enumerate() {
+            let mut x = vec![0f32; samples * m];
+            for s in 0..samples {
+                x[s * m + v] = 1.0;
+            }
+            let x = Tensor::<2>::from_data(TensorData::new(x, [samples, m]), &device);
+            let msg = agents.disc.forward(cnet.forward(x), Mode::Eval);
+            let recv = match &self.wiring.channel {
+                Some(c) => c.forward(msg.clone()),
+                None => msg.clone(),
+            };
+            for (t, counts) in [(msg, sent_v), (recv, recv_v)] {
+                let bitsv = t
+                    .into_data()
+                    .try_into_vec_as::<f32>()
+                    .expect("f32 messages");
+                for row in bitsv.chunks(bits) {
+                    let code = row
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &b)| usize::from(b > 0.5) << i)
+                        .sum::<usize>();
+                    counts[code] += 1;
+                }
+            }
+        }
+        Some(Protocol {
+            bits,
+            sent,
+            received,
+        })
+    }
+
+    /// Writes the networks, the target networks and the optimizer state into `dir`.
+    pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        self.agents
+            .clone()
+            .save_file(dir.join("agents.bpk"))
+            .map_err(|e| io_err(&dir.join("agents.bpk"), e))?;
+        if let Some(t) = &self.target {
+            t.clone()
+                .save_file(dir.join("target.bpk"))
+                .map_err(|e| io_err(&dir.join("target.bpk"), e))?;
+        }
+        self.optim
+            .save(dir.join("optimizer.bpk"))
+            .map_err(|e| io_err(&dir.join("optimizer.bpk"), e))
+    }
+
+    /// Restores what [`Dial::save`] wrote, at `iteration`.
+    pub fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
+        let corrupt = |p: &Path, e: &dyn std::fmt::Display| {
+            TrainError::Checkpoint(p.display().to_string(), format!("cannot load: {e}"))
+        };
+        let path = dir.join("agents.bpk");
+        self.agents = self
+            .agents
+            .clone()
+            .try_load_file(&path)
+            .map_err(|e| corrupt(&path, &e))?;
+        if let Some(t) = self.target.take() {
+            let path = dir.join("target.bpk");
+            self.target = Some(t.try_load_file(&path).map_err(|e| corrupt(&path, &e))?);
+        }
+        let path = dir.join("optimizer.bpk");
+        let optim = std::mem::replace(&mut self.optim, AdamConfig::new().init());
+        self.optim = optim.load(&path).map_err(|e| corrupt(&path, &e))?;
+        self.iteration = iteration;
+        Ok(())
     }
 }
 
-/// Mean over episodes of the team reward (every agent gets it; counted once).
-fn team_reward(rewards: &[f32], n_agents: usize) -> f32 {
-    let episodes = rewards.len() / n_agents;
-    rewards.iter().step_by(n_agents).sum::<f32>() / episodes as f32
+/// A learned matrix-game protocol: `sent[v][code]`, `received[v][code]` counts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Protocol {
+    /// Message bits.
+    pub bits: usize,
+    /// Per input value, how often each message code was sent.
+    pub sent: Vec<Vec<usize>>,
+    /// Per input value, how often each code arrived after the channel.
+    pub received: Vec<Vec<usize>>,
+}
+
+/// θ⁻ ← τθ + (1 − τ)θ⁻, parameter by parameter (matched by id: the target is a clone).
+fn soft_update(target: DialAgents, online: &DialAgents, tau: f64) -> DialAgents {
+    struct Collect(HashMap<ParamId, Tensor<1>>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let t = param.val().detach();
+            let len = t.shape().num_elements();
+            self.0.insert(param.id, t.reshape([len]));
+        }
+    }
+    struct Blend(HashMap<ParamId, Tensor<1>>, f64);
+    impl ModuleMapper for Blend {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let online = self
+                .0
+                .remove(&param.id)
+                .expect("target and online share ids");
+            let tau = self.1;
+            param.map(|t| {
+                let dims = t.dims();
+                (t * (1.0 - tau) + online.reshape(dims) * tau).detach()
+            })
+        }
+    }
+    let mut collect = Collect(HashMap::new());
+    online.visit(&mut collect);
+    target.map(&mut Blend(collect.0, tau))
+}
+
+/// Mean |x| over every unit input of the batch.
+fn amplitude(logits: Vec<Tensor<2>>) -> f32 {
+    if logits.is_empty() {
+        return 0.0;
+    }
+    let flat: Vec<Tensor<1>> = logits
+        .into_iter()
+        .map(|l| {
+            let len = l.shape().num_elements();
+            l.detach().reshape([len])
+        })
+        .collect();
+    let all = Tensor::cat(flat, 0);
+    let len = all.shape().num_elements();
+    comm_amplitude(all.reshape([1, len])).into_scalar::<f32>()
+}
+
+/// Mean over episodes of the mean over agents of the `[E, N]` returns.
+fn team_mean(returns: &[f32], n: usize) -> f32 {
+    let e = returns.len() / n;
+    returns.iter().sum::<f32>() / (e * n) as f32
+}
+
+fn eval_result(returns: &[f32], n: usize, comm_amplitude: f32) -> EvalResult {
+    let e = returns.len() / n;
+    let team: Vec<f64> = returns
+        .chunks(n)
+        .map(|ep| ep.iter().map(|&r| r as f64).sum::<f64>() / n as f64)
+        .collect();
+    let mean = team.iter().sum::<f64>() / e as f64;
+    let var = team.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / e as f64;
+    let per_agent: Vec<f32> = (0..n)
+        .map(|a| {
+            (returns
+                .iter()
+                .skip(a)
+                .step_by(n)
+                .map(|&r| r as f64)
+                .sum::<f64>()
+                / e as f64) as f32
+        })
+        .collect();
+    EvalResult {
+        team_mean: mean as f32,
+        team_std: var.sqrt() as f32,
+        sum_mean: per_agent.iter().sum(),
+        per_agent,
+        comm_amplitude,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn_comm::Method;
 
     #[test]
-    fn invalid_values_are_refused_with_their_name() {
-        let cfg = DialConfig::new(
-            MatrixConfig::simple(),
-            DiscretizerConfig::new(Method::StDru),
-        );
-        let msg = |c: DialConfig| c.validate().unwrap_err().to_string();
-        assert_eq!(
-            msg(cfg.clone().with_epsilon(1.5)),
-            "epsilon must be in [0, 1], got 1.5"
-        );
-        assert_eq!(
-            msg(cfg.clone().with_learning_rate(0.0)),
-            "learning_rate must be a finite number > 0, got 0"
-        );
-        assert_eq!(
-            msg(cfg
-                .clone()
-                .with_channel(Some(BitFlipChannelConfig::new().with_flips(3)))),
-            "flips (k) = 3 exceeds the message size of 2 bits"
-        );
-        assert_eq!(
-            msg(DialConfig::new(MatrixConfig::new(1, 4), cfg.discretizer)),
-            "n_agents (N) must be at least 2, got 1"
-        );
+    fn the_team_return_is_the_mean_over_agents_and_episodes() {
+        // Two episodes, three agents with a shared reward: the team reward counted once.
+        let r = eval_result(&[3.0, 3.0, 3.0, 1.0, 1.0, 1.0], 3, 0.5);
+        assert_eq!(r.team_mean, 2.0);
+        assert_eq!(r.team_std, 1.0);
+        assert_eq!(r.per_agent, vec![2.0, 2.0, 2.0]);
+        assert_eq!(r.sum_mean, 6.0);
+        assert_eq!(team_mean(&[3.0, 3.0, 1.0, 1.0], 2), 2.0);
     }
 
     #[test]
-    fn team_reward_counts_the_shared_reward_once() {
-        assert_eq!(team_reward(&[3.0, 3.0, 3.0, 1.0, 1.0, 1.0], 3), 2.0);
+    fn streams_differ_by_seed_purpose_and_iteration() {
+        let s = stream(0, TRAIN_DEVICE, 0);
+        assert_ne!(s, stream(1, TRAIN_DEVICE, 0));
+        assert_ne!(s, stream(0, TRAIN_EPISODES, 0));
+        assert_ne!(s, stream(0, TRAIN_DEVICE, 1));
+        assert_eq!(s, stream(0, TRAIN_DEVICE, 0));
+    }
+
+    #[test]
+    fn roles_follow_the_topology() {
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let matrix = Dial::new(RunConfig::preset("error-correction").unwrap(), &device).unwrap();
+        assert_eq!(matrix.roles().len(), 1, "all matrix agents share one role");
+        assert_eq!(matrix.roles()[0].members.len(), 10);
+        assert_eq!(matrix.roles()[0].n_in, 9);
+        let sl = Dial::new(RunConfig::preset("speaker-listener-dial").unwrap(), &device).unwrap();
+        let roles = sl.roles();
+        assert_eq!(roles.len(), 2, "speaker and listener differ");
+        assert!(sl.agents().roles[0].cnet.is_some() && sl.agents().roles[0].anet.is_none());
+        assert!(sl.agents().roles[1].cnet.is_none() && sl.agents().roles[1].anet.is_some());
+        assert_eq!((roles[1].n_in, roles[1].n_actions), (1, 5));
+    }
+
+    #[test]
+    fn the_soft_update_moves_the_target_by_tau() {
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let mut dial =
+            Dial::new(RunConfig::preset("speaker-listener-dial").unwrap(), &device).unwrap();
+        struct All(Vec<f32>);
+        impl ModuleVisitor for All {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let v = param.val().into_data().try_into_vec_as::<f32>().unwrap();
+                self.0.extend(v);
+            }
+        }
+        let weights = |a: &DialAgents| {
+            let mut all = All(Vec::new());
+            a.visit(&mut all);
+            all.0
+        };
+        let before = weights(dial.target.as_ref().unwrap());
+        assert_eq!(before, weights(&dial.agents), "the target starts as a copy");
+        dial.train_iteration();
+        let online = weights(&dial.agents);
+        let after = weights(dial.target.as_ref().unwrap());
+        for ((b, o), a) in before.iter().zip(&online).zip(&after) {
+            let expected = 0.99 * b + 0.01 * o;
+            assert!((a - expected).abs() <= 1e-6, "{a} vs {expected}");
+        }
+        assert_ne!(before, after);
     }
 }

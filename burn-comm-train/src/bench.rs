@@ -1,0 +1,63 @@
+//! The training-step benchmark: iterations/s and episodes/s of DIAL on a preset, per backend
+//! and batch size (behind `burn-comm bench`).
+
+use std::time::Instant;
+
+use burn::tensor::Device;
+
+use crate::config::RunConfig;
+use crate::dial::Dial;
+use crate::error::TrainError;
+
+/// One measured cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchResult {
+    /// The preset.
+    pub experiment: String,
+    /// The backend's name.
+    pub backend: String,
+    /// E.
+    pub episodes: usize,
+    /// Mean milliseconds per training iteration.
+    pub ms_per_iteration: f64,
+    /// Of which: playing the episodes and the loss's forward pass, in ms (measured apart).
+    pub ms_forward: f64,
+    /// Episodes per second.
+    pub episodes_per_s: f64,
+}
+
+/// Times `iterations` training iterations (after `warmup`) of `experiment` with E = `episodes`.
+pub fn bench_training(
+    experiment: &str,
+    backend: &str,
+    device: &Device,
+    episodes: usize,
+    warmup: usize,
+    iterations: usize,
+) -> Result<BenchResult, TrainError> {
+    let mut config = RunConfig::preset(experiment)?;
+    config.dial.episodes_per_iteration = episodes;
+    let mut dial = Dial::new(config, device)?;
+    for _ in 0..warmup {
+        dial.train_iteration();
+    }
+    let start = Instant::now();
+    for _ in 0..iterations {
+        dial.train_iteration();
+    }
+    let total = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    for _ in 0..iterations {
+        dial.forward_only();
+    }
+    let forward = start.elapsed().as_secs_f64();
+    let ms = total * 1e3 / iterations as f64;
+    Ok(BenchResult {
+        experiment: experiment.to_string(),
+        backend: backend.to_string(),
+        episodes,
+        ms_per_iteration: ms,
+        ms_forward: forward * 1e3 / iterations as f64,
+        episodes_per_s: episodes as f64 * 1e3 / ms,
+    })
+}

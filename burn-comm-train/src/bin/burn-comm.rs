@@ -1,0 +1,296 @@
+//! `burn-comm`: train, evaluate and benchmark discrete communication learning (DIAL) on the
+//! paper's experiments.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use burn::tensor::Device;
+use burn_comm::Method;
+use burn_comm::device::{BackendKind, default_cpu_device};
+use burn_comm_train::config::PRESETS;
+use burn_comm_train::run::{Event, Run};
+use burn_comm_train::{RunConfig, TrainError};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Learn discrete communication between agents with backpropagation (DIAL), as in Vanneste
+/// et al., "An In-Depth Analysis of Discretization Methods for Communication Learning using
+/// Backpropagation with Multi-Agent Reinforcement Learning".
+#[derive(Parser, Debug)]
+#[command(name = "burn-comm", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Train one run into a run directory (config.toml, metrics.csv, checkpoints/, summary.json).
+    Train(TrainArgs),
+    /// Evaluate a run directory's latest checkpoint (greedy, units in evaluation mode).
+    Eval {
+        /// The run directory.
+        dir: PathBuf,
+        /// Evaluation episodes (default: the run's eval_episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Backend: cpu (the default CPU one), flex, ndarray or wgpu (compiled-in ones only).
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
+    /// List the experiments (presets) and the discretization methods.
+    List,
+    /// Measure training iterations/s and episodes/s per backend and batch size.
+    Bench {
+        /// Experiments (presets), comma-separated.
+        #[arg(
+            long,
+            default_value = "simple-matrix,complex-matrix",
+            value_delimiter = ','
+        )]
+        experiments: Vec<String>,
+        /// E values, comma-separated.
+        #[arg(long, default_value = "32,256", value_delimiter = ',')]
+        episodes: Vec<usize>,
+        /// Backends, comma-separated (compiled-in ones only).
+        #[arg(long, default_value = "flex,ndarray", value_delimiter = ',')]
+        devices: Vec<String>,
+        /// Timed iterations per cell (after 20 warm-up iterations).
+        #[arg(long, default_value_t = 200)]
+        iterations: usize,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// The experiment: a preset name (see `burn-comm list`).
+    #[arg(long, default_value = "simple-matrix", conflicts_with_all = ["config", "resume"])]
+    experiment: String,
+    /// Your own configuration file instead of a preset (same keys as the presets).
+    #[arg(long, conflicts_with = "resume")]
+    config: Option<PathBuf>,
+    /// The discretization method: dru, ste, gs, st-dru, st-gs (default: the preset's).
+    #[arg(long, conflicts_with = "resume")]
+    method: Option<String>,
+    /// The run's seed (default: the preset's).
+    #[arg(long, conflicts_with = "resume")]
+    seed: Option<u64>,
+    /// Training iterations (default: the preset's).
+    #[arg(long, conflicts_with = "resume")]
+    iterations: Option<usize>,
+    /// The run directory (default: runs/EXPERIMENT-METHOD-sSEED).
+    #[arg(long, conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Override any configuration key, e.g. --set dial.learning_rate=0.0005 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
+    sets: Vec<String>,
+    /// Continue the run in DIR from its latest checkpoint.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Start over in a non-empty --out directory (deletes what is there).
+    #[arg(long)]
+    force: bool,
+    /// Backend: cpu (the default CPU one), flex, ndarray or wgpu (compiled-in ones only).
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// No progress bar and no summary line.
+    #[arg(long, short)]
+    quiet: bool,
+    /// Stop after this many iterations without a final checkpoint, as a crash would (testing).
+    #[arg(long, hide = true)]
+    stop_after: Option<usize>,
+}
+
+fn device(name: &str) -> Result<Device, TrainError> {
+    let plain = if name.trim().eq_ignore_ascii_case("cpu") {
+        default_cpu_device()
+    } else {
+        name.parse::<BackendKind>()?.device()?
+    };
+    Ok(plain.autodiff())
+}
+
+fn train(args: TrainArgs) -> Result<(), TrainError> {
+    let dev = device(&args.device)?;
+    let mut run = if let Some(dir) = &args.resume {
+        Run::resume(dir, &dev)?
+    } else {
+        let mut sets = args.sets.clone();
+        if let Some(m) = &args.method {
+            let m: Method = m.parse()?;
+            sets.push(format!("method=\"{m}\""));
+        }
+        if let Some(s) = args.seed {
+            sets.push(format!("seed={s}"));
+        }
+        if let Some(n) = args.iterations {
+            sets.push(format!("iterations={n}"));
+        }
+        let config = match &args.config {
+            Some(path) => RunConfig::load(path, &sets)?,
+            None => {
+                let preset = PRESETS
+                    .iter()
+                    .find(|(n, _, _)| *n == args.experiment)
+                    .ok_or_else(|| TrainError::UnknownExperiment(args.experiment.clone()))?;
+                RunConfig::from_toml(preset.2, &sets, &format!("preset {}", preset.0))?
+            }
+        };
+        let out = args.out.clone().unwrap_or_else(|| {
+            Path::new("runs").join(format!(
+                "{}-{}-s{}",
+                config.experiment, config.method, config.seed
+            ))
+        });
+        Run::create(config, &out, args.force, &dev)?
+    };
+    let cfg = run.dial().config().clone();
+    let bar = if args.quiet || !std::io::stdout().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(cfg.iterations as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} {prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} it ({per_sec}, eta {eta}) {msg}",
+            )
+            .expect("valid template"),
+        );
+        bar.set_prefix(format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed));
+        bar
+    };
+    bar.set_position(run.dial().iteration() as u64);
+    let summary = run.train(args.stop_after, |event| match event {
+        Event::Iteration(it) => bar.set_position(it as u64),
+        Event::Eval(_, r) => bar.set_message(format!("eval return {:.3}", r.team_mean)),
+    })?;
+    bar.finish_and_clear();
+    if let Some(s) = summary
+        && !args.quiet
+    {
+        println!(
+            "{} {} seed {}: final-10% eval return {:.3} ± {:.3} ({} evaluations), best {:.3}, {:.1} s → {}",
+            s.experiment,
+            s.method,
+            s.seed,
+            s.final_return_mean,
+            s.final_return_std,
+            s.final_evaluations,
+            s.best_return,
+            s.wall_time_s,
+            run.dir().display()
+        );
+    }
+    Ok(())
+}
+
+fn eval(dir: &Path, episodes: Option<usize>, device_name: &str) -> Result<(), TrainError> {
+    let dev = device(device_name)?;
+    let run = Run::open(dir, &dev)?;
+    let mut run = match episodes {
+        Some(0) => {
+            return Err(TrainError::Value {
+                field: "--episodes".into(),
+                expected: "at least 1".into(),
+                value: "0".into(),
+            });
+        }
+        Some(n) => run.with_eval_episodes(n, &dev)?,
+        None => run,
+    };
+    let it = run.dial().iteration();
+    let r = run.dial().evaluate();
+    println!(
+        "{} at iteration {it}: team return {:.4} ± {:.4} (std over {} episodes), per agent {:?}, \
+         communication amplitude {:.4}",
+        dir.display(),
+        r.team_mean,
+        r.team_std,
+        run.dial().config().eval_episodes,
+        r.per_agent,
+        r.comm_amplitude
+    );
+    Ok(())
+}
+
+fn list() {
+    println!("experiments (presets; burn-comm train --experiment NAME):");
+    for (name, what, _) in PRESETS {
+        println!("  {name:<24} {what}");
+    }
+    println!("methods (--method NAME):");
+    for m in Method::ALL {
+        println!("  {m}");
+    }
+    let compiled: Vec<String> = BackendKind::compiled()
+        .iter()
+        .map(|b| b.to_string())
+        .collect();
+    println!("devices (--device NAME): cpu, {}", compiled.join(", "));
+}
+
+fn bench(
+    experiments: &[String],
+    episodes: &[usize],
+    devices: &[String],
+    iterations: usize,
+) -> Result<(), TrainError> {
+    if iterations == 0 {
+        return Err(TrainError::Value {
+            field: "--iterations".into(),
+            expected: "at least 1".into(),
+            value: "0".into(),
+        });
+    }
+    println!(
+        "{:<16} {:<8} {:>6} {:>12} {:>12} {:>12}",
+        "experiment", "backend", "E", "ms/iter", "fwd ms", "episodes/s"
+    );
+    for name in devices {
+        let dev = device(name)?;
+        for exp in experiments {
+            for &e in episodes {
+                let r = burn_comm_train::bench::bench_training(exp, name, &dev, e, 20, iterations)?;
+                println!(
+                    "{:<16} {:<8} {:>6} {:>12.3} {:>12.3} {:>12.0}",
+                    r.experiment,
+                    r.backend,
+                    r.episodes,
+                    r.ms_per_iteration,
+                    r.ms_forward,
+                    r.episodes_per_s
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Train(args) => train(args),
+        Command::Eval {
+            dir,
+            episodes,
+            device,
+        } => eval(&dir, episodes, &device),
+        Command::List => {
+            list();
+            Ok(())
+        }
+        Command::Bench {
+            experiments,
+            episodes,
+            devices,
+            iterations,
+        } => bench(&experiments, &episodes, &devices, iterations),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,389 @@
+//! The resolved configuration of a training run: one TOML file, every hyperparameter visible.
+//!
+//! Presets (`presets/*.toml`, compiled into the binary) give one file per experiment of the
+//! paper; `--set key=value` overrides any key of it (dotted for tables: `dial.learning_rate`),
+//! and an unknown key is an error, not a silent no-op. The run directory keeps the resolved file
+//! as `config.toml`, from which `--resume` and `eval` rebuild the run.
+
+use std::path::Path;
+
+use burn_comm::{BitFlipChannelConfig, DiscretizerConfig, Method};
+use burn_comm_envs::matrix::MatrixConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainError;
+
+/// The experiments of the paper that have a preset.
+pub const PRESETS: [(&str, &str, &str); 4] = [
+    (
+        "simple-matrix",
+        "matrix game N = 3, M = 4, 2 bits (DIAL)",
+        include_str!("../presets/simple-matrix.toml"),
+    ),
+    (
+        "complex-matrix",
+        "matrix game N = 5, M = 256, 8 bits (DIAL)",
+        include_str!("../presets/complex-matrix.toml"),
+    ),
+    (
+        "error-correction",
+        "matrix game N = 10, M = 2, 3 bits, bit flips p = 0.5, k = 1 (DIAL)",
+        include_str!("../presets/error-correction.toml"),
+    ),
+    (
+        "speaker-listener-dial",
+        "MPE speaker listener, 2 bits, 25 steps (DIAL)",
+        include_str!("../presets/speaker-listener-dial.toml"),
+    ),
+];
+
+/// The environment of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum EnvConfig {
+    /// The matrix communication game (simple, complex, error correction).
+    Matrix {
+        /// N.
+        n_agents: usize,
+        /// M.
+        n_values: usize,
+        /// Message bits per agent.
+        bits: usize,
+    },
+    /// mpe2's speaker listener.
+    SpeakerListener {
+        /// Message bits from the speaker.
+        bits: usize,
+    },
+}
+
+/// The discretization unit's hyperparameters (the method comes from [`RunConfig::method`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnitConfig {
+    /// σ_G of DRU and ST-DRU.
+    pub noise_std: f64,
+    /// τ of GS and ST-GS.
+    pub temperature: f64,
+    /// Whether GS and ST-GS keep their Gumbel noise in evaluation (the paper: yes).
+    pub gs_eval_noise: bool,
+}
+
+/// The bit-flip error channel (error correction).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelConfig {
+    /// p, the probability that a message is corrupted.
+    pub error_prob: f64,
+    /// k, the bits flipped in a corrupted message.
+    pub flips: usize,
+    /// Each receiver its own corrupted copy (true) or one copy for all (false).
+    pub per_receiver: bool,
+}
+
+/// The optimizer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizerKind {
+    /// Adam (β = 0.9, 0.999, ε = 1e-5: Burn's defaults).
+    Adam,
+    /// RMSprop (α = 0.99, momentum 0.9, ε = 1e-5: Burn's defaults), as the original DIAL.
+    Rmsprop,
+}
+
+/// DIAL's hyperparameters, the same for every discretization method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DialConfig {
+    /// E, parallel episodes per training iteration.
+    pub episodes_per_iteration: usize,
+    /// Adam or RMSprop.
+    pub optimizer: OptimizerKind,
+    /// The optimizer's learning rate.
+    pub learning_rate: f64,
+    /// ε of the ε-greedy exploration.
+    pub epsilon: f64,
+    /// γ, the discount (unused for one-step episodes).
+    pub gamma: f64,
+    /// τ of the target network's soft update θ⁻ ← τθ + (1 − τ)θ⁻, once per iteration (unused
+    /// for one-step episodes, whose Q target is the reward).
+    pub target_update: f64,
+    /// Gradient-norm clipping (0: off).
+    pub grad_clip_norm: f64,
+    /// Hidden layers of the C-Net.
+    pub cnet_hidden: Vec<usize>,
+    /// Hidden layers of the A-Net.
+    pub anet_hidden: Vec<usize>,
+    /// Append a one-hot agent index to the inputs of networks shared by several agents.
+    pub agent_index: bool,
+}
+
+/// Everything a run needs; `config.toml` in the run directory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// The experiment's name (a preset name, or your own).
+    pub experiment: String,
+    /// The discretization method.
+    pub method: Method,
+    /// The run's seed.
+    pub seed: u64,
+    /// Training iterations.
+    pub iterations: usize,
+    /// Evaluate every this many iterations (and before the first).
+    pub eval_every: usize,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Checkpoint every this many iterations (a multiple of `eval_every`; 0: only at the end).
+    pub checkpoint_every: usize,
+    /// The environment.
+    pub env: EnvConfig,
+    /// The unit.
+    pub unit: UnitConfig,
+    /// The bit-flip channel, where the experiment has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<ChannelConfig>,
+    /// The trainer.
+    pub dial: DialConfig,
+}
+
+fn bad(field: &str, expected: &str, value: impl ToString) -> TrainError {
+    TrainError::Value {
+        field: field.to_string(),
+        expected: expected.to_string(),
+        value: value.to_string(),
+    }
+}
+
+impl RunConfig {
+    /// The preset `name`, with `method` and `seed` set.
+    pub fn preset(name: &str) -> Result<Self, TrainError> {
+        let (_, _, text) = PRESETS
+            .iter()
+            .find(|(n, _, _)| *n == name)
+            .ok_or_else(|| TrainError::UnknownExperiment(name.to_string()))?;
+        Self::from_toml(text, &[], &format!("preset {name}"))
+    }
+
+    /// Parses `text`, applies the `key=value` overrides, and validates.
+    pub fn from_toml(text: &str, sets: &[String], source: &str) -> Result<Self, TrainError> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            TrainError::Malformed(source.to_string(), e.message().to_string())
+        })?;
+        for set in sets {
+            apply_set(&mut table, set)?;
+        }
+        let config: RunConfig =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    TrainError::Malformed(source.to_string(), e.message().to_string())
+                })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path, sets: &[String]) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| TrainError::Io(path.display().to_string(), e.to_string()))?;
+        Self::from_toml(&text, sets, &path.display().to_string())
+    }
+
+    /// The resolved TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a RunConfig serializes")
+    }
+
+    /// The matrix game's configuration, if the environment is one.
+    pub fn matrix(&self) -> Option<MatrixConfig> {
+        match self.env {
+            EnvConfig::Matrix {
+                n_agents,
+                n_values,
+                bits,
+            } => Some(MatrixConfig::new(n_agents, n_values).with_bits(bits)),
+            EnvConfig::SpeakerListener { .. } => None,
+        }
+    }
+
+    /// Message bits per sender.
+    pub fn bits(&self) -> usize {
+        match self.env {
+            EnvConfig::Matrix { bits, .. } | EnvConfig::SpeakerListener { bits } => bits,
+        }
+    }
+
+    /// The unit's Burn configuration.
+    pub fn discretizer(&self) -> DiscretizerConfig {
+        DiscretizerConfig::new(self.method)
+            .with_noise_std(self.unit.noise_std)
+            .with_temperature(self.unit.temperature)
+            .with_gs_eval_noise(self.unit.gs_eval_noise)
+    }
+
+    /// The channel's Burn configuration.
+    pub fn channel_config(&self) -> Option<BitFlipChannelConfig> {
+        self.channel.as_ref().map(|c| {
+            BitFlipChannelConfig::new()
+                .with_error_prob(c.error_prob)
+                .with_flips(c.flips)
+                .with_per_receiver(c.per_receiver)
+        })
+    }
+
+    /// Checks every value; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        if let Some(m) = self.matrix() {
+            m.validate()?;
+        }
+        if self.bits() == 0 {
+            return Err(bad("env.bits", "at least 1", 0));
+        }
+        self.discretizer().validate()?;
+        if let Some(c) = self.channel_config() {
+            c.validate_for_bits(self.bits())?;
+        }
+        if self.iterations == 0 {
+            return Err(bad("iterations", "at least 1", 0));
+        }
+        if self.eval_every == 0 {
+            return Err(bad("eval_every", "at least 1", 0));
+        }
+        if self.eval_episodes == 0 {
+            return Err(bad("eval_episodes", "at least 1", 0));
+        }
+        if !self.checkpoint_every.is_multiple_of(self.eval_every) {
+            return Err(bad(
+                "checkpoint_every",
+                "a multiple of eval_every (or 0)",
+                self.checkpoint_every,
+            ));
+        }
+        let d = &self.dial;
+        if d.episodes_per_iteration == 0 {
+            return Err(bad("dial.episodes_per_iteration", "at least 1", 0));
+        }
+        if !(d.learning_rate.is_finite() && d.learning_rate > 0.0) {
+            return Err(bad(
+                "dial.learning_rate",
+                "a finite number > 0",
+                d.learning_rate,
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.epsilon) {
+            return Err(bad("dial.epsilon", "in [0, 1]", d.epsilon));
+        }
+        if !(0.0..=1.0).contains(&d.gamma) {
+            return Err(bad("dial.gamma", "in [0, 1]", d.gamma));
+        }
+        if !(d.target_update > 0.0 && d.target_update <= 1.0) {
+            return Err(bad("dial.target_update", "in (0, 1]", d.target_update));
+        }
+        if !(d.grad_clip_norm.is_finite() && d.grad_clip_norm >= 0.0) {
+            return Err(bad(
+                "dial.grad_clip_norm",
+                "a finite number ≥ 0",
+                d.grad_clip_norm,
+            ));
+        }
+        for (field, layers) in [
+            ("dial.cnet_hidden", &d.cnet_hidden),
+            ("dial.anet_hidden", &d.anet_hidden),
+        ] {
+            if layers.contains(&0) {
+                return Err(bad(field, "layer sizes ≥ 1", format!("{layers:?}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Applies one `key=value` override; `value` is read as TOML (`0.5`, `true`, `[64, 64]`,
+/// `"adam"`), or as a bare string when it does not parse (`optimizer=rmsprop`).
+fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
+    let (key, value) = set
+        .split_once('=')
+        .ok_or_else(|| TrainError::BadSet(set.to_string(), "expected KEY=VALUE".into()))?;
+    let (key, value) = (key.trim(), value.trim());
+    let parsed = format!("v = {value}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().filter(|l| !l.is_empty());
+    let unknown = || TrainError::BadSet(set.to_string(), format!("unknown key `{key}`"));
+    let mut node = table;
+    for part in parts {
+        node = node
+            .get_mut(part)
+            .and_then(toml::Value::as_table_mut)
+            .ok_or_else(unknown)?;
+    }
+    let slot = node
+        .get_mut(last.ok_or_else(unknown)?)
+        .ok_or_else(unknown)?;
+    if slot.is_table() {
+        return Err(TrainError::BadSet(
+            set.to_string(),
+            format!("`{key}` is a table; set one of its keys"),
+        ));
+    }
+    *slot = parsed;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_parses_and_validates() {
+        for (name, _, _) in PRESETS {
+            let c = RunConfig::preset(name).unwrap();
+            assert_eq!(c.experiment, name);
+            let again = RunConfig::from_toml(&c.to_toml(), &[], "round trip").unwrap();
+            assert_eq!(again, c, "{name}: resolved TOML round-trips");
+        }
+    }
+
+    #[test]
+    fn overrides_change_values_and_unknown_keys_are_refused() {
+        let text = PRESETS[0].2;
+        let sets = [
+            "dial.learning_rate=0.01".to_string(),
+            "dial.optimizer=rmsprop".to_string(),
+            "method=ste".to_string(),
+            "dial.anet_hidden=[32]".to_string(),
+        ];
+        let c = RunConfig::from_toml(text, &sets, "t").unwrap();
+        assert_eq!(c.dial.learning_rate, 0.01);
+        assert_eq!(c.dial.optimizer, OptimizerKind::Rmsprop);
+        assert_eq!(c.method, Method::Ste);
+        assert_eq!(c.dial.anet_hidden, vec![32]);
+        let err = |s: &str| {
+            RunConfig::from_toml(text, &[s.to_string()], "t")
+                .unwrap_err()
+                .to_string()
+        };
+        assert_eq!(
+            err("dial.lerning_rate=1"),
+            "--set dial.lerning_rate=1: unknown key `dial.lerning_rate`"
+        );
+        assert_eq!(err("seed"), "--set seed: expected KEY=VALUE");
+        assert_eq!(
+            err("dial.epsilon=1.5"),
+            "dial.epsilon must be in [0, 1], got 1.5"
+        );
+        assert_eq!(
+            err("env.n_agents=1"),
+            "n_agents (N) must be at least 2, got 1"
+        );
+        assert_eq!(
+            err("env.bits=1"),
+            "bits = 1 cannot encode n_values = 4 (needs at least 2)"
+        );
+        assert!(err("method=foo").contains("foo"), "{}", err("method=foo"));
+    }
+}

@@ -1,0 +1,92 @@
+//! The batched environment of a run, whichever the configuration names.
+
+use burn_comm_envs::matrix::MatrixGame;
+use burn_comm_envs::mpe::{MpeEnv, SpeakerListener};
+use burn_comm_envs::{BatchStep, EnvSpec, VecEnv};
+
+use crate::config::EnvConfig;
+use crate::error::TrainError;
+
+/// E parallel episodes of one of the paper's environments.
+#[derive(Clone, Debug)]
+pub enum TrainEnv {
+    /// A matrix game.
+    Matrix(VecEnv<MatrixGame>),
+    /// mpe2's speaker listener.
+    SpeakerListener(VecEnv<MpeEnv<SpeakerListener>>),
+}
+
+impl TrainEnv {
+    /// `n_episodes` parallel episodes of `config`.
+    pub fn new(config: &EnvConfig, n_episodes: usize) -> Result<Self, TrainError> {
+        Ok(match *config {
+            EnvConfig::Matrix {
+                n_agents,
+                n_values,
+                bits,
+            } => {
+                let game = burn_comm_envs::matrix::MatrixConfig::new(n_agents, n_values)
+                    .with_bits(bits)
+                    .build()?;
+                TrainEnv::Matrix(VecEnv::new(game, n_episodes)?)
+            }
+            EnvConfig::SpeakerListener { bits } => {
+                if bits == 0 {
+                    return Err(burn_comm_envs::EnvError::NoBits.into());
+                }
+                let env = MpeEnv::new(SpeakerListener::new(bits));
+                TrainEnv::SpeakerListener(VecEnv::new(env, n_episodes)?)
+            }
+        })
+    }
+
+    /// The static description.
+    pub fn spec(&self) -> &EnvSpec {
+        match self {
+            TrainEnv::Matrix(v) => v.spec(),
+            TrainEnv::SpeakerListener(v) => v.spec(),
+        }
+    }
+
+    /// E.
+    pub fn n_episodes(&self) -> usize {
+        match self {
+            TrainEnv::Matrix(v) => v.n_episodes(),
+            TrainEnv::SpeakerListener(v) => v.n_episodes(),
+        }
+    }
+
+    /// W, the row width of the `[E, N, W]` observations.
+    pub fn obs_width(&self) -> usize {
+        match self {
+            TrainEnv::Matrix(v) => v.obs_width(),
+            TrainEnv::SpeakerListener(v) => v.obs_width(),
+        }
+    }
+
+    /// Starts every episode from `seed` and returns the `[E, N, W]` observations.
+    pub fn reset(&mut self, seed: u64) -> &[f32] {
+        match self {
+            TrainEnv::Matrix(v) => v.reset(Some(seed)),
+            TrainEnv::SpeakerListener(v) => v.reset(Some(seed)),
+        }
+    }
+
+    /// One step of every episode with `[E, N]` actions.
+    pub fn step(&mut self, actions: &[usize]) -> BatchStep<'_> {
+        match self {
+            TrainEnv::Matrix(v) => v.step(actions),
+            TrainEnv::SpeakerListener(v) => v.step(actions),
+        }
+    }
+
+    /// The current input value of every agent of every episode, `[E, N]` (matrix games only).
+    pub fn matrix_values(&self) -> Option<Vec<usize>> {
+        match self {
+            TrainEnv::Matrix(v) => {
+                Some(v.envs().iter().flat_map(|g| g.values().to_vec()).collect())
+            }
+            TrainEnv::SpeakerListener(_) => None,
+        }
+    }
+}

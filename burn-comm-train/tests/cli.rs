@@ -1,0 +1,219 @@
+//! The `burn-comm` binary: every experiment × method trains through it, and every kind of bad
+//! input gets one line naming the problem, exit code 2, and leaves existing files untouched.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use burn_comm::Method;
+use burn_comm_train::config::PRESETS;
+
+fn burn_comm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_burn-comm"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("burn-comm-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Every file under `dir` with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = entry.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(p.clone(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+const FAST: [&str; 10] = [
+    "--set",
+    "eval_every=1",
+    "--set",
+    "eval_episodes=2",
+    "--set",
+    "checkpoint_every=1",
+    "--set",
+    "dial.episodes_per_iteration=4",
+    "--iterations",
+    "2",
+];
+
+#[test]
+fn every_experiment_and_method_trains_a_few_iterations() {
+    let tmp = tempdir("smoke");
+    for (experiment, _, _) in PRESETS {
+        for method in Method::ALL {
+            let out = tmp.join(format!("{experiment}-{method}"));
+            let m = method.to_string();
+            let mut args = vec![
+                "train",
+                "--experiment",
+                experiment,
+                "--method",
+                &m,
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+            ];
+            args.extend(FAST);
+            let o = burn_comm(&args);
+            assert!(
+                o.status.success(),
+                "{experiment} {method}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            for file in [
+                "config.toml",
+                "metrics.csv",
+                "summary.json",
+                "checkpoints/latest",
+            ] {
+                assert!(out.join(file).is_file(), "{experiment} {method}: {file}");
+            }
+            let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+            assert_eq!(
+                metrics.lines().count(),
+                1 + 3,
+                "header + evaluations at 0, 1, 2"
+            );
+        }
+    }
+    // `eval` reads a finished run.
+    let dir = tmp.join("simple-matrix-st-dru");
+    let o = burn_comm(&["eval", dir.to_str().unwrap(), "--episodes", "5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("at iteration 2: team return"));
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+#[test]
+fn list_names_every_experiment_and_method() {
+    let o = burn_comm(&["list"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for (experiment, _, _) in PRESETS {
+        assert!(
+            text.contains(experiment),
+            "{experiment} missing from\n{text}"
+        );
+    }
+    for m in Method::ALL {
+        assert!(text.contains(&format!("  {m}\n")), "{m} missing");
+    }
+}
+
+#[test]
+fn bad_input_exits_2_with_a_message_and_touches_nothing() {
+    let tmp = tempdir("bad");
+    // A finished run to protect, and an empty directory.
+    let run = tmp.join("run");
+    let mut args = vec!["train", "--out", run.to_str().unwrap(), "--quiet"];
+    args.extend(FAST);
+    assert!(burn_comm(&args).status.success());
+    let before = snapshot(&tmp);
+    let run_s = run.to_str().unwrap();
+    let fresh = tmp.join("fresh");
+    let fresh_s = fresh.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["train", "--experiment", "nope", "--out", fresh_s],
+            "unknown experiment `nope`",
+        ),
+        (
+            vec!["train", "--method", "xyz", "--out", fresh_s],
+            "unknown discretization method `xyz`",
+        ),
+        (
+            vec!["train", "--set", "seed", "--out", fresh_s],
+            "--set seed: expected KEY=VALUE",
+        ),
+        (
+            vec!["train", "--set", "dial.lr=1", "--out", fresh_s],
+            "unknown key `dial.lr`",
+        ),
+        (
+            vec!["train", "--set", "env.n_agents=1", "--out", fresh_s],
+            "n_agents (N) must be at least 2, got 1",
+        ),
+        (
+            vec!["train", "--set", "env.n_values=1", "--out", fresh_s],
+            "n_values (M) must be at least 2, got 1",
+        ),
+        (
+            vec!["train", "--set", "env.bits=1", "--out", fresh_s],
+            "bits = 1 cannot encode n_values = 4",
+        ),
+        (
+            vec!["train", "--set", "dial.epsilon=-0.1", "--out", fresh_s],
+            "dial.epsilon must be in [0, 1], got -0.1",
+        ),
+        (
+            vec!["train", "--set", "dial.learning_rate=0", "--out", fresh_s],
+            "dial.learning_rate must be a finite number > 0, got 0",
+        ),
+        (
+            vec!["train", "--set", "dial.optimizer=sgd", "--out", fresh_s],
+            "unknown variant `sgd`",
+        ),
+        (
+            vec!["train", "--out", run_s],
+            "already exists and is not empty; pass --resume",
+        ),
+        (vec!["train", "--resume", fresh_s], "not a run directory"),
+        (vec!["eval", fresh_s], "not a run directory"),
+        (vec!["train", "--device", "tpu", "--out", fresh_s], "tpu"),
+    ];
+    for (args, expected) in &cases {
+        let o = burn_comm(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(expected),
+            "{args:?}: {err:?} lacks {expected:?}"
+        );
+        assert_eq!(
+            err.trim().lines().count(),
+            1,
+            "{args:?}: one line, got {err:?}"
+        );
+        assert_eq!(snapshot(&tmp), before, "{args:?} changed files");
+        assert!(!fresh.exists(), "{args:?} created --out");
+    }
+    // A missing and a corrupt checkpoint.
+    let latest = run.join("checkpoints/latest");
+    let name = std::fs::read_to_string(&latest).unwrap();
+    let agents = run.join("checkpoints").join(name.trim()).join("agents.bpk");
+    std::fs::write(&agents, b"not a burnpack file").unwrap();
+    let before = snapshot(&tmp);
+    let o = burn_comm(&["train", "--resume", run_s]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("agents.bpk: cannot load"), "{err}");
+    assert_eq!(
+        snapshot(&tmp),
+        before,
+        "a corrupt checkpoint changes nothing"
+    );
+    std::fs::remove_file(&latest).unwrap();
+    let before = snapshot(&tmp);
+    let o = burn_comm(&["eval", run_s]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("no checkpoint"), "{err}");
+    assert_eq!(snapshot(&tmp), before);
+    std::fs::remove_dir_all(tmp).unwrap();
+}

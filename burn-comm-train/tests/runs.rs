@@ -1,0 +1,111 @@
+//! Run directories: a seed fixes `metrics.csv` on each CPU backend, and a run resumed from a
+//! checkpoint writes the same rows as one that was never interrupted.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use burn::tensor::Device;
+use burn_comm::device::BackendKind;
+use burn_comm_train::RunConfig;
+use burn_comm_train::run::Run;
+
+/// Burn's CPU RNGs are process-global: runs in this binary take turns.
+static RNG: Mutex<()> = Mutex::new(());
+
+fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
+    let mut c = RunConfig::preset(experiment).unwrap();
+    c.seed = seed;
+    c.iterations = iterations;
+    c.eval_every = 10;
+    c.eval_episodes = 8;
+    c.checkpoint_every = 20;
+    c.dial.episodes_per_iteration = 8;
+    c
+}
+
+/// `metrics.csv` without the wall-time column (the only one that may differ).
+fn metrics(dir: &Path) -> String {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(2);
+            f.join(",")
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn train(c: RunConfig, dir: &Path, device: &Device) -> String {
+    let mut run = Run::create(c, dir, true, device).unwrap();
+    run.train(None, |_| {}).unwrap().unwrap();
+    metrics(dir)
+}
+
+fn devices() -> Vec<(BackendKind, Device)> {
+    BackendKind::compiled()
+        .into_iter()
+        .filter(|b| *b != BackendKind::Wgpu)
+        .map(|b| (b, b.device().unwrap().autodiff()))
+        .collect()
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("burn-comm-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn the_same_seed_gives_identical_metrics_on_each_cpu_backend() {
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let tmp = tempdir("seeds");
+    for (kind, device) in devices() {
+        for experiment in ["error-correction", "speaker-listener-dial"] {
+            let a = train(config(experiment, 3, 30), &tmp.join("a"), &device);
+            let b = train(config(experiment, 3, 30), &tmp.join("b"), &device);
+            let c = train(config(experiment, 4, 30), &tmp.join("c"), &device);
+            assert_eq!(
+                a.lines().count(),
+                1 + 4,
+                "{kind} {experiment}: header + 4 evaluations"
+            );
+            assert_eq!(
+                a, b,
+                "{kind} {experiment}: same seed, bitwise-equal metrics"
+            );
+            assert_ne!(a, c, "{kind} {experiment}: another seed, other metrics");
+        }
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+#[test]
+fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let tmp = tempdir("resume");
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    for experiment in ["simple-matrix", "speaker-listener-dial"] {
+        let whole = train(config(experiment, 5, 50), &tmp.join("whole"), &device);
+        let dir = tmp.join("crashed");
+        let mut run = Run::create(config(experiment, 5, 50), &dir, true, &device).unwrap();
+        // Crash at iteration 30: rows up to 30 are written, the last checkpoint is at 20.
+        assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+        drop(run);
+        assert_eq!(metrics(&dir).lines().count(), 1 + 4);
+        let mut resumed = Run::resume(&dir, &device).unwrap();
+        assert_eq!(resumed.dial().iteration(), 20);
+        assert_eq!(
+            metrics(&dir).lines().count(),
+            1 + 3,
+            "rows after the checkpoint dropped"
+        );
+        resumed.train(None, |_| {}).unwrap().unwrap();
+        assert_eq!(
+            metrics(&dir),
+            whole,
+            "{experiment}: resumed = uninterrupted"
+        );
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
