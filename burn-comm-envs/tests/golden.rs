@@ -6,9 +6,7 @@ use std::path::PathBuf;
 use burn_comm_envs::trace::{max_deviation, replay};
 
 fn traces(scenario: &str) -> Vec<PathBuf> {
-    let dir = manifest_dir()
-        .join("tests/golden")
-        .join(scenario);
+    let dir = manifest_dir().join("tests/golden").join(scenario);
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.unwrap().path())

@@ -20,7 +20,9 @@ pub struct BenchResult {
     pub episodes: usize,
     /// Mean milliseconds per training iteration.
     pub ms_per_iteration: f64,
-    /// Of which: playing the episodes and the loss's forward pass, in ms (measured apart).
+    /// Playing the episodes and the loss on the networks without autodiff, in ms (measured
+    /// apart): the rest of an iteration is the autodiff graph, the backward pass and the
+    /// optimizer step.
     pub ms_forward: f64,
     /// Episodes per second.
     pub episodes_per_s: f64,

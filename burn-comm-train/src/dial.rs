@@ -146,6 +146,46 @@ fn stream(seed: u64, purpose: u64, iteration: usize) -> u64 {
     splitmix64(&mut s)
 }
 
+/// A role's observations for one step: dense rows, or (one-hot observations: the matrix
+/// game) the index of each row's 1 plus any columns after the one-hot block, which lets the
+/// first layers look up weight rows instead of multiplying by the one-hot matrix.
+enum Input {
+    Dense(Tensor<2>),
+    OneHot {
+        index: Tensor<1, Int>,
+        width: usize,
+        rest: Option<Tensor<2>>,
+        rows: usize,
+    },
+}
+
+impl Input {
+    fn rows(&self) -> usize {
+        match self {
+            Input::Dense(x) => x.dims()[0],
+            Input::OneHot { rows, .. } => *rows,
+        }
+    }
+
+    fn cnet(&self, cnet: &CNet) -> Tensor<2> {
+        match self {
+            Input::Dense(x) => cnet.forward(x.clone()),
+            Input::OneHot {
+                index, width, rest, ..
+            } => cnet.forward_one_hot(index.clone(), *width, rest.clone()),
+        }
+    }
+
+    fn anet(&self, anet: &ANet, received: Tensor<2>) -> Tensor<2> {
+        match self {
+            Input::Dense(x) => anet.forward(x.clone(), received),
+            Input::OneHot {
+                index, width, rest, ..
+            } => anet.forward_one_hot(index.clone(), *width, rest.clone(), received),
+        }
+    }
+}
+
 /// The fixed wiring: roles, who hears whom, the channel, the device.
 struct Wiring {
     roles: Vec<Role>,
@@ -157,6 +197,8 @@ struct Wiring {
     channel: Option<BitFlipChannel>,
     n_agents: usize,
     episode_length: usize,
+    /// Whether observations are one-hot (the matrix games).
+    one_hot: bool,
     device: Device,
 }
 
@@ -233,6 +275,7 @@ impl Wiring {
             channel: config.channel_config().map(|c| c.try_init()).transpose()?,
             n_agents: n,
             episode_length: spec.episode_length,
+            one_hot: config.matrix().is_some(),
             device: device.clone(),
         })
     }
@@ -265,8 +308,29 @@ impl Wiring {
     }
 
     /// The `[E·k, obs + index]` input rows of role `r` (episode-major) from `[E, N, W]`.
-    fn role_obs(&self, r: &Role, obs: &[f32], e: usize, width: usize) -> Tensor<2> {
+    fn role_obs(&self, r: &Role, obs: &[f32], e: usize, width: usize) -> Input {
         let k = r.members.len();
+        if self.one_hot {
+            let mut index = Vec::with_capacity(e * k);
+            let mut rest = Vec::with_capacity(e * k * r.index_cols);
+            for ep in 0..e {
+                for (j, &a) in r.members.iter().enumerate() {
+                    let start = (ep * self.n_agents + a) * width;
+                    let row = &obs[start..start + r.obs_size];
+                    index.push(row.iter().position(|&v| v == 1.0).unwrap_or(0) as i64);
+                    rest.extend((0..r.index_cols).map(|i| if i == j { 1.0 } else { 0.0 }));
+                }
+            }
+            let rest = (r.index_cols > 0).then(|| {
+                Tensor::from_data(TensorData::new(rest, [e * k, r.index_cols]), &self.device)
+            });
+            return Input::OneHot {
+                index: Tensor::from_data(TensorData::new(index, [e * k]), &self.device),
+                width: r.obs_size,
+                rest,
+                rows: e * k,
+            };
+        }
         let cols = r.obs_size + r.index_cols;
         let mut rows = Vec::with_capacity(e * k * cols);
         for ep in 0..e {
@@ -276,7 +340,10 @@ impl Wiring {
                 rows.extend((0..r.index_cols).map(|i| if i == j { 1.0 } else { 0.0 }));
             }
         }
-        Tensor::from_data(TensorData::new(rows, [e * k, cols]), &self.device)
+        Input::Dense(Tensor::from_data(
+            TensorData::new(rows, [e * k, cols]),
+            &self.device,
+        ))
     }
 
     /// Plays one batch. With `target`, also evaluates the target network's max Q along.
@@ -302,7 +369,7 @@ impl Wiring {
             logits: Vec::new(),
         };
         for _t in 0..self.episode_length {
-            let inputs: Vec<Tensor<2>> = self
+            let inputs: Vec<Input> = self
                 .roles
                 .iter()
                 .map(|r| self.role_obs(r, &obs, e, width))
@@ -375,18 +442,13 @@ impl Wiring {
     }
 
     /// Every sender's message this step, `[E, slots, bits]`, and the units' inputs.
-    fn send(
-        &self,
-        nets: &DialAgents,
-        inputs: &[Tensor<2>],
-        mode: Mode,
-    ) -> (Tensor<3>, Vec<Tensor<2>>) {
-        let e = inputs[0].dims()[0] / self.roles[0].members.len();
+    fn send(&self, nets: &DialAgents, inputs: &[Input], mode: Mode) -> (Tensor<3>, Vec<Tensor<2>>) {
+        let e = inputs[0].rows() / self.roles[0].members.len();
         let mut messages = Vec::new();
         let mut logits = Vec::new();
         for ((r, net), x) in self.roles.iter().zip(&nets.roles).zip(inputs) {
             if let Some(cnet) = &net.cnet {
-                let l = cnet.forward(x.clone());
+                let l = x.cnet(cnet);
                 let m = nets.disc.forward(l.clone(), mode);
                 messages.push(m.reshape([e, r.members.len(), self.bits]));
                 logits.push(l);
@@ -407,7 +469,7 @@ impl Wiring {
     fn act(
         &self,
         nets: &DialAgents,
-        inputs: &[Tensor<2>],
+        inputs: &[Input],
         heard: &Tensor<3>,
     ) -> Vec<Option<Tensor<2>>> {
         self.roles
@@ -417,7 +479,7 @@ impl Wiring {
             .zip(&self.inbox)
             .map(|(((r, net), x), inbox)| {
                 let anet = net.anet.as_ref()?;
-                let rows = x.dims()[0];
+                let rows = x.rows();
                 let received = match inbox {
                     Some(idx) => {
                         let mut m = heard.clone().select(1, idx.clone());
@@ -428,7 +490,7 @@ impl Wiring {
                     }
                     None => Tensor::zeros([rows, 0], &self.device),
                 };
-                Some(anet.forward(x.clone(), received))
+                Some(x.anet(anet, received))
             })
             .collect()
     }
@@ -578,16 +640,17 @@ impl Dial {
         (loss, played.returns, played.logits)
     }
 
-    /// Plays one training batch and computes its loss without the backward pass or the
-    /// optimizer step (for the benchmark's breakdown).
+    /// Plays one training batch and computes its loss on the networks without autodiff (no
+    /// graph, no backward pass, no optimizer step), for the benchmark's breakdown.
     pub fn forward_only(&mut self) -> f32 {
         let (seed, it) = (self.config.seed, self.iteration);
         let device = self.wiring.device.clone();
         device.seed(stream(seed, TRAIN_DEVICE, it));
         let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        let (agents, target) = (self.agents.valid(), self.target.as_ref().map(|t| t.valid()));
         let played = self.wiring.play(
-            &self.agents,
-            self.target.as_ref(),
+            &agents,
+            target.as_ref(),
             &mut self.train_env,
             stream(seed, TRAIN_EPISODES, it),
             Mode::Train,

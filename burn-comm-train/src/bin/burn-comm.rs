@@ -244,7 +244,7 @@ fn bench(
     }
     println!(
         "{:<16} {:<8} {:>6} {:>12} {:>12} {:>12}",
-        "experiment", "backend", "E", "ms/iter", "fwd ms", "episodes/s"
+        "experiment", "backend", "E", "ms/iter", "fwd-only ms", "episodes/s"
     );
     for name in devices {
         let dev = device(name)?;

@@ -2,7 +2,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor};
 
 use super::mlp::{Mlp, MlpConfig};
 use super::with_agent_index;
@@ -50,6 +50,27 @@ impl ANet {
     /// - output: `[batch, n_actions]`
     pub fn forward(&self, obs: Tensor<2>, messages: Tensor<2>) -> Tensor<2> {
         self.mlp.forward(concat_messages(obs, messages))
+    }
+
+    /// `forward` of a one-hot observation given by its index: `rest` holds any observation
+    /// columns after the one-hot block (e.g. an appended agent index), then come `messages`;
+    /// see [`crate::agents::Mlp::forward_one_hot`].
+    ///
+    /// # Shapes
+    /// - `index`: `[batch]` in `0..n_one_hot`; `rest`: `[batch, obs_size − n_one_hot]` or `None`
+    /// - `messages`: `[batch, message_bits]`; output: `[batch, n_actions]`
+    pub fn forward_one_hot(
+        &self,
+        index: Tensor<1, Int>,
+        n_one_hot: usize,
+        rest: Option<Tensor<2>>,
+        messages: Tensor<2>,
+    ) -> Tensor<2> {
+        let rest = match rest {
+            Some(r) => concat_messages(r, messages),
+            None => messages,
+        };
+        self.mlp.forward_one_hot(index, n_one_hot, Some(rest))
     }
 
     /// The outputs of agent `index` of a parameter-sharing group (one-hot index appended when

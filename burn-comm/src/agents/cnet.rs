@@ -2,7 +2,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor};
 
 use super::mlp::{Mlp, MlpConfig};
 use super::with_agent_index;
@@ -52,6 +52,21 @@ impl CNet {
     /// - output: `[batch, bits]`
     pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
         self.mlp.forward(obs)
+    }
+
+    /// `forward` of a one-hot observation given by its index (`rest`: any columns after the
+    /// one-hot block, such as an appended agent index); see [`crate::agents::Mlp::forward_one_hot`].
+    ///
+    /// # Shapes
+    /// - `index`: `[batch]` in `0..n_one_hot`; `rest`: `[batch, obs_size − n_one_hot]`
+    /// - output: `[batch, bits]`
+    pub fn forward_one_hot(
+        &self,
+        index: Tensor<1, Int>,
+        n_one_hot: usize,
+        rest: Option<Tensor<2>>,
+    ) -> Tensor<2> {
+        self.mlp.forward_one_hot(index, n_one_hot, rest)
     }
 
     /// The logits of agent `index` of a parameter-sharing group (the index is appended as a

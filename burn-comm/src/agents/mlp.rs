@@ -3,7 +3,7 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig, Relu};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor};
 
 /// Configuration of an [`Mlp`].
 #[derive(Config, Debug)]
@@ -44,14 +44,44 @@ impl Mlp {
     /// # Shapes
     /// - `x`: `[batch, d_input]`; output: `[batch, d_output]`
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let last = self.layers.len() - 1;
-        self.layers.iter().enumerate().fold(x, |h, (i, layer)| {
-            let h = layer.forward(h);
-            if i < last {
-                self.activation.forward(h)
-            } else {
-                h
-            }
-        })
+        let h = self.layers[0].forward(x);
+        self.forward_after_first(h)
+    }
+
+    /// `forward([one_hot(index, n_one_hot), rest])` without building the one-hot block: its
+    /// product with the first layer's weights is a row lookup, W[index], so a batch of one-hot
+    /// observations costs `batch × d_hidden` instead of `batch × n_one_hot × d_hidden` (the
+    /// complex matrix game: M = 256). Values equal `forward` up to summation order; gradients
+    /// reach the same parameters (tested).
+    ///
+    /// # Shapes
+    /// - `index`: `[batch]`, each in `0..n_one_hot`
+    /// - `rest`: `[batch, d_input − n_one_hot]` (the columns after the one-hot block), or `None`
+    ///   when there are none
+    /// - output: `[batch, d_output]`
+    pub fn forward_one_hot(
+        &self,
+        index: Tensor<1, Int>,
+        n_one_hot: usize,
+        rest: Option<Tensor<2>>,
+    ) -> Tensor<2> {
+        let first = &self.layers[0];
+        let w = first.weight.val();
+        let [d_in, d_out] = w.dims();
+        let mut h = w.clone().slice([0..n_one_hot, 0..d_out]).select(0, index);
+        if let Some(rest) = rest.filter(|r| r.dims()[1] > 0) {
+            h = h + rest.matmul(w.slice([n_one_hot..d_in, 0..d_out]));
+        }
+        if let Some(b) = &first.bias {
+            h = h + b.val().unsqueeze_dim(0);
+        }
+        self.forward_after_first(h)
+    }
+
+    /// The layers after the first, given the first layer's pre-activation output.
+    fn forward_after_first(&self, h: Tensor<2>) -> Tensor<2> {
+        self.layers[1..]
+            .iter()
+            .fold(h, |h, layer| layer.forward(self.activation.forward(h)))
     }
 }

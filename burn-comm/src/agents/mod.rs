@@ -85,6 +85,76 @@ mod tests {
         );
     }
 
+    #[test]
+    fn a_one_hot_index_gives_the_outputs_and_gradients_of_the_one_hot_observation() {
+        use burn::module::{Module, ModuleVisitor, Param};
+        use burn::tensor::Int;
+        let d = device().autodiff();
+        d.seed(3);
+        let (m, extra, bits) = (6, 2, 3);
+        let cnet = CNetConfig::new(m + extra, bits).init(&d);
+        let anet = ANetConfig::new(m + extra, bits, 4).init(&d);
+        let index = [4i64, 0, 5, 4];
+        let rows = index.len();
+        let mut dense = vec![0f32; rows * (m + extra)];
+        let mut rest = Vec::new();
+        for (r, &i) in index.iter().enumerate() {
+            dense[r * (m + extra) + i as usize] = 1.0;
+            for k in 0..extra {
+                let v = 0.5 - r as f32 + k as f32;
+                dense[r * (m + extra) + m + k] = v;
+                rest.push(v);
+            }
+        }
+        let dense = Tensor::<2>::from_data(TensorData::new(dense, [rows, m + extra]), &d);
+        let rest = Tensor::<2>::from_data(TensorData::new(rest, [rows, extra]), &d);
+        let idx = Tensor::<1, Int>::from_data(TensorData::new(index.to_vec(), [rows]), &d);
+        let msgs = Tensor::<2>::from_floats(
+            [
+                [1.0, 0.0, 1.0],
+                [0.0, 0.0, 1.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
+            &d,
+        );
+        let via_dense = anet.forward(dense.clone(), msgs.clone()).sum() + cnet.forward(dense).sum();
+        let via_index = anet
+            .forward_one_hot(idx.clone(), m, Some(rest.clone()), msgs)
+            .sum()
+            + cnet.forward_one_hot(idx, m, Some(rest)).sum();
+        struct Grads<'a>(&'a burn::tensor::Gradients, Vec<f32>);
+        impl ModuleVisitor for Grads<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                let g = p
+                    .val()
+                    .grad(self.0)
+                    .expect("every parameter gets a gradient");
+                self.1
+                    .extend(g.into_data().try_into_vec_as::<f32>().unwrap());
+            }
+        }
+        let (a, b) = (
+            via_dense.clone().into_scalar::<f32>(),
+            via_index.clone().into_scalar::<f32>(),
+        );
+        assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} vs {b}");
+        let (ga, gb) = (via_dense.backward(), via_index.backward());
+        let (mut va, mut vb) = (Grads(&ga, Vec::new()), Grads(&gb, Vec::new()));
+        anet.visit(&mut va);
+        cnet.visit(&mut va);
+        anet.visit(&mut vb);
+        cnet.visit(&mut vb);
+        assert_eq!(va.1.len(), vb.1.len());
+        for (x, y) in va.1.iter().zip(&vb.1) {
+            assert!(
+                (x - y).abs() <= 1e-5 * x.abs().max(1.0),
+                "gradient {x} vs {y}"
+            );
+        }
+        assert!(va.1.iter().any(|g| *g != 0.0));
+    }
+
     /// loss(θ) = Σ w ⊙ ANet(obs_r, DRU(CNet_θ(obs_s), n)) at fixed noise n.
     fn dial_loss(cnet: &CNet, anet: &ANet, d: &Device) -> Tensor<1> {
         let obs_s = Tensor::<2>::from_floats([[1.0, 0.0, 0.5, -1.0], [0.0, 1.0, -0.5, 2.0]], d);
