@@ -5,9 +5,10 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 
-use crate::config::RunConfig;
+use crate::config::{Algorithm, RunConfig};
 use crate::dial::Dial;
 use crate::error::TrainError;
+use crate::trainer::build;
 
 /// One measured cell.
 #[derive(Clone, Debug, PartialEq)]
@@ -21,11 +22,13 @@ pub struct BenchResult {
     /// Mean milliseconds per training iteration.
     pub ms_per_iteration: f64,
     /// Playing the episodes and the loss on the networks without autodiff, in ms (measured
-    /// apart): the rest of an iteration is the autodiff graph, the backward pass and the
+    /// apart; DIAL only, NaN otherwise): the rest of an iteration is the autodiff graph, the backward pass and the
     /// optimizer step.
     pub ms_forward: f64,
     /// Episodes per second.
     pub episodes_per_s: f64,
+    /// Environment steps per second (E · T per iteration).
+    pub env_steps_per_s: f64,
 }
 
 /// Times `iterations` training iterations (after `warmup`) of `experiment` with E = `episodes`.
@@ -38,22 +41,31 @@ pub fn bench_training(
     iterations: usize,
 ) -> Result<BenchResult, TrainError> {
     let mut config = RunConfig::preset(experiment)?;
-    config.dial.episodes_per_iteration = episodes;
-    let mut dial = Dial::new(config, device)?;
+    config.set_episodes_per_iteration(episodes);
+    let steps = config.episodes_per_iteration();
+    let mut trainer = build(config.clone(), device)?;
     for _ in 0..warmup {
-        dial.train_iteration();
+        trainer.train_iteration();
     }
     let start = Instant::now();
     for _ in 0..iterations {
-        dial.train_iteration();
+        trainer.train_iteration();
     }
     let total = start.elapsed().as_secs_f64();
-    let start = Instant::now();
-    for _ in 0..iterations {
-        dial.forward_only();
-    }
-    let forward = start.elapsed().as_secs_f64();
+    let forward = if config.algorithm() == Algorithm::Dial {
+        let mut dial = Dial::new(config, device)?;
+        dial.train_iteration();
+        let start = Instant::now();
+        for _ in 0..iterations {
+            dial.forward_only();
+        }
+        start.elapsed().as_secs_f64()
+    } else {
+        f64::NAN
+    };
     let ms = total * 1e3 / iterations as f64;
+    let env_steps = trainer.env_steps_per_iteration();
+    debug_assert_eq!(env_steps % steps.max(1), 0);
     Ok(BenchResult {
         experiment: experiment.to_string(),
         backend: backend.to_string(),
@@ -61,5 +73,6 @@ pub fn bench_training(
         ms_per_iteration: ms,
         ms_forward: forward * 1e3 / iterations as f64,
         episodes_per_s: episodes as f64 * 1e3 / ms,
+        env_steps_per_s: env_steps as f64 * 1e3 / ms,
     })
 }

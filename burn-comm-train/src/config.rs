@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::TrainError;
 
 /// The experiments of the paper that have a preset.
-pub const PRESETS: [(&str, &str, &str); 4] = [
+pub const PRESETS: [(&str, &str, &str); 7] = [
     (
         "simple-matrix",
         "matrix game N = 3, M = 4, 2 bits (DIAL)",
@@ -35,6 +35,21 @@ pub const PRESETS: [(&str, &str, &str); 4] = [
         "MPE speaker listener, 2 bits, 25 steps (DIAL)",
         include_str!("../presets/speaker-listener-dial.toml"),
     ),
+    (
+        "speaker-listener-coma",
+        "MPE speaker listener, 2 bits, 25 steps (COMA-DIAL)",
+        include_str!("../presets/speaker-listener-coma.toml"),
+    ),
+    (
+        "simple-reference-coma",
+        "MPE simple reference, 2 bits each way, 25 steps (COMA-DIAL)",
+        include_str!("../presets/simple-reference-coma.toml"),
+    ),
+    (
+        "parallel-speaker-listener-coma",
+        "parallel speaker listener, 2 listeners, 2 bits, 25 steps (COMA-DIAL)",
+        include_str!("../presets/parallel-speaker-listener-coma.toml"),
+    ),
 ];
 
 /// The environment of a run.
@@ -52,6 +67,18 @@ pub enum EnvConfig {
     },
     /// mpe2's speaker listener.
     SpeakerListener {
+        /// Message bits from the speaker.
+        bits: usize,
+    },
+    /// mpe2's simple reference (both agents speak and move).
+    SimpleReference {
+        /// Message bits from each agent.
+        bits: usize,
+    },
+    /// The parallel speaker listener: one speaker, K listeners, one shared goal.
+    ParallelSpeakerListener {
+        /// K, the listeners.
+        listeners: usize,
         /// Message bits from the speaker.
         bits: usize,
     },
@@ -143,8 +170,61 @@ pub struct RunConfig {
     /// The bit-flip channel, where the experiment has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub channel: Option<ChannelConfig>,
-    /// The trainer.
-    pub dial: DialConfig,
+    /// DIAL's hyperparameters (a DIAL run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dial: Option<DialConfig>,
+    /// COMA-DIAL's hyperparameters (a COMA-DIAL run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coma_dial: Option<ComaDialConfig>,
+}
+
+/// COMA-DIAL's hyperparameters, the same for every discretization method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComaDialConfig {
+    /// E, parallel episodes per training iteration (on-policy).
+    pub episodes_per_iteration: usize,
+    /// α_max, the actor's (and the C-Nets') Adam learning rate before scaling.
+    pub actor_lr_max: f64,
+    /// The critic's Adam learning rate.
+    pub critic_lr: f64,
+    /// γ, the discount.
+    pub gamma: f64,
+    /// λ of the critic's TD(λ) target (0: the paper's one-step target).
+    pub td_lambda: f64,
+    /// ε of the behaviour policy π_b = (1 − ε)π + ε/|U|.
+    pub epsilon: f64,
+    /// η_min of the actor learning-rate scaling (Eq. lr_scaling).
+    pub eta_min: f64,
+    /// η_max of the actor learning-rate scaling.
+    pub eta_max: f64,
+    /// Factor of the exponential moving average of the critic loss that the scaling reads.
+    pub critic_loss_smoothing: f64,
+    /// τ of the target critic's soft update, once per iteration.
+    pub target_update: f64,
+    /// Divide the advantages by their batch standard deviation (not in the paper).
+    pub normalize_advantage: bool,
+    /// Coefficient of the L1 penalty on the actor weights (the paper's "+|θ|"; 0: off).
+    pub l1_coefficient: f64,
+    /// Gradient-norm clipping of both optimizers (0: off).
+    pub grad_clip_norm: f64,
+    /// Hidden layers of the C-Net.
+    pub cnet_hidden: Vec<usize>,
+    /// Hidden layers of the A-Net (the actor).
+    pub anet_hidden: Vec<usize>,
+    /// Hidden layers of the critic.
+    pub critic_hidden: Vec<usize>,
+    /// Append a one-hot agent index to the inputs of networks shared by several agents.
+    pub agent_index: bool,
+}
+
+/// Which trainer a configuration names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Algorithm {
+    /// DIAL with deep Q-learning.
+    Dial,
+    /// COMA-DIAL.
+    ComaDial,
 }
 
 fn bad(field: &str, expected: &str, value: impl ToString) -> TrainError {
@@ -195,6 +275,34 @@ impl RunConfig {
         toml::to_string(self).expect("a RunConfig serializes")
     }
 
+    /// The trainer: DIAL or COMA-DIAL (validated: exactly one table is present).
+    pub fn algorithm(&self) -> Algorithm {
+        if self.coma_dial.is_some() {
+            Algorithm::ComaDial
+        } else {
+            Algorithm::Dial
+        }
+    }
+
+    /// E, whichever the trainer.
+    pub fn episodes_per_iteration(&self) -> usize {
+        match (&self.dial, &self.coma_dial) {
+            (Some(d), _) => d.episodes_per_iteration,
+            (None, Some(c)) => c.episodes_per_iteration,
+            (None, None) => 0,
+        }
+    }
+
+    /// Sets E, whichever the trainer.
+    pub fn set_episodes_per_iteration(&mut self, e: usize) {
+        if let Some(d) = &mut self.dial {
+            d.episodes_per_iteration = e;
+        }
+        if let Some(c) = &mut self.coma_dial {
+            c.episodes_per_iteration = e;
+        }
+    }
+
     /// The matrix game's configuration, if the environment is one.
     pub fn matrix(&self) -> Option<MatrixConfig> {
         match self.env {
@@ -203,14 +311,17 @@ impl RunConfig {
                 n_values,
                 bits,
             } => Some(MatrixConfig::new(n_agents, n_values).with_bits(bits)),
-            EnvConfig::SpeakerListener { .. } => None,
+            _ => None,
         }
     }
 
     /// Message bits per sender.
     pub fn bits(&self) -> usize {
         match self.env {
-            EnvConfig::Matrix { bits, .. } | EnvConfig::SpeakerListener { bits } => bits,
+            EnvConfig::Matrix { bits, .. }
+            | EnvConfig::SpeakerListener { bits }
+            | EnvConfig::SimpleReference { bits }
+            | EnvConfig::ParallelSpeakerListener { bits, .. } => bits,
         }
     }
 
@@ -260,7 +371,79 @@ impl RunConfig {
                 self.checkpoint_every,
             ));
         }
-        let d = &self.dial;
+        match (&self.dial, &self.coma_dial) {
+            (Some(d), None) => validate_dial(d),
+            (None, Some(c)) => validate_coma(c),
+            _ => Err(bad(
+                "dial / coma_dial",
+                "exactly one of the tables [dial] and [coma_dial]",
+                if self.dial.is_some() {
+                    "both"
+                } else {
+                    "neither"
+                },
+            )),
+        }
+    }
+}
+
+fn check_hidden(field: &str, layers: &[usize]) -> Result<(), TrainError> {
+    if layers.contains(&0) {
+        return Err(bad(field, "layer sizes ≥ 1", format!("{layers:?}")));
+    }
+    Ok(())
+}
+
+fn validate_coma(c: &ComaDialConfig) -> Result<(), TrainError> {
+    if c.episodes_per_iteration == 0 {
+        return Err(bad("coma_dial.episodes_per_iteration", "at least 1", 0));
+    }
+    for (field, v) in [
+        ("coma_dial.actor_lr_max", c.actor_lr_max),
+        ("coma_dial.critic_lr", c.critic_lr),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(field, "a finite number > 0", v));
+        }
+    }
+    for (field, v) in [
+        ("coma_dial.gamma", c.gamma),
+        ("coma_dial.td_lambda", c.td_lambda),
+        ("coma_dial.epsilon", c.epsilon),
+        ("coma_dial.critic_loss_smoothing", c.critic_loss_smoothing),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(bad(field, "in [0, 1]", v));
+        }
+    }
+    if !(c.eta_min.is_finite() && c.eta_min >= 0.0) {
+        return Err(bad("coma_dial.eta_min", "a finite number ≥ 0", c.eta_min));
+    }
+    if !(c.eta_max.is_finite() && c.eta_max > c.eta_min) {
+        return Err(bad(
+            "coma_dial.eta_max",
+            "a finite number > coma_dial.eta_min",
+            c.eta_max,
+        ));
+    }
+    if !(c.target_update > 0.0 && c.target_update <= 1.0) {
+        return Err(bad("coma_dial.target_update", "in (0, 1]", c.target_update));
+    }
+    for (field, v) in [
+        ("coma_dial.l1_coefficient", c.l1_coefficient),
+        ("coma_dial.grad_clip_norm", c.grad_clip_norm),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(bad(field, "a finite number ≥ 0", v));
+        }
+    }
+    check_hidden("coma_dial.cnet_hidden", &c.cnet_hidden)?;
+    check_hidden("coma_dial.anet_hidden", &c.anet_hidden)?;
+    check_hidden("coma_dial.critic_hidden", &c.critic_hidden)
+}
+
+fn validate_dial(d: &DialConfig) -> Result<(), TrainError> {
+    {
         if d.episodes_per_iteration == 0 {
             return Err(bad("dial.episodes_per_iteration", "at least 1", 0));
         }
@@ -287,15 +470,8 @@ impl RunConfig {
                 d.grad_clip_norm,
             ));
         }
-        for (field, layers) in [
-            ("dial.cnet_hidden", &d.cnet_hidden),
-            ("dial.anet_hidden", &d.anet_hidden),
-        ] {
-            if layers.contains(&0) {
-                return Err(bad(field, "layer sizes ≥ 1", format!("{layers:?}")));
-            }
-        }
-        Ok(())
+        check_hidden("dial.cnet_hidden", &d.cnet_hidden)?;
+        check_hidden("dial.anet_hidden", &d.anet_hidden)
     }
 }
 
@@ -358,10 +534,11 @@ mod tests {
             "dial.anet_hidden=[32]".to_string(),
         ];
         let c = RunConfig::from_toml(text, &sets, "t").unwrap();
-        assert_eq!(c.dial.learning_rate, 0.01);
-        assert_eq!(c.dial.optimizer, OptimizerKind::Rmsprop);
+        let d = c.dial.as_ref().unwrap();
+        assert_eq!(d.learning_rate, 0.01);
+        assert_eq!(d.optimizer, OptimizerKind::Rmsprop);
         assert_eq!(c.method, Method::Ste);
-        assert_eq!(c.dial.anet_hidden, vec![32]);
+        assert_eq!(d.anet_hidden, vec![32]);
         let err = |s: &str| {
             RunConfig::from_toml(text, &[s.to_string()], "t")
                 .unwrap_err()

@@ -1,7 +1,7 @@
 //! The batched environment of a run, whichever the configuration names.
 
 use burn_comm_envs::matrix::MatrixGame;
-use burn_comm_envs::mpe::{MpeEnv, SpeakerListener};
+use burn_comm_envs::mpe::{MpeEnv, SimpleReference, SpeakerListener};
 use burn_comm_envs::{BatchStep, EnvSpec, VecEnv};
 
 use crate::config::EnvConfig;
@@ -12,8 +12,21 @@ use crate::error::TrainError;
 pub enum TrainEnv {
     /// A matrix game.
     Matrix(VecEnv<MatrixGame>),
-    /// mpe2's speaker listener.
+    /// mpe2's speaker listener, or the parallel speaker listener.
     SpeakerListener(VecEnv<MpeEnv<SpeakerListener>>),
+    /// mpe2's simple reference.
+    SimpleReference(VecEnv<MpeEnv<SimpleReference>>),
+}
+
+/// Calls `$body` with `$v` bound to the inner `VecEnv`, whichever the variant.
+macro_rules! each {
+    ($self:expr, $v:ident => $body:expr) => {
+        match $self {
+            TrainEnv::Matrix($v) => $body,
+            TrainEnv::SpeakerListener($v) => $body,
+            TrainEnv::SimpleReference($v) => $body,
+        }
+    };
 }
 
 impl TrainEnv {
@@ -31,53 +44,46 @@ impl TrainEnv {
                 TrainEnv::Matrix(VecEnv::new(game, n_episodes)?)
             }
             EnvConfig::SpeakerListener { bits } => {
-                if bits == 0 {
-                    return Err(burn_comm_envs::EnvError::NoBits.into());
-                }
+                no_bits(bits)?;
                 let env = MpeEnv::new(SpeakerListener::new(bits));
                 TrainEnv::SpeakerListener(VecEnv::new(env, n_episodes)?)
+            }
+            EnvConfig::ParallelSpeakerListener { listeners, bits } => {
+                no_bits(bits)?;
+                let env = MpeEnv::new(SpeakerListener::parallel(listeners, bits)?);
+                TrainEnv::SpeakerListener(VecEnv::new(env, n_episodes)?)
+            }
+            EnvConfig::SimpleReference { bits } => {
+                no_bits(bits)?;
+                let env = MpeEnv::new(SimpleReference::new(bits));
+                TrainEnv::SimpleReference(VecEnv::new(env, n_episodes)?)
             }
         })
     }
 
     /// The static description.
     pub fn spec(&self) -> &EnvSpec {
-        match self {
-            TrainEnv::Matrix(v) => v.spec(),
-            TrainEnv::SpeakerListener(v) => v.spec(),
-        }
+        each!(self, v => v.spec())
     }
 
     /// E.
     pub fn n_episodes(&self) -> usize {
-        match self {
-            TrainEnv::Matrix(v) => v.n_episodes(),
-            TrainEnv::SpeakerListener(v) => v.n_episodes(),
-        }
+        each!(self, v => v.n_episodes())
     }
 
     /// W, the row width of the `[E, N, W]` observations.
     pub fn obs_width(&self) -> usize {
-        match self {
-            TrainEnv::Matrix(v) => v.obs_width(),
-            TrainEnv::SpeakerListener(v) => v.obs_width(),
-        }
+        each!(self, v => v.obs_width())
     }
 
     /// Starts every episode from `seed` and returns the `[E, N, W]` observations.
     pub fn reset(&mut self, seed: u64) -> &[f32] {
-        match self {
-            TrainEnv::Matrix(v) => v.reset(Some(seed)),
-            TrainEnv::SpeakerListener(v) => v.reset(Some(seed)),
-        }
+        each!(self, v => v.reset(Some(seed)))
     }
 
     /// One step of every episode with `[E, N]` actions.
     pub fn step(&mut self, actions: &[usize]) -> BatchStep<'_> {
-        match self {
-            TrainEnv::Matrix(v) => v.step(actions),
-            TrainEnv::SpeakerListener(v) => v.step(actions),
-        }
+        each!(self, v => v.step(actions))
     }
 
     /// The current input value of every agent of every episode, `[E, N]` (matrix games only).
@@ -86,7 +92,14 @@ impl TrainEnv {
             TrainEnv::Matrix(v) => {
                 Some(v.envs().iter().flat_map(|g| g.values().to_vec()).collect())
             }
-            TrainEnv::SpeakerListener(_) => None,
+            _ => None,
         }
     }
+}
+
+fn no_bits(bits: usize) -> Result<(), TrainError> {
+    if bits == 0 {
+        return Err(burn_comm_envs::EnvError::NoBits.into());
+    }
+    Ok(())
 }

@@ -24,8 +24,9 @@ use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::config::RunConfig;
-use crate::dial::{Dial, EvalResult};
 use crate::error::{TrainError, io_err};
+use crate::trainer::{Trainer, build};
+use crate::wiring::EvalResult;
 
 /// The fraction of training iterations at the end whose evaluations make the summary.
 pub const FINAL_FRACTION: f64 = 0.1;
@@ -75,7 +76,7 @@ pub struct Summary {
 /// A run directory with its training state.
 pub struct Run {
     dir: PathBuf,
-    dial: Dial,
+    dial: Box<dyn Trainer>,
     wall_offset: f64,
 }
 
@@ -94,7 +95,7 @@ impl Run {
         if non_empty && !force {
             return Err(TrainError::OutExists(dir.display().to_string()));
         }
-        let dial = Dial::new(config, device)?;
+        let dial = build(config, device)?;
         if non_empty {
             fs::remove_dir_all(dir).map_err(|e| io_err(dir, e))?;
         }
@@ -153,7 +154,7 @@ impl Run {
                     TrainError::Checkpoint(state_path.display().to_string(), e.to_string())
                 })
             })?;
-        let mut dial = Dial::new(config, device)?;
+        let mut dial = build(config, device)?;
         dial.load(&ckpt, state.iteration)?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -168,14 +169,14 @@ impl Run {
         config.eval_episodes = episodes;
         let it = self.dial.iteration();
         let ckpt = self.dir.join("checkpoints").join(format!("iter-{it:08}"));
-        let mut dial = Dial::new(config, device)?;
+        let mut dial = build(config, device)?;
         dial.load(&ckpt, it)?;
         Ok(Self { dial, ..self })
     }
 
     /// The trainer.
-    pub fn dial(&mut self) -> &mut Dial {
-        &mut self.dial
+    pub fn trainer(&mut self) -> &mut dyn Trainer {
+        self.dial.as_mut()
     }
 
     /// The directory.
@@ -192,7 +193,7 @@ impl Run {
         let mut h = String::from(
             "iteration,env_steps,wall_time_s,eval_return_mean,eval_return_std,\
              eval_return_agent_sum,eval_comm_amplitude,train_loss,train_return,\
-             train_comm_amplitude",
+             train_comm_amplitude,train_critic_loss,actor_lr",
         );
         for a in 0..n {
             h.push_str(&format!(",eval_return_agent_{a}"));
@@ -215,7 +216,7 @@ impl Run {
             .append(true)
             .open(&metrics_path)
             .map_err(|e| io_err(&metrics_path, e))?;
-        let (mut loss, mut ret, mut amp, mut count) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+        let mut acc = Accumulator::default();
         if self.dial.iteration() == 0 {
             let r = self.dial.evaluate();
             self.write_row(&mut metrics, &r, None, start)?;
@@ -226,18 +227,13 @@ impl Run {
                 return Ok(None);
             }
             let s = self.dial.train_iteration();
-            loss += s.loss as f64;
-            ret += s.team_return as f64;
-            amp += s.comm_amplitude as f64;
-            count += 1;
+            acc.add(&s);
             let it = self.dial.iteration();
             report(Event::Iteration(it));
             if it.is_multiple_of(cfg.eval_every) || it == cfg.iterations {
                 let r = self.dial.evaluate();
-                let n = count as f64;
-                let train = (loss / n, ret / n, amp / n);
-                self.write_row(&mut metrics, &r, Some(train), start)?;
-                (loss, ret, amp, count) = (0.0, 0.0, 0.0, 0);
+                self.write_row(&mut metrics, &r, Some(&acc), start)?;
+                acc = Accumulator::default();
                 report(Event::Eval(it, &r));
                 let due = cfg.checkpoint_every > 0 && it.is_multiple_of(cfg.checkpoint_every);
                 if due || it == cfg.iterations {
@@ -262,7 +258,7 @@ impl Run {
         &self,
         file: &mut File,
         r: &EvalResult,
-        train: Option<(f64, f64, f64)>,
+        train: Option<&Accumulator>,
         start: Instant,
     ) -> Result<(), TrainError> {
         let it = self.dial.iteration();
@@ -276,8 +272,8 @@ impl Run {
             r.comm_amplitude
         );
         match train {
-            Some((l, t, a)) => row.push_str(&format!(",{l},{t},{a}")),
-            None => row.push_str(",,,"),
+            Some(acc) => row.push_str(&acc.fields()),
+            None => row.push_str(",,,,,"),
         }
         for a in &r.per_agent {
             row.push_str(&format!(",{a}"));
@@ -345,6 +341,46 @@ impl Run {
             best_return: rows.iter().map(|r| r.1).fold(f64::NEG_INFINITY, f64::max),
             wall_time_s: self.wall(start),
         })
+    }
+}
+
+/// Means of the training statistics since the previous metrics row.
+#[derive(Default)]
+struct Accumulator {
+    n: usize,
+    loss: f64,
+    ret: f64,
+    amp: f64,
+    critic: Option<f64>,
+    lr: Option<f64>,
+}
+
+impl Accumulator {
+    fn add(&mut self, s: &crate::wiring::IterationStats) {
+        self.n += 1;
+        self.loss += s.loss as f64;
+        self.ret += s.team_return as f64;
+        self.amp += s.comm_amplitude as f64;
+        if let Some(c) = s.critic_loss {
+            *self.critic.get_or_insert(0.0) += c as f64;
+        }
+        if let Some(l) = s.actor_lr {
+            *self.lr.get_or_insert(0.0) += l as f64;
+        }
+    }
+
+    /// `,loss,return,amplitude,critic_loss,actor_lr` (empty where not measured).
+    fn fields(&self) -> String {
+        let n = self.n.max(1) as f64;
+        let opt = |v: Option<f64>| v.map(|v| (v / n).to_string()).unwrap_or_default();
+        format!(
+            ",{},{},{},{},{}",
+            self.loss / n,
+            self.ret / n,
+            self.amp / n,
+            opt(self.critic),
+            opt(self.lr)
+        )
     }
 }
 

@@ -39,18 +39,26 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     out
 }
 
-const FAST: [&str; 10] = [
+const FAST: [&str; 8] = [
     "--set",
     "eval_every=1",
     "--set",
     "eval_episodes=2",
     "--set",
     "checkpoint_every=1",
-    "--set",
-    "dial.episodes_per_iteration=4",
     "--iterations",
     "2",
 ];
+
+/// `--set TABLE.episodes_per_iteration=4` for the preset's trainer.
+fn small_batch(experiment: &str) -> String {
+    let table = if experiment.ends_with("-coma") {
+        "coma_dial"
+    } else {
+        "dial"
+    };
+    format!("{table}.episodes_per_iteration=4")
+}
 
 #[test]
 fn every_experiment_and_method_trains_a_few_iterations() {
@@ -70,6 +78,8 @@ fn every_experiment_and_method_trains_a_few_iterations() {
                 "--quiet",
             ];
             args.extend(FAST);
+            let batch = small_batch(experiment);
+            args.extend(["--set", &batch]);
             let o = burn_comm(&args);
             assert!(
                 o.status.success(),

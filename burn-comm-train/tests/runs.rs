@@ -19,7 +19,7 @@ fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
     c.eval_every = 10;
     c.eval_episodes = 8;
     c.checkpoint_every = 20;
-    c.dial.episodes_per_iteration = 8;
+    c.set_episodes_per_iteration(8);
     c
 }
 
@@ -61,7 +61,11 @@ fn the_same_seed_gives_identical_metrics_on_each_cpu_backend() {
     let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
     let tmp = tempdir("seeds");
     for (kind, device) in devices() {
-        for experiment in ["error-correction", "speaker-listener-dial"] {
+        for experiment in [
+            "error-correction",
+            "speaker-listener-dial",
+            "speaker-listener-coma",
+        ] {
             let a = train(config(experiment, 3, 30), &tmp.join("a"), &device);
             let b = train(config(experiment, 3, 30), &tmp.join("b"), &device);
             let c = train(config(experiment, 4, 30), &tmp.join("c"), &device);
@@ -85,7 +89,11 @@ fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
     let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
     let tmp = tempdir("resume");
     let device = burn_comm::device::default_cpu_device().autodiff();
-    for experiment in ["simple-matrix", "speaker-listener-dial"] {
+    for experiment in [
+        "simple-matrix",
+        "speaker-listener-dial",
+        "speaker-listener-coma",
+    ] {
         let whole = train(config(experiment, 5, 50), &tmp.join("whole"), &device);
         let dir = tmp.join("crashed");
         let mut run = Run::create(config(experiment, 5, 50), &dir, true, &device).unwrap();
@@ -94,7 +102,7 @@ fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
         drop(run);
         assert_eq!(metrics(&dir).lines().count(), 1 + 4);
         let mut resumed = Run::resume(&dir, &device).unwrap();
-        assert_eq!(resumed.dial().iteration(), 20);
+        assert_eq!(resumed.trainer().iteration(), 20);
         assert_eq!(
             metrics(&dir).lines().count(),
             1 + 3,

@@ -145,7 +145,7 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         });
         Run::create(config, &out, args.force, &dev)?
     };
-    let cfg = run.dial().config().clone();
+    let cfg = run.trainer().config().clone();
     let bar = if args.quiet || !std::io::stdout().is_terminal() {
         ProgressBar::hidden()
     } else {
@@ -159,7 +159,7 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         bar.set_prefix(format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed));
         bar
     };
-    bar.set_position(run.dial().iteration() as u64);
+    bar.set_position(run.trainer().iteration() as u64);
     let summary = run.train(args.stop_after, |event| match event {
         Event::Iteration(it) => bar.set_position(it as u64),
         Event::Eval(_, r) => bar.set_message(format!("eval return {:.3}", r.team_mean)),
@@ -198,15 +198,15 @@ fn eval(dir: &Path, episodes: Option<usize>, device_name: &str) -> Result<(), Tr
         Some(n) => run.with_eval_episodes(n, &dev)?,
         None => run,
     };
-    let it = run.dial().iteration();
-    let r = run.dial().evaluate();
+    let it = run.trainer().iteration();
+    let r = run.trainer().evaluate();
     println!(
         "{} at iteration {it}: team return {:.4} ± {:.4} (std over {} episodes), per agent {:?}, \
          communication amplitude {:.4}",
         dir.display(),
         r.team_mean,
         r.team_std,
-        run.dial().config().eval_episodes,
+        run.trainer().config().eval_episodes,
         r.per_agent,
         r.comm_amplitude
     );
@@ -243,22 +243,28 @@ fn bench(
         });
     }
     println!(
-        "{:<16} {:<8} {:>6} {:>12} {:>12} {:>12}",
-        "experiment", "backend", "E", "ms/iter", "fwd-only ms", "episodes/s"
+        "{:<32} {:<8} {:>6} {:>10} {:>12} {:>12} {:>12}",
+        "experiment", "backend", "E", "ms/iter", "fwd-only ms", "episodes/s", "env-steps/s"
     );
     for name in devices {
         let dev = device(name)?;
         for exp in experiments {
             for &e in episodes {
                 let r = burn_comm_train::bench::bench_training(exp, name, &dev, e, 20, iterations)?;
+                let fwd = if r.ms_forward.is_nan() {
+                    "—".to_string()
+                } else {
+                    format!("{:.3}", r.ms_forward)
+                };
                 println!(
-                    "{:<16} {:<8} {:>6} {:>12.3} {:>12.3} {:>12.0}",
+                    "{:<32} {:<8} {:>6} {:>10.3} {:>12} {:>12.0} {:>12.0}",
                     r.experiment,
                     r.backend,
                     r.episodes,
                     r.ms_per_iteration,
-                    r.ms_forward,
-                    r.episodes_per_s
+                    fwd,
+                    r.episodes_per_s,
+                    r.env_steps_per_s
                 );
             }
         }

@@ -1,0 +1,765 @@
+//! COMA-DIAL: a centralized counterfactual critic (COMA, Foerster et al., 2018) trains the
+//! agents' policies, and the policy loss flows back through the discrete channel into the
+//! senders' C-Nets, as in DIAL.
+//!
+//! One training iteration plays E parallel episodes of T = 25 steps on-policy and takes one
+//! optimizer step for the critic and one for the agents:
+//!
+//! - messages as in DIAL ([`crate::wiring`]): C-Net → unit (training mode) → the receivers'
+//!   A-Nets at the next step (zeros at t = 0); the A-Net gives action logits, π = softmax;
+//! - acting: the behaviour policy π_b = (1 − ε)π + ε/|U| (Eq. behaviour_policy); greedy argmax π
+//!   in evaluation;
+//! - the critic Q(s, u) in COMA's form: for acting agent a, input = the global state (the
+//!   concatenation of every agent's physical observation: it holds what each agent does not see,
+//!   e.g. the speaker's goal colour), a one-hot index among agents that share the critic, and
+//!   the other acting agents' current actions (one-hot); output = one Q-value per action of a.
+//!   Loss (Eq. action_critic_loss): mean (y_t − Q(s_t, u_t))² with y_t = r_t + γ Q⁻(s_{t+1},
+//!   u_{t+1}) — the next joint action actually taken, Q⁻ the target critic — and y_{T−1} =
+//!   r_{T−1} (the last step is terminal); with `td_lambda` = λ > 0 the TD(λ) return
+//!   G_t = r_t + γ((1 − λ) Q⁻_{t+1} + λ G_{t+1}) instead. The target follows by the soft update
+//!   θ⁻ ← τθ + (1 − τ)θ⁻ after every iteration;
+//! - the counterfactual advantage (Eqs. action_advantage, action_advantage_v), from the critic
+//!   before its update: A^a = Q(s, u) − Σ_{u'} π^a(u' | o^a) Q(s, (u'^a, u^{−a})), divided by
+//!   its batch standard deviation when `normalize_advantage` (not in the paper; on by default);
+//! - the actor loss (Eq. actor_loss): mean −A · (π/π_b) · ln π(u), the importance ratio π/π_b
+//!   a constant weight (off-policy actor-critic), plus `l1_coefficient` · Σ|θ| over the A-Nets'
+//!   weights — our reading of the paper's "+|θ|" (default 0: off);
+//! - the actor learning-rate scaling (Eq. lr_scaling) on L̄, an exponential moving average of
+//!   the critic loss (factor `critic_loss_smoothing`, initialized with the first loss):
+//!   α = 0 when L̄ > η_max, α_max(1 − (L̄ − η_min)/(η_max − η_min)) in between, and α_max below
+//!   η_min (the paper prints 1 there, a typo for α_max). The C-Nets share the actors' optimizer
+//!   and α; with α = 0 the agents' step is skipped.
+
+use std::path::Path;
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::activation::{log_softmax, softmax};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn_comm::Mode;
+use burn_comm::agents::{Mlp, MlpConfig};
+use burn_comm_envs::{Delivery, EnvRng};
+use serde::{Deserialize, Serialize};
+
+pub use crate::config::ComaDialConfig;
+use crate::config::RunConfig;
+use crate::env::TrainEnv;
+use crate::error::{TrainError, io_err};
+use crate::wiring::{
+    Agents, EVAL_DEVICE, EVAL_EPISODES, EvalResult, Input, IterationStats, Protocol, TRAIN_DEVICE,
+    TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude, argmax, eval_result, soft_update, stream,
+    team_mean,
+};
+
+/// The critics, one per acting role (shared by its members).
+#[derive(Module, Debug)]
+pub struct Critics {
+    /// Per acting role, in role order: input → one Q-value per action.
+    pub nets: Vec<Mlp>,
+}
+
+/// α of Eq. lr_scaling for a (smoothed) critic loss `loss`.
+pub fn scaled_actor_lr(loss: f64, lr_max: f64, eta_min: f64, eta_max: f64) -> f64 {
+    if loss > eta_max {
+        0.0
+    } else if loss < eta_min {
+        lr_max
+    } else {
+        lr_max * (1.0 - (loss - eta_min) / (eta_max - eta_min))
+    }
+}
+
+/// π_b = (1 − ε)π + ε/|U| of one agent's policy.
+pub fn behaviour_policy(pi: &[f32], epsilon: f64) -> Vec<f32> {
+    let u = pi.len() as f64;
+    pi.iter()
+        .map(|&p| ((1.0 - epsilon) * p as f64 + epsilon / u) as f32)
+        .collect()
+}
+
+/// The counterfactual advantage of every row: Q(s, u)[u^a] − Σ_{u'} π(u') Q(s, ·)[u'].
+///
+/// # Shapes
+/// - `q`, `pi`: `[rows, actions]`; `taken`: `[rows, 1]`; output: `[rows, 1]`
+pub fn counterfactual_advantage(q: Tensor<2>, pi: Tensor<2>, taken: Tensor<2, Int>) -> Tensor<2> {
+    let baseline = (pi * q.clone()).sum_dim(1);
+    q.gather(1, taken) - baseline
+}
+
+/// TD targets per step: y_t = r_t + γ((1 − λ) q_{t+1} + λ y_{t+1}), y_{T−1} = r_{T−1}.
+/// `rewards` and `next_q` are `[T][rows]`; `next_q[t]` is Q⁻(s_t, u_t) at the taken action.
+pub fn td_targets(
+    rewards: &[Vec<f32>],
+    target_q: &[Vec<f32>],
+    gamma: f64,
+    lambda: f64,
+) -> Vec<Vec<f32>> {
+    let t_len = rewards.len();
+    let mut y = vec![Vec::new(); t_len];
+    for t in (0..t_len).rev() {
+        y[t] = if t + 1 == t_len {
+            rewards[t].clone()
+        } else {
+            rewards[t]
+                .iter()
+                .zip(&target_q[t + 1])
+                .zip(&y[t + 1])
+                .map(|((&r, &q), &g)| {
+                    (r as f64 + gamma * ((1.0 - lambda) * q as f64 + lambda * g as f64)) as f32
+                })
+                .collect()
+        };
+    }
+    y
+}
+
+/// One acting role's record of a played batch.
+#[derive(Default)]
+struct RoleTrace {
+    /// Per step: ln π(u) of every row, `[rows, 1]` (in the graph).
+    log_pi_taken: Vec<Tensor<2>>,
+    /// Per step: π of every row, `[rows, A]` (detached).
+    pi: Vec<Tensor<2>>,
+    /// Per step, per row: the taken action.
+    actions: Vec<Vec<usize>>,
+    /// Per step, per row: π(u)/π_b(u).
+    ratio: Vec<Vec<f32>>,
+    /// Per step, per row: the reward.
+    rewards: Vec<Vec<f32>>,
+}
+
+struct Played {
+    roles: Vec<RoleTrace>,
+    /// Per step: `[E, N, W]` observations the agents acted on.
+    obs: Vec<Vec<f32>>,
+    /// Per step: `[E, N]` actions.
+    joint: Vec<Vec<usize>>,
+    returns: Vec<f32>,
+    logits: Vec<Tensor<2>>,
+}
+
+/// Learned state beyond the modules and optimizers (`coma_state.json` in a checkpoint).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct ComaState {
+    smoothed_critic_loss: Option<f64>,
+}
+
+/// A COMA-DIAL run.
+pub struct ComaDial {
+    config: RunConfig,
+    hp: ComaDialConfig,
+    wiring: Wiring,
+    agents: Agents,
+    critics: Critics,
+    target_critics: Critics,
+    actor_optim: ModuleOptimizer,
+    critic_optim: ModuleOptimizer,
+    train_env: TrainEnv,
+    eval_env: TrainEnv,
+    /// Per acting role: its index in the wiring's roles.
+    acting: Vec<usize>,
+    smoothed_critic_loss: Option<f64>,
+    iteration: usize,
+}
+
+impl ComaDial {
+    /// Builds the run on an autodiff `device`.
+    pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
+        config.validate()?;
+        let hp = config.coma_dial.clone().ok_or_else(|| {
+            TrainError::Unsupported("a COMA-DIAL run needs a [coma_dial] table".to_string())
+        })?;
+        // ---- seeding: parameters from the device RNG seeded with the run's seed; everything
+        // drawn while training or evaluating from streams of (seed, iteration) ----
+        device.seed(config.seed);
+        let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
+        let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;
+        let wiring = Wiring::new(&config, &train_env, device, hp.agent_index)?;
+        if wiring.delivery != Delivery::NextStep {
+            return Err(TrainError::Unsupported(
+                "COMA-DIAL is for the multi-step MPE experiments (next-step delivery); use DIAL \
+                 for the matrix games"
+                    .to_string(),
+            ));
+        }
+        let agents = wiring.init_agents(&config, &hp.cnet_hidden, &hp.anet_hidden)?;
+        let spec = train_env.spec();
+        let acting: Vec<usize> = (0..wiring.roles.len())
+            .filter(|&g| wiring.roles[g].acts())
+            .collect();
+        let state_size: usize = spec.obs_sizes.iter().sum();
+        let nets = acting
+            .iter()
+            .map(|&g| {
+                let r = &wiring.roles[g];
+                let others: usize = (0..spec.n_agents())
+                    .filter(|&b| spec.action_counts[b] > 1 && b != r.members[0])
+                    .map(|b| spec.action_counts[b])
+                    .sum();
+                let index = if r.members.len() > 1 {
+                    r.members.len()
+                } else {
+                    0
+                };
+                MlpConfig::new(
+                    state_size + index + others,
+                    hp.critic_hidden.clone(),
+                    r.n_actions,
+                )
+                .init(device)
+            })
+            .collect();
+        let critics = Critics { nets };
+        let target_critics = critics.clone();
+        let clip = (hp.grad_clip_norm > 0.0)
+            .then_some(GradientClippingConfig::Norm(hp.grad_clip_norm as f32));
+        Ok(Self {
+            actor_optim: AdamConfig::new().with_grad_clipping(clip.clone()).init(),
+            critic_optim: AdamConfig::new().with_grad_clipping(clip).init(),
+            config,
+            hp,
+            wiring,
+            agents,
+            critics,
+            target_critics,
+            train_env,
+            eval_env,
+            acting,
+            smoothed_critic_loss: None,
+            iteration: 0,
+        })
+    }
+
+    /// The networks.
+    pub fn agents(&self) -> &Agents {
+        &self.agents
+    }
+
+    /// The smoothed critic loss L̄ the learning-rate scaling reads (None before training).
+    pub fn smoothed_critic_loss(&self) -> Option<f64> {
+        self.smoothed_critic_loss
+    }
+}
+
+/// Plays one batch: sampled from π_b with `explore`, greedy without.
+fn play(
+    w: &Wiring,
+    acting: &[usize],
+    agents: &Agents,
+    env: &mut TrainEnv,
+    env_seed: u64,
+    mode: Mode,
+    mut explore: Option<(f64, &mut EnvRng)>,
+) -> Played {
+    let (e, n, width) = (env.n_episodes(), w.n_agents, env.obs_width());
+    let mut obs = env.reset(env_seed).to_vec();
+    let mut inflight = Tensor::<3>::zeros([e, w.n_slots.max(1), w.bits], &w.device);
+    let mut played = Played {
+        roles: acting.iter().map(|_| RoleTrace::default()).collect(),
+        obs: Vec::new(),
+        joint: Vec::new(),
+        returns: vec![0.0; e * n],
+        logits: Vec::new(),
+    };
+    for _t in 0..w.episode_length {
+        let inputs: Vec<Input> = w
+            .roles
+            .iter()
+            .map(|r| w.role_obs(r, &obs, e, width))
+            .collect();
+        let (sent, logits) = w.send(agents, &inputs, mode);
+        played.logits.extend(logits);
+        let heard = std::mem::replace(&mut inflight, sent);
+        let outputs = w.act(agents, &inputs, &heard);
+        let mut joint = vec![0usize; e * n];
+        for (trace, &g) in played.roles.iter_mut().zip(acting) {
+            let r = &w.roles[g];
+            let logits = outputs[g].clone().expect("acting roles have an A-Net");
+            let pi = softmax(logits.clone(), 1);
+            let pi_host = pi
+                .clone()
+                .into_data()
+                .try_into_vec_as::<f32>()
+                .expect("f32 policy");
+            let k = r.members.len();
+            let (mut actions, mut ratio) = (Vec::with_capacity(e * k), Vec::new());
+            for (row, p) in pi_host.chunks(r.n_actions).enumerate() {
+                let a = match explore.as_mut() {
+                    Some((eps, rng)) => {
+                        let pb = behaviour_policy(p, *eps);
+                        let a = sample(&pb, rng.uniform());
+                        ratio.push(p[a] / pb[a]);
+                        a
+                    }
+                    None => argmax(p),
+                };
+                joint[(row / k) * n + r.members[row % k]] = a;
+                actions.push(a);
+            }
+            if explore.is_some() {
+                let idx: Vec<i64> = actions.iter().map(|&a| a as i64).collect();
+                let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [e * k, 1]), &w.device);
+                trace
+                    .log_pi_taken
+                    .push(log_softmax(logits, 1).gather(1, idx));
+                trace.pi.push(pi.detach());
+                trace.ratio.push(ratio);
+            }
+            trace.actions.push(actions);
+        }
+        let step = env.step(&joint);
+        for (trace, &g) in played.roles.iter_mut().zip(acting) {
+            let r = &w.roles[g];
+            let mut rewards = Vec::with_capacity(e * r.members.len());
+            for ep in 0..e {
+                rewards.extend(r.members.iter().map(|&a| step.rewards[ep * n + a]));
+            }
+            trace.rewards.push(rewards);
+        }
+        for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
+            *ret += rew;
+        }
+        played
+            .obs
+            .push(std::mem::replace(&mut obs, step.observations.to_vec()));
+        played.joint.push(joint);
+    }
+    played
+}
+
+impl ComaDial {
+    /// The critic inputs of acting role `g` for every step, `[T·E·k, C]` (step-major, then
+    /// episode, then member).
+    fn critic_inputs(&self, g: usize, played: &Played, width: usize) -> Tensor<2> {
+        let w = &self.wiring;
+        let spec = self.train_env.spec();
+        let r = &w.roles[g];
+        let n = w.n_agents;
+        let k = r.members.len();
+        let e = played.returns.len() / n;
+        let mut rows = Vec::new();
+        let mut cols = 0;
+        for (obs, joint) in played.obs.iter().zip(&played.joint) {
+            for ep in 0..e {
+                for (j, &a) in r.members.iter().enumerate() {
+                    let start = rows.len();
+                    for b in 0..n {
+                        let o = (ep * n + b) * width;
+                        rows.extend_from_slice(&obs[o..o + spec.obs_sizes[b]]);
+                    }
+                    if k > 1 {
+                        rows.extend((0..k).map(|i| if i == j { 1.0 } else { 0.0 }));
+                    }
+                    for b in (0..n).filter(|&b| spec.action_counts[b] > 1 && b != a) {
+                        let u = joint[ep * n + b];
+                        rows.extend(
+                            (0..spec.action_counts[b]).map(|i| if i == u { 1.0 } else { 0.0 }),
+                        );
+                    }
+                    cols = rows.len() - start;
+                }
+            }
+        }
+        let len = rows.len() / cols.max(1);
+        Tensor::from_data(TensorData::new(rows, [len, cols]), &w.device)
+    }
+
+    /// One training iteration: a batch of π_b episodes, the critic's TD step, the actors' (and
+    /// C-Nets') step at the scaled learning rate, the target critic's soft update.
+    pub fn train_iteration(&mut self) -> IterationStats {
+        let (seed, it) = (self.config.seed, self.iteration);
+        let device = self.wiring.device.clone();
+        device.seed(stream(seed, TRAIN_DEVICE, it));
+        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        let played = play(
+            &self.wiring,
+            &self.acting,
+            &self.agents,
+            &mut self.train_env,
+            stream(seed, TRAIN_EPISODES, it),
+            Mode::Train,
+            Some((self.hp.epsilon, &mut rng)),
+        );
+        let width = self.train_env.obs_width();
+        let hp = self.hp.clone();
+        let (mut critic_losses, mut actor_losses) = (Vec::new(), Vec::new());
+        for (slot, &g) in self.acting.iter().enumerate() {
+            let trace = &played.roles[slot];
+            let x = self.critic_inputs(g, &played, width);
+            let rows = x.dims()[0];
+            let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
+            let taken = Tensor::<2, Int>::from_data(TensorData::new(taken, [rows, 1]), &device);
+            let q = self.critics.nets[slot].forward(x.clone());
+            let q_target = self.target_critics.nets[slot]
+                .forward(x)
+                .detach()
+                .gather(1, taken.clone());
+            let q_target = q_target
+                .into_data()
+                .try_into_vec_as::<f32>()
+                .expect("f32 Q-values");
+            let per_step = trace.rewards[0].len();
+            let target_q: Vec<Vec<f32>> = q_target.chunks(per_step).map(<[f32]>::to_vec).collect();
+            let y = td_targets(&trace.rewards, &target_q, hp.gamma, hp.td_lambda);
+            let y = Tensor::<2>::from_data(
+                TensorData::new(y.into_iter().flatten().collect::<Vec<f32>>(), [rows, 1]),
+                &device,
+            );
+            let q_taken = q.clone().gather(1, taken.clone());
+            critic_losses.push((q_taken - y).powi_scalar(2).mean());
+            // The advantage from the critic before its update, a constant for the actor.
+            let pi = Tensor::cat(trace.pi.clone(), 0);
+            let mut adv = counterfactual_advantage(q.detach(), pi, taken);
+            if hp.normalize_advantage {
+                let centered = adv.clone() - adv.clone().mean().unsqueeze_dim(0);
+                let std = centered.powi_scalar(2).mean().sqrt().add_scalar(1e-8);
+                adv = adv / std.unsqueeze_dim(0);
+            }
+            let ratio: Vec<f32> = trace.ratio.iter().flatten().copied().collect();
+            let ratio = Tensor::<2>::from_data(TensorData::new(ratio, [rows, 1]), &device);
+            let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 0);
+            actor_losses.push((adv * ratio * log_pi).mean().neg());
+        }
+        let critic_loss = sum(critic_losses);
+        let mut actor_loss = sum(actor_losses);
+        if hp.l1_coefficient > 0.0 {
+            actor_loss = actor_loss + l1(&self.agents) * hp.l1_coefficient;
+        }
+        let critic_value = critic_loss.clone().into_scalar::<f32>();
+        let actor_value = actor_loss.clone().into_scalar::<f32>();
+        // ---- critic step ----
+        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
+        let critics = self.critics.clone();
+        self.critics = self.critic_optim.step(hp.critic_lr, critics, grads);
+        // ---- actor step at the scaled learning rate ----
+        let smoothed = match self.smoothed_critic_loss {
+            Some(s) => {
+                hp.critic_loss_smoothing * s
+                    + (1.0 - hp.critic_loss_smoothing) * critic_value as f64
+            }
+            None => critic_value as f64,
+        };
+        self.smoothed_critic_loss = Some(smoothed);
+        let alpha = scaled_actor_lr(smoothed, hp.actor_lr_max, hp.eta_min, hp.eta_max);
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.agents);
+        if alpha > 0.0 {
+            let agents = self.agents.clone();
+            self.agents = self.actor_optim.step(alpha, agents, grads);
+        }
+        let target = std::mem::replace(&mut self.target_critics, Critics { nets: Vec::new() });
+        self.target_critics = soft_update(target, &self.critics, hp.target_update);
+        self.iteration += 1;
+        IterationStats {
+            loss: actor_value,
+            team_return: team_mean(&played.returns, self.wiring.n_agents),
+            comm_amplitude: amplitude(played.logits),
+            critic_loss: Some(critic_value),
+            actor_lr: Some(alpha as f32),
+        }
+    }
+
+    /// `eval_episodes` fresh greedy episodes (argmax π), units in evaluation mode.
+    pub fn evaluate(&mut self) -> EvalResult {
+        let (seed, it) = (self.config.seed, self.iteration);
+        self.wiring.device.seed(stream(seed, EVAL_DEVICE, it));
+        let agents = self.agents.valid();
+        let played = play(
+            &self.wiring,
+            &self.acting,
+            &agents,
+            &mut self.eval_env,
+            stream(seed, EVAL_EPISODES, it),
+            Mode::Eval,
+            None,
+        );
+        eval_result(
+            &played.returns,
+            self.wiring.n_agents,
+            amplitude(played.logits),
+        )
+    }
+
+    /// Writes the networks, the critics, the target critics, both optimizers and L̄.
+    pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        let save = |r: Result<(), burn::store::RecordError>, name: &str| {
+            r.map_err(|e| io_err(&dir.join(name), e))
+        };
+        save(
+            self.agents.clone().save_file(dir.join("agents.bpk")),
+            "agents.bpk",
+        )?;
+        save(
+            self.critics.clone().save_file(dir.join("critic.bpk")),
+            "critic.bpk",
+        )?;
+        save(
+            self.target_critics
+                .clone()
+                .save_file(dir.join("target_critic.bpk")),
+            "target_critic.bpk",
+        )?;
+        save(
+            self.actor_optim.save(dir.join("actor_optimizer.bpk")),
+            "actor_optimizer.bpk",
+        )?;
+        save(
+            self.critic_optim.save(dir.join("critic_optimizer.bpk")),
+            "critic_optimizer.bpk",
+        )?;
+        let state = ComaState {
+            smoothed_critic_loss: self.smoothed_critic_loss,
+        };
+        let path = dir.join("coma_state.json");
+        std::fs::write(
+            &path,
+            serde_json::to_string(&state).expect("state serializes"),
+        )
+        .map_err(|e| io_err(&path, e))
+    }
+
+    /// Restores what [`ComaDial::save`] wrote, at `iteration`.
+    pub fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
+        let corrupt = |name: &str, e: &dyn std::fmt::Display| {
+            TrainError::Checkpoint(
+                dir.join(name).display().to_string(),
+                format!("cannot load: {e}"),
+            )
+        };
+        self.agents = self
+            .agents
+            .clone()
+            .try_load_file(dir.join("agents.bpk"))
+            .map_err(|e| corrupt("agents.bpk", &e))?;
+        self.critics = self
+            .critics
+            .clone()
+            .try_load_file(dir.join("critic.bpk"))
+            .map_err(|e| corrupt("critic.bpk", &e))?;
+        self.target_critics = self
+            .target_critics
+            .clone()
+            .try_load_file(dir.join("target_critic.bpk"))
+            .map_err(|e| corrupt("target_critic.bpk", &e))?;
+        let optim = std::mem::replace(&mut self.actor_optim, AdamConfig::new().init());
+        self.actor_optim = optim
+            .load(dir.join("actor_optimizer.bpk"))
+            .map_err(|e| corrupt("actor_optimizer.bpk", &e))?;
+        let optim = std::mem::replace(&mut self.critic_optim, AdamConfig::new().init());
+        self.critic_optim = optim
+            .load(dir.join("critic_optimizer.bpk"))
+            .map_err(|e| corrupt("critic_optimizer.bpk", &e))?;
+        let state: ComaState = std::fs::read_to_string(dir.join("coma_state.json"))
+            .map_err(|e| corrupt("coma_state.json", &e))
+            .and_then(|s| serde_json::from_str(&s).map_err(|e| corrupt("coma_state.json", &e)))?;
+        self.smoothed_critic_loss = state.smoothed_critic_loss;
+        self.iteration = iteration;
+        Ok(())
+    }
+}
+
+/// The index of `u` ∈ [0, 1) in the cumulative distribution `p`.
+fn sample(p: &[f32], u: f64) -> usize {
+    let mut acc = 0.0f64;
+    for (i, &pi) in p.iter().enumerate() {
+        acc += pi as f64;
+        if u < acc {
+            return i;
+        }
+    }
+    p.len() - 1
+}
+
+fn sum(losses: Vec<Tensor<1>>) -> Tensor<1> {
+    losses
+        .into_iter()
+        .reduce(|a, b| a + b)
+        .expect("at least one acting role")
+}
+
+/// Σ|θ| over the A-Nets' parameters.
+fn l1(agents: &Agents) -> Tensor<1> {
+    struct Abs(Option<Tensor<1>>);
+    impl ModuleVisitor for Abs {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let s = param.val().abs().sum();
+            self.0 = Some(match self.0.take() {
+                Some(acc) => acc + s,
+                None => s,
+            });
+        }
+    }
+    let mut abs = Abs(None);
+    for role in &agents.roles {
+        if let Some(anet) = &role.anet {
+            anet.visit(&mut abs);
+        }
+    }
+    abs.0.expect("acting roles have parameters")
+}
+
+impl crate::trainer::Trainer for ComaDial {
+    fn config(&self) -> &RunConfig {
+        &self.config
+    }
+    fn iteration(&self) -> usize {
+        self.iteration
+    }
+    fn n_agents(&self) -> usize {
+        self.wiring.n_agents
+    }
+    fn env_steps_per_iteration(&self) -> usize {
+        self.hp.episodes_per_iteration * self.wiring.episode_length
+    }
+    fn train_iteration(&mut self) -> IterationStats {
+        ComaDial::train_iteration(self)
+    }
+    fn evaluate(&mut self) -> EvalResult {
+        ComaDial::evaluate(self)
+    }
+    fn protocol(&mut self, _samples: usize) -> Option<Protocol> {
+        None
+    }
+    fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        ComaDial::save(self, dir)
+    }
+    fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
+        ComaDial::load(self, dir, iteration)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn device() -> Device {
+        burn_comm::device::default_cpu_device().autodiff()
+    }
+
+    #[test]
+    fn the_actor_learning_rate_follows_the_three_regimes() {
+        let lr = |l| scaled_actor_lr(l, 1e-3, 1.0, 10.0);
+        assert_eq!(lr(10.5), 0.0, "above η_max: frozen");
+        assert_eq!(
+            lr(0.5),
+            1e-3,
+            "below η_min: α_max (the paper's '1' is a typo)"
+        );
+        assert!((lr(5.5) - 0.5e-3).abs() < 1e-12, "half way: half of α_max");
+        assert!(
+            (lr(10.0) - 0.0).abs() < 1e-12 && (lr(1.0) - 1e-3).abs() < 1e-12,
+            "boundaries"
+        );
+    }
+
+    #[test]
+    fn the_behaviour_policy_sums_to_one_and_mixes_in_epsilon() {
+        let pb = behaviour_policy(&[0.7, 0.2, 0.1, 0.0, 0.0], 0.1);
+        assert!((pb.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert!((pb[0] - (0.9 * 0.7 + 0.02)).abs() < 1e-6);
+        assert!((pb[4] - 0.02).abs() < 1e-7, "every action keeps ε/|U|");
+        assert_eq!(sample(&pb, 0.0), 0);
+        assert_eq!(sample(&pb, 0.999_999), 4);
+    }
+
+    #[test]
+    fn the_advantage_matches_a_hand_computed_example_and_a_naive_loop() {
+        let d = device();
+        // Q = [1, 2, 4], π = [0.5, 0.25, 0.25], taken 2: A = 4 − (0.5 + 0.5 + 1) = 2.
+        let q = Tensor::<2>::from_floats([[1.0, 2.0, 4.0]], &d);
+        let pi = Tensor::<2>::from_floats([[0.5, 0.25, 0.25]], &d);
+        let taken = Tensor::<2, Int>::from_data(TensorData::new(vec![2i64], [1, 1]), &d);
+        let a = counterfactual_advantage(q, pi, taken).into_scalar::<f32>();
+        assert_eq!(a, 2.0);
+        let mut rng = EnvRng::new(9);
+        let (rows, actions) = (7, 5);
+        let qv: Vec<f32> = (0..rows * actions)
+            .map(|_| rng.uniform_range(-3.0, 3.0) as f32)
+            .collect();
+        let mut pv: Vec<f32> = (0..rows * actions).map(|_| rng.uniform() as f32).collect();
+        for row in pv.chunks_mut(actions) {
+            let s: f32 = row.iter().sum();
+            row.iter_mut().for_each(|p| *p /= s);
+        }
+        let tv: Vec<i64> = (0..rows).map(|_| rng.below(actions) as i64).collect();
+        let got = counterfactual_advantage(
+            Tensor::from_data(TensorData::new(qv.clone(), [rows, actions]), &d),
+            Tensor::from_data(TensorData::new(pv.clone(), [rows, actions]), &d),
+            Tensor::from_data(TensorData::new(tv.clone(), [rows, 1]), &d),
+        )
+        .into_data()
+        .try_into_vec_as::<f32>()
+        .unwrap();
+        for r in 0..rows {
+            let mut baseline = 0.0;
+            for u in 0..actions {
+                baseline += pv[r * actions + u] * qv[r * actions + u];
+            }
+            let want = qv[r * actions + tv[r] as usize] - baseline;
+            assert!(
+                (got[r] - want).abs() < 1e-5,
+                "row {r}: {} vs {want}",
+                got[r]
+            );
+        }
+    }
+
+    #[test]
+    fn td_targets_bootstrap_from_the_next_taken_action_and_stop_at_the_end() {
+        let rewards = vec![vec![1.0, 0.0], vec![2.0, 1.0], vec![3.0, -1.0]];
+        let q = vec![vec![9.0, 9.0], vec![10.0, 20.0], vec![30.0, 40.0]];
+        let y = td_targets(&rewards, &q, 0.5, 0.0);
+        assert_eq!(y[2], vec![3.0, -1.0], "terminal: the reward alone");
+        assert_eq!(y[1], vec![2.0 + 0.5 * 30.0, 1.0 + 0.5 * 40.0]);
+        assert_eq!(y[0], vec![1.0 + 0.5 * 10.0, 0.5 * 20.0]);
+        // λ = 1: the discounted Monte-Carlo return.
+        let mc = td_targets(&rewards, &q, 0.5, 1.0);
+        assert_eq!(
+            mc[0],
+            vec![1.0 + 0.5 * (2.0 + 0.5 * 3.0), 0.5 * (1.0 - 0.5 * 1.0)]
+        );
+    }
+
+    #[test]
+    fn the_listeners_actor_loss_reaches_the_speakers_c_net() {
+        let d = device();
+        let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
+        config.set_episodes_per_iteration(4);
+        let mut coma = ComaDial::new(config, &d).unwrap();
+        let before = coma.agents().roles[0].cnet.clone().unwrap();
+        // α > 0 needs a small critic loss; one step at α_max shows the C-Net moving.
+        coma.smoothed_critic_loss = Some(0.0);
+        coma.hp.critic_loss_smoothing = 1.0;
+        let s = coma.train_iteration();
+        assert_eq!(s.actor_lr, Some(1e-3));
+        struct All(Vec<f32>);
+        impl ModuleVisitor for All {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                self.0
+                    .extend(p.val().into_data().try_into_vec_as::<f32>().unwrap());
+            }
+        }
+        let (mut a, mut b) = (All(Vec::new()), All(Vec::new()));
+        before.visit(&mut a);
+        coma.agents().roles[0].cnet.as_ref().unwrap().visit(&mut b);
+        assert_ne!(
+            a.0, b.0,
+            "the speaker's C-Net learns from the listener's actor loss"
+        );
+    }
+
+    #[test]
+    fn the_actor_unfreezes_within_100_iterations_with_the_defaults() {
+        let d = device();
+        let mut coma =
+            ComaDial::new(RunConfig::preset("speaker-listener-coma").unwrap(), &d).unwrap();
+        let alpha = (0..100)
+            .map(|_| coma.train_iteration().actor_lr.unwrap())
+            .fold(0.0f32, f32::max);
+        assert!(
+            alpha > 0.0,
+            "α stayed 0 (critic loss {:?})",
+            coma.smoothed_critic_loss()
+        );
+    }
+}
