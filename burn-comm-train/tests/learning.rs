@@ -37,7 +37,8 @@ fn iterations_to(
 
 #[test]
 fn every_method_learns_the_simple_matrix_game() {
-    // Measured (seed 0): 2.9 of 3 first reached at 300–1 400 iterations; the budget is 2 000.
+    // Measured (seed 0): 2.9 of 3 first reached at 600 (STE) to 1 200 (ST-DRU) iterations;
+    // the budget is 2 000.
     let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
     for method in Method::ALL {
         let hit = iterations_to("simple-matrix", method, 0, 2000, 2.9);
@@ -50,7 +51,7 @@ fn every_method_learns_the_simple_matrix_game() {
 
 #[test]
 fn st_dru_learns_error_correction_through_the_bit_flip_channel() {
-    // Measured (seed 0): 9.5 of 10 first reached at ITERS iterations; the budget is 3 000.
+    // Measured: 9.5 of 10 first reached at 800 iterations (seed 1: 900); the budget is 3 000.
     let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
     let hit = iterations_to("error-correction", Method::StDru, 0, 3000, 9.5);
     assert!(hit.is_some(), "ST-DRU never reached 9.5 in 3000 iterations");

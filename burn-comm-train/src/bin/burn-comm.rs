@@ -1,5 +1,5 @@
-//! `burn-comm`: train, evaluate and benchmark discrete communication learning (DIAL) on the
-//! paper's experiments.
+//! `burn-comm`: train, evaluate and benchmark discrete communication learning (DIAL and
+//! COMA-DIAL) on the paper's experiments.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -14,11 +14,15 @@ use burn_comm_train::{RunConfig, TrainError};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-/// Learn discrete communication between agents with backpropagation (DIAL), as in Vanneste
+/// Learn discrete communication between agents with backpropagation (DIAL, COMA-DIAL), as in Vanneste
 /// et al., "An In-Depth Analysis of Discretization Methods for Communication Learning using
 /// Backpropagation with Multi-Agent Reinforcement Learning".
 #[derive(Parser, Debug)]
-#[command(name = "burn-comm", version, about, long_about = None)]
+#[command(
+    name = "burn-comm",
+    version,
+    after_help = "Examples:\n  burn-comm list\n  burn-comm train --experiment simple-matrix --method st-dru --seed 0\n  burn-comm train --experiment error-correction --method ste --set dial.learning_rate=0.0005\n  burn-comm train --resume runs/simple-matrix-st-dru-s0\n  burn-comm eval runs/simple-matrix-st-dru-s0 --episodes 1000"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
