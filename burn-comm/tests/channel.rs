@@ -127,11 +127,10 @@ on_each_backend!(
     comm_amplitude_is_the_mean_absolute_input,
 );
 
-#[cfg(feature = "flex")]
 #[test]
 #[should_panic = "flips (k) = 4 exceeds the message size of 3 bits"]
-fn more_flips_than_bits_is_refused_flex() {
-    more_flips_than_bits_is_refused(Device::flex());
+fn more_flips_than_bits_is_refused_on_the_default_cpu_device() {
+    more_flips_than_bits_is_refused(burn_comm::device::default_cpu_device());
 }
 
 fn corrupts_three_dimensional_messages_too(device: Device) {
