@@ -47,7 +47,7 @@ use crate::config::RunConfig;
 use crate::env::TrainEnv;
 use crate::error::{TrainError, io_err};
 use crate::wiring::{
-    Agents, EVAL_DEVICE, EVAL_EPISODES, EvalResult, Input, IterationStats, Protocol, TRAIN_DEVICE,
+    Agents, EVAL_DEVICE, EVAL_EPISODES, EvalResult, IterationStats, Protocol, TRAIN_DEVICE,
     TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude, argmax, eval_result, soft_update, stream,
     team_mean,
 };
@@ -263,11 +263,7 @@ fn play(
         logits: Vec::new(),
     };
     for _t in 0..w.episode_length {
-        let inputs: Vec<Input> = w
-            .roles
-            .iter()
-            .map(|r| w.role_obs(r, &obs, e, width))
-            .collect();
+        let inputs = w.inputs(&obs, e, width);
         let (sent, logits) = w.send(agents, &inputs, mode);
         played.logits.extend(logits);
         let heard = std::mem::replace(&mut inflight, sent);

@@ -35,8 +35,8 @@ use crate::env::TrainEnv;
 use crate::error::{TrainError, io_err};
 pub use crate::wiring::{Agents, EvalResult, IterationStats, Protocol, Role, RoleNets};
 use crate::wiring::{
-    EVAL_DEVICE, EVAL_EPISODES, Input, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, Wiring,
-    amplitude, argmax, eval_result, soft_update, stream, team_mean,
+    EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude,
+    argmax, eval_result, soft_update, stream, team_mean,
 };
 
 /// One played batch: per-step tensors kept for the loss.
@@ -77,11 +77,7 @@ impl Wiring {
             logits: Vec::new(),
         };
         for _t in 0..self.episode_length {
-            let inputs: Vec<Input> = self
-                .roles
-                .iter()
-                .map(|r| self.role_obs(r, &obs, e, width))
-                .collect();
+            let inputs = self.inputs(&obs, e, width);
             let (sent, logits) = self.send(nets, &inputs, mode);
             played.logits.extend(logits);
             let heard = match self.delivery {

@@ -288,6 +288,14 @@ impl Wiring {
         })
     }
 
+    /// Every role's inputs for one step of `[E, N, W]` observations.
+    pub(crate) fn inputs(&self, obs: &[f32], e: usize, width: usize) -> Vec<Input> {
+        self.roles
+            .iter()
+            .map(|r| self.role_obs(r, obs, e, width))
+            .collect()
+    }
+
     /// The `[E·k, obs + index]` input rows of role `r` (episode-major) from `[E, N, W]`.
     pub(crate) fn role_obs(&self, r: &Role, obs: &[f32], e: usize, width: usize) -> Input {
         let k = r.members.len();
