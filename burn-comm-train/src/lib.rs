@@ -8,6 +8,7 @@
 //! - [`run`]: the run directory — metrics, checkpoints, resume, summary, protocol;
 //! - [`env`]: the batched environment a configuration names;
 //! - [`wiring`]: roles, message routing and delivery, random streams, evaluation statistics;
+//! - [`reproduce`], [`report`]: the paper's grid of runs, and its table and figures;
 //! - [`bench`]: the training-step benchmark behind `burn-comm bench`.
 
 pub mod bench;
@@ -16,6 +17,8 @@ pub mod config;
 pub mod dial;
 pub mod env;
 pub mod error;
+pub mod report;
+pub mod reproduce;
 pub mod run;
 pub mod trainer;
 pub mod wiring;

@@ -10,7 +10,7 @@ use crate::ConfigError;
 /// A discretization method (the paper's Table "Differences between the discretization methods").
 ///
 /// Serialized, parsed and displayed as `"dru"`, `"ste"`, `"gs"`, `"st-dru"`, `"st-gs"`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Discretize/Regularize Unit of DIAL: train σ(x + n), eval H(x).

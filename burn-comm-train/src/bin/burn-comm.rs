@@ -45,6 +45,40 @@ enum Command {
     },
     /// List the experiments (presets) and the discretization methods.
     List,
+    /// Run the paper's grid (experiments × methods × seeds) as run directories under OUT/runs,
+    /// J processes at a time; finished runs are skipped, interrupted ones resumed.
+    Reproduce {
+        /// Experiments: all, or a comma-separated list of presets.
+        #[arg(long, default_value = "all")]
+        experiments: String,
+        /// Methods: all, or a comma-separated list.
+        #[arg(long, default_value = "all")]
+        methods: String,
+        /// Seeds per cell (0..N).
+        #[arg(long, default_value_t = 5)]
+        seeds: usize,
+        /// Runs at a time (each single-threaded).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// full: the presets' iterations (the paper's curves); quick: a tenth of them.
+        #[arg(long, default_value = "full")]
+        budget: String,
+        /// The results directory.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Write the unfinished runs as one shell command per line to FILE instead of running
+        /// them (for a cluster's array jobs); aggregate afterwards with `burn-comm report`.
+        #[arg(long, value_name = "FILE")]
+        emit_jobs: Option<PathBuf>,
+    },
+    /// Write TABLE.md, the figures and REPORT.md from the run directories below DIR.
+    Report {
+        /// The results directory (run directories anywhere below it).
+        dir: PathBuf,
+        /// Where to write (default: DIR).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Measure training iterations/s and episodes/s per backend and batch size.
     Bench {
         /// Experiments (presets), comma-separated.
@@ -276,6 +310,98 @@ fn bench(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn reproduce(
+    experiments: &str,
+    methods: &str,
+    seeds: usize,
+    jobs: usize,
+    budget: &str,
+    out: &Path,
+    emit_jobs: Option<&Path>,
+) -> Result<(), TrainError> {
+    use burn_comm_train::reproduce::{
+        Outcome, job_lines, parse_experiments, parse_methods, plan, run_jobs,
+    };
+    if jobs == 0 {
+        return Err(TrainError::Value {
+            field: "--jobs".into(),
+            expected: "at least 1".into(),
+            value: "0".into(),
+        });
+    }
+    let grid = plan(
+        &parse_experiments(experiments)?,
+        &parse_methods(methods)?,
+        seeds,
+        budget.parse()?,
+        out,
+    )?;
+    let exe = std::env::current_exe()
+        .map_err(|e| TrainError::Io("the burn-comm binary".into(), e.to_string()))?;
+    if let Some(file) = emit_jobs {
+        let lines = job_lines(&grid, &exe);
+        let mut text = lines.join("\n");
+        text.push('\n');
+        burn_comm_train::run::write_atomic(file, text.as_bytes())?;
+        println!(
+            "{} of {} runs unfinished: one command per line in {}",
+            lines.len(),
+            grid.len(),
+            file.display()
+        );
+        return Ok(());
+    }
+    let bar = if std::io::stdout().is_terminal() {
+        ProgressBar::new(grid.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} runs (eta {eta})",
+        )
+        .expect("valid template"),
+    );
+    let outcomes = run_jobs(&grid, &exe, jobs, |job, outcome, took| {
+        let name = format!("{} {} seed {}", job.experiment, job.method, job.seed);
+        let line = match outcome {
+            Outcome::Skipped => format!("skipped {name} (finished)"),
+            Outcome::Done(s) => format!(
+                "done    {name}: final-10% return {:.3} ± {:.3} in {:.0} s",
+                s.final_return_mean,
+                s.final_return_std,
+                took.as_secs_f64()
+            ),
+            Outcome::Failed(e) => format!("FAILED  {name}: {e}"),
+        };
+        if bar.is_hidden() {
+            println!("{line}");
+        } else {
+            bar.println(line);
+        }
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let failed = outcomes
+        .iter()
+        .filter(|o| matches!(o, Outcome::Failed(_)))
+        .count();
+    if failed > 0 {
+        return Err(TrainError::Unsupported(format!(
+            "{failed} of {} runs failed (see above); rerun the same command to retry them",
+            grid.len()
+        )));
+    }
+    println!(
+        "{} runs complete in {}; `burn-comm report {}` writes the table and figures",
+        grid.len(),
+        out.display(),
+        out.display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -288,6 +414,31 @@ fn main() -> ExitCode {
         Command::List => {
             list();
             Ok(())
+        }
+        Command::Reproduce {
+            experiments,
+            methods,
+            seeds,
+            jobs,
+            budget,
+            out,
+            emit_jobs,
+        } => reproduce(
+            &experiments,
+            &methods,
+            seeds,
+            jobs,
+            &budget,
+            &out,
+            emit_jobs.as_deref(),
+        ),
+        Command::Report { dir, out } => {
+            let out = out.unwrap_or_else(|| dir.clone());
+            burn_comm_train::report::write_report(&dir, &out).map(|files| {
+                for f in files {
+                    println!("wrote {}", f.display());
+                }
+            })
         }
         Command::Bench {
             experiments,
