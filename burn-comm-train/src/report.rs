@@ -275,6 +275,14 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
             report.push('\n');
         }
     }
+    let response = out.join("response/response_histograms.png");
+    if response.is_file() {
+        report.push_str(
+            "## The units' responses (Figures DRU_response … ST-GS_response)\n\n\
+             `cargo run --release --example response_histograms -- --out results/response`\n\n\
+             ![responses](response/response_histograms.png)\n",
+        );
+    }
     let path = out.join("REPORT.md");
     write_atomic(&path, report.as_bytes())?;
     written.push(path);

@@ -56,3 +56,36 @@ fn st_dru_learns_error_correction_through_the_bit_flip_channel() {
     let hit = iterations_to("error-correction", Method::StDru, 0, 3000, 9.5);
     assert!(hit.is_some(), "ST-DRU never reached 9.5 in 3000 iterations");
 }
+
+#[test]
+fn coma_dial_beats_the_no_communication_level_on_speaker_listener() {
+    // No communication (go to the landmarks' centroid) gives −15.3 on mpe2 1.1.1. Measured
+    // (release grid, preset speaker-listener-coma, seed 1): the mean of 5 consecutive
+    // evaluations (10 episodes each, every 50 iterations) first reaches −13 at 650 iterations
+    // for ST-DRU (every method: 650–1 700); the budget is 1 200.
+    use burn_comm_train::coma_dial::ComaDial;
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
+    config.method = Method::StDru;
+    config.seed = 1;
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let mut coma = ComaDial::new(config, &device).unwrap();
+    let mut evals = Vec::new();
+    let mut best = f32::NEG_INFINITY;
+    for it in 0..=1200 {
+        if it % 50 == 0 {
+            evals.push(coma.evaluate().team_mean);
+            if evals.len() >= 5 {
+                let last5 = evals[evals.len() - 5..].iter().sum::<f32>() / 5.0;
+                best = best.max(last5);
+                if last5 >= -13.0 {
+                    return;
+                }
+            }
+        }
+        if it < 1200 {
+            coma.train_iteration();
+        }
+    }
+    panic!("the 5-evaluation mean never reached −13 in 1200 iterations (best {best})");
+}
