@@ -6,7 +6,7 @@
 //!   metrics.csv          one row per evaluation, appended and flushed as it goes
 //!   checkpoints/latest   the name of the newest complete checkpoint
 //!   checkpoints/iter-N/  agents.bpk, target.bpk, optimizer.bpk, state.json
-//!   protocol.csv         matrix games: the learned code before and after the channel
+//!   protocol.csv         error correction: the learned code before and after the channel
 //!   summary.json         at the end: the final-10 % statistic of the paper's Table 5
 //! ```
 //!
@@ -241,7 +241,13 @@ impl Run {
                 }
             }
         }
-        if let Some(p) = self.dial.protocol(PROTOCOL_SAMPLES) {
+        // The learned protocol of the error-correction experiment (a matrix game with the
+        // bit-flip channel); other matrix games would write M × 2^bits rows (complex: 131 072).
+        let protocol = cfg
+            .channel
+            .as_ref()
+            .and_then(|_| self.dial.protocol(PROTOCOL_SAMPLES));
+        if let Some(p) = protocol {
             write_atomic(&self.dir.join("protocol.csv"), protocol_csv(&p).as_bytes())?;
         }
         let summary = self.summary(start)?;
