@@ -9,6 +9,10 @@
 //!   A-Nets at the next step (zeros at t = 0); the A-Net gives action logits, π = softmax;
 //! - acting: the behaviour policy π_b = (1 − ε)π + ε/|U| (Eq. behaviour_policy); greedy argmax π
 //!   in evaluation;
+//! - the reward the critic learns: with `team_reward` (the presets) the team reward, the mean
+//!   over agents of their rewards, as COMA assumes one global reward; otherwise each agent's own
+//!   (they differ only in simple reference, where an agent's local reward is the other agent's
+//!   distance to the landmark it sees, so its own moves would get no credit for it);
 //! - the critic Q(s, u) in COMA's form: for acting agent a, input = the global state (the
 //!   concatenation of every agent's physical observation: it holds what each agent does not see,
 //!   e.g. the speaker's goal colour), a one-hot index among agents that share the critic, and
@@ -250,6 +254,7 @@ fn play(
     env: &mut TrainEnv,
     env_seed: u64,
     mode: Mode,
+    team_reward: bool,
     mut explore: Option<(f64, &mut EnvRng)>,
 ) -> Played {
     let (e, n, width) = (env.n_episodes(), w.n_agents, env.obs_width());
@@ -309,7 +314,13 @@ fn play(
             let r = &w.roles[g];
             let mut rewards = Vec::with_capacity(e * r.members.len());
             for ep in 0..e {
-                rewards.extend(r.members.iter().map(|&a| step.rewards[ep * n + a]));
+                let all = &step.rewards[ep * n..(ep + 1) * n];
+                let team = all.iter().sum::<f32>() / n as f32;
+                rewards.extend(
+                    r.members
+                        .iter()
+                        .map(|&a| if team_reward { team } else { all[a] }),
+                );
             }
             trace.rewards.push(rewards);
         }
@@ -375,6 +386,7 @@ impl ComaDial {
             &mut self.train_env,
             stream(seed, TRAIN_EPISODES, it),
             Mode::Train,
+            self.hp.team_reward,
             Some((self.hp.epsilon, &mut rng)),
         );
         let width = self.train_env.obs_width();
@@ -467,6 +479,7 @@ impl ComaDial {
             &mut self.eval_env,
             stream(seed, EVAL_EPISODES, it),
             Mode::Eval,
+            self.hp.team_reward,
             None,
         );
         eval_result(

@@ -202,6 +202,11 @@ pub struct ComaDialConfig {
     pub critic_loss_smoothing: f64,
     /// τ of the target critic's soft update, once per iteration.
     pub target_update: f64,
+    /// Train the critic on the team reward (the mean over agents of their rewards), as COMA
+    /// assumes, instead of each agent's own; they differ only in simple reference. Absent in
+    /// files written before it existed, which trained on each agent's own reward.
+    #[serde(default)]
+    pub team_reward: bool,
     /// Divide the advantages by their batch standard deviation (not in the paper).
     pub normalize_advantage: bool,
     /// Coefficient of the L1 penalty on the actor weights (the paper's "+|θ|"; 0: off).
