@@ -139,6 +139,8 @@ struct Played {
     obs: Vec<Vec<f32>>,
     /// Per step: `[E, N]` actions.
     joint: Vec<Vec<usize>>,
+    /// Per step: `[E, N]` rewards.
+    rewards: Vec<Vec<f32>>,
     returns: Vec<f32>,
     logits: Vec<Tensor<2>>,
 }
@@ -254,7 +256,6 @@ fn play(
     env: &mut TrainEnv,
     env_seed: u64,
     mode: Mode,
-    team_reward: bool,
     mut explore: Option<(f64, &mut EnvRng)>,
 ) -> Played {
     let (e, n, width) = (env.n_episodes(), w.n_agents, env.obs_width());
@@ -264,6 +265,7 @@ fn play(
         roles: acting.iter().map(|_| RoleTrace::default()).collect(),
         obs: Vec::new(),
         joint: Vec::new(),
+        rewards: Vec::new(),
         returns: vec![0.0; e * n],
         logits: Vec::new(),
     };
@@ -314,16 +316,11 @@ fn play(
             let r = &w.roles[g];
             let mut rewards = Vec::with_capacity(e * r.members.len());
             for ep in 0..e {
-                let all = &step.rewards[ep * n..(ep + 1) * n];
-                let team = all.iter().sum::<f32>() / n as f32;
-                rewards.extend(
-                    r.members
-                        .iter()
-                        .map(|&a| if team_reward { team } else { all[a] }),
-                );
+                rewards.extend(r.members.iter().map(|&a| step.rewards[ep * n + a]));
             }
             trace.rewards.push(rewards);
         }
+        played.rewards.push(step.rewards.to_vec());
         for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
             *ret += rew;
         }
@@ -386,14 +383,36 @@ impl ComaDial {
             &mut self.train_env,
             stream(seed, TRAIN_EPISODES, it),
             Mode::Train,
-            self.hp.team_reward,
             Some((self.hp.epsilon, &mut rng)),
         );
         let width = self.train_env.obs_width();
         let hp = self.hp.clone();
         let (mut critic_losses, mut actor_losses) = (Vec::new(), Vec::new());
+        let n = self.wiring.n_agents;
+        let team: Vec<Vec<f32>> = played
+            .rewards
+            .iter()
+            .map(|step| {
+                step.chunks(n)
+                    .map(|ep| ep.iter().sum::<f32>() / n as f32)
+                    .collect()
+            })
+            .collect();
         for (slot, &g) in self.acting.iter().enumerate() {
             let trace = &played.roles[slot];
+            let k = self.wiring.roles[g].members.len();
+            // What the critic learns: each row's own reward, or its episode's team reward.
+            let rewards: Vec<Vec<f32>> = if hp.team_reward {
+                team.iter()
+                    .map(|step| {
+                        step.iter()
+                            .flat_map(|&r| std::iter::repeat_n(r, k))
+                            .collect()
+                    })
+                    .collect()
+            } else {
+                trace.rewards.clone()
+            };
             let x = self.critic_inputs(g, &played, width);
             let rows = x.dims()[0];
             let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
@@ -407,9 +426,9 @@ impl ComaDial {
                 .into_data()
                 .try_into_vec_as::<f32>()
                 .expect("f32 Q-values");
-            let per_step = trace.rewards[0].len();
+            let per_step = rewards[0].len();
             let target_q: Vec<Vec<f32>> = q_target.chunks(per_step).map(<[f32]>::to_vec).collect();
-            let y = td_targets(&trace.rewards, &target_q, hp.gamma, hp.td_lambda);
+            let y = td_targets(&rewards, &target_q, hp.gamma, hp.td_lambda);
             let y = Tensor::<2>::from_data(
                 TensorData::new(y.into_iter().flatten().collect::<Vec<f32>>(), [rows, 1]),
                 &device,
@@ -479,7 +498,6 @@ impl ComaDial {
             &mut self.eval_env,
             stream(seed, EVAL_EPISODES, it),
             Mode::Eval,
-            self.hp.team_reward,
             None,
         );
         eval_result(

@@ -3,24 +3,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+mod common;
+use common::{burn_comm, tempdir};
 
 use burn_comm::Method;
 use burn_comm_train::config::PRESETS;
-
-fn burn_comm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_burn-comm"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn tempdir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("burn-comm-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Every file under `dir` with its bytes.
 fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
@@ -62,7 +50,7 @@ fn small_batch(experiment: &str) -> String {
 
 #[test]
 fn every_experiment_and_method_trains_a_few_iterations() {
-    let tmp = tempdir("smoke");
+    let tmp = tempdir("cli-smoke");
     for (experiment, _, _) in PRESETS {
         for method in Method::ALL {
             let out = tmp.join(format!("{experiment}-{method}"));
@@ -128,7 +116,7 @@ fn list_names_every_experiment_and_method() {
 
 #[test]
 fn bad_input_exits_2_with_a_message_and_touches_nothing() {
-    let tmp = tempdir("bad");
+    let tmp = tempdir("cli-bad");
     // A finished run to protect, and an empty directory.
     let run = tmp.join("run");
     let mut args = vec!["train", "--out", run.to_str().unwrap(), "--quiet"];

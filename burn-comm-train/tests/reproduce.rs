@@ -2,25 +2,14 @@
 //! interrupted ones, `--emit-jobs` lines run as written, and the report renders the table and
 //! valid images from run directories.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
+
+mod common;
+use common::{burn_comm, tempdir};
 
 use burn_comm_train::RunConfig;
 use burn_comm_train::report::write_report;
-
-fn burn_comm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_burn-comm"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn tempdir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("burn-comm-repro-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn ok(o: &Output) -> String {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -29,7 +18,7 @@ fn ok(o: &Output) -> String {
 
 #[test]
 fn the_grid_skips_finished_runs_resumes_interrupted_ones_and_emits_runnable_jobs() {
-    let out = tempdir("grid");
+    let out = tempdir("repro-grid");
     let cell = out.join("runs/simple-matrix/ste");
     let s = |p: &Path| p.display().to_string();
     // seed 0 finished, seed 1 interrupted after its checkpoint at 200 (quick budget: 500).
@@ -165,7 +154,7 @@ fn png_size(path: &Path) -> (u32, u32) {
 
 #[test]
 fn the_report_renders_the_table_and_valid_figures_from_run_directories() {
-    let root = tempdir("report");
+    let root = tempdir("repro-report");
     // Final 10 % of 100 iterations: the evaluations at 90 and 100.
     fixture(
         &root,
