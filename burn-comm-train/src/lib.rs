@@ -9,6 +9,7 @@
 //! - [`env`]: the batched environment a configuration names;
 //! - [`wiring`]: roles, message routing and delivery, random streams, evaluation statistics;
 //! - [`reproduce`], [`report`]: the paper's grid of runs, and its table and figures;
+//! - [`response`]: the units' response histograms (the paper's Figures DRU_response …);
 //! - [`bench`]: the training-step benchmark behind `burn-comm bench`.
 
 pub mod bench;
@@ -19,6 +20,7 @@ pub mod env;
 pub mod error;
 pub mod report;
 pub mod reproduce;
+pub mod response;
 pub mod run;
 pub mod trainer;
 pub mod wiring;

@@ -275,14 +275,19 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
             report.push('\n');
         }
     }
-    let response = out.join("response/response_histograms.png");
-    if response.is_file() {
-        report.push_str(
-            "## The units' responses (Figures DRU_response … ST-GS_response)\n\n\
-             `cargo run --release --example response_histograms -- --out results/response`\n\n\
-             ![responses](response/response_histograms.png)\n",
-        );
-    }
+    let response = crate::response::ResponseOptions::default();
+    written.extend(crate::response::write_response_histograms(
+        &response,
+        &out.join("response"),
+    )?);
+    let _ = writeln!(
+        report,
+        "## The units' responses (Figures DRU_response … ST-GS_response)\n\n\
+         {} draws per input, σ_G = {}, τ = {}; shade: the fraction of the draws at each input in \
+         each output bin (√ scale), red: the mean output.\n\n\
+         ![responses](response/response_histograms.png)\n",
+        response.draws, response.noise_std, response.temperature
+    );
     let path = out.join("REPORT.md");
     write_atomic(&path, report.as_bytes())?;
     written.push(path);

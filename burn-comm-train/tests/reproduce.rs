@@ -204,6 +204,14 @@ fn the_report_renders_the_table_and_valid_figures_from_run_directories() {
         svg.starts_with("<svg") && svg.contains("width=\"900\"") && svg.contains("height=\"560\"")
     );
     assert!(files.contains(&out.join("REPORT.md")));
+    assert_eq!(
+        png_size(&out.join("response/response_st-dru.png")),
+        (1100, 420)
+    );
+    assert_eq!(
+        png_size(&out.join("response/response_histograms.png")),
+        (1100, 2000)
+    );
     let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     assert!(report.contains("figures/simple-matrix-return.png"));
     std::fs::remove_dir_all(root).unwrap();
