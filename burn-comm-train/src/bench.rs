@@ -42,7 +42,6 @@ pub fn bench_training(
 ) -> Result<BenchResult, TrainError> {
     let mut config = RunConfig::preset(experiment)?;
     config.set_episodes_per_iteration(episodes);
-    let steps = config.episodes_per_iteration();
     let mut trainer = build(config.clone(), device)?;
     for _ in 0..warmup {
         trainer.train_iteration();
@@ -65,7 +64,6 @@ pub fn bench_training(
     };
     let ms = total * 1e3 / iterations as f64;
     let env_steps = trainer.env_steps_per_iteration();
-    debug_assert_eq!(env_steps % steps.max(1), 0);
     Ok(BenchResult {
         experiment: experiment.to_string(),
         backend: backend.to_string(),

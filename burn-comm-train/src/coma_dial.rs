@@ -50,6 +50,7 @@ pub use crate::config::ComaDialConfig;
 use crate::config::RunConfig;
 use crate::env::TrainEnv;
 use crate::error::{TrainError, io_err};
+use crate::trainer::{load_module, load_optim, save_module, save_optim};
 use crate::wiring::{
     Agents, EVAL_DEVICE, EVAL_EPISODES, EvalResult, IterationStats, Protocol, TRAIN_DEVICE,
     TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude, argmax, eval_result, soft_update, stream,
@@ -398,6 +399,8 @@ impl ComaDial {
                     .collect()
             })
             .collect();
+        // The target critic only gives constants: run it without autodiff.
+        let target_critics = self.target_critics.valid();
         for (slot, &g) in self.acting.iter().enumerate() {
             let trace = &played.roles[slot];
             let k = self.wiring.roles[g].members.len();
@@ -418,9 +421,8 @@ impl ComaDial {
             let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
             let taken = Tensor::<2, Int>::from_data(TensorData::new(taken, [rows, 1]), &device);
             let q = self.critics.nets[slot].forward(x.clone());
-            let q_target = self.target_critics.nets[slot]
+            let q_target = target_critics.nets[slot]
                 .forward(x)
-                .detach()
                 .gather(1, taken.clone());
             let q_target = q_target
                 .into_data()
@@ -509,31 +511,11 @@ impl ComaDial {
 
     /// Writes the networks, the critics, the target critics, both optimizers and L̄.
     pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
-        let save = |r: Result<(), burn::store::RecordError>, name: &str| {
-            r.map_err(|e| io_err(&dir.join(name), e))
-        };
-        save(
-            self.agents.clone().save_file(dir.join("agents.bpk")),
-            "agents.bpk",
-        )?;
-        save(
-            self.critics.clone().save_file(dir.join("critic.bpk")),
-            "critic.bpk",
-        )?;
-        save(
-            self.target_critics
-                .clone()
-                .save_file(dir.join("target_critic.bpk")),
-            "target_critic.bpk",
-        )?;
-        save(
-            self.actor_optim.save(dir.join("actor_optimizer.bpk")),
-            "actor_optimizer.bpk",
-        )?;
-        save(
-            self.critic_optim.save(dir.join("critic_optimizer.bpk")),
-            "critic_optimizer.bpk",
-        )?;
+        save_module(&self.agents, dir, "agents.bpk")?;
+        save_module(&self.critics, dir, "critic.bpk")?;
+        save_module(&self.target_critics, dir, "target_critic.bpk")?;
+        save_optim(&self.actor_optim, dir, "actor_optimizer.bpk")?;
+        save_optim(&self.critic_optim, dir, "critic_optimizer.bpk")?;
         let state = ComaState {
             smoothed_critic_loss: self.smoothed_critic_loss,
         };
@@ -547,38 +529,18 @@ impl ComaDial {
 
     /// Restores what [`ComaDial::save`] wrote, at `iteration`.
     pub fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
-        let corrupt = |name: &str, e: &dyn std::fmt::Display| {
-            TrainError::Checkpoint(
-                dir.join(name).display().to_string(),
-                format!("cannot load: {e}"),
-            )
+        self.agents = load_module(self.agents.clone(), dir, "agents.bpk")?;
+        self.critics = load_module(self.critics.clone(), dir, "critic.bpk")?;
+        self.target_critics = load_module(self.target_critics.clone(), dir, "target_critic.bpk")?;
+        load_optim(&mut self.actor_optim, dir, "actor_optimizer.bpk")?;
+        load_optim(&mut self.critic_optim, dir, "critic_optimizer.bpk")?;
+        let path = dir.join("coma_state.json");
+        let corrupt = |e: &dyn std::fmt::Display| {
+            TrainError::Checkpoint(path.display().to_string(), format!("cannot load: {e}"))
         };
-        self.agents = self
-            .agents
-            .clone()
-            .try_load_file(dir.join("agents.bpk"))
-            .map_err(|e| corrupt("agents.bpk", &e))?;
-        self.critics = self
-            .critics
-            .clone()
-            .try_load_file(dir.join("critic.bpk"))
-            .map_err(|e| corrupt("critic.bpk", &e))?;
-        self.target_critics = self
-            .target_critics
-            .clone()
-            .try_load_file(dir.join("target_critic.bpk"))
-            .map_err(|e| corrupt("target_critic.bpk", &e))?;
-        let optim = std::mem::replace(&mut self.actor_optim, AdamConfig::new().init());
-        self.actor_optim = optim
-            .load(dir.join("actor_optimizer.bpk"))
-            .map_err(|e| corrupt("actor_optimizer.bpk", &e))?;
-        let optim = std::mem::replace(&mut self.critic_optim, AdamConfig::new().init());
-        self.critic_optim = optim
-            .load(dir.join("critic_optimizer.bpk"))
-            .map_err(|e| corrupt("critic_optimizer.bpk", &e))?;
-        let state: ComaState = std::fs::read_to_string(dir.join("coma_state.json"))
-            .map_err(|e| corrupt("coma_state.json", &e))
-            .and_then(|s| serde_json::from_str(&s).map_err(|e| corrupt("coma_state.json", &e)))?;
+        let state: ComaState = std::fs::read_to_string(&path)
+            .map_err(|e| corrupt(&e))
+            .and_then(|s| serde_json::from_str(&s).map_err(|e| corrupt(&e)))?;
         self.smoothed_critic_loss = state.smoothed_critic_loss;
         self.iteration = iteration;
         Ok(())

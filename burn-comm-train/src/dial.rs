@@ -32,7 +32,8 @@ use burn_comm_envs::{Delivery, EnvRng};
 pub use crate::config::DialConfig;
 use crate::config::{OptimizerKind, RunConfig};
 use crate::env::TrainEnv;
-use crate::error::{TrainError, io_err};
+use crate::error::TrainError;
+use crate::trainer::{load_module, load_optim, save_module, save_optim};
 pub use crate::wiring::{Agents, EvalResult, IterationStats, Protocol, Role, RoleNets};
 use crate::wiring::{
     EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude,
@@ -233,9 +234,11 @@ impl Dial {
         let device = self.wiring.device.clone();
         device.seed(stream(seed, TRAIN_DEVICE, it));
         let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        // The target only gives constants: run it without autodiff (no graph to build).
+        let target = self.target.as_ref().map(Module::valid);
         let played = self.wiring.play(
             &self.agents,
-            self.target.as_ref(),
+            target.as_ref(),
             &mut self.train_env,
             stream(seed, TRAIN_EPISODES, it),
             Mode::Train,
@@ -370,38 +373,20 @@ impl Dial {
 
     /// Writes the networks, the target networks and the optimizer state into `dir`.
     pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
-        self.agents
-            .clone()
-            .save_file(dir.join("agents.bpk"))
-            .map_err(|e| io_err(&dir.join("agents.bpk"), e))?;
+        save_module(&self.agents, dir, "agents.bpk")?;
         if let Some(t) = &self.target {
-            t.clone()
-                .save_file(dir.join("target.bpk"))
-                .map_err(|e| io_err(&dir.join("target.bpk"), e))?;
+            save_module(t, dir, "target.bpk")?;
         }
-        self.optim
-            .save(dir.join("optimizer.bpk"))
-            .map_err(|e| io_err(&dir.join("optimizer.bpk"), e))
+        save_optim(&self.optim, dir, "optimizer.bpk")
     }
 
     /// Restores what [`Dial::save`] wrote, at `iteration`.
     pub fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
-        let corrupt = |p: &Path, e: &dyn std::fmt::Display| {
-            TrainError::Checkpoint(p.display().to_string(), format!("cannot load: {e}"))
-        };
-        let path = dir.join("agents.bpk");
-        self.agents = self
-            .agents
-            .clone()
-            .try_load_file(&path)
-            .map_err(|e| corrupt(&path, &e))?;
+        self.agents = load_module(self.agents.clone(), dir, "agents.bpk")?;
         if let Some(t) = self.target.take() {
-            let path = dir.join("target.bpk");
-            self.target = Some(t.try_load_file(&path).map_err(|e| corrupt(&path, &e))?);
+            self.target = Some(load_module(t, dir, "target.bpk")?);
         }
-        let path = dir.join("optimizer.bpk");
-        let optim = std::mem::replace(&mut self.optim, AdamConfig::new().init());
-        self.optim = optim.load(&path).map_err(|e| corrupt(&path, &e))?;
+        load_optim(&mut self.optim, dir, "optimizer.bpk")?;
         self.iteration = iteration;
         Ok(())
     }

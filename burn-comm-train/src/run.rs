@@ -130,6 +130,15 @@ impl Run {
 
     /// Opens `dir` at its newest checkpoint without touching any file (for `eval`).
     pub fn open(dir: &Path, device: &Device) -> Result<Self, TrainError> {
+        Self::open_with(dir, device, None)
+    }
+
+    /// [`Run::open`] with `eval_episodes` evaluation episodes instead of the run's (for `eval`).
+    pub fn open_with(
+        dir: &Path,
+        device: &Device,
+        eval_episodes: Option<usize>,
+    ) -> Result<Self, TrainError> {
         let config_path = dir.join("config.toml");
         if !config_path.is_file() {
             return Err(TrainError::Checkpoint(
@@ -137,7 +146,11 @@ impl Run {
                 "not a run directory (no config.toml)".into(),
             ));
         }
-        let config = RunConfig::load(&config_path, &[])?;
+        let mut config = RunConfig::load(&config_path, &[])?;
+        if let Some(n) = eval_episodes {
+            config.eval_episodes = n;
+            config.validate()?;
+        }
         let latest = dir.join("checkpoints").join("latest");
         let name = fs::read_to_string(&latest).map_err(|_| {
             TrainError::Checkpoint(
@@ -161,17 +174,6 @@ impl Run {
             dial,
             wall_offset: state.wall_time_s,
         })
-    }
-
-    /// The same run state with `episodes` evaluation episodes (for `eval`).
-    pub fn with_eval_episodes(self, episodes: usize, device: &Device) -> Result<Self, TrainError> {
-        let mut config = self.dial.config().clone();
-        config.eval_episodes = episodes;
-        let it = self.dial.iteration();
-        let ckpt = self.dir.join("checkpoints").join(format!("iter-{it:08}"));
-        let mut dial = build(config, device)?;
-        dial.load(&ckpt, it)?;
-        Ok(Self { dial, ..self })
     }
 
     /// The trainer.

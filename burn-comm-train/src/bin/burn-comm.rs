@@ -224,18 +224,7 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
 
 fn eval(dir: &Path, episodes: Option<usize>, device_name: &str) -> Result<(), TrainError> {
     let dev = device(device_name)?;
-    let run = Run::open(dir, &dev)?;
-    let mut run = match episodes {
-        Some(0) => {
-            return Err(TrainError::Value {
-                field: "--episodes".into(),
-                expected: "at least 1".into(),
-                value: "0".into(),
-            });
-        }
-        Some(n) => run.with_eval_episodes(n, &dev)?,
-        None => run,
-    };
+    let mut run = Run::open_with(dir, &dev, episodes)?;
     let it = run.trainer().iteration();
     let r = run.trainer().evaluate();
     println!(
