@@ -1,5 +1,5 @@
-//! The training-step benchmark: iterations/s and episodes/s of DIAL on a preset, per backend
-//! and batch size (behind `burn-comm bench`).
+//! The training-step benchmark: iterations/s and episodes/s of DIAL or COMA-DIAL on a preset,
+//! per backend and batch size, and the units' forward + backward (behind `burn-comm bench`).
 
 use std::time::Instant;
 
@@ -73,4 +73,46 @@ pub fn bench_training(
         episodes_per_s: episodes as f64 * 1e3 / ms,
         env_steps_per_s: env_steps as f64 * 1e3 / ms,
     })
+}
+
+/// One unit's forward + backward on `elements` values, timed on one backend.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitBench {
+    /// The unit.
+    pub method: burn_comm::Method,
+    /// The backend extension (fused kernels on wgpu, single-pass kernels on the CPU), ms.
+    pub ms_extension: f64,
+    /// The composite reference in plain tensor ops, ms.
+    pub ms_reference: f64,
+}
+
+/// Median forward + backward time of every unit at fixed noise on `[elements, 1]` inputs, the
+/// extension against the composite reference ([`burn_comm::bench::forward_backward`]).
+pub fn bench_units(device: &Device, elements: usize, reps: usize) -> Vec<UnitBench> {
+    use burn::tensor::{Distribution, Tensor};
+    use burn_comm::bench::{forward_backward, median_seconds};
+    use burn_comm::{DiscretizerConfig, Method, Mode};
+    let device = device.clone().autodiff();
+    device.seed(0);
+    Method::ALL
+        .into_iter()
+        .map(|method| {
+            let unit = DiscretizerConfig::new(method).init();
+            let x: Tensor<2> =
+                Tensor::random([elements, 1], Distribution::Normal(0.0, 2.0), &device);
+            let noise = unit
+                .sample_noise(&x, Mode::Train)
+                .unwrap_or_else(|| x.zeros_like());
+            let time = |reference| {
+                median_seconds(reps, || {
+                    std::hint::black_box(forward_backward(&unit, &x, &noise, reference));
+                }) * 1e3
+            };
+            UnitBench {
+                method,
+                ms_extension: time(false),
+                ms_reference: time(true),
+            }
+        })
+        .collect()
 }

@@ -53,8 +53,8 @@ use crate::error::{TrainError, io_err};
 use crate::trainer::{load_module, load_optim, save_module, save_optim};
 use crate::wiring::{
     Agents, EVAL_DEVICE, EVAL_EPISODES, EvalResult, IterationStats, Protocol, TRAIN_DEVICE,
-    TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude, argmax, eval_result, soft_update, stream,
-    team_mean,
+    TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude, amplitude_on_device, argmax, eval_result,
+    read_host, read_scalars, soft_update, stream, team_mean,
 };
 
 /// The critics, one per acting role (shared by its members).
@@ -177,8 +177,11 @@ impl ComaDial {
         let hp = config.coma_dial.clone().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL run needs a [coma_dial] table".to_string())
         })?;
-        // ---- seeding: parameters from the device RNG seeded with the run's seed; everything
-        // drawn while training or evaluating from streams of (seed, iteration) ----
+        // ---- seeding: the device RNG seeded with the run's seed; everything drawn while
+        // training or evaluating from streams of (seed, iteration), see `stream`. Burn draws
+        // parameters lazily, at their first use, from the device RNG as it is then (the first
+        // iteration's or evaluation's stream): deterministic for a seed and a backend, but a
+        // GPU's RNG is not the CPU's, so a wgpu run starts from other networks than a flex run ----
         device.seed(config.seed);
         let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;
@@ -281,11 +284,7 @@ fn play(
             let r = &w.roles[g];
             let logits = outputs[g].clone().expect("acting roles have an A-Net");
             let pi = softmax(logits.clone(), 1);
-            let pi_host = pi
-                .clone()
-                .into_data()
-                .try_into_vec_as::<f32>()
-                .expect("f32 policy");
+            let pi_host = read_host(pi.clone());
             let k = r.members.len();
             let (mut actions, mut ratio) = (Vec::with_capacity(e * k), Vec::new());
             for (row, p) in pi_host.chunks(r.n_actions).enumerate() {
@@ -424,10 +423,7 @@ impl ComaDial {
             let q_target = target_critics.nets[slot]
                 .forward(x)
                 .gather(1, taken.clone());
-            let q_target = q_target
-                .into_data()
-                .try_into_vec_as::<f32>()
-                .expect("f32 Q-values");
+            let q_target = read_host(q_target);
             let per_step = rewards[0].len();
             let target_q: Vec<Vec<f32>> = q_target.chunks(per_step).map(<[f32]>::to_vec).collect();
             let y = td_targets(&rewards, &target_q, hp.gamma, hp.td_lambda);
@@ -455,8 +451,13 @@ impl ComaDial {
         if hp.l1_coefficient > 0.0 {
             actor_loss = actor_loss + l1(&self.agents) * hp.l1_coefficient;
         }
-        let critic_value = critic_loss.clone().into_scalar::<f32>();
-        let actor_value = actor_loss.clone().into_scalar::<f32>();
+        // Read together: the critic loss sets the actor's learning rate; the rest is logged.
+        let stats = read_scalars(vec![
+            critic_loss.clone().detach(),
+            actor_loss.clone().detach(),
+            amplitude_on_device(played.logits, &device),
+        ]);
+        let (critic_value, actor_value) = (stats[0], stats[1]);
         // ---- critic step ----
         let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
         let critics = self.critics.clone();
@@ -482,7 +483,7 @@ impl ComaDial {
         IterationStats {
             loss: actor_value,
             team_return: team_mean(&played.returns, self.wiring.n_agents),
-            comm_amplitude: amplitude(played.logits),
+            comm_amplitude: stats[2],
             critic_loss: Some(critic_value),
             actor_lr: Some(alpha as f32),
         }
@@ -505,7 +506,7 @@ impl ComaDial {
         eval_result(
             &played.returns,
             self.wiring.n_agents,
-            amplitude(played.logits),
+            amplitude(played.logits, &self.wiring.device),
         )
     }
 

@@ -37,7 +37,8 @@ use crate::trainer::{load_module, load_optim, save_module, save_optim};
 pub use crate::wiring::{Agents, EvalResult, IterationStats, Protocol, Role, RoleNets};
 use crate::wiring::{
     EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude,
-    argmax, eval_result, soft_update, stream, team_mean,
+    amplitude_on_device, argmax, eval_result, read_host, read_scalars, soft_update, stream,
+    team_mean,
 };
 
 /// One played batch: per-step tensors kept for the loss.
@@ -104,12 +105,7 @@ impl Wiring {
             let mut taken = Vec::new();
             for (r, q) in self.roles.iter().zip(&q) {
                 let Some(q) = q else { continue };
-                let values = q
-                    .clone()
-                    .detach()
-                    .into_data()
-                    .try_into_vec_as::<f32>()
-                    .expect("f32 Q-values");
+                let values = read_host(q.clone().detach());
                 let k = r.members.len();
                 let mut idx = Vec::with_capacity(e * k);
                 for (row, qa) in values.chunks(r.n_actions).enumerate() {
@@ -168,8 +164,11 @@ impl Dial {
             TrainError::Unsupported("a DIAL run needs a [dial] table".to_string())
         })?;
         let d = &hp;
-        // ---- seeding: parameters from the device RNG seeded with the run's seed; everything
-        // drawn while training or evaluating from streams of (seed, iteration), see `stream` ----
+        // ---- seeding: the device RNG seeded with the run's seed; everything drawn while
+        // training or evaluating from streams of (seed, iteration), see `stream`. Burn draws
+        // parameters lazily, at their first use, from the device RNG as it is then (the first
+        // iteration's or evaluation's stream): deterministic for a seed and a backend, but a
+        // GPU's RNG is not the CPU's, so a wgpu run starts from other networks than a flex run ----
         device.seed(config.seed);
         let train_env = TrainEnv::new(&config.env, d.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;
@@ -245,7 +244,11 @@ impl Dial {
             Some((self.hp.epsilon, &mut rng)),
         );
         let (loss, returns, logits) = self.loss(played);
-        let loss_value = loss.clone().into_scalar::<f32>();
+        // The statistics for the log, read together: the iteration's one read besides actions.
+        let stats = read_scalars(vec![
+            loss.clone().detach(),
+            amplitude_on_device(logits, &device),
+        ]);
         let grads = GradientsParams::from_grads(loss.backward(), &self.agents);
         let agents = self.agents.clone();
         self.agents = self.optim.step(self.hp.learning_rate, agents, grads);
@@ -254,9 +257,9 @@ impl Dial {
         }
         self.iteration += 1;
         IterationStats {
-            loss: loss_value,
+            loss: stats[0],
             team_return: team_mean(&returns, self.wiring.n_agents),
-            comm_amplitude: amplitude(logits),
+            comm_amplitude: stats[1],
             critic_loss: None,
             actor_lr: None,
         }
@@ -300,7 +303,7 @@ impl Dial {
             Mode::Train,
             Some((self.hp.epsilon, &mut rng)),
         );
-        self.loss(played).0.into_scalar::<f32>()
+        read_host(self.loss(played).0)[0]
     }
 
     /// `eval_episodes` fresh greedy episodes, units in evaluation mode (streams of the current
@@ -320,7 +323,7 @@ impl Dial {
         eval_result(
             &played.returns,
             self.wiring.n_agents,
-            amplitude(played.logits),
+            amplitude(played.logits, &self.wiring.device),
         )
     }
 
@@ -350,10 +353,7 @@ impl Dial {
                 None => msg.clone(),
             };
             for (t, counts) in [(msg, sent_v), (recv, recv_v)] {
-                let bitsv = t
-                    .into_data()
-                    .try_into_vec_as::<f32>()
-                    .expect("f32 messages");
+                let bitsv = read_host(t);
                 for row in bitsv.chunks(bits) {
                     let code = row
                         .iter()

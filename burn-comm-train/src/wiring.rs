@@ -445,10 +445,10 @@ pub(crate) fn soft_update<M: Module>(target: M, online: &M, tau: f64) -> M {
     target.map(&mut Blend(collect.0, tau))
 }
 
-/// Mean |x| over every unit input of the batch.
-pub(crate) fn amplitude(logits: Vec<Tensor<2>>) -> f32 {
+/// Mean |x| over every unit input of the batch, on the device, `[1]` (zero without messages).
+pub(crate) fn amplitude_on_device(logits: Vec<Tensor<2>>, device: &Device) -> Tensor<1> {
     if logits.is_empty() {
-        return 0.0;
+        return Tensor::zeros([1], device);
     }
     let flat: Vec<Tensor<1>> = logits
         .into_iter()
@@ -459,7 +459,39 @@ pub(crate) fn amplitude(logits: Vec<Tensor<2>>) -> f32 {
         .collect();
     let all = Tensor::cat(flat, 0);
     let len = all.shape().num_elements();
-    comm_amplitude(all.reshape([1, len])).into_scalar::<f32>()
+    comm_amplitude(all.reshape([1, len])).reshape([1])
+}
+
+/// Mean |x| over every unit input of the batch (one host read).
+pub(crate) fn amplitude(logits: Vec<Tensor<2>>, device: &Device) -> f32 {
+    read_host(amplitude_on_device(logits, device))[0]
+}
+
+thread_local! {
+    static HOST_READS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// Device → host reads the trainers have made on this thread so far.
+///
+/// Every read of tensor data in DIAL and COMA-DIAL goes through one function that counts it, so
+/// the difference over an iteration is the number of times that iteration waited for the
+/// device. On a GPU each read is a synchronization point; uploads (observations, rewards,
+/// actions) are not counted, they do not wait.
+pub fn host_reads() -> u64 {
+    HOST_READS.with(|c| c.get())
+}
+
+/// The elements of `t` as f32 on the host: one counted read (see [`host_reads`]).
+pub(crate) fn read_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    HOST_READS.with(|c| c.set(c.get() + 1));
+    t.into_data()
+        .try_into_vec_as::<f32>()
+        .expect("the trainers' tensors are float")
+}
+
+/// Several `[1]` statistics read back in one counted read.
+pub(crate) fn read_scalars(scalars: Vec<Tensor<1>>) -> Vec<f32> {
+    read_host(Tensor::cat(scalars, 0))
 }
 
 /// Mean over episodes of the mean over agents of the `[E, N]` returns.

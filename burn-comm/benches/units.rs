@@ -1,11 +1,15 @@
-//! Forward + backward of each unit, the backend extension vs the composite reference, on the
-//! CPU backends; plus the memory-traffic floor of one pass.
+//! Forward + backward of each unit, the backend extension vs the composite reference, per
+//! backend; plus the memory-traffic floor of one pass on the CPU.
 //!
 //! ```text
-//! cargo bench -p burn-comm --bench units            # all sizes, both CPU backends
+//! cargo bench -p burn-comm --bench units            # [32, 8] and [1M], both CPU backends
 //! cargo bench -p burn-comm --bench units -- --quick # fewer repetitions
 //! cargo bench -p burn-comm --bench units -- --only st-dru --ext-only   # one unit, extension only
+//! cargo bench -p burn-comm --features wgpu --bench units -- --backends wgpu,flex --elements 10000000
 //! ```
+//!
+//! Every timed call ends with `device.sync()`, so asynchronous backends (wgpu) are timed to the
+//! end of their work.
 //!
 //! One forward+backward of a unit moves, per element: read x and the noise, write the output
 //! and the saved state (forward); read the upstream gradient and the saved state, write the
@@ -15,51 +19,14 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use burn_comm::bench::{
+    forward_backward as fwd_bwd, forward_backward_sampling as fwd_bwd_sampling,
+    median_seconds as time,
+};
+
 use burn::tensor::{Device, Distribution, Tensor};
-use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode, reference};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[v.len() / 2]
-}
-
-fn time<F: FnMut()>(reps: usize, mut f: F) -> f64 {
-    for _ in 0..reps.div_ceil(10) {
-        f();
-    }
-    median(
-        (0..reps)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
-}
-
-fn fwd_bwd<const D: usize>(
-    unit: &Discretizer,
-    x: &Tensor<D>,
-    noise: &Tensor<D>,
-    use_reference: bool,
-) -> Tensor<D> {
-    let xt = x.clone().require_grad();
-    let out = if use_reference {
-        reference::forward_with_noise(unit, xt.clone(), noise.clone(), Mode::Train)
-    } else {
-        unit.forward_with_noise(xt.clone(), noise.clone(), Mode::Train)
-    };
-    let grads = out.backward();
-    xt.grad(&grads).unwrap()
-}
-
-/// Forward with the unit's own noise sampling (as PyTorch's reference does), then backward.
-fn fwd_bwd_sampling<const D: usize>(unit: &Discretizer, x: &Tensor<D>) -> Tensor<D> {
-    let xt = x.clone().require_grad();
-    let grads = unit.forward(xt.clone(), Mode::Train).backward();
-    xt.grad(&grads).unwrap()
-}
+use burn_comm::device::BackendKind;
+use burn_comm::{DiscretizerConfig, Method, Mode};
 
 /// Seconds to copy `bytes` once (read + write), the best of several runs.
 fn memcpy_seconds_per_byte() -> f64 {
@@ -77,13 +44,19 @@ fn memcpy_seconds_per_byte() -> f64 {
     s / (2 * n) as f64
 }
 
-fn bench_backend(name: &str, device: Device, opts: &Opts, floor_1m: f64) {
+fn bench_backend(name: &str, device: Device, opts: &Opts, floor: Option<f64>) {
     let quick = opts.quick;
     let device = device.autodiff();
     device.seed(0);
+    let big = opts.elements;
+    let label = if big.is_multiple_of(1_000_000) {
+        format!("{}M", big / 1_000_000)
+    } else {
+        big.to_string()
+    };
     println!("\n### {name}\n");
     println!(
-        "| unit | [32, 8] ext | [32, 8] ref | [1M] ext | [1M] ref | ext speed-up at 1M | ext / traffic floor | [1M] ext incl. noise sampling |"
+        "| unit | [32, 8] ext | [32, 8] ref | [{label}] ext | [{label}] ref | ext speed-up at {label} | ext / traffic floor | [{label}] ext incl. noise sampling |"
     );
     println!("|---|---|---|---|---|---|---|---|");
     for method in Method::ALL
@@ -92,10 +65,12 @@ fn bench_backend(name: &str, device: Device, opts: &Opts, floor_1m: f64) {
     {
         let unit = DiscretizerConfig::new(method).init();
         let mut cells = Vec::new();
-        let mut at_1m = (0.0, 0.0);
+        let mut at_big = (0.0, 0.0);
         let mut sampling = 0.0;
-        for (shape, reps) in [(vec![32, 8], 2000), (vec![1_000_000, 1], 40)] {
-            let reps = if quick { reps / 4 } else { reps };
+        // Repetitions of the big size scale down so that it takes about as long as 40 of 1M.
+        let big_reps = (40_000_000 / big.max(1)).clamp(5, 40);
+        for (shape, reps) in [(vec![32, 8], 2000), (vec![big, 1], big_reps)] {
+            let reps = if quick { (reps / 4).max(3) } else { reps };
             let x: Tensor<2> = Tensor::random(
                 [shape[0], shape[1]],
                 Distribution::Normal(0.0, 2.0),
@@ -125,13 +100,13 @@ fn bench_backend(name: &str, device: Device, opts: &Opts, floor_1m: f64) {
             };
             cells.push(fmt(ext));
             cells.push(fmt(refr));
-            at_1m = (ext, refr);
+            at_big = (ext, refr);
             sampling = time(reps, || {
                 black_box(fwd_bwd_sampling(&unit, &x));
             });
         }
         println!(
-            "| {method} | {} | {} | {} | {} | {} | {:.1}× | {:.2} ms |",
+            "| {method} | {} | {} | {} | {} | {} | {} | {:.2} ms |",
             cells[0],
             cells[1],
             cells[2],
@@ -139,19 +114,27 @@ fn bench_backend(name: &str, device: Device, opts: &Opts, floor_1m: f64) {
             if opts.ext_only {
                 "—".to_string()
             } else {
-                format!("{:.1}×", at_1m.1 / at_1m.0)
+                format!("{:.1}×", at_big.1 / at_big.0)
             },
-            at_1m.0 / floor_1m,
+            floor.map_or("—".to_string(), |f| format!("{:.1}×", at_big.0 / f)),
             sampling * 1e3
         );
     }
 }
 
-/// Command-line options: `--quick` (fewer repetitions), `--only UNIT`, `--ext-only`.
+/// Command-line options: `--quick` (fewer repetitions), `--only UNIT`, `--ext-only`,
+/// `--elements N` (the big size, default 1 000 000), `--backends a,b` (default: the CPU
+/// backends compiled in).
 struct Opts {
     quick: bool,
     only: Option<Method>,
     ext_only: bool,
+    elements: usize,
+}
+
+fn fail(message: &str) -> ! {
+    eprintln!("error: {message}");
+    std::process::exit(2)
 }
 
 fn main() {
@@ -159,28 +142,50 @@ fn main() {
     let only = args.iter().position(|a| a == "--only").map(|i| {
         args.get(i + 1)
             .and_then(|m| m.parse::<Method>().ok())
-            .unwrap_or_else(|| {
-                eprintln!("--only needs a unit: dru, ste, gs, st-dru or st-gs");
-                std::process::exit(2)
-            })
+            .unwrap_or_else(|| fail("--only needs a unit: dru, ste, gs, st-dru or st-gs"))
     });
+    let value_of = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .map(|i| args.get(i + 1).map(String::as_str).unwrap_or(""))
+    };
+    let elements = value_of("--elements").map_or(1_000_000, |v| {
+        v.parse::<usize>()
+            .ok()
+            .filter(|&n| n > 0)
+            .unwrap_or_else(|| fail(&format!("--elements needs a positive count, not `{v}`")))
+    });
+    let backends: Vec<BackendKind> = match value_of("--backends") {
+        None => BackendKind::compiled()
+            .into_iter()
+            .filter(|&b| b != BackendKind::Wgpu)
+            .collect(),
+        Some(list) => list
+            .split(',')
+            .map(|b| {
+                b.parse()
+                    .unwrap_or_else(|e| fail(&format!("--backends: {e}")))
+            })
+            .collect(),
+    };
     let opts = Opts {
         quick: args.iter().any(|a| a == "--quick"),
         only,
         ext_only: args.iter().any(|a| a == "--ext-only"),
+        elements,
     };
     let per_byte = memcpy_seconds_per_byte();
-    // 8 f32 streams of 1M elements (see the module docs).
-    let floor_1m = 8.0 * 4.0 * 1e6 * per_byte;
+    // 8 f32 streams of the big size (see the module docs).
+    let floor = 8.0 * 4.0 * elements as f64 * per_byte;
     println!(
-        "memcpy bandwidth {:.1} GB/s (read + write); traffic floor of one unit forward+backward on 1M f32: {:.2} ms",
+        "memcpy bandwidth {:.1} GB/s (read + write); traffic floor of one unit forward+backward on {elements} f32 on the CPU: {:.2} ms",
         1e-9 / per_byte,
-        floor_1m * 1e3
+        floor * 1e3
     );
-    for kind in burn_comm::device::BackendKind::compiled() {
-        if kind == burn_comm::device::BackendKind::Wgpu {
-            continue; // GPU figures come from scripts/gpu-bench.sh
-        }
-        bench_backend(kind.name(), kind.device().unwrap(), &opts, floor_1m);
+    for kind in backends {
+        let device = kind.device().unwrap_or_else(|e| fail(&e.to_string()));
+        // The floor is the CPU's memory bandwidth: not a bound for a GPU.
+        let cpu_floor = (kind != BackendKind::Wgpu).then_some(floor);
+        bench_backend(kind.name(), device, &opts, cpu_floor);
     }
 }

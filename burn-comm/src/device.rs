@@ -74,6 +74,14 @@ pub fn default_cpu_device() -> Device {
         .expect("burn-comm needs the `flex` or `ndarray` feature for a CPU device")
 }
 
+/// Whether `device` is one of the CPU backends (Flex, NdArray), autodiff or not.
+pub fn is_cpu(device: &Device) -> bool {
+    [BackendKind::Flex, BackendKind::NdArray]
+        .into_iter()
+        .filter_map(|b| b.device().ok())
+        .any(|cpu| cpu == *device)
+}
+
 impl fmt::Display for BackendKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())

@@ -7,8 +7,8 @@
 //! error-correction experiment.
 //!
 //! The units run as a Burn backend extension ([`backend::DiscretizeBackend`]) with one custom
-//! autodiff node each, single-pass kernels on the Flex and NdArray CPU backends, and the
-//! composite default bodies on wgpu. [`reference`] holds the same units in plain tensor ops.
+//! autodiff node each, single-pass kernels on the Flex and NdArray CPU backends, and fused
+//! CubeCL kernels on wgpu. [`reference`] holds the same units in plain tensor ops.
 //!
 //! ```
 //! use burn::tensor::{Device, Tensor};
@@ -32,6 +32,7 @@
 
 pub mod agents;
 pub mod backend;
+pub mod bench;
 mod channel;
 pub mod device;
 mod discretizer;

@@ -94,9 +94,19 @@ enum Command {
         /// Backends, comma-separated (compiled-in ones only).
         #[arg(long, default_value = "flex,ndarray", value_delimiter = ',')]
         devices: Vec<String>,
-        /// Timed iterations per cell (after 20 warm-up iterations).
+        /// Timed iterations per cell.
         #[arg(long, default_value_t = 200)]
         iterations: usize,
+        /// Untimed iterations per cell before the timed ones (on wgpu they compile the kernels).
+        #[arg(long, default_value_t = 20)]
+        warmup: usize,
+        /// Also time each unit's forward + backward on this many elements, per backend
+        /// (extension vs composite reference); 0: not.
+        #[arg(long, default_value_t = 0)]
+        units: usize,
+        /// Skip the training benchmark (with --units: only the units).
+        #[arg(long)]
+        no_training: bool,
     },
 }
 
@@ -256,18 +266,74 @@ fn list() {
     println!("devices (--device NAME): cpu, {}", compiled.join(", "));
 }
 
-fn bench(
-    experiments: &[String],
-    episodes: &[usize],
-    devices: &[String],
+/// What `burn-comm bench` measures.
+struct BenchPlan<'a> {
+    experiments: &'a [String],
+    episodes: &'a [usize],
+    devices: &'a [String],
     iterations: usize,
-) -> Result<(), TrainError> {
+    warmup: usize,
+    units: usize,
+    training: bool,
+}
+
+fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
+    let BenchPlan {
+        experiments,
+        episodes,
+        devices,
+        iterations,
+        warmup,
+        units,
+        training,
+    } = plan;
     if iterations == 0 {
         return Err(TrainError::Value {
             field: "--iterations".into(),
             expected: "at least 1".into(),
             value: "0".into(),
         });
+    }
+    if let Some(&e) = episodes.iter().find(|&&e| e == 0) {
+        return Err(TrainError::Value {
+            field: "--episodes".into(),
+            expected: "at least 1".into(),
+            value: e.to_string(),
+        });
+    }
+    for name in devices {
+        let dev = device(name)?;
+        if let Some(id) = adapter(&dev) {
+            println!("{name}: {id}");
+        }
+    }
+    if units > 0 {
+        println!(
+            "\nunits: forward + backward on {units} elements at fixed noise, median ms \
+             (extension vs composite reference)"
+        );
+        println!(
+            "{:<8} {:<7} {:>12} {:>12} {:>9}",
+            "backend", "unit", "extension", "reference", "speed-up"
+        );
+        for name in devices {
+            let dev = device(name)?;
+            let reps = (100_000_000 / units).clamp(5, 200);
+            for u in burn_comm_train::bench::bench_units(&dev, units, reps) {
+                println!(
+                    "{:<8} {:<7} {:>12.3} {:>12.3} {:>8.1}×",
+                    name,
+                    u.method.to_string(),
+                    u.ms_extension,
+                    u.ms_reference,
+                    u.ms_reference / u.ms_extension
+                );
+            }
+        }
+        println!();
+    }
+    if !training {
+        return Ok(());
     }
     println!(
         "{:<32} {:<8} {:>6} {:>10} {:>12} {:>12} {:>12}",
@@ -277,7 +343,8 @@ fn bench(
         let dev = device(name)?;
         for exp in experiments {
             for &e in episodes {
-                let r = burn_comm_train::bench::bench_training(exp, name, &dev, e, 20, iterations)?;
+                let r =
+                    burn_comm_train::bench::bench_training(exp, name, &dev, e, warmup, iterations)?;
                 let fwd = if r.ms_forward.is_nan() {
                     "—".to_string()
                 } else {
@@ -297,6 +364,16 @@ fn bench(
         }
     }
     Ok(())
+}
+
+/// The adapter behind a GPU device (its name and driver), where the backend reports one.
+fn adapter(device: &burn::tensor::Device) -> Option<String> {
+    #[cfg(feature = "wgpu")]
+    if !burn_comm::device::is_cpu(device) {
+        return device.identity().map(|id| format!("{id:?}"));
+    }
+    let _ = device;
+    None
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -434,7 +511,18 @@ fn main() -> ExitCode {
             episodes,
             devices,
             iterations,
-        } => bench(&experiments, &episodes, &devices, iterations),
+            warmup,
+            units,
+            no_training,
+        } => bench(BenchPlan {
+            experiments: &experiments,
+            episodes: &episodes,
+            devices: &devices,
+            iterations,
+            warmup,
+            units,
+            training: !no_training,
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -168,3 +168,34 @@ macro_rules! impl_discretize_on_cpu {
     };
 }
 pub(crate) use impl_discretize_on_cpu;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The kernels read the backend's buffer in place and their output `Vec` becomes the
+    /// tensor's buffer: a unit costs its one pass over memory and no copies around it.
+    fn buffers_are_neither_copied_in_nor_out<B: CpuBuffers>() {
+        let v: Vec<f32> = (0..1000).map(|i| i as f32).collect();
+        let ptr = v.as_ptr();
+        let like = B::float_zeros(Shape::new([10, 100]), &Default::default(), FloatDType::F32);
+        let t = B::from_vec(v, &like);
+        match B::f32s(&t) {
+            Cow::Borrowed(s) => assert_eq!(s.as_ptr(), ptr, "from_vec copied the output"),
+            Cow::Owned(_) => panic!("a contiguous buffer was copied to be read"),
+        }
+    }
+
+    #[cfg(feature = "flex")]
+    #[test]
+    fn flex_buffers_are_neither_copied_in_nor_out() {
+        buffers_are_neither_copied_in_nor_out::<burn::backend::flex::Flex>();
+    }
+
+    #[cfg(feature = "ndarray")]
+    #[test]
+    #[allow(deprecated)] // NdArray is deprecated upstream but a supported backend here.
+    fn ndarray_buffers_are_neither_copied_in_nor_out() {
+        buffers_are_neither_copied_in_nor_out::<burn::backend::ndarray::NdArray>();
+    }
+}

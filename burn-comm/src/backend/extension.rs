@@ -9,7 +9,7 @@ use super::composite;
 /// Burn backend extension that runs the discretization units.
 ///
 /// Implemented for `Autodiff<B>` (custom backward), Flex and NdArray (single-pass kernels),
-/// and the CubeCL backend behind the `wgpu` feature (the composite default bodies).
+/// and the CubeCL backend behind the `wgpu` feature (fused CubeCL kernels, see `cube.rs`).
 /// Use it through [`crate::Discretizer`]; the methods here work on backend primitives.
 #[backend_extension(
     Autodiff,

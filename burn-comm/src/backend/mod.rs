@@ -2,8 +2,9 @@
 //!
 //! [`DiscretizeBackend`] declares the units' primitive operations. Its default bodies compose
 //! Burn's primitive ops, so any listed backend works; Flex and NdArray override them with
-//! single-pass kernels on the raw buffers (see `cpu.rs` and `kernels.rs`), and `Autodiff<B>` implements
-//! the custom backward of each unit as one autodiff node (see `autodiff.rs`).
+//! single-pass kernels on the raw buffers (see `cpu.rs` and `kernels.rs`), the CubeCL backend
+//! (wgpu) with fused CubeCL kernels (see `cube.rs`), and `Autodiff<B>` implements the custom
+//! backward of each unit as one autodiff node (see `autodiff.rs`).
 //!
 //! The five units of the paper reduce to three differentiable operations and two constant ones:
 //!

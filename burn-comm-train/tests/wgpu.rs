@@ -1,0 +1,144 @@
+//! The wgpu tier: training on the CubeCL wgpu backend, end to end.
+//!
+//! Runs under `--features wgpu` on whatever adapter wgpu finds — a GPU, or Mesa's lavapipe
+//! software Vulkan in CI (`CUBECL_WGPU_DEFAULT_DEVICE=Cpu` pins it). Every test name starts with
+//! `wgpu_`, so `cargo test … -- wgpu` selects the tier.
+#![cfg(feature = "wgpu")]
+
+mod common;
+#[path = "host_reads.rs"]
+#[allow(dead_code)]
+mod host_reads;
+
+use burn::tensor::Device;
+use burn_comm::Method;
+use burn_comm::device::BackendKind;
+use burn_comm_train::RunConfig;
+use burn_comm_train::dial::Dial;
+use burn_comm_train::trainer::build;
+
+fn wgpu() -> Device {
+    BackendKind::Wgpu.device().unwrap().autodiff()
+}
+
+/// Burn's CPU RNG is process-global: the runs of this binary that draw on it take turns.
+static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+#[test]
+fn wgpu_dial_with_ste_tracks_a_flex_run_from_the_same_networks() {
+    // STE draws no noise and the matrix game has no channel; exploration and episodes come from
+    // host streams of (seed, iteration). Started from the same networks (the wgpu run's
+    // initial checkpoint, loaded on flex), the two runs differ only by floating-point rounding.
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let mut config = RunConfig::preset("complex-matrix").unwrap();
+    config.method = Method::Ste;
+    config.seed = 3;
+    let dir = common::tempdir("wgpu-start");
+    let mut gpu = build(config.clone(), &wgpu()).unwrap();
+    gpu.save(&dir).unwrap();
+    let mut cpu = build(config, &Device::flex().autodiff()).unwrap();
+    // Burn reads a checkpoint lazily, at the tensors' first use: the files stay until the end.
+    cpu.load(&dir, 0).unwrap();
+    let (mut on_gpu, mut on_cpu) = (Vec::new(), Vec::new());
+    for it in 0..40 {
+        let (g, c) = (gpu.train_iteration().loss, cpu.train_iteration().loss);
+        on_gpu.push(g);
+        on_cpu.push(c);
+        assert!(
+            (c - g).abs() <= 1e-3 * c.abs().max(1e-2),
+            "iteration {it}: loss {g} on wgpu, {c} on flex\nflex {on_cpu:?}\nwgpu {on_gpu:?}"
+        );
+    }
+    let (g, c) = (gpu.evaluate(), cpu.evaluate());
+    assert!(
+        (g.team_mean - c.team_mean).abs() < 1e-6,
+        "greedy evaluation after 40 iterations: {} on wgpu, {} on flex",
+        g.team_mean,
+        c.team_mean
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn wgpu_dial_with_st_dru_learns_the_simple_matrix_game() {
+    // The CPU suite's threshold and budget (2.9 within 2 000 iterations; flex, seed 0: 1 200).
+    // The noise comes from the wgpu device RNG, so the run is not the flex run's.
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let mut config = RunConfig::preset("simple-matrix").unwrap();
+    config.method = Method::StDru;
+    config.seed = 0;
+    let mut dial = Dial::new(config, &wgpu()).unwrap();
+    let mut evals = Vec::new();
+    for it in 0..=2000 {
+        if it % 100 == 0 {
+            let r = dial.evaluate().team_mean;
+            evals.push(r);
+            if r >= 2.9 {
+                return;
+            }
+        }
+        if it < 2000 {
+            dial.train_iteration();
+        }
+    }
+    panic!("never reached 2.9 in 2000 iterations on wgpu: {evals:?}");
+}
+
+#[test]
+fn wgpu_iterations_read_from_the_device_only_per_step_and_for_statistics() {
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let device = wgpu();
+    for (experiment, train, eval) in host_reads::EXPECTED {
+        assert_eq!(
+            host_reads::reads_of(experiment, &device),
+            (train, eval),
+            "{experiment} on wgpu: (training, evaluation) host reads"
+        );
+    }
+}
+
+#[test]
+fn wgpu_coma_dial_trains_on_speaker_listener() {
+    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
+    config.set_episodes_per_iteration(8);
+    let mut trainer = build(config, &wgpu()).unwrap();
+    for _ in 0..5 {
+        let s = trainer.train_iteration();
+        assert!(s.loss.is_finite() && s.critic_loss.is_some_and(f32::is_finite));
+    }
+    assert!(trainer.evaluate().team_mean.is_finite());
+}
+
+#[test]
+fn wgpu_the_cli_trains_writes_metrics_and_resumes() {
+    let out = common::tempdir("wgpu-cli");
+    let run = out.join("run");
+    let run_s = run.to_str().unwrap();
+    let args = [
+        "train",
+        "--experiment",
+        "error-correction",
+        "--method",
+        "st-gs",
+        "--device",
+        "wgpu",
+        "--iterations",
+        "40",
+        "--set",
+        "eval_every=20",
+        "--set",
+        "checkpoint_every=20",
+        "--quiet",
+        "--out",
+        run_s,
+    ];
+    let o = common::burn_comm(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    // Header + evaluations at 0, 20 and 40.
+    assert_eq!(metrics.lines().count(), 4, "{metrics}");
+    let o = common::burn_comm(&["eval", run_s, "--episodes", "10"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(&out).ok();
+}

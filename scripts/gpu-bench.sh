@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# The GPU measurement of BENCHMARKS.md ("GPU (wgpu)"): run it on a machine with a GPU.
+#
+#   scripts/gpu-bench.sh [OUT_DIR]        # default OUT_DIR: gpu-bench-out
+#
+# 1. builds the CLI in release with `--features wgpu` (skipped when BURN_COMM names a binary);
+# 2. records the machine, the GPU (nvidia-smi where there is one) and the wgpu adapter Burn
+#    picked (`CUBECL_WGPU_DEFAULT_DEVICE` chooses another);
+# 3. units: every unit's forward + backward on ELEMENTS values (default 10⁷), extension vs the
+#    composite reference, on wgpu and on this machine's CPU (flex);
+# 4. training: ms per iteration, episodes/s and env steps/s of complex matrix (DIAL) and
+#    speaker listener (DIAL) at E = 256, 4 096 and 65 536 parallel episodes, wgpu vs flex.
+#
+# Knobs (environment): EPISODES (default 256,4096,65536), ELEMENTS (10000000), EXPERIMENTS
+# (complex-matrix,speaker-listener-dial), DEVICES (wgpu,flex), WORK (timed episodes per cell,
+# default 262144: 1 024 iterations at E = 256, 4 at E = 65 536; at least 3 iterations), WARMUP
+# (untimed iterations, default 3), BURN_COMM (a built binary). Everything printed is also
+# written under OUT_DIR. After the build, the default plan takes a few minutes on a GPU machine
+# (most of it the flex cells at E = 65 536).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=${1:-gpu-bench-out}
+mkdir -p "$out"
+export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$PWD/target}
+EPISODES=${EPISODES:-256,4096,65536}
+ELEMENTS=${ELEMENTS:-10000000}
+EXPERIMENTS=${EXPERIMENTS:-complex-matrix,speaker-listener-dial}
+DEVICES=${DEVICES:-wgpu,flex}
+WORK=${WORK:-262144}
+WARMUP=${WARMUP:-3}
+start=$SECONDS
+step() { echo "::: $1 (t = $((SECONDS - start)) s)" | tee -a "$out/log.txt"; }
+
+step "machine"
+{
+  date -u
+  uname -srm
+  echo "CPU cores: $(nproc)"
+  grep -m1 'model name' /proc/cpuinfo || true
+  if command -v nvidia-smi >/dev/null; then
+    nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
+  else
+    echo "nvidia-smi: not found"
+  fi
+  ls /usr/share/vulkan/icd.d /etc/vulkan/icd.d 2>/dev/null || echo "no Vulkan ICD files found"
+} | tee "$out/machine.txt"
+
+if [ -z "${BURN_COMM:-}" ]; then
+  step "build (release, --features wgpu)"
+  cargo build --release --features wgpu -p burn-comm-train --bin burn-comm 2>&1 | tail -3
+  BURN_COMM=$CARGO_TARGET_DIR/release/burn-comm
+fi
+
+step "units on $ELEMENTS elements"
+"$BURN_COMM" bench --devices "$DEVICES" --units "$ELEMENTS" --no-training | tee "$out/units.txt"
+
+step "training"
+: > "$out/training.txt"
+IFS=, read -ra sizes <<< "$EPISODES"
+for e in "${sizes[@]}"; do
+  iterations=$(( WORK / e ))
+  (( iterations < 3 )) && iterations=3
+  step "E = $e: $iterations timed iterations after $WARMUP"
+  "$BURN_COMM" bench --experiments "$EXPERIMENTS" --episodes "$e" --devices "$DEVICES" \
+    --iterations "$iterations" --warmup "$WARMUP" | tee -a "$out/training.txt"
+done
+step "done; results in $out/"
