@@ -11,9 +11,13 @@
 # 4. training: ms per iteration, episodes/s and env steps/s of complex matrix (DIAL) and
 #    speaker listener (DIAL) at E = 256, 4 096 and 65 536 parallel episodes, wgpu vs flex.
 #
+# Needs the Vulkan loader (libvulkan1) and the GPU's Vulkan driver; the machine record lists
+# the ICD files found, and the adapter line says whether wgpu got the GPU or fell back to
+# llvmpipe (software).
+#
 # Knobs (environment): EPISODES (default 256,4096,65536), ELEMENTS (10000000), EXPERIMENTS
 # (complex-matrix,speaker-listener-dial), DEVICES (wgpu,flex), WORK (timed episodes per cell,
-# default 262144: 1 024 iterations at E = 256, 4 at E = 65 536; at least 3 iterations), WARMUP
+# default 65536: 256 iterations at E = 256, 16 at 4 096, 3 at 65 536; at least 3), WARMUP
 # (untimed iterations, default 3), BURN_COMM (a built binary). Everything printed is also
 # written under OUT_DIR. After the build, the default plan takes a few minutes on a GPU machine
 # (most of it the flex cells at E = 65 536).
@@ -26,7 +30,7 @@ EPISODES=${EPISODES:-256,4096,65536}
 ELEMENTS=${ELEMENTS:-10000000}
 EXPERIMENTS=${EXPERIMENTS:-complex-matrix,speaker-listener-dial}
 DEVICES=${DEVICES:-wgpu,flex}
-WORK=${WORK:-262144}
+WORK=${WORK:-65536}
 WARMUP=${WARMUP:-3}
 start=$SECONDS
 step() { echo "::: $1 (t = $((SECONDS - start)) s)" | tee -a "$out/log.txt"; }

@@ -132,10 +132,18 @@ fn extension_matches_reference_forward_and_gradients(device: Device) {
     let _rng = rng_lock();
     let ad = device.clone().autodiff();
     ad.seed(7);
-    let shape = [16, 8];
-    let x: Tensor<2> = Tensor::random(shape, Distribution::Normal(0.0, 3.0), &ad);
-    let w: Tensor<2> = Tensor::random(shape, Distribution::Normal(0.0, 1.0), &ad);
-    for method in Method::ALL {
+    // [16, 8] runs vectorized on wgpu, [5, 3] element by element; a transposed input is a
+    // strided view (made contiguous by the wgpu kernels, copied by the CPU ones).
+    let cases = [([16, 8], false), ([5, 3], false), ([16, 8], true)];
+    for (method, (shape, transposed)) in Method::ALL.into_iter().flat_map(|m| cases.map(|c| (m, c)))
+    {
+        let x: Tensor<2> = Tensor::random(shape, Distribution::Normal(0.0, 3.0), &ad);
+        let w: Tensor<2> = Tensor::random(shape, Distribution::Normal(0.0, 1.0), &ad);
+        let (x, w) = if transposed {
+            (x.transpose(), w.transpose())
+        } else {
+            (x, w)
+        };
         for mode in [Mode::Train, Mode::Eval] {
             let unit = unit(method);
             let noise = unit

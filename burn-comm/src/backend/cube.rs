@@ -254,7 +254,7 @@ fn inv_temperature(temperature: f32, elem: ElemType) -> InputScalar {
     InputScalar::new(1.0 / temperature, elem)
 }
 
-/// Runs `kernel!(launch args…)` for one of the kernels above with its common arguments.
+/// Launches one of the kernels above with the launch `$l`, on `$client`, with its arguments.
 macro_rules! launch {
     ($kernel:ident, $l:expr, $client:expr, $($arg:expr),* $(,)?) => {
         // SAFETY: every view covers a contiguous tensor of the output's length, and each kernel
