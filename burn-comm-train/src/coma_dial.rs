@@ -451,17 +451,19 @@ impl ComaDial {
         if hp.l1_coefficient > 0.0 {
             actor_loss = actor_loss + l1(&self.agents) * hp.l1_coefficient;
         }
-        // Read together: the critic loss sets the actor's learning rate; the rest is logged.
-        let stats = read_scalars(vec![
+        let stats = vec![
             critic_loss.clone().detach(),
             actor_loss.clone().detach(),
             amplitude_on_device(played.logits, &device),
-        ]);
-        let (critic_value, actor_value) = (stats[0], stats[1]);
+        ];
         // ---- critic step ----
         let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
         let critics = self.critics.clone();
         self.critics = self.critic_optim.step(hp.critic_lr, critics, grads);
+        // Read together, after the critic step is queued: the critic loss sets the actor's
+        // learning rate; the rest is logged.
+        let stats = read_scalars(stats);
+        let (critic_value, actor_value) = (stats[0], stats[1]);
         // ---- actor step at the scaled learning rate ----
         let smoothed = match self.smoothed_critic_loss {
             Some(s) => {

@@ -244,17 +244,16 @@ impl Dial {
             Some((self.hp.epsilon, &mut rng)),
         );
         let (loss, returns, logits) = self.loss(played);
-        // The statistics for the log, read together: the iteration's one read besides actions.
-        let stats = read_scalars(vec![
-            loss.clone().detach(),
-            amplitude_on_device(logits, &device),
-        ]);
+        // The statistics for the log: queued now, read together once the update is queued too
+        // (on a GPU the read then waits for the whole iteration, once).
+        let stats = vec![loss.clone().detach(), amplitude_on_device(logits, &device)];
         let grads = GradientsParams::from_grads(loss.backward(), &self.agents);
         let agents = self.agents.clone();
         self.agents = self.optim.step(self.hp.learning_rate, agents, grads);
         if let Some(target) = self.target.take() {
             self.target = Some(soft_update(target, &self.agents, self.hp.target_update));
         }
+        let stats = read_scalars(stats);
         self.iteration += 1;
         IterationStats {
             loss: stats[0],
