@@ -177,11 +177,8 @@ impl ComaDial {
         let hp = config.coma_dial.clone().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL run needs a [coma_dial] table".to_string())
         })?;
-        // ---- seeding: the device RNG seeded with the run's seed; everything drawn while
-        // training or evaluating from streams of (seed, iteration), see `stream`. Burn draws
-        // parameters lazily, at their first use, from the device RNG as it is then (the first
-        // iteration's or evaluation's stream): deterministic for a seed and a backend, but a
-        // GPU's RNG is not the CPU's, so a wgpu run starts from other networks than a flex run ----
+        // ---- seeding: as in `Dial::new` (the device RNG seeded with the run's seed, parameters
+        // drawn lazily from it, everything else from streams of (seed, iteration)) ----
         device.seed(config.seed);
         let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;

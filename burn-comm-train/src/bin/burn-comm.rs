@@ -278,23 +278,15 @@ struct BenchPlan<'a> {
 }
 
 fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
-    let BenchPlan {
-        experiments,
-        episodes,
-        devices,
-        iterations,
-        warmup,
-        units,
-        training,
-    } = plan;
-    if iterations == 0 {
+    let (devices, units) = (plan.devices, plan.units);
+    if plan.iterations == 0 {
         return Err(TrainError::Value {
             field: "--iterations".into(),
             expected: "at least 1".into(),
             value: "0".into(),
         });
     }
-    if let Some(&e) = episodes.iter().find(|&&e| e == 0) {
+    if let Some(&e) = plan.episodes.iter().find(|&&e| e == 0) {
         return Err(TrainError::Value {
             field: "--episodes".into(),
             expected: "at least 1".into(),
@@ -332,7 +324,7 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
         }
         println!();
     }
-    if !training {
+    if !plan.training {
         return Ok(());
     }
     println!(
@@ -341,10 +333,16 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
     );
     for name in devices {
         let dev = device(name)?;
-        for exp in experiments {
-            for &e in episodes {
-                let r =
-                    burn_comm_train::bench::bench_training(exp, name, &dev, e, warmup, iterations)?;
+        for exp in plan.experiments {
+            for &e in plan.episodes {
+                let r = burn_comm_train::bench::bench_training(
+                    exp,
+                    name,
+                    &dev,
+                    e,
+                    plan.warmup,
+                    plan.iterations,
+                )?;
                 let fwd = if r.ms_forward.is_nan() {
                     "—".to_string()
                 } else {
