@@ -3,7 +3,7 @@
 //!
 //! For each input value x of a grid, draws 10 000 outputs of each unit in training and in
 //! evaluation mode, prints the mean output per x, and writes the histograms as PNG and SVG
-//! (`burn_comm_train::response`, which `burn-comm report` uses too).
+//! (`burn_comm_train::tools::response`, which `burn-comm report` uses too).
 //!
 //! ```text
 //! cargo run --release --example response_histograms -- [--draws 10000] [--noise-std 2]
@@ -14,7 +14,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use burn_comm::Mode;
-use burn_comm_train::response::{GRID, ResponseOptions, mean_table, write_response_histograms};
+use burn_comm_train::tools::response::{
+    GRID, ResponseOptions, mean_table, write_response_histograms,
+};
 
 struct Args {
     draws: usize,
@@ -60,12 +62,7 @@ fn parse_args() -> Result<Args, String> {
 }
 
 fn run(args: &Args) -> Result<(), String> {
-    plotters::style::register_font(
-        "sans-serif",
-        plotters::style::FontStyle::Normal,
-        include_bytes!("../assets/fonts/DejaVuSans.ttf"),
-    )
-    .map_err(|_| "the bundled font could not be loaded".to_string())?;
+    burn_comm_train::tools::register_font().map_err(|e| e.to_string())?;
     let opts = ResponseOptions {
         draws: args.draws,
         noise_std: args.noise_std,

@@ -1,5 +1,5 @@
-//! Golden traces (`shared/notes/mpe-trace-schema.md`, schema version 1): replay a recorded
-//! episode from its initial state and actions, and compare two traces.
+//! Golden traces (schema version 1, specified in `docs/trace-schema.md` in this crate): replay a
+//! recorded episode from its initial state and actions, and compare two traces.
 
 use serde_json::{Map, Value, json};
 use thiserror::Error;

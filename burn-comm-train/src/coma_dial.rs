@@ -5,7 +5,7 @@
 //! One training iteration plays E parallel episodes of T = 25 steps on-policy and takes one
 //! optimizer step for the critic and one for the agents:
 //!
-//! - messages as in DIAL ([`crate::wiring`]): C-Net → unit (training mode) → the receivers'
+//! - messages as in DIAL ([`crate::comm`]): C-Net → unit (training mode) → the receivers'
 //!   A-Nets at the next step (zeros at t = 0); the A-Net gives action logits, π = softmax;
 //! - acting: the behaviour policy π_b = (1 − ε)π + ε/|U| (Eq. behaviour_policy); greedy argmax π
 //!   in evaluation;
@@ -33,6 +33,10 @@
 //!   α = 0 when L̄ > η_max, α_max(1 − (L̄ − η_min)/(η_max − η_min)) in between, and α_max below
 //!   η_min (the paper prints 1 there, a typo for α_max). The C-Nets share the actors' optimizer
 //!   and α; with α = 0 the agents' step is skipped.
+//!
+//! One iteration, top to bottom in [`ComaDial`]'s `train_iteration`: seeding → `play` →
+//! per acting role the critic's TD loss and the actor's loss (`role_losses`) →
+//! critic step → actor step at the scaled learning rate → target update.
 
 use std::path::Path;
 
@@ -43,19 +47,23 @@ use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::Mode;
 use burn_comm::agents::{Mlp, MlpConfig};
-use burn_comm_envs::{Delivery, EnvRng};
+use burn_comm_envs::{Delivery, EnvRng, EnvSpec};
 use serde::{Deserialize, Serialize};
 
-pub use crate::config::ComaDialConfig;
-use crate::config::RunConfig;
-use crate::env::TrainEnv;
-use crate::error::{TrainError, io_err};
-use crate::trainer::{load_module, load_optim, save_module, save_optim};
-use crate::wiring::{
-    Agents, EVAL_DEVICE, EVAL_EPISODES, EvalResult, IterationStats, Protocol, TRAIN_DEVICE,
-    TRAIN_EPISODES, TRAIN_EXPLORE, Wiring, amplitude, amplitude_on_device, argmax, eval_result,
-    read_host, read_scalars, soft_update, stream, team_mean,
+use crate::checkpoint::{load_json, load_module, load_optim, save_json, save_module, save_optim};
+use crate::comm::{Comm, amplitude, amplitude_on_device, wire_agents};
+use crate::error::TrainError;
+pub use crate::experiment::config::ComaDialConfig;
+use crate::experiment::config::RunConfig;
+use crate::experiment::env::TrainEnv;
+use crate::host::{read_host, read_scalars};
+use crate::roles::{Agents, Role, Roles, argmax};
+use crate::seeding::{
+    EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, stream,
 };
+use crate::stats::{EvalResult, IterationStats, team_mean};
+use crate::target::soft_update;
+use crate::trainer::Trainer;
 
 /// The critics, one per acting role (shared by its members).
 #[derive(Module, Debug)]
@@ -93,7 +101,7 @@ pub fn counterfactual_advantage(q: Tensor<2>, pi: Tensor<2>, taken: Tensor<2, In
 }
 
 /// TD targets per step: y_t = r_t + γ((1 − λ) q_{t+1} + λ y_{t+1}), y_{T−1} = r_{T−1}.
-/// `rewards` and `next_q` are `[T][rows]`; `next_q[t]` is Q⁻(s_t, u_t) at the taken action.
+/// `rewards` and `target_q` are `[T][rows]`; `target_q[t]` is Q⁻(s_t, u_t) at the taken action.
 pub fn td_targets(
     rewards: &[Vec<f32>],
     target_q: &[Vec<f32>],
@@ -119,33 +127,6 @@ pub fn td_targets(
     y
 }
 
-/// One acting role's record of a played batch.
-#[derive(Default)]
-struct RoleTrace {
-    /// Per step: ln π(u) of every row, `[rows, 1]` (in the graph).
-    log_pi_taken: Vec<Tensor<2>>,
-    /// Per step: π of every row, `[rows, A]` (detached).
-    pi: Vec<Tensor<2>>,
-    /// Per step, per row: the taken action.
-    actions: Vec<Vec<usize>>,
-    /// Per step, per row: π(u)/π_b(u).
-    ratio: Vec<Vec<f32>>,
-    /// Per step, per row: the reward.
-    rewards: Vec<Vec<f32>>,
-}
-
-struct Played {
-    roles: Vec<RoleTrace>,
-    /// Per step: `[E, N, W]` observations the agents acted on.
-    obs: Vec<Vec<f32>>,
-    /// Per step: `[E, N]` actions.
-    joint: Vec<Vec<usize>>,
-    /// Per step: `[E, N]` rewards.
-    rewards: Vec<Vec<f32>>,
-    returns: Vec<f32>,
-    logits: Vec<Tensor<2>>,
-}
-
 /// Learned state beyond the modules and optimizers (`coma_state.json` in a checkpoint).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct ComaState {
@@ -156,7 +137,8 @@ struct ComaState {
 pub struct ComaDial {
     config: RunConfig,
     hp: ComaDialConfig,
-    wiring: Wiring,
+    roles: Roles,
+    comm: Comm,
     agents: Agents,
     critics: Critics,
     target_critics: Critics,
@@ -164,9 +146,8 @@ pub struct ComaDial {
     critic_optim: ModuleOptimizer,
     train_env: TrainEnv,
     eval_env: TrainEnv,
-    /// Per acting role: its index in the wiring's roles.
-    acting: Vec<usize>,
     smoothed_critic_loss: Option<f64>,
+    device: Device,
     iteration: usize,
 }
 
@@ -182,40 +163,25 @@ impl ComaDial {
         device.seed(config.seed);
         let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;
-        let wiring = Wiring::new(&config, &train_env, device, hp.agent_index)?;
-        if wiring.delivery != Delivery::NextStep {
+        let spec = train_env.spec();
+        let (roles, comm, agents) = wire_agents(
+            &config,
+            spec,
+            hp.agent_index,
+            &hp.cnet_hidden,
+            &hp.anet_hidden,
+            device,
+        )?;
+        if comm.delivery != Delivery::NextStep {
             return Err(TrainError::Unsupported(
                 "COMA-DIAL is for the multi-step MPE experiments (next-step delivery); use DIAL \
                  for the matrix games"
                     .to_string(),
             ));
         }
-        let agents = wiring.init_agents(&config, &hp.cnet_hidden, &hp.anet_hidden)?;
-        let spec = train_env.spec();
-        let acting: Vec<usize> = (0..wiring.roles.len())
-            .filter(|&g| wiring.roles[g].acts())
-            .collect();
-        let state_size: usize = spec.obs_sizes.iter().sum();
-        let nets = acting
-            .iter()
-            .map(|&g| {
-                let r = &wiring.roles[g];
-                let others: usize = (0..spec.n_agents())
-                    .filter(|&b| spec.action_counts[b] > 1 && b != r.members[0])
-                    .map(|b| spec.action_counts[b])
-                    .sum();
-                let index = if r.members.len() > 1 {
-                    r.members.len()
-                } else {
-                    0
-                };
-                MlpConfig::new(
-                    state_size + index + others,
-                    hp.critic_hidden.clone(),
-                    r.n_actions,
-                )
-                .init(device)
-            })
+        let nets = roles
+            .acting()
+            .map(|(_, r)| critic_config(spec, r, &hp.critic_hidden).init(device))
             .collect();
         let critics = Critics { nets };
         let target_critics = critics.clone();
@@ -226,14 +192,15 @@ impl ComaDial {
             critic_optim: AdamConfig::new().with_grad_clipping(clip).init(),
             config,
             hp,
-            wiring,
+            roles,
+            comm,
             agents,
             critics,
             target_critics,
             train_env,
             eval_env,
-            acting,
             smoothed_critic_loss: None,
+            device: device.clone(),
             iteration: 0,
         })
     }
@@ -247,75 +214,291 @@ impl ComaDial {
     pub fn smoothed_critic_loss(&self) -> Option<f64> {
         self.smoothed_critic_loss
     }
+
+    /// The critic's TD loss and the actor's loss of the acting role `role` (`slot`-th acting
+    /// role) over a played batch, from the critic before its update.
+    fn role_losses(
+        &self,
+        slot: usize,
+        role: &Role,
+        played: &Played,
+        target_critics: &Critics,
+    ) -> (Tensor<1>, Tensor<1>) {
+        let trace = &played.roles[slot];
+        let rewards = critic_rewards(
+            &played.rewards,
+            trace,
+            role,
+            self.roles.n_agents,
+            self.hp.team_reward,
+        );
+        let x = critic_inputs(
+            self.train_env.spec(),
+            role,
+            played,
+            self.train_env.obs_width(),
+            &self.device,
+        );
+        let rows = x.dims()[0];
+        let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
+        let taken = Tensor::<2, Int>::from_data(TensorData::new(taken, [rows, 1]), &self.device);
+        // ---- critic: mean (y − Q(s, u))², y from the target critic (a host read) ----
+        let q = self.critics.nets[slot].forward(x.clone());
+        let q_target = read_host(
+            target_critics.nets[slot]
+                .forward(x)
+                .gather(1, taken.clone()),
+        );
+        let target_q: Vec<Vec<f32>> = q_target
+            .chunks(rewards[0].len())
+            .map(<[f32]>::to_vec)
+            .collect();
+        let y = td_targets(&rewards, &target_q, self.hp.gamma, self.hp.td_lambda);
+        let y: Vec<f32> = y.into_iter().flatten().collect();
+        let y = Tensor::<2>::from_data(TensorData::new(y, [rows, 1]), &self.device);
+        let critic_loss = (q.clone().gather(1, taken.clone()) - y)
+            .powi_scalar(2)
+            .mean();
+        // ---- actor: mean −A · (π/π_b) · ln π(u), the advantage a constant ----
+        let pi = Tensor::cat(trace.pi.clone(), 0);
+        let mut advantage = counterfactual_advantage(q.detach(), pi, taken);
+        if self.hp.normalize_advantage {
+            let centered = advantage.clone() - advantage.clone().mean().unsqueeze_dim(0);
+            let std = centered.powi_scalar(2).mean().sqrt().add_scalar(1e-8);
+            advantage = advantage / std.unsqueeze_dim(0);
+        }
+        let ratio: Vec<f32> = trace.ratio.iter().flatten().copied().collect();
+        let ratio = Tensor::<2>::from_data(TensorData::new(ratio, [rows, 1]), &self.device);
+        let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 0);
+        let actor_loss = (advantage * ratio * log_pi).mean().neg();
+        (critic_loss, actor_loss)
+    }
+
+    /// α of Eq. lr_scaling after folding this iteration's critic loss into L̄.
+    fn scaled_lr(&mut self, critic_loss: f32) -> f64 {
+        let hp = &self.hp;
+        let smoothed = match self.smoothed_critic_loss {
+            Some(s) => {
+                hp.critic_loss_smoothing * s + (1.0 - hp.critic_loss_smoothing) * critic_loss as f64
+            }
+            None => critic_loss as f64,
+        };
+        self.smoothed_critic_loss = Some(smoothed);
+        scaled_actor_lr(smoothed, hp.actor_lr_max, hp.eta_min, hp.eta_max)
+    }
 }
 
-/// Plays one batch: sampled from π_b with `explore`, greedy without.
+impl Trainer for ComaDial {
+    fn config(&self) -> &RunConfig {
+        &self.config
+    }
+
+    fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    fn n_agents(&self) -> usize {
+        self.roles.n_agents
+    }
+
+    fn env_steps_per_iteration(&self) -> usize {
+        self.hp.episodes_per_iteration * self.train_env.spec().episode_length
+    }
+
+    /// One training iteration: a batch of π_b episodes, the critic's TD step, the actors' (and
+    /// C-Nets') step at the scaled learning rate, the target critic's soft update.
+    fn train_iteration(&mut self) -> IterationStats {
+        // ---- seeding: this iteration's streams ----
+        let (seed, it) = (self.config.seed, self.iteration);
+        self.device.seed(stream(seed, TRAIN_DEVICE, it));
+        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        // ---- play: E episodes sampled from π_b ----
+        let played = play(
+            &self.roles,
+            &self.comm,
+            &self.agents,
+            &mut self.train_env,
+            stream(seed, TRAIN_EPISODES, it),
+            Mode::Train,
+            Some((self.hp.epsilon, &mut rng)),
+        );
+        // ---- losses, summed over the acting roles; the target critic only gives constants,
+        // so it runs without autodiff ----
+        let target_critics = self.target_critics.valid();
+        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) = self
+            .roles
+            .acting()
+            .enumerate()
+            .map(|(slot, (_, role))| self.role_losses(slot, role, &played, &target_critics))
+            .unzip();
+        let critic_loss = sum(critic_losses);
+        let mut actor_loss = sum(actor_losses);
+        if self.hp.l1_coefficient > 0.0 {
+            actor_loss = actor_loss + l1(&self.agents) * self.hp.l1_coefficient;
+        }
+        let stats = vec![
+            critic_loss.clone().detach(),
+            actor_loss.clone().detach(),
+            amplitude_on_device(played.logits, &self.device),
+        ];
+        // ---- critic step ----
+        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
+        let critics = self.critics.clone();
+        self.critics = self.critic_optim.step(self.hp.critic_lr, critics, grads);
+        // Read together, after the critic step is queued: the critic loss sets the actor's
+        // learning rate; the rest is logged.
+        let stats = read_scalars(stats);
+        // ---- actor step (A-Nets and C-Nets) at the scaled learning rate ----
+        let alpha = self.scaled_lr(stats[0]);
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.agents);
+        if alpha > 0.0 {
+            let agents = self.agents.clone();
+            self.agents = self.actor_optim.step(alpha, agents, grads);
+        }
+        // ---- target update: θ⁻ ← τθ + (1 − τ)θ⁻ ----
+        let target = std::mem::replace(&mut self.target_critics, Critics { nets: Vec::new() });
+        self.target_critics = soft_update(target, &self.critics, self.hp.target_update);
+        self.iteration += 1;
+        IterationStats {
+            loss: stats[1],
+            team_return: team_mean(&played.returns, self.roles.n_agents),
+            comm_amplitude: stats[2],
+            critic_loss: Some(stats[0]),
+            actor_lr: Some(alpha as f32),
+        }
+    }
+
+    /// `eval_episodes` fresh greedy episodes (argmax π), units in evaluation mode.
+    fn evaluate(&mut self) -> EvalResult {
+        let (seed, it) = (self.config.seed, self.iteration);
+        self.device.seed(stream(seed, EVAL_DEVICE, it));
+        let agents = self.agents.valid();
+        let played = play(
+            &self.roles,
+            &self.comm,
+            &agents,
+            &mut self.eval_env,
+            stream(seed, EVAL_EPISODES, it),
+            Mode::Eval,
+            None,
+        );
+        let amplitude = amplitude(played.logits, &self.device);
+        EvalResult::from_returns(&played.returns, self.roles.n_agents, amplitude)
+    }
+
+    /// Writes the networks, the critics, the target critics, both optimizers and L̄.
+    fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        save_module(&self.agents, dir, "agents.bpk")?;
+        save_module(&self.critics, dir, "critic.bpk")?;
+        save_module(&self.target_critics, dir, "target_critic.bpk")?;
+        save_optim(&self.actor_optim, dir, "actor_optimizer.bpk")?;
+        save_optim(&self.critic_optim, dir, "critic_optimizer.bpk")?;
+        let state = ComaState {
+            smoothed_critic_loss: self.smoothed_critic_loss,
+        };
+        save_json(&state, dir, "coma_state.json")
+    }
+
+    /// Restores what [`Trainer::save`] wrote, at `iteration`.
+    fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
+        self.agents = load_module(self.agents.clone(), dir, "agents.bpk")?;
+        self.critics = load_module(self.critics.clone(), dir, "critic.bpk")?;
+        self.target_critics = load_module(self.target_critics.clone(), dir, "target_critic.bpk")?;
+        load_optim(&mut self.actor_optim, dir, "actor_optimizer.bpk")?;
+        load_optim(&mut self.critic_optim, dir, "critic_optimizer.bpk")?;
+        let state: ComaState = load_json(dir, "coma_state.json")?;
+        self.smoothed_critic_loss = state.smoothed_critic_loss;
+        self.iteration = iteration;
+        Ok(())
+    }
+}
+
+/// The critic of acting role `r`: input = the global state (every agent's physical
+/// observation), a one-hot index among the role's members (when shared) and the other acting
+/// agents' actions (one-hot); output = one Q-value per action of `r`.
+fn critic_config(spec: &EnvSpec, r: &Role, hidden: &[usize]) -> MlpConfig {
+    let state_size: usize = spec.obs_sizes.iter().sum();
+    let others: usize = (0..spec.n_agents())
+        .filter(|&b| spec.action_counts[b] > 1 && b != r.members[0])
+        .map(|b| spec.action_counts[b])
+        .sum();
+    let index = if r.members.len() > 1 {
+        r.members.len()
+    } else {
+        0
+    };
+    MlpConfig::new(state_size + index + others, hidden.to_vec(), r.n_actions)
+}
+
+/// One acting role's record of a played batch.
+#[derive(Default)]
+struct RoleTrace {
+    /// Per step: ln π(u) of every row, `[rows, 1]` (in the graph).
+    log_pi_taken: Vec<Tensor<2>>,
+    /// Per step: π of every row, `[rows, A]` (detached).
+    pi: Vec<Tensor<2>>,
+    /// Per step, per row: the taken action.
+    actions: Vec<Vec<usize>>,
+    /// Per step, per row: π(u)/π_b(u).
+    ratio: Vec<Vec<f32>>,
+    /// Per step, per row: the reward.
+    rewards: Vec<Vec<f32>>,
+}
+
+/// One played batch.
+struct Played {
+    /// Per acting role, in order.
+    roles: Vec<RoleTrace>,
+    /// Per step: `[E, N, W]` observations the agents acted on.
+    obs: Vec<Vec<f32>>,
+    /// Per step: `[E, N]` actions.
+    joint: Vec<Vec<usize>>,
+    /// Per step: `[E, N]` rewards.
+    rewards: Vec<Vec<f32>>,
+    /// `[E, N]` returns.
+    returns: Vec<f32>,
+    /// Per step: the unit inputs of every sending row.
+    logits: Vec<Tensor<2>>,
+}
+
+/// ε and the iteration's exploration stream, while training (None: greedy).
+type Explore<'a> = Option<(f64, &'a mut EnvRng)>;
+
+/// Plays one batch of `env`'s episodes from `episode_seed`: every step, the message path of
+/// [`crate::comm`] then actions sampled from π_b with `explore`, greedy (argmax π) without.
 fn play(
-    w: &Wiring,
-    acting: &[usize],
+    roles: &Roles,
+    comm: &Comm,
     agents: &Agents,
     env: &mut TrainEnv,
-    env_seed: u64,
+    episode_seed: u64,
     mode: Mode,
-    mut explore: Option<(f64, &mut EnvRng)>,
+    mut explore: Explore<'_>,
 ) -> Played {
-    let (e, n, width) = (env.n_episodes(), w.n_agents, env.obs_width());
-    let mut obs = env.reset(env_seed).to_vec();
-    let mut inflight = Tensor::<3>::zeros([e, w.n_slots.max(1), w.bits], &w.device);
+    let (e, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
+    let mut obs = env.reset(episode_seed).to_vec();
+    let mut in_flight = comm.in_flight(e);
     let mut played = Played {
-        roles: acting.iter().map(|_| RoleTrace::default()).collect(),
+        roles: roles.acting().map(|_| RoleTrace::default()).collect(),
         obs: Vec::new(),
         joint: Vec::new(),
         rewards: Vec::new(),
         returns: vec![0.0; e * n],
         logits: Vec::new(),
     };
-    for _t in 0..w.episode_length {
-        let inputs = w.inputs(&obs, e, width);
-        let (sent, logits) = w.send(agents, &inputs, mode);
+    for _t in 0..env.spec().episode_length {
+        let inputs = roles.observe(&obs, e, width);
+        let (sent, logits) = comm.send(agents, &inputs, mode);
         played.logits.extend(logits);
-        let heard = std::mem::replace(&mut inflight, sent);
-        let outputs = w.act(agents, &inputs, &heard);
+        let mut outputs = comm.act(agents, &inputs, in_flight.exchange(sent));
         let mut joint = vec![0usize; e * n];
-        for (trace, &g) in played.roles.iter_mut().zip(acting) {
-            let r = &w.roles[g];
-            let logits = outputs[g].clone().expect("acting roles have an A-Net");
-            let pi = softmax(logits.clone(), 1);
-            let pi_host = read_host(pi.clone());
-            let k = r.members.len();
-            let (mut actions, mut ratio) = (Vec::with_capacity(e * k), Vec::new());
-            for (row, p) in pi_host.chunks(r.n_actions).enumerate() {
-                let a = match explore.as_mut() {
-                    Some((eps, rng)) => {
-                        let pb = behaviour_policy(p, *eps);
-                        let a = sample(&pb, rng.uniform());
-                        ratio.push(p[a] / pb[a]);
-                        a
-                    }
-                    None => argmax(p),
-                };
-                joint[(row / k) * n + r.members[row % k]] = a;
-                actions.push(a);
-            }
-            if explore.is_some() {
-                let idx: Vec<i64> = actions.iter().map(|&a| a as i64).collect();
-                let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [e * k, 1]), &w.device);
-                trace
-                    .log_pi_taken
-                    .push(log_softmax(logits, 1).gather(1, idx));
-                trace.pi.push(pi.detach());
-                trace.ratio.push(ratio);
-            }
-            trace.actions.push(actions);
+        for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
+            let logits = outputs[g].take().expect("acting roles have an A-Net");
+            sample_actions(r, logits, &mut joint, n, &mut explore, trace, comm.device());
         }
         let step = env.step(&joint);
-        for (trace, &g) in played.roles.iter_mut().zip(acting) {
-            let r = &w.roles[g];
-            let mut rewards = Vec::with_capacity(e * r.members.len());
-            for ep in 0..e {
-                rewards.extend(r.members.iter().map(|&a| step.rewards[ep * n + a]));
-            }
-            trace.rewards.push(rewards);
+        for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
+            trace.rewards.push(r.rows_of(step.rewards, n));
         }
         played.rewards.push(step.rewards.to_vec());
         for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
@@ -329,222 +512,106 @@ fn play(
     played
 }
 
-impl ComaDial {
-    /// The critic inputs of acting role `g` for every step, `[T·E·k, C]` (step-major, then
-    /// episode, then member).
-    fn critic_inputs(&self, g: usize, played: &Played, width: usize) -> Tensor<2> {
-        let w = &self.wiring;
-        let spec = self.train_env.spec();
-        let r = &w.roles[g];
-        let n = w.n_agents;
-        let k = r.members.len();
-        let e = played.returns.len() / n;
-        let mut rows = Vec::new();
-        let mut cols = 0;
-        for (obs, joint) in played.obs.iter().zip(&played.joint) {
-            for ep in 0..e {
-                for (j, &a) in r.members.iter().enumerate() {
-                    let start = rows.len();
-                    for b in 0..n {
-                        let o = (ep * n + b) * width;
-                        rows.extend_from_slice(&obs[o..o + spec.obs_sizes[b]]);
-                    }
-                    if k > 1 {
-                        rows.extend((0..k).map(|i| if i == j { 1.0 } else { 0.0 }));
-                    }
-                    for b in (0..n).filter(|&b| spec.action_counts[b] > 1 && b != a) {
-                        let u = joint[ep * n + b];
-                        rows.extend(
-                            (0..spec.action_counts[b]).map(|i| if i == u { 1.0 } else { 0.0 }),
-                        );
-                    }
-                    cols = rows.len() - start;
+/// Role `r`'s actions for one step from its A-Net `logits` (π = softmax, one host read):
+/// sampled from π_b while exploring, recording ln π(u), π and π(u)/π_b(u) in `trace`; argmax
+/// π otherwise. Written into the `[E, N]` joint action (`n` agents).
+fn sample_actions(
+    r: &Role,
+    logits: Tensor<2>,
+    joint: &mut [usize],
+    n: usize,
+    explore: &mut Explore<'_>,
+    trace: &mut RoleTrace,
+    device: &Device,
+) {
+    let pi = softmax(logits.clone(), 1);
+    let pi_host = read_host(pi.clone());
+    let (mut actions, mut ratio) = (Vec::with_capacity(pi_host.len() / r.n_actions), Vec::new());
+    for (row, p) in pi_host.chunks(r.n_actions).enumerate() {
+        let a = match explore.as_mut() {
+            Some((eps, rng)) => {
+                let pb = behaviour_policy(p, *eps);
+                let a = sample(&pb, rng.uniform());
+                ratio.push(p[a] / pb[a]);
+                a
+            }
+            None => argmax(p),
+        };
+        joint[r.slot_of_row(row, n)] = a;
+        actions.push(a);
+    }
+    if explore.is_some() {
+        let rows = actions.len();
+        let idx: Vec<i64> = actions.iter().map(|&a| a as i64).collect();
+        let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [rows, 1]), device);
+        trace
+            .log_pi_taken
+            .push(log_softmax(logits, 1).gather(1, idx));
+        trace.pi.push(pi.detach());
+        trace.ratio.push(ratio);
+    }
+    trace.actions.push(actions);
+}
+
+/// What the critic of role `r` learns per step and row: with `team_reward`, its episode's team
+/// reward (the mean over agents of the `[E, N]` `rewards`), otherwise each row's own reward.
+fn critic_rewards(
+    rewards: &[Vec<f32>],
+    trace: &RoleTrace,
+    r: &Role,
+    n: usize,
+    team_reward: bool,
+) -> Vec<Vec<f32>> {
+    if !team_reward {
+        return trace.rewards.clone();
+    }
+    let k = r.members.len();
+    rewards
+        .iter()
+        .map(|step| {
+            step.chunks(n)
+                .map(|ep| ep.iter().sum::<f32>() / n as f32)
+                .flat_map(|team| std::iter::repeat_n(team, k))
+                .collect()
+        })
+        .collect()
+}
+
+/// The critic inputs of acting role `r` for every step of `played`, `[T·E·k, C]` (step-major,
+/// then episode, then member): global state, member index, the other acting agents' actions.
+fn critic_inputs(
+    spec: &EnvSpec,
+    r: &Role,
+    played: &Played,
+    width: usize,
+    device: &Device,
+) -> Tensor<2> {
+    let n = spec.n_agents();
+    let k = r.members.len();
+    let e = played.returns.len() / n;
+    let one_hot = |i: usize, len: usize| (0..len).map(move |j| if i == j { 1.0 } else { 0.0 });
+    let mut rows = Vec::new();
+    let mut cols = 0;
+    for (obs, joint) in played.obs.iter().zip(&played.joint) {
+        for ep in 0..e {
+            for (j, &a) in r.members.iter().enumerate() {
+                let start = rows.len();
+                for b in 0..n {
+                    let o = (ep * n + b) * width;
+                    rows.extend_from_slice(&obs[o..o + spec.obs_sizes[b]]);
                 }
+                if k > 1 {
+                    rows.extend(one_hot(j, k));
+                }
+                for b in (0..n).filter(|&b| spec.action_counts[b] > 1 && b != a) {
+                    rows.extend(one_hot(joint[ep * n + b], spec.action_counts[b]));
+                }
+                cols = rows.len() - start;
             }
         }
-        let len = rows.len() / cols.max(1);
-        Tensor::from_data(TensorData::new(rows, [len, cols]), &w.device)
     }
-
-    /// One training iteration: a batch of π_b episodes, the critic's TD step, the actors' (and
-    /// C-Nets') step at the scaled learning rate, the target critic's soft update.
-    pub fn train_iteration(&mut self) -> IterationStats {
-        let (seed, it) = (self.config.seed, self.iteration);
-        let device = self.wiring.device.clone();
-        device.seed(stream(seed, TRAIN_DEVICE, it));
-        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
-        let played = play(
-            &self.wiring,
-            &self.acting,
-            &self.agents,
-            &mut self.train_env,
-            stream(seed, TRAIN_EPISODES, it),
-            Mode::Train,
-            Some((self.hp.epsilon, &mut rng)),
-        );
-        let width = self.train_env.obs_width();
-        let hp = self.hp.clone();
-        let (mut critic_losses, mut actor_losses) = (Vec::new(), Vec::new());
-        let n = self.wiring.n_agents;
-        let team: Vec<Vec<f32>> = played
-            .rewards
-            .iter()
-            .map(|step| {
-                step.chunks(n)
-                    .map(|ep| ep.iter().sum::<f32>() / n as f32)
-                    .collect()
-            })
-            .collect();
-        // The target critic only gives constants: run it without autodiff.
-        let target_critics = self.target_critics.valid();
-        for (slot, &g) in self.acting.iter().enumerate() {
-            let trace = &played.roles[slot];
-            let k = self.wiring.roles[g].members.len();
-            // What the critic learns: each row's own reward, or its episode's team reward.
-            let rewards: Vec<Vec<f32>> = if hp.team_reward {
-                team.iter()
-                    .map(|step| {
-                        step.iter()
-                            .flat_map(|&r| std::iter::repeat_n(r, k))
-                            .collect()
-                    })
-                    .collect()
-            } else {
-                trace.rewards.clone()
-            };
-            let x = self.critic_inputs(g, &played, width);
-            let rows = x.dims()[0];
-            let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
-            let taken = Tensor::<2, Int>::from_data(TensorData::new(taken, [rows, 1]), &device);
-            let q = self.critics.nets[slot].forward(x.clone());
-            let q_target = target_critics.nets[slot]
-                .forward(x)
-                .gather(1, taken.clone());
-            let q_target = read_host(q_target);
-            let per_step = rewards[0].len();
-            let target_q: Vec<Vec<f32>> = q_target.chunks(per_step).map(<[f32]>::to_vec).collect();
-            let y = td_targets(&rewards, &target_q, hp.gamma, hp.td_lambda);
-            let y = Tensor::<2>::from_data(
-                TensorData::new(y.into_iter().flatten().collect::<Vec<f32>>(), [rows, 1]),
-                &device,
-            );
-            let q_taken = q.clone().gather(1, taken.clone());
-            critic_losses.push((q_taken - y).powi_scalar(2).mean());
-            // The advantage from the critic before its update, a constant for the actor.
-            let pi = Tensor::cat(trace.pi.clone(), 0);
-            let mut adv = counterfactual_advantage(q.detach(), pi, taken);
-            if hp.normalize_advantage {
-                let centered = adv.clone() - adv.clone().mean().unsqueeze_dim(0);
-                let std = centered.powi_scalar(2).mean().sqrt().add_scalar(1e-8);
-                adv = adv / std.unsqueeze_dim(0);
-            }
-            let ratio: Vec<f32> = trace.ratio.iter().flatten().copied().collect();
-            let ratio = Tensor::<2>::from_data(TensorData::new(ratio, [rows, 1]), &device);
-            let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 0);
-            actor_losses.push((adv * ratio * log_pi).mean().neg());
-        }
-        let critic_loss = sum(critic_losses);
-        let mut actor_loss = sum(actor_losses);
-        if hp.l1_coefficient > 0.0 {
-            actor_loss = actor_loss + l1(&self.agents) * hp.l1_coefficient;
-        }
-        let stats = vec![
-            critic_loss.clone().detach(),
-            actor_loss.clone().detach(),
-            amplitude_on_device(played.logits, &device),
-        ];
-        // ---- critic step ----
-        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
-        let critics = self.critics.clone();
-        self.critics = self.critic_optim.step(hp.critic_lr, critics, grads);
-        // Read together, after the critic step is queued: the critic loss sets the actor's
-        // learning rate; the rest is logged.
-        let stats = read_scalars(stats);
-        let (critic_value, actor_value) = (stats[0], stats[1]);
-        // ---- actor step at the scaled learning rate ----
-        let smoothed = match self.smoothed_critic_loss {
-            Some(s) => {
-                hp.critic_loss_smoothing * s
-                    + (1.0 - hp.critic_loss_smoothing) * critic_value as f64
-            }
-            None => critic_value as f64,
-        };
-        self.smoothed_critic_loss = Some(smoothed);
-        let alpha = scaled_actor_lr(smoothed, hp.actor_lr_max, hp.eta_min, hp.eta_max);
-        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.agents);
-        if alpha > 0.0 {
-            let agents = self.agents.clone();
-            self.agents = self.actor_optim.step(alpha, agents, grads);
-        }
-        let target = std::mem::replace(&mut self.target_critics, Critics { nets: Vec::new() });
-        self.target_critics = soft_update(target, &self.critics, hp.target_update);
-        self.iteration += 1;
-        IterationStats {
-            loss: actor_value,
-            team_return: team_mean(&played.returns, self.wiring.n_agents),
-            comm_amplitude: stats[2],
-            critic_loss: Some(critic_value),
-            actor_lr: Some(alpha as f32),
-        }
-    }
-
-    /// `eval_episodes` fresh greedy episodes (argmax π), units in evaluation mode.
-    pub fn evaluate(&mut self) -> EvalResult {
-        let (seed, it) = (self.config.seed, self.iteration);
-        self.wiring.device.seed(stream(seed, EVAL_DEVICE, it));
-        let agents = self.agents.valid();
-        let played = play(
-            &self.wiring,
-            &self.acting,
-            &agents,
-            &mut self.eval_env,
-            stream(seed, EVAL_EPISODES, it),
-            Mode::Eval,
-            None,
-        );
-        eval_result(
-            &played.returns,
-            self.wiring.n_agents,
-            amplitude(played.logits, &self.wiring.device),
-        )
-    }
-
-    /// Writes the networks, the critics, the target critics, both optimizers and L̄.
-    pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
-        save_module(&self.agents, dir, "agents.bpk")?;
-        save_module(&self.critics, dir, "critic.bpk")?;
-        save_module(&self.target_critics, dir, "target_critic.bpk")?;
-        save_optim(&self.actor_optim, dir, "actor_optimizer.bpk")?;
-        save_optim(&self.critic_optim, dir, "critic_optimizer.bpk")?;
-        let state = ComaState {
-            smoothed_critic_loss: self.smoothed_critic_loss,
-        };
-        let path = dir.join("coma_state.json");
-        std::fs::write(
-            &path,
-            serde_json::to_string(&state).expect("state serializes"),
-        )
-        .map_err(|e| io_err(&path, e))
-    }
-
-    /// Restores what [`ComaDial::save`] wrote, at `iteration`.
-    pub fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
-        self.agents = load_module(self.agents.clone(), dir, "agents.bpk")?;
-        self.critics = load_module(self.critics.clone(), dir, "critic.bpk")?;
-        self.target_critics = load_module(self.target_critics.clone(), dir, "target_critic.bpk")?;
-        load_optim(&mut self.actor_optim, dir, "actor_optimizer.bpk")?;
-        load_optim(&mut self.critic_optim, dir, "critic_optimizer.bpk")?;
-        let path = dir.join("coma_state.json");
-        let corrupt = |e: &dyn std::fmt::Display| {
-            TrainError::Checkpoint(path.display().to_string(), format!("cannot load: {e}"))
-        };
-        let state: ComaState = std::fs::read_to_string(&path)
-            .map_err(|e| corrupt(&e))
-            .and_then(|s| serde_json::from_str(&s).map_err(|e| corrupt(&e)))?;
-        self.smoothed_critic_loss = state.smoothed_critic_loss;
-        self.iteration = iteration;
-        Ok(())
-    }
+    let len = rows.len() / cols.max(1);
+    Tensor::from_data(TensorData::new(rows, [len, cols]), device)
 }
 
 /// The index of `u` ∈ [0, 1) in the cumulative distribution `p`.
@@ -587,39 +654,10 @@ fn l1(agents: &Agents) -> Tensor<1> {
     abs.0.expect("acting roles have parameters")
 }
 
-impl crate::trainer::Trainer for ComaDial {
-    fn config(&self) -> &RunConfig {
-        &self.config
-    }
-    fn iteration(&self) -> usize {
-        self.iteration
-    }
-    fn n_agents(&self) -> usize {
-        self.wiring.n_agents
-    }
-    fn env_steps_per_iteration(&self) -> usize {
-        self.hp.episodes_per_iteration * self.wiring.episode_length
-    }
-    fn train_iteration(&mut self) -> IterationStats {
-        ComaDial::train_iteration(self)
-    }
-    fn evaluate(&mut self) -> EvalResult {
-        ComaDial::evaluate(self)
-    }
-    fn protocol(&mut self, _samples: usize) -> Option<Protocol> {
-        None
-    }
-    fn save(&self, dir: &Path) -> Result<(), TrainError> {
-        ComaDial::save(self, dir)
-    }
-    fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
-        ComaDial::load(self, dir, iteration)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::flat_params;
 
     fn device() -> Device {
         burn_comm::device::default_cpu_device().autodiff()
@@ -721,18 +759,10 @@ mod tests {
         coma.hp.critic_loss_smoothing = 1.0;
         let s = coma.train_iteration();
         assert_eq!(s.actor_lr, Some(1e-3));
-        struct All(Vec<f32>);
-        impl ModuleVisitor for All {
-            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
-                self.0
-                    .extend(p.val().into_data().try_into_vec_as::<f32>().unwrap());
-            }
-        }
-        let (mut a, mut b) = (All(Vec::new()), All(Vec::new()));
-        before.visit(&mut a);
-        coma.agents().roles[0].cnet.as_ref().unwrap().visit(&mut b);
+        let after = coma.agents().roles[0].cnet.as_ref().unwrap();
         assert_ne!(
-            a.0, b.0,
+            flat_params(&before),
+            flat_params(after),
             "the speaker's C-Net learns from the listener's actor loss"
         );
     }

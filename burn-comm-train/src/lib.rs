@@ -1,29 +1,61 @@
 //! burn-comm-train: DIAL and COMA-DIAL trainers for burn-comm, the `burn-comm` CLI, experiment
 //! presets, metrics and checkpoints.
 //!
-//! - [`config`]: the run configuration (TOML presets, `--set` overrides, validation);
+//! The algorithms, each one readable file with its iteration top to bottom:
 //! - [`dial`]: DIAL with deep Q-learning, on the matrix games and speaker listener;
 //! - [`coma_dial`]: COMA-DIAL, a counterfactual critic with DIAL communication (MPE);
-//! - [`trainer`]: what the run loop drives, and the choice between the two;
-//! - [`run`]: the run directory — metrics, checkpoints, resume, summary, protocol;
-//! - [`env`]: the batched environment a configuration names;
-//! - [`wiring`]: roles, message routing and delivery, random streams, evaluation statistics;
-//! - [`reproduce`], [`report`]: the paper's grid of runs, and its table and figures;
-//! - [`response`]: the units' response histograms (the paper's Figures DRU_response …);
-//! - [`bench`]: the training-step benchmark behind `burn-comm bench`.
+//!
+//! the pieces they share:
+//! - [`roles`]: which agents share networks, and what each role's networks read;
+//! - [`comm`]: the message path C-Net → unit → bit-flip channel → A-Net, same round or next step;
+//! - [`seeding`]: the random streams of (seed, purpose, iteration);
+//! - [`target`]: the target networks' soft update;
+//! - [`stats`]: what an iteration and an evaluation measured; [`host`]: counted device reads;
+//! - [`checkpoint`]: crash-safe module, optimizer and state files;
+//! - [`trainer`]: the trait the run loop drives;
+//!
+//! around them:
+//! - [`experiment`]: the run configuration (TOML presets, `--set`), the batched environment, the
+//!   run directory (metrics, checkpoints, resume, summary, protocol);
+//! - [`tools`]: the paper's grid of runs and its report, the units' response histograms, the
+//!   training-step benchmark.
+//!
+//! The dependencies point one way: `tools` → `experiment::run` → the algorithms → the shared
+//! pieces → `experiment::{config, env}`; `trainer` names neither algorithm.
 
-pub mod bench;
+pub mod checkpoint;
 pub mod coma_dial;
-pub mod config;
+pub mod comm;
 pub mod dial;
-pub mod env;
 pub mod error;
-pub mod report;
-pub mod reproduce;
-pub mod response;
-pub mod run;
+pub mod experiment;
+pub mod host;
+pub mod roles;
+pub mod seeding;
+pub mod stats;
+pub mod target;
+pub mod tools;
 pub mod trainer;
-pub mod wiring;
 
-pub use config::RunConfig;
 pub use error::TrainError;
+pub use experiment::config::RunConfig;
+
+#[cfg(test)]
+pub(crate) mod test_support {
+    use burn::module::{Module, ModuleVisitor, Param};
+    use burn::tensor::Tensor;
+
+    /// Every float parameter of `module`, flattened in visiting order.
+    pub(crate) fn flat_params<M: Module>(module: &M) -> Vec<f32> {
+        struct All(Vec<f32>);
+        impl ModuleVisitor for All {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let v = param.val().into_data().try_into_vec_as::<f32>().unwrap();
+                self.0.extend(v);
+            }
+        }
+        let mut all = All(Vec::new());
+        module.visit(&mut all);
+        all.0
+    }
+}

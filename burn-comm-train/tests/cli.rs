@@ -8,7 +8,7 @@ mod common;
 use common::{burn_comm, tempdir};
 
 use burn_comm::Method;
-use burn_comm_train::config::PRESETS;
+use burn_comm_train::experiment::config::PRESETS;
 
 /// Every file under `dir` with its bytes.
 fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {

@@ -1,4 +1,4 @@
-//! Device → host reads per training iteration, counted (`wiring::host_reads`).
+//! Device → host reads per training iteration, counted (`host::host_reads`).
 //!
 //! The environments are plain Rust on the host, so every step the agents' action values (DIAL)
 //! or policies (COMA-DIAL) come back once per acting role; the statistics of an iteration come
@@ -8,15 +8,15 @@
 
 use burn::tensor::Device;
 use burn_comm_train::RunConfig;
-use burn_comm_train::trainer::build;
-use burn_comm_train::wiring::host_reads;
+use burn_comm_train::experiment::run::build_trainer;
+use burn_comm_train::host::host_reads;
 
 /// Host reads of one training iteration and of one evaluation, after one iteration of warm-up.
 pub fn reads_of(experiment: &str, device: &Device) -> (u64, u64) {
     let mut config = RunConfig::preset(experiment).unwrap();
     config.set_episodes_per_iteration(8);
     config.eval_episodes = 4;
-    let mut trainer = build(config, device).unwrap();
+    let mut trainer = build_trainer(config, device).unwrap();
     trainer.train_iteration();
     let before = host_reads();
     trainer.train_iteration();

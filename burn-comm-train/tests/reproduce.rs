@@ -9,7 +9,7 @@ mod common;
 use common::{burn_comm, tempdir};
 
 use burn_comm_train::RunConfig;
-use burn_comm_train::report::write_report;
+use burn_comm_train::tools::report::write_report;
 
 fn ok(o: &Output) -> String {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

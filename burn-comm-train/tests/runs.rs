@@ -1,16 +1,16 @@
 //! Run directories: a seed fixes `metrics.csv` on each CPU backend, and a run resumed from a
 //! checkpoint writes the same rows as one that was never interrupted.
 
-use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+mod common;
+use common::tempdir;
+
+use std::path::Path;
 
 use burn::tensor::Device;
 use burn_comm::device::BackendKind;
+use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
-use burn_comm_train::run::Run;
-
-/// Burn's CPU RNGs are process-global: runs in this binary take turns.
-static RNG: Mutex<()> = Mutex::new(());
+use burn_comm_train::experiment::run::Run;
 
 fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
     let mut c = RunConfig::preset(experiment).unwrap();
@@ -50,15 +50,9 @@ fn devices() -> Vec<(BackendKind, Device)> {
         .collect()
 }
 
-fn tempdir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("burn-comm-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn the_same_seed_gives_identical_metrics_on_each_cpu_backend() {
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let tmp = tempdir("seeds");
     for (kind, device) in devices() {
         for experiment in [
@@ -86,7 +80,7 @@ fn the_same_seed_gives_identical_metrics_on_each_cpu_backend() {
 
 #[test]
 fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let tmp = tempdir("resume");
     let device = burn_comm::device::default_cpu_device().autodiff();
     for experiment in [

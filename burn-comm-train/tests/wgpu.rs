@@ -13,30 +13,28 @@ mod host_reads;
 use burn::tensor::Device;
 use burn_comm::Method;
 use burn_comm::device::BackendKind;
+use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
-use burn_comm_train::trainer::build;
+use burn_comm_train::experiment::run::build_trainer;
 
 fn wgpu() -> Device {
     BackendKind::Wgpu.device().unwrap().autodiff()
 }
-
-/// Burn's CPU RNG is process-global: the runs of this binary that draw on it take turns.
-static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 #[test]
 fn wgpu_dial_with_ste_tracks_a_flex_run_from_the_same_networks() {
     // STE draws no noise and the matrix game has no channel; exploration and episodes come from
     // host streams of (seed, iteration). Started from the same networks (the wgpu run's
     // initial checkpoint, loaded on flex), the two runs differ only by floating-point rounding.
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let mut config = RunConfig::preset("complex-matrix").unwrap();
     config.method = Method::Ste;
     config.seed = 3;
     let dir = common::tempdir("wgpu-start");
-    let mut gpu = build(config.clone(), &wgpu()).unwrap();
+    let mut gpu = build_trainer(config.clone(), &wgpu()).unwrap();
     gpu.save(&dir).unwrap();
-    let mut cpu = build(config, &Device::flex().autodiff()).unwrap();
+    let mut cpu = build_trainer(config, &Device::flex().autodiff()).unwrap();
     // Burn reads a checkpoint lazily, at the tensors' first use: the files stay until the end.
     cpu.load(&dir, 0).unwrap();
     let (mut on_gpu, mut on_cpu) = (Vec::new(), Vec::new());
@@ -63,7 +61,7 @@ fn wgpu_dial_with_ste_tracks_a_flex_run_from_the_same_networks() {
 fn wgpu_dial_with_st_dru_learns_the_simple_matrix_game() {
     // The CPU suite's threshold and budget (2.9 within 2 000 iterations; flex, seed 0: 1 200).
     // The noise comes from the wgpu device RNG, so the run is not the flex run's.
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let mut config = RunConfig::preset("simple-matrix").unwrap();
     config.method = Method::StDru;
     config.seed = 0;
@@ -86,7 +84,7 @@ fn wgpu_dial_with_st_dru_learns_the_simple_matrix_game() {
 
 #[test]
 fn wgpu_iterations_read_from_the_device_only_per_step_and_for_statistics() {
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let device = wgpu();
     for (experiment, train, eval) in host_reads::EXPECTED {
         assert_eq!(
@@ -99,10 +97,10 @@ fn wgpu_iterations_read_from_the_device_only_per_step_and_for_statistics() {
 
 #[test]
 fn wgpu_coma_dial_trains_on_speaker_listener() {
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
     config.set_episodes_per_iteration(8);
-    let mut trainer = build(config, &wgpu()).unwrap();
+    let mut trainer = build_trainer(config, &wgpu()).unwrap();
     for _ in 0..5 {
         let s = trainer.train_iteration();
         assert!(s.loss.is_finite() && s.critic_loss.is_some_and(f32::is_finite));

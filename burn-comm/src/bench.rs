@@ -8,7 +8,7 @@ use burn::tensor::Tensor;
 use crate::{Discretizer, Mode, reference};
 
 /// One training-mode forward of `unit` at fixed `noise` (the extension, or the composite
-/// [`reference`] with `use_reference`), its backward from the sum of the output, and the input
+/// [`mod@reference`] with `use_reference`), its backward from the sum of the output, and the input
 /// gradient. Ends with `device.sync()`, so an asynchronous backend (wgpu) is timed to the end
 /// of its work.
 pub fn forward_backward<const D: usize>(

@@ -2,7 +2,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::{Distribution, Tensor, TensorCreationOptions};
+use burn::tensor::{Distribution, Int, Tensor, TensorCreationOptions};
 
 use crate::ConfigError;
 
@@ -154,6 +154,22 @@ impl BitFlipChannel {
                 .collect()
         } else {
             vec![self.forward(message); n_receivers]
+        }
+    }
+
+    /// What every link's receiver reads, with the routing done here: `sent` holds each sender's
+    /// message, `senders` names the sender of each of L links (a receiver reading three
+    /// senders owns three consecutive links). Per receiver: the routed copies are corrupted
+    /// independently, one flip mask over all L links; shared: each sender's message is
+    /// corrupted once and every link of that sender reads the same copy.
+    ///
+    /// # Shapes
+    /// - `sent`: `[batch, senders, bits]`; `senders`: `[L]`; output: `[batch, L, bits]`
+    pub fn route(&self, sent: Tensor<3>, senders: Tensor<1, Int>) -> Tensor<3> {
+        if self.per_receiver {
+            self.forward(sent.select(1, senders))
+        } else {
+            self.forward(sent).select(1, senders)
         }
     }
 }

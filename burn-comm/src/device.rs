@@ -63,6 +63,15 @@ impl BackendKind {
     }
 }
 
+/// Serializes seeded work on Burn's CPU RNGs, which are process-global (one generator per
+/// backend, shared by every thread): code that seeds a device and needs a reproducible stream —
+/// a training run, a seeded test — holds this guard, so other threads of the process that do the
+/// same take turns instead of interleaving their draws. A panicked holder does not poison it.
+pub fn rng_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// The default CPU device: Flex where compiled in, else NdArray.
 ///
 /// # Panics

@@ -79,8 +79,8 @@ impl DiscretizerConfig {
 /// | ST-DRU | H(x + n)                | σ'(x + n)              | H(x)               |
 /// | ST-GS  | H(x + L)                | σ'((x + L)/τ)/τ        | H(x + L) (or H(x)) |
 ///
-/// GS is written with the identity softmax((log σ(x) + g₁)/τ, (log(1 − σ(x)) + g₂)/τ)[0]
-/// = σ((x + L)/τ) with L = g₁ − g₂, and one_hot(argmax[gᵢ + log πᵢ])[0] = H(x + L).
+/// GS is written with the identity softmax((log σ(x) + g₁)/τ, (log(1 − σ(x)) + g₂)/τ)\[0\]
+/// = σ((x + L)/τ) with L = g₁ − g₂, and one_hot(argmax\[gᵢ + log πᵢ\])\[0\] = H(x + L).
 /// Evaluation outputs carry no gradient (H' = 0 almost everywhere); the noise never gets one.
 ///
 /// The unit has no parameters; it is a [`Module`] so that it can be a field of any model.

@@ -8,7 +8,7 @@
 //!
 //! The units run as a Burn backend extension ([`backend::DiscretizeBackend`]) with one custom
 //! autodiff node each, single-pass kernels on the Flex and NdArray CPU backends, and fused
-//! CubeCL kernels on wgpu. [`reference`] holds the same units in plain tensor ops.
+//! CubeCL kernels on wgpu. [`mod@reference`] holds the same units in plain tensor ops.
 //!
 //! ```
 //! use burn::tensor::{Device, Tensor};

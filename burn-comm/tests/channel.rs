@@ -2,7 +2,7 @@
 
 mod common;
 
-use burn::tensor::{Device, Tensor, TensorCreationOptions};
+use burn::tensor::{Device, Int, Tensor, TensorCreationOptions, TensorData};
 use burn_comm::{BitFlipChannelConfig, comm_amplitude};
 use common::*;
 
@@ -108,6 +108,50 @@ fn receivers_get_independent_or_shared_copies_as_configured(device: Device) {
     assert_ne!(values(shared[0].clone()), values(m));
 }
 
+fn routing_reads_each_links_sender_through_the_channel(device: Device) {
+    let _rng = rng_lock();
+    device.seed(10);
+    // Two senders, four links: receivers 0 and 1 read sender 0, receiver 2 reads 1 then 0.
+    let sent = Tensor::<3>::random(
+        [MESSAGES, 2, 3],
+        burn::tensor::Distribution::Bernoulli(0.5),
+        TensorCreationOptions::new(device.clone()),
+    );
+    let senders = Tensor::<1, Int>::from_data(TensorData::new(vec![0i64, 0, 1, 0], [4]), &device);
+    let link = |t: &Tensor<3>, l: usize| t.clone().narrow(1, l, 1).reshape([MESSAGES, 3]);
+    let clean = BitFlipChannelConfig::new()
+        .with_error_prob(0.0)
+        .init()
+        .route(sent.clone(), senders.clone());
+    assert_eq!(clean.dims(), [MESSAGES, 4, 3]);
+    for (l, s) in [(0, 0), (1, 0), (2, 1), (3, 0)] {
+        assert_eq!(values(link(&clean, l)), values(link(&sent, s)), "link {l}");
+    }
+    let shared = BitFlipChannelConfig::new()
+        .with_per_receiver(false)
+        .init()
+        .route(sent.clone(), senders.clone());
+    assert_eq!(
+        values(link(&shared, 0)),
+        values(link(&shared, 3)),
+        "one copy per sender"
+    );
+    assert_ne!(
+        values(link(&shared, 0)),
+        values(link(&sent, 0)),
+        "and it is corrupted"
+    );
+    let own = BitFlipChannelConfig::new().init().route(sent, senders);
+    let differing = flips_per_message(link(&own, 0), link(&own, 1));
+    let frac = differing.iter().filter(|&&d| d > 0).count() as f64 / MESSAGES as f64;
+    // Independent copies of one message differ with probability 2/3 (see above).
+    let se = (2.0 / 9.0 / MESSAGES as f64).sqrt();
+    assert!(
+        (frac - 2.0 / 3.0).abs() <= 4.0 * se,
+        "copies differ in {frac}"
+    );
+}
+
 fn more_flips_than_bits_is_refused(device: Device) {
     let _rng = rng_lock();
     let channel = BitFlipChannelConfig::new().with_flips(4).init();
@@ -124,6 +168,7 @@ on_each_backend!(
     flip_positions_are_uniform,
     gradient_is_negated_on_flipped_bits,
     receivers_get_independent_or_shared_copies_as_configured,
+    routing_reads_each_links_sender_through_the_channel,
     comm_amplitude_is_the_mean_absolute_input,
 );
 

@@ -2,7 +2,7 @@
 //!
 //! INPUT is a trace file or a directory searched recursively for `*.json`. Each trace's
 //! scenario, initial state and actions are replayed and written to OUTDIR under the same
-//! relative path, in the same schema (`shared/notes/mpe-trace-schema.md`), with the largest
+//! relative path, in the same schema (`docs/trace-schema.md` in burn-comm-envs), with the largest
 //! deviation from the input printed. A bad file is reported by name and skipped; the exit code
 //! is then 2.
 

@@ -1,7 +1,7 @@
 //! The multi-agent particle environments (MPE) of the paper, bit-exact to `mpe2` 1.1.1:
 //! `simple_speaker_listener_v4`, `simple_reference_v3` (local_ratio 0.5), and the parallel
 //! speaker listener (one speaker, K listeners; not in any package — defined in
-//! `shared/notes/mpe-spec.md` §4 on the unmodified mpe2 core), the last two in
+//! `docs/mpe.md` in this crate, on the unmodified mpe2 core), the last two in
 //! [`SpeakerListener`].
 //!
 //! Each scenario is a world builder + reset + reward + observation ([`Scenario`]) over the shared
@@ -9,10 +9,11 @@
 //! Observations are the physical part only (velocity, landmark offsets, goal colour): messages
 //! are the trainer's, delivered at the next step as in mpe2.
 //!
-//! The physics, rewards and observations are mpe2's to the bit (the golden traces replay with
-//! deviation 0). Resets draw in mpe2's order (goals, agents, landmarks; uniform in [−1, 1)) but
-//! from this crate's [`EnvRng`], not numpy's PCG64: a seed does not give mpe2's episode for that
-//! seed. To reproduce an mpe2 episode, set its state with [`MpeEnv::set_state`].
+//! The physics, rewards and observations, written down in `docs/mpe.md` in this crate, are
+//! mpe2's to the bit (the golden traces replay with deviation 0). Resets draw in mpe2's order
+//! (goals, agents, landmarks; uniform in [−1, 1)) but from this crate's [`EnvRng`], not numpy's
+//! PCG64: a seed does not give mpe2's episode for that seed. To reproduce an mpe2 episode, set
+//! its state with [`MpeEnv::set_state`].
 
 mod core;
 mod simple_reference;

@@ -3,7 +3,7 @@
 //!
 //! - K = 1 is mpe2's `simple_speaker_listener_v4` ([`SpeakerListener::new`]);
 //! - K ≥ 1 is the parallel speaker listener ([`SpeakerListener::parallel`]; not in any package:
-//!   `shared/notes/mpe-spec.md` §4 defines it on the unmodified mpe2 core, changing speaker
+//!   `docs/mpe.md` in this crate defines it on the unmodified mpe2 core, changing speaker
 //!   listener as little as possible — one shared goal, the reward summed over listeners).
 //!
 //! With one listener the sum is 0.0 + d², bit-identical to mpe2's −d².

@@ -8,8 +8,8 @@ use std::process::ExitCode;
 use burn::tensor::Device;
 use burn_comm::Method;
 use burn_comm::device::{BackendKind, default_cpu_device};
-use burn_comm_train::config::PRESETS;
-use burn_comm_train::run::{Event, Run};
+use burn_comm_train::experiment::config::PRESETS;
+use burn_comm_train::experiment::run::{Event, Run};
 use burn_comm_train::{RunConfig, TrainError};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -311,7 +311,7 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
         for name in devices {
             let dev = device(name)?;
             let reps = (100_000_000 / units).clamp(5, 200);
-            for u in burn_comm_train::bench::bench_units(&dev, units, reps) {
+            for u in burn_comm_train::tools::bench::bench_units(&dev, units, reps) {
                 println!(
                     "{:<8} {:<7} {:>12.3} {:>12.3} {:>8.1}×",
                     name,
@@ -335,7 +335,7 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
         let dev = device(name)?;
         for exp in plan.experiments {
             for &e in plan.episodes {
-                let r = burn_comm_train::bench::bench_training(
+                let r = burn_comm_train::tools::bench::bench_training(
                     exp,
                     name,
                     &dev,
@@ -384,7 +384,7 @@ fn reproduce(
     out: &Path,
     emit_jobs: Option<&Path>,
 ) -> Result<(), TrainError> {
-    use burn_comm_train::reproduce::{
+    use burn_comm_train::tools::reproduce::{
         Outcome, job_lines, parse_experiments, parse_methods, plan, run_jobs,
     };
     if jobs == 0 {
@@ -407,7 +407,7 @@ fn reproduce(
         let lines = job_lines(&grid, &exe);
         let mut text = lines.join("\n");
         text.push('\n');
-        burn_comm_train::run::write_atomic(file, text.as_bytes())?;
+        burn_comm_train::checkpoint::write_atomic(file, text.as_bytes())?;
         println!(
             "{} of {} runs unfinished: one command per line in {}",
             lines.len(),
@@ -498,7 +498,7 @@ fn main() -> ExitCode {
         ),
         Command::Report { dir, out } => {
             let out = out.unwrap_or_else(|| dir.clone());
-            burn_comm_train::report::write_report(&dir, &out).map(|files| {
+            burn_comm_train::tools::report::write_report(&dir, &out).map(|files| {
                 for f in files {
                     println!("wrote {}", f.display());
                 }

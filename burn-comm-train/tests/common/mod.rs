@@ -1,4 +1,6 @@
-//! Helpers shared by the integration tests that drive the `burn-comm` binary.
+//! Helpers shared by the integration tests: the `burn-comm` binary and temporary directories.
+//! Each test binary uses a part of them.
+#![allow(dead_code)]
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

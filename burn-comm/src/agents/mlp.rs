@@ -49,7 +49,7 @@ impl Mlp {
     }
 
     /// `forward([one_hot(index, n_one_hot), rest])` without building the one-hot block: its
-    /// product with the first layer's weights is a row lookup, W[index], so a batch of one-hot
+    /// product with the first layer's weights is a row lookup, `W[index]`, so a batch of one-hot
     /// observations costs `batch × d_hidden` instead of `batch × n_one_hot × d_hidden` (the
     /// complex matrix game: M = 256). Values equal `forward` up to summation order; gradients
     /// reach the same parameters (tested).

@@ -26,13 +26,7 @@ macro_rules! on_each_backend {
     };
 }
 
-/// Burn's Flex and NdArray RNGs are process-global: tests of one binary that draw random numbers
-/// and need a reproducible stream hold this lock, so parallel test threads do not interleave
-/// their draws.
-pub fn rng_lock() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
+pub use burn_comm::device::rng_lock;
 
 /// The elements of `t` as f32, in row-major order.
 pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {

@@ -176,7 +176,7 @@ pub fn mean_table(opts: &ResponseOptions) -> Result<Vec<(Method, Mode, Vec<f64>)
 
 /// Writes `response_<unit>.png/.svg` (1100 × 420) and `response_histograms.png` (all units,
 /// 1100 × 2000) into `out`; returns the files written. The bundled font must be registered
-/// (as [`crate::report::write_report`] does).
+/// (as [`super::report::write_report`] does).
 pub fn write_response_histograms(
     opts: &ResponseOptions,
     out: &Path,

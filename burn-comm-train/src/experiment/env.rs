@@ -4,8 +4,8 @@ use burn_comm_envs::matrix::MatrixGame;
 use burn_comm_envs::mpe::{MpeEnv, SimpleReference, SpeakerListener};
 use burn_comm_envs::{BatchStep, EnvSpec, VecEnv};
 
-use crate::config::EnvConfig;
 use crate::error::TrainError;
+use crate::experiment::config::EnvConfig;
 
 /// E parallel episodes of one of the paper's environments.
 #[derive(Clone, Debug)]

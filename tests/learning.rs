@@ -1,15 +1,14 @@
-//! DIAL learns the matrix experiments with every discretization method, with the same
-//! hyperparameters for all (the presets: Adam 1e-3, E = 64, ε = 0.05, σ_G = 2, τ = 1, C-Net 64,
-//! A-Net 128×128), under the paper's protocol (100 greedy episodes every 100 iterations).
-
-use std::sync::Mutex;
+//! The paper's experiments are learned: DIAL learns the matrix experiments with every
+//! discretization method, with the same hyperparameters for all (the presets: Adam 1e-3,
+//! E = 64, ε = 0.05, σ_G = 2, τ = 1, C-Net 64, A-Net 128×128), under the paper's protocol (100
+//! greedy episodes every 100 iterations); COMA-DIAL beats the no-communication level on speaker
+//! listener.
 
 use burn_comm::Method;
+use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
-
-/// Burn's CPU RNG is process-global: runs in this binary take turns.
-static RNG: Mutex<()> = Mutex::new(());
+use burn_comm_train::trainer::Trainer;
 
 /// The first evaluated iteration (every 100) whose team return reaches `threshold`.
 fn iterations_to(
@@ -39,7 +38,7 @@ fn iterations_to(
 fn every_method_learns_the_simple_matrix_game() {
     // Measured (seed 0): 2.9 of 3 first reached at 600 (STE) to 1 200 (ST-DRU) iterations;
     // the budget is 2 000.
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     for method in Method::ALL {
         let hit = iterations_to("simple-matrix", method, 0, 2000, 2.9);
         assert!(
@@ -52,7 +51,7 @@ fn every_method_learns_the_simple_matrix_game() {
 #[test]
 fn st_dru_learns_error_correction_through_the_bit_flip_channel() {
     // Measured: 9.5 of 10 first reached at 800 iterations (seed 1: 900); the budget is 3 000.
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let hit = iterations_to("error-correction", Method::StDru, 0, 3000, 9.5);
     assert!(hit.is_some(), "ST-DRU never reached 9.5 in 3000 iterations");
 }
@@ -64,7 +63,7 @@ fn coma_dial_beats_the_no_communication_level_on_speaker_listener() {
     // evaluations (10 episodes each, every 50 iterations) first reaches −13 at 650 iterations
     // for ST-DRU (every method: 650–1 700); the budget is 1 200.
     use burn_comm_train::coma_dial::ComaDial;
-    let _turn = RNG.lock().unwrap_or_else(|p| p.into_inner());
+    let _turn = rng_lock();
     let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
     config.method = Method::StDru;
     config.seed = 1;

@@ -12,15 +12,17 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Deserialize;
 
-use crate::config::RunConfig;
+use crate::checkpoint::write_atomic;
 use crate::error::{TrainError, io_err};
-use crate::run::{FINAL_FRACTION, mean_std, write_atomic};
+use crate::experiment::config::RunConfig;
+use crate::experiment::metrics::mean_std;
+use crate::experiment::run::FINAL_FRACTION;
 
 /// Bootstrap resamples per band point (the paper: 25).
 pub const BOOTSTRAP_RESAMPLES: usize = 25;
 
 /// The paper's Table 5 (`data/paper-table5.toml`).
-pub const PAPER_TABLE: &str = include_str!("../data/paper-table5.toml");
+pub const PAPER_TABLE: &str = include_str!("../../data/paper-table5.toml");
 
 /// No-communication levels of the MPE experiments (team return as we report it), measured on
 /// mpe2 1.1.1 with 1 000 episodes: speaker listener −15.3 per agent (the shared reward), simple
@@ -189,12 +191,7 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
             "no run directories (config.toml + metrics.csv) below it".into(),
         ));
     }
-    plotters::style::register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
-    )
-    .map_err(|_| TrainError::Unsupported("the bundled font could not be loaded".into()))?;
+    super::register_font()?;
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).map_err(|e| io_err(&figures, e))?;
     let paper: PaperTable = toml::from_str(PAPER_TABLE).expect("the bundled paper table parses");
@@ -275,8 +272,8 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
             report.push('\n');
         }
     }
-    let response = crate::response::ResponseOptions::default();
-    written.extend(crate::response::write_response_histograms(
+    let response = super::response::ResponseOptions::default();
+    written.extend(super::response::write_response_histograms(
         &response,
         &out.join("response"),
     )?);

@@ -18,37 +18,37 @@ pub const PRESETS: [(&str, &str, &str); 7] = [
     (
         "simple-matrix",
         "matrix game N = 3, M = 4, 2 bits (DIAL)",
-        include_str!("../presets/simple-matrix.toml"),
+        include_str!("../../presets/simple-matrix.toml"),
     ),
     (
         "complex-matrix",
         "matrix game N = 5, M = 256, 8 bits (DIAL)",
-        include_str!("../presets/complex-matrix.toml"),
+        include_str!("../../presets/complex-matrix.toml"),
     ),
     (
         "error-correction",
         "matrix game N = 10, M = 2, 3 bits, bit flips p = 0.5, k = 1 (DIAL)",
-        include_str!("../presets/error-correction.toml"),
+        include_str!("../../presets/error-correction.toml"),
     ),
     (
         "speaker-listener-dial",
         "MPE speaker listener, 2 bits, 25 steps (DIAL)",
-        include_str!("../presets/speaker-listener-dial.toml"),
+        include_str!("../../presets/speaker-listener-dial.toml"),
     ),
     (
         "speaker-listener-coma",
         "MPE speaker listener, 2 bits, 25 steps (COMA-DIAL)",
-        include_str!("../presets/speaker-listener-coma.toml"),
+        include_str!("../../presets/speaker-listener-coma.toml"),
     ),
     (
         "simple-reference-coma",
         "MPE simple reference, 2 bits each way, 25 steps (COMA-DIAL)",
-        include_str!("../presets/simple-reference-coma.toml"),
+        include_str!("../../presets/simple-reference-coma.toml"),
     ),
     (
         "parallel-speaker-listener-coma",
         "parallel speaker listener, 2 listeners, 2 bits, 25 steps (COMA-DIAL)",
-        include_str!("../presets/parallel-speaker-listener-coma.toml"),
+        include_str!("../../presets/parallel-speaker-listener-coma.toml"),
     ),
 ];
 

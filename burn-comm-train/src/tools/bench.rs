@@ -5,10 +5,11 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 
-use crate::config::{Algorithm, RunConfig};
 use crate::dial::Dial;
 use crate::error::TrainError;
-use crate::trainer::build;
+use crate::experiment::config::{Algorithm, RunConfig};
+use crate::experiment::run::build_trainer;
+use crate::trainer::Trainer;
 
 /// One measured cell.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,7 +43,7 @@ pub fn bench_training(
 ) -> Result<BenchResult, TrainError> {
     let mut config = RunConfig::preset(experiment)?;
     config.set_episodes_per_iteration(episodes);
-    let mut trainer = build(config.clone(), device)?;
+    let mut trainer = build_trainer(config.clone(), device)?;
     for _ in 0..warmup {
         trainer.train_iteration();
     }

@@ -8,9 +8,9 @@ use std::time::{Duration, Instant};
 
 use burn_comm::Method;
 
-use crate::config::{PRESETS, RunConfig};
 use crate::error::TrainError;
-use crate::run::Summary;
+use crate::experiment::config::{PRESETS, RunConfig};
+use crate::experiment::run::Summary;
 
 /// How long each run trains.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -1,0 +1,147 @@
+//! Checkpoints: a trainer's modules, optimizer states and small state files, written so that a
+//! crash never leaves a half-written one.
+//!
+//! ```text
+//! RUN/checkpoints/latest        the name of the newest complete checkpoint
+//! RUN/checkpoints/iter-N/       what the trainer saves (DIAL: agents.bpk, target.bpk,
+//!                               optimizer.bpk; COMA-DIAL: agents, critics, target critics,
+//!                               both optimizers, coma_state.json) and state.json
+//! ```
+//! A checkpoint is written into a temporary directory and renamed into place, then `latest` is
+//! replaced by write-then-rename ([`write_atomic`]), so the previous checkpoint stays usable
+//! until the new one is complete. Modules and optimizers use Burn's burnpack format.
+
+use std::fs::{self, File};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, ModuleOptimizer};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{TrainError, io_err};
+
+/// The run-level state of a checkpoint (`state.json`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(crate) struct CheckpointState {
+    /// Training iterations done.
+    pub(crate) iteration: usize,
+    /// Wall-clock seconds of the run so far.
+    pub(crate) wall_time_s: f64,
+}
+
+/// Writes a checkpoint under `root` (`RUN/checkpoints`): `save` fills a temporary directory,
+/// which is renamed to `iter-N` and named by `latest`; older checkpoints are removed after.
+pub(crate) fn write_checkpoint(
+    root: &Path,
+    state: &CheckpointState,
+    save: impl FnOnce(&Path) -> Result<(), TrainError>,
+) -> Result<(), TrainError> {
+    let name = format!("iter-{:08}", state.iteration);
+    let tmp = root.join(format!(".tmp-{name}"));
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
+    }
+    fs::create_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
+    save(&tmp)?;
+    save_json(state, &tmp, "state.json")?;
+    let dest = root.join(&name);
+    if dest.exists() {
+        fs::remove_dir_all(&dest).map_err(|e| io_err(&dest, e))?;
+    }
+    fs::rename(&tmp, &dest).map_err(|e| io_err(&dest, e))?;
+    write_atomic(&root.join("latest"), name.as_bytes())?;
+    // Older checkpoints are no longer needed once `latest` names the new one.
+    for entry in fs::read_dir(root).map_err(|e| io_err(root, e))?.flatten() {
+        let n = entry.file_name().to_string_lossy().to_string();
+        if n.starts_with("iter-") && n != name {
+            fs::remove_dir_all(entry.path()).map_err(|e| io_err(&entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
+
+/// The newest complete checkpoint of run directory `run` and its state.
+pub(crate) fn latest_checkpoint(run: &Path) -> Result<(PathBuf, CheckpointState), TrainError> {
+    let latest = run.join("checkpoints").join("latest");
+    let name = fs::read_to_string(&latest).map_err(|_| {
+        TrainError::Checkpoint(
+            run.display().to_string(),
+            "no checkpoint to resume from (checkpoints/latest is missing)".into(),
+        )
+    })?;
+    let dir = run.join("checkpoints").join(name.trim());
+    let state = load_json(&dir, "state.json")?;
+    Ok((dir, state))
+}
+
+/// Writes `module` to `dir/name` (Burn's burnpack format).
+pub(crate) fn save_module<M: Module>(module: &M, dir: &Path, name: &str) -> Result<(), TrainError> {
+    let path = dir.join(name);
+    module
+        .clone()
+        .save_file(&path)
+        .map_err(|e| io_err(&path, e))
+}
+
+/// Loads `dir/name` into `module`; a missing or corrupt file is a checkpoint error naming it.
+pub(crate) fn load_module<M: Module>(module: M, dir: &Path, name: &str) -> Result<M, TrainError> {
+    let path = dir.join(name);
+    module.try_load_file(&path).map_err(|e| corrupt(&path, &e))
+}
+
+/// Writes an optimizer's state to `dir/name`.
+pub(crate) fn save_optim(
+    optim: &ModuleOptimizer,
+    dir: &Path,
+    name: &str,
+) -> Result<(), TrainError> {
+    let path = dir.join(name);
+    optim.save(&path).map_err(|e| io_err(&path, e))
+}
+
+/// Loads `dir/name` into the optimizer in `slot` (keeping its configuration and groups).
+pub(crate) fn load_optim(
+    slot: &mut ModuleOptimizer,
+    dir: &Path,
+    name: &str,
+) -> Result<(), TrainError> {
+    let path = dir.join(name);
+    let optim = std::mem::replace(slot, AdamConfig::new().init());
+    *slot = optim.load(&path).map_err(|e| corrupt(&path, &e))?;
+    Ok(())
+}
+
+/// Writes `value` as JSON to `dir/name`.
+pub(crate) fn save_json<T: Serialize>(value: &T, dir: &Path, name: &str) -> Result<(), TrainError> {
+    let path = dir.join(name);
+    let json = serde_json::to_string(value).expect("checkpoint state serializes");
+    fs::write(&path, json).map_err(|e| io_err(&path, e))
+}
+
+/// Reads the JSON file `dir/name`; a missing or malformed one is a checkpoint error naming it.
+pub(crate) fn load_json<T: DeserializeOwned>(dir: &Path, name: &str) -> Result<T, TrainError> {
+    let path = dir.join(name);
+    let text = fs::read_to_string(&path).map_err(|e| corrupt(&path, &e))?;
+    serde_json::from_str(&text).map_err(|e| corrupt(&path, &e))
+}
+
+fn corrupt(path: &Path, e: &dyn std::fmt::Display) -> TrainError {
+    TrainError::Checkpoint(path.display().to_string(), format!("cannot load: {e}"))
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`: readers see
+/// the old file or the new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let mut f = File::create(&tmp).map_err(|e| io_err(&tmp, e))?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .map_err(|e| io_err(&tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| io_err(path, e))
+}

@@ -1,0 +1,241 @@
+//! The differentiable message path, the heart of DIAL: every sender's C-Net → the
+//! discretization unit → the bit-flip channel (where the experiment has one) → the receivers'
+//! A-Nets, in the same round (the matrix games) or at the next step (MPE, zeros at t = 0).
+//!
+//! One step of either trainer reads, in order:
+//! ```text
+//! let inputs = roles.observe(&obs, e, width);          // roles.rs
+//! let (sent, logits) = comm.send(agents, &inputs, mode); // C-Nets → unit, [E, slots, bits]
+//! let heard = in_flight.exchange(sent);                // same round, or next step
+//! let outputs = comm.act(agents, &inputs, heard);      // channel → A-Nets, per acting role
+//! ```
+//! Nothing here is detached: a receiver's loss flows back through its A-Net, the channel
+//! (∂m'/∂m = ±1) and the unit's backward into the senders' C-Nets.
+//!
+//! Senders have slots: senders in role order, members in order. Each acting role's members
+//! read their senders' slots (member-major: `links`), routed and corrupted by
+//! [`BitFlipChannel::route`] once per step for all receivers.
+
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn_comm::{BitFlipChannel, Mode, comm_amplitude};
+use burn_comm_envs::{Delivery, EnvSpec};
+
+use crate::error::TrainError;
+use crate::experiment::config::RunConfig;
+use crate::host::read_host;
+use crate::roles::{Agents, Input, Roles};
+
+/// Who hears whom, when, and through which channel.
+pub(crate) struct Comm {
+    /// Per role: its members' links in `links` as (start, length, links per member), for the
+    /// acting roles that read messages.
+    ranges: Vec<Option<(usize, usize, usize)>>,
+    /// Every link's sender slot, all acting roles in order (None: nobody reads).
+    links: Option<Tensor<1, Int>>,
+    /// Members per role.
+    role_sizes: Vec<usize>,
+    /// Sender slots.
+    pub(crate) n_slots: usize,
+    /// Bits per message.
+    pub(crate) bits: usize,
+    /// Same round or next step.
+    pub(crate) delivery: Delivery,
+    /// The bit-flip channel, where the experiment has one.
+    pub(crate) channel: Option<BitFlipChannel>,
+    device: Device,
+}
+
+impl Comm {
+    /// The links of `spec` among `roles`, for messages of `bits` bits.
+    pub(crate) fn new(
+        spec: &EnvSpec,
+        roles: &Roles,
+        bits: usize,
+        channel: Option<BitFlipChannel>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        let comm = &spec.comm;
+        if comm.bits.iter().any(|&b| b != 0 && b != bits) {
+            return Err(TrainError::Unsupported(format!(
+                "DIAL here needs equal message sizes for all senders, got {:?}",
+                comm.bits
+            )));
+        }
+        let mut slot_of = vec![usize::MAX; spec.n_agents()];
+        let mut n_slots = 0;
+        for r in roles.all.iter().filter(|r| r.sends()) {
+            for &a in &r.members {
+                slot_of[a] = n_slots;
+                n_slots += 1;
+            }
+        }
+        let mut links: Vec<i64> = Vec::new();
+        let ranges = roles
+            .all
+            .iter()
+            .map(|r| {
+                (r.acts() && r.n_in > 0).then(|| {
+                    let start = links.len();
+                    links.extend(
+                        r.members
+                            .iter()
+                            .flat_map(|&a| comm.senders_of(a))
+                            .map(|s| slot_of[s] as i64),
+                    );
+                    (start, links.len() - start, r.n_in)
+                })
+            })
+            .collect();
+        let len = links.len();
+        Ok(Self {
+            ranges,
+            links: (len > 0).then(|| Tensor::from_data(TensorData::new(links, [len]), device)),
+            role_sizes: roles.all.iter().map(|r| r.members.len()).collect(),
+            n_slots,
+            bits,
+            delivery: comm.delivery,
+            channel,
+            device: device.clone(),
+        })
+    }
+
+    /// The device of the message tensors.
+    pub(crate) fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Messages in flight for `e` episodes (nothing sent yet).
+    pub(crate) fn in_flight(&self, e: usize) -> InFlight {
+        InFlight {
+            delivery: self.delivery,
+            pending: Tensor::zeros([e, self.n_slots.max(1), self.bits], &self.device),
+        }
+    }
+
+    /// Every sender's message this step, `[E, slots, bits]`, and the units' inputs (the
+    /// logits, for the communication amplitude).
+    pub(crate) fn send(
+        &self,
+        agents: &Agents,
+        inputs: &[Input],
+        mode: Mode,
+    ) -> (Tensor<3>, Vec<Tensor<2>>) {
+        let e = inputs[0].rows() / self.role_sizes[0];
+        let mut messages = Vec::new();
+        let mut logits = Vec::new();
+        for ((&k, net), x) in self.role_sizes.iter().zip(&agents.roles).zip(inputs) {
+            if let Some(cnet) = &net.cnet {
+                let l = x.cnet(cnet);
+                let m = agents.disc.forward(l.clone(), mode);
+                messages.push(m.reshape([e, k, self.bits]));
+                logits.push(l);
+            }
+        }
+        let sent = if messages.is_empty() {
+            Tensor::zeros([e, 1, self.bits], &self.device)
+        } else {
+            Tensor::cat(messages, 1)
+        };
+        (sent, logits)
+    }
+
+    /// Every acting role's A-Net outputs, `[E·k, actions]`, from the messages `heard` this
+    /// step (`[E, slots, bits]`): routed to each receiver through the channel, then read.
+    pub(crate) fn act(
+        &self,
+        agents: &Agents,
+        inputs: &[Input],
+        heard: Tensor<3>,
+    ) -> Vec<Option<Tensor<2>>> {
+        let delivered = self.links.as_ref().map(|links| match &self.channel {
+            Some(c) => c.route(heard, links.clone()),
+            None => heard.select(1, links.clone()),
+        });
+        agents
+            .roles
+            .iter()
+            .zip(inputs)
+            .zip(&self.ranges)
+            .map(|((net, x), range)| {
+                let anet = net.anet.as_ref()?;
+                let rows = x.rows();
+                let received = match (range, &delivered) {
+                    (Some((start, len, n_in)), Some(all)) => {
+                        // The one acting role of every paper experiment reads all links.
+                        let mine = if *len == all.dims()[1] {
+                            all.clone()
+                        } else {
+                            all.clone().narrow(1, *start, *len)
+                        };
+                        mine.reshape([rows, n_in * self.bits])
+                    }
+                    _ => Tensor::zeros([rows, 0], &self.device),
+                };
+                Some(x.anet(anet, received))
+            })
+            .collect()
+    }
+}
+
+/// The messages between two steps: what receivers read now, given what was just sent.
+pub(crate) struct InFlight {
+    delivery: Delivery,
+    /// Sent at t − 1 (next-step delivery).
+    pending: Tensor<3>,
+}
+
+impl InFlight {
+    /// What receivers read this step when `sent` was just sent: `sent` itself in the same
+    /// round, otherwise the previous step's messages (zeros at t = 0), keeping `sent` for the
+    /// next step.
+    pub(crate) fn exchange(&mut self, sent: Tensor<3>) -> Tensor<3> {
+        match self.delivery {
+            Delivery::SameRound => sent,
+            Delivery::NextStep => std::mem::replace(&mut self.pending, sent),
+        }
+    }
+}
+
+/// Mean |x| over every unit input of the batch, on the device, `[1]` (zero without messages).
+pub(crate) fn amplitude_on_device(logits: Vec<Tensor<2>>, device: &Device) -> Tensor<1> {
+    if logits.is_empty() {
+        return Tensor::zeros([1], device);
+    }
+    let flat: Vec<Tensor<1>> = logits
+        .into_iter()
+        .map(|l| {
+            let len = l.shape().num_elements();
+            l.detach().reshape([len])
+        })
+        .collect();
+    let all = Tensor::cat(flat, 0);
+    let len = all.shape().num_elements();
+    comm_amplitude(all.reshape([1, len])).reshape([1])
+}
+
+/// Mean |x| over every unit input of the batch (one host read).
+pub(crate) fn amplitude(logits: Vec<Tensor<2>>, device: &Device) -> f32 {
+    read_host(amplitude_on_device(logits, device))[0]
+}
+
+/// The roles of `spec`, the message path between them and fresh networks, as `config` and a
+/// trainer's network sizes say (both trainers start this way).
+pub(crate) fn wire_agents(
+    config: &RunConfig,
+    spec: &EnvSpec,
+    agent_index: bool,
+    cnet_hidden: &[usize],
+    anet_hidden: &[usize],
+    device: &Device,
+) -> Result<(Roles, Comm, Agents), TrainError> {
+    let roles = Roles::new(spec, agent_index, config.matrix().is_some(), device);
+    let channel = config.channel_config().map(|c| c.try_init()).transpose()?;
+    let comm = Comm::new(spec, &roles, config.bits(), channel, device)?;
+    let agents = roles.init_agents(
+        config.bits(),
+        &config.discretizer(),
+        cnet_hidden,
+        anet_hidden,
+    )?;
+    Ok((roles, comm, agents))
+}

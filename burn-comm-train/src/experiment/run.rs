@@ -1,0 +1,297 @@
+//! A run directory and the training loop that fills it.
+//!
+//! ```text
+//! RUN/
+//!   config.toml          the resolved configuration (written first)
+//!   metrics.csv          one row per evaluation, appended and flushed as it goes
+//!   checkpoints/latest   the name of the newest complete checkpoint
+//!   checkpoints/iter-N/  agents.bpk, target.bpk, optimizer.bpk, state.json
+//!   protocol.csv         error correction: the learned code before and after the channel
+//!   summary.json         at the end: the final-10 % statistic of the paper's Table 5
+//! ```
+//!
+//! Checkpoints are crash-safe ([`crate::checkpoint`]). Resuming keeps the metrics rows up to the
+//! checkpoint and replays the rest: the run's random streams depend only on (seed, iteration)
+//! ([`crate::seeding`]), so the replayed rows equal those of an uninterrupted run.
+
+use std::fs::{self, File, OpenOptions};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::tensor::Device;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{CheckpointState, latest_checkpoint, write_atomic, write_checkpoint};
+use crate::coma_dial::ComaDial;
+use crate::dial::Dial;
+use crate::error::{TrainError, io_err};
+use crate::experiment::config::{Algorithm, RunConfig};
+use crate::experiment::metrics::{
+    Accumulator, mean_std, metrics_header, metrics_row, parse_metrics,
+};
+use crate::stats::EvalResult;
+use crate::trainer::Trainer;
+
+/// The fraction of training iterations at the end whose evaluations make the summary.
+pub const FINAL_FRACTION: f64 = 0.1;
+
+/// Draws of the protocol's message distributions per input value.
+pub const PROTOCOL_SAMPLES: usize = 1000;
+
+/// What the loop reports as it goes.
+#[derive(Clone, Debug)]
+pub enum Event<'a> {
+    /// A training iteration finished (1-based count).
+    Iteration(usize),
+    /// An evaluation at `iteration` (after that many training iterations).
+    Eval(usize, &'a EvalResult),
+}
+
+/// The Table 5 statistic of one run (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The experiment.
+    pub experiment: String,
+    /// The method.
+    pub method: String,
+    /// The seed.
+    pub seed: u64,
+    /// Training iterations.
+    pub iterations: usize,
+    /// Evaluations at iterations ≥ (1 − 0.1) · iterations.
+    pub final_evaluations: usize,
+    /// Mean of their team returns.
+    pub final_return_mean: f64,
+    /// Their standard deviation (population).
+    pub final_return_std: f64,
+    /// The best evaluated team return of the run.
+    pub best_return: f64,
+    /// Wall-clock seconds of training and evaluation.
+    pub wall_time_s: f64,
+}
+
+/// The trainer `config` names (DIAL or COMA-DIAL), on an autodiff `device`.
+pub fn build_trainer(config: RunConfig, device: &Device) -> Result<Box<dyn Trainer>, TrainError> {
+    Ok(match config.algorithm() {
+        Algorithm::Dial => Box::new(Dial::new(config, device)?),
+        Algorithm::ComaDial => Box::new(ComaDial::new(config, device)?),
+    })
+}
+
+/// A run directory with its training state.
+pub struct Run {
+    dir: PathBuf,
+    trainer: Box<dyn Trainer>,
+    wall_offset: f64,
+}
+
+impl Run {
+    /// Starts a new run in `dir`: refuses a non-empty `dir` unless `force` (which empties it).
+    pub fn create(
+        config: RunConfig,
+        dir: &Path,
+        force: bool,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        config.validate()?;
+        let non_empty = fs::read_dir(dir)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(false);
+        if non_empty && !force {
+            return Err(TrainError::OutExists(dir.display().to_string()));
+        }
+        let trainer = build_trainer(config, device)?;
+        if non_empty {
+            fs::remove_dir_all(dir).map_err(|e| io_err(dir, e))?;
+        }
+        fs::create_dir_all(dir.join("checkpoints")).map_err(|e| io_err(dir, e))?;
+        write_atomic(
+            &dir.join("config.toml"),
+            trainer.config().to_toml().as_bytes(),
+        )?;
+        let header = metrics_header(trainer.n_agents());
+        let run = Self {
+            dir: dir.to_path_buf(),
+            trainer,
+            wall_offset: 0.0,
+        };
+        write_atomic(&run.metrics_path(), header.as_bytes())?;
+        Ok(run)
+    }
+
+    /// Opens `dir` at its newest checkpoint, keeping the metrics rows up to it.
+    pub fn resume(dir: &Path, device: &Device) -> Result<Self, TrainError> {
+        let run = Self::open(dir, device)?;
+        let metrics = run.metrics_path();
+        let text = fs::read_to_string(&metrics).map_err(|e| io_err(&metrics, e))?;
+        let it = run.trainer.iteration();
+        let mut kept = String::new();
+        for (i, line) in text.lines().enumerate() {
+            let row_it = line.split(',').next().and_then(|f| f.parse::<usize>().ok());
+            if i == 0 || row_it.is_some_and(|r| r <= it) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        write_atomic(&metrics, kept.as_bytes())?;
+        Ok(run)
+    }
+
+    /// Opens `dir` at its newest checkpoint without touching any file (for `eval`).
+    pub fn open(dir: &Path, device: &Device) -> Result<Self, TrainError> {
+        Self::open_with(dir, device, None)
+    }
+
+    /// [`Run::open`] with `eval_episodes` evaluation episodes instead of the run's (for `eval`).
+    pub fn open_with(
+        dir: &Path,
+        device: &Device,
+        eval_episodes: Option<usize>,
+    ) -> Result<Self, TrainError> {
+        let config_path = dir.join("config.toml");
+        if !config_path.is_file() {
+            return Err(TrainError::Checkpoint(
+                dir.display().to_string(),
+                "not a run directory (no config.toml)".into(),
+            ));
+        }
+        let mut config = RunConfig::load(&config_path, &[])?;
+        if let Some(n) = eval_episodes {
+            config.eval_episodes = n;
+            config.validate()?;
+        }
+        let (ckpt, state) = latest_checkpoint(dir)?;
+        let mut trainer = build_trainer(config, device)?;
+        trainer.load(&ckpt, state.iteration)?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            trainer,
+            wall_offset: state.wall_time_s,
+        })
+    }
+
+    /// The trainer.
+    pub fn trainer(&mut self) -> &mut dyn Trainer {
+        self.trainer.as_mut()
+    }
+
+    /// The directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn metrics_path(&self) -> PathBuf {
+        self.dir.join("metrics.csv")
+    }
+
+    /// Trains to the configured number of iterations (or stops after `stop_after`, as a crash
+    /// would, without a final checkpoint), evaluating, logging and checkpointing on the way.
+    pub fn train(
+        &mut self,
+        stop_after: Option<usize>,
+        mut report: impl FnMut(Event<'_>),
+    ) -> Result<Option<Summary>, TrainError> {
+        let cfg = self.trainer.config().clone();
+        let start = Instant::now();
+        let metrics_path = self.metrics_path();
+        let mut metrics = OpenOptions::new()
+            .append(true)
+            .open(&metrics_path)
+            .map_err(|e| io_err(&metrics_path, e))?;
+        let mut acc = Accumulator::default();
+        if self.trainer.iteration() == 0 {
+            let r = self.trainer.evaluate();
+            self.write_row(&mut metrics, &r, None, start)?;
+            report(Event::Eval(0, &r));
+        }
+        while self.trainer.iteration() < cfg.iterations {
+            if stop_after.is_some_and(|s| self.trainer.iteration() >= s) {
+                return Ok(None);
+            }
+            let s = self.trainer.train_iteration();
+            acc.add(&s);
+            let it = self.trainer.iteration();
+            report(Event::Iteration(it));
+            if it.is_multiple_of(cfg.eval_every) || it == cfg.iterations {
+                let r = self.trainer.evaluate();
+                self.write_row(&mut metrics, &r, Some(&acc), start)?;
+                acc = Accumulator::default();
+                report(Event::Eval(it, &r));
+                let due = cfg.checkpoint_every > 0 && it.is_multiple_of(cfg.checkpoint_every);
+                if due || it == cfg.iterations {
+                    self.checkpoint(start)?;
+                }
+            }
+        }
+        // The learned protocol of the error-correction experiment (a matrix game with the
+        // bit-flip channel); other matrix games would write M × 2^bits rows (complex: 131 072).
+        let protocol = cfg
+            .channel
+            .as_ref()
+            .and_then(|_| self.trainer.protocol(PROTOCOL_SAMPLES));
+        if let Some(p) = protocol {
+            write_atomic(&self.dir.join("protocol.csv"), p.to_csv().as_bytes())?;
+        }
+        let summary = self.summary(start)?;
+        let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
+        write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
+        Ok(Some(summary))
+    }
+
+    fn wall(&self, start: Instant) -> f64 {
+        self.wall_offset + start.elapsed().as_secs_f64()
+    }
+
+    fn write_row(
+        &self,
+        file: &mut File,
+        r: &EvalResult,
+        train: Option<&Accumulator>,
+        start: Instant,
+    ) -> Result<(), TrainError> {
+        let it = self.trainer.iteration();
+        let steps = it * self.trainer.env_steps_per_iteration();
+        let row = metrics_row(it, steps, self.wall(start), r, train);
+        let path = self.metrics_path();
+        use std::io::Write as _;
+        file.write_all(row.as_bytes())
+            .and_then(|_| file.flush())
+            .map_err(|e| io_err(&path, e))
+    }
+
+    fn checkpoint(&self, start: Instant) -> Result<(), TrainError> {
+        let state = CheckpointState {
+            iteration: self.trainer.iteration(),
+            wall_time_s: self.wall(start),
+        };
+        write_checkpoint(&self.dir.join("checkpoints"), &state, |dir| {
+            self.trainer.save(dir)
+        })
+    }
+
+    fn summary(&self, start: Instant) -> Result<Summary, TrainError> {
+        let cfg = self.trainer.config();
+        let path = self.metrics_path();
+        let text = fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
+        let rows = parse_metrics(&text)
+            .map_err(|e| TrainError::Malformed(path.display().to_string(), e))?;
+        let from = ((1.0 - FINAL_FRACTION) * cfg.iterations as f64).ceil() as usize;
+        let finals: Vec<f64> = rows
+            .iter()
+            .filter(|(it, _)| *it >= from && *it > 0)
+            .map(|(_, r)| *r)
+            .collect();
+        let (mean, std) = mean_std(&finals);
+        Ok(Summary {
+            experiment: cfg.experiment.clone(),
+            method: cfg.method.to_string(),
+            seed: cfg.seed,
+            iterations: cfg.iterations,
+            final_evaluations: finals.len(),
+            final_return_mean: mean,
+            final_return_std: std,
+            best_return: rows.iter().map(|r| r.1).fold(f64::NEG_INFINITY, f64::max),
+            wall_time_s: self.wall(start),
+        })
+    }
+}

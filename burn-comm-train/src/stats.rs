@@ -1,0 +1,134 @@
+//! What a trainer measures: one training iteration ([`IterationStats`]), one evaluation
+//! ([`EvalResult`]) and a matrix game's learned code ([`Protocol`]).
+
+/// What one training iteration did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterationStats {
+    /// The loss that trains the agents: DIAL's TD loss, COMA-DIAL's actor loss.
+    pub loss: f32,
+    /// Mean team return of the batch (exploring, training-mode unit).
+    pub team_return: f32,
+    /// Mean |x| of the units' inputs, the paper's communication amplitude.
+    pub comm_amplitude: f32,
+    /// COMA-DIAL: the critic's TD loss.
+    pub critic_loss: Option<f32>,
+    /// COMA-DIAL: the scaled actor learning rate α used this iteration.
+    pub actor_lr: Option<f32>,
+}
+
+/// What an evaluation measured (greedy, units in evaluation mode).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalResult {
+    /// Mean over episodes of the team return: the mean over agents of their returns (with a
+    /// shared reward, as in all DIAL experiments, the team reward counted once).
+    pub team_mean: f32,
+    /// Standard deviation over episodes of the team return.
+    pub team_std: f32,
+    /// Mean over episodes of the sum over agents of their returns.
+    pub sum_mean: f32,
+    /// Each agent's mean return.
+    pub per_agent: Vec<f32>,
+    /// Communication amplitude of the units' inputs.
+    pub comm_amplitude: f32,
+}
+
+impl EvalResult {
+    /// The statistics of `[E, N]` returns (`n` agents) and the batch's amplitude.
+    pub fn from_returns(returns: &[f32], n: usize, comm_amplitude: f32) -> Self {
+        let e = returns.len() / n;
+        let team: Vec<f64> = returns
+            .chunks(n)
+            .map(|ep| ep.iter().map(|&r| r as f64).sum::<f64>() / n as f64)
+            .collect();
+        let mean = team.iter().sum::<f64>() / e as f64;
+        let var = team.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / e as f64;
+        let per_agent: Vec<f32> = (0..n)
+            .map(|a| {
+                (returns
+                    .iter()
+                    .skip(a)
+                    .step_by(n)
+                    .map(|&r| r as f64)
+                    .sum::<f64>()
+                    / e as f64) as f32
+            })
+            .collect();
+        Self {
+            team_mean: mean as f32,
+            team_std: var.sqrt() as f32,
+            sum_mean: per_agent.iter().sum(),
+            per_agent,
+            comm_amplitude,
+        }
+    }
+}
+
+/// Mean over episodes of the mean over agents of the `[E, N]` returns.
+pub(crate) fn team_mean(returns: &[f32], n: usize) -> f32 {
+    let e = returns.len() / n;
+    returns.iter().sum::<f32>() / (e * n) as f32
+}
+
+/// A learned matrix-game protocol: `sent[v][code]`, `received[v][code]` counts (bit i of the
+/// code = bit i of the message).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Protocol {
+    /// Message bits.
+    pub bits: usize,
+    /// Per input value, how often each message code was sent.
+    pub sent: Vec<Vec<usize>>,
+    /// Per input value, how often each code arrived after the channel.
+    pub received: Vec<Vec<usize>>,
+}
+
+impl Protocol {
+    /// `input,stage,message,count,fraction` rows (`protocol.csv`); the message is written bit 0
+    /// first.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("input,stage,message,count,fraction\n");
+        for (stage, table) in [("sent", &self.sent), ("received", &self.received)] {
+            for (v, counts) in table.iter().enumerate() {
+                let total: usize = counts.iter().sum();
+                for (code, &c) in counts.iter().enumerate() {
+                    let bits: String = (0..self.bits)
+                        .map(|i| if code >> i & 1 == 1 { '1' } else { '0' })
+                        .collect();
+                    out.push_str(&format!(
+                        "{v},{stage},{bits},{c},{}\n",
+                        c as f64 / total.max(1) as f64
+                    ));
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_team_return_is_the_mean_over_agents_and_episodes() {
+        // Two episodes, three agents with a shared reward: the team reward counted once.
+        let r = EvalResult::from_returns(&[3.0, 3.0, 3.0, 1.0, 1.0, 1.0], 3, 0.5);
+        assert_eq!(r.team_mean, 2.0);
+        assert_eq!(r.team_std, 1.0);
+        assert_eq!(r.per_agent, vec![2.0, 2.0, 2.0]);
+        assert_eq!(r.sum_mean, 6.0);
+        assert_eq!(team_mean(&[3.0, 3.0, 1.0, 1.0], 2), 2.0);
+    }
+
+    #[test]
+    fn the_protocol_csv_lists_every_code_for_every_input() {
+        let p = Protocol {
+            bits: 2,
+            sent: vec![vec![4, 0, 0, 0], vec![0, 0, 0, 4]],
+            received: vec![vec![2, 1, 1, 0], vec![0, 1, 1, 2]],
+        };
+        let csv = p.to_csv();
+        assert_eq!(csv.lines().count(), 1 + 2 * 2 * 4);
+        assert!(csv.contains("1,sent,11,4,1\n"));
+        assert!(csv.contains("0,received,10,1,0.25\n"));
+    }
+}
