@@ -99,6 +99,23 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, i
 }
 
 #[test]
+fn the_committed_table_is_what_report_writes_from_the_committed_runs() {
+    // The report draws the units' response histograms from the CPU device's RNG.
+    let _turn = rng_lock();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
+    let out = std::env::temp_dir().join(format!("burn-comm-results-report-{}", std::process::id()));
+    let files = burn_comm_train::tools::report::write_report(&root, &out, 25).unwrap();
+    assert!(files.skipped.is_empty(), "{:?}", files.skipped);
+    let table = |dir: &Path| std::fs::read_to_string(dir.join("TABLE.md")).unwrap();
+    let (committed, written) = (table(&root), table(&out));
+    let _ = std::fs::remove_dir_all(&out);
+    assert!(
+        committed == written,
+        "results/TABLE.md is not what `burn-comm report results` writes at HEAD; regenerate it"
+    );
+}
+
+#[test]
 fn the_committed_results_come_from_this_code() {
     let _turn = rng_lock();
     for (experiment, method, seed, iterations) in CELLS {

@@ -45,8 +45,13 @@ enum Command {
     },
     /// List the experiments (presets) and the discretization methods.
     List,
-    /// Run the paper's grid (experiments × methods × seeds) as run directories under OUT/runs,
-    /// J processes at a time; finished runs are skipped, interrupted ones resumed.
+    /// Run the paper's grid (experiments × methods × seeds, × a sweep's values) as run
+    /// directories under OUT/runs, J processes at a time; finished runs of the same
+    /// configuration are skipped, interrupted ones resumed, runs of another configuration
+    /// refused (or, with --force, retrained).
+    #[command(
+        after_help = "Examples:\n  burn-comm reproduce --seeds 5 --jobs 2 --out my-results\n  burn-comm reproduce --experiments simple-matrix --methods st-dru,dru --seeds 3 \\\n      --sweep unit.noise_std=0.5,1,2 --out sweeps\n  burn-comm reproduce --seeds 5 --out my-results --emit-jobs jobs.txt"
+    )]
     Reproduce {
         /// Experiments: all, or a comma-separated list of presets.
         #[arg(long, default_value = "all")]
@@ -70,14 +75,52 @@ enum Command {
         /// them (for a cluster's array jobs); aggregate afterwards with `burn-comm report`.
         #[arg(long, value_name = "FILE")]
         emit_jobs: Option<PathBuf>,
+        /// Sweep a configuration key over values: every (experiment, method, seed) runs once
+        /// per value, under runs/EXPERIMENT/METHOD/KEY=VALUE/seed-S (repeatable: the cartesian
+        /// product).
+        #[arg(long = "sweep", value_name = "KEY=V1,V2,...")]
+        sweeps: Vec<String>,
+        /// Override a configuration key in every run, e.g. --set eval_episodes=10
+        /// (repeatable; recorded in each config.toml, not in the label).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Retrain runs whose directory holds another configuration or a finished run.
+        #[arg(long)]
+        force: bool,
     },
-    /// Write TABLE.md, the figures and REPORT.md from the run directories below DIR.
+    /// Write TABLE.md, the figures and REPORT.md from the run directories below DIR, grouped
+    /// by (experiment, method, label) as their config.toml says.
     Report {
         /// The results directory (run directories anywhere below it).
         dir: PathBuf,
         /// Where to write (default: DIR).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Bootstrap resamples per point of the 95 % bands (the paper: 25).
+        #[arg(long, default_value_t = 25)]
+        resamples: usize,
+    },
+    /// Plot learning curves of one or more run directories into a PNG or SVG.
+    #[command(
+        after_help = "Examples:\n  burn-comm plot runs/simple-matrix-st-dru-s0\n  burn-comm plot results/runs/complex-matrix/ste/seed-0 results/runs/complex-matrix/st-dru/seed-0 --out ste-vs-st-dru.svg\n  burn-comm plot RUN --metric train_comm_amplitude --out amplitude.png"
+    )]
+    Plot {
+        /// Run directories (each with a metrics.csv).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The image: .png or .svg.
+        #[arg(long, default_value = "plot.png")]
+        out: PathBuf,
+        /// The metrics.csv column to plot against the iteration.
+        #[arg(long, default_value = "eval_return_mean")]
+        metric: String,
+    },
+    /// Rewrite the metrics.csv files below DIR written by older versions in today's columns
+    /// (adding the empty columns they lack); files of unknown columns are named and left as
+    /// they are.
+    Migrate {
+        /// A run directory or a results directory.
+        dir: PathBuf,
     },
     /// Measure training iterations/s and episodes/s per backend and batch size.
     Bench {
@@ -133,6 +176,10 @@ struct TrainArgs {
     /// Override any configuration key, e.g. --set dial.learning_rate=0.0005 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     sets: Vec<String>,
+    /// A name for what sets this run apart from its preset (report shows each
+    /// (experiment, method, label) as its own cell).
+    #[arg(long, conflicts_with = "resume")]
+    label: Option<String>,
     /// Continue the run in DIR from its latest checkpoint.
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
@@ -175,7 +222,7 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         if let Some(n) = args.iterations {
             sets.push(format!("iterations={n}"));
         }
-        let config = match &args.config {
+        let mut config = match &args.config {
             Some(path) => RunConfig::load(path, &sets)?,
             None => {
                 let preset = PRESETS
@@ -185,6 +232,10 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
                 RunConfig::from_toml(preset.2, &sets, &format!("preset {}", preset.0))?
             }
         };
+        if args.label.is_some() {
+            config.label = args.label.clone();
+            config.validate()?;
+        }
         let out = args.out.clone().unwrap_or_else(|| {
             Path::new("runs").join(format!(
                 "{}-{}-s{}",
@@ -208,9 +259,23 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         bar
     };
     bar.set_position(run.trainer().iteration() as u64);
+    // Off a terminal (a cluster's log), one line per evaluation on stderr instead of the bar.
+    let lines = !args.quiet && bar.is_hidden();
+    let name = format!("{} {} seed {}", cfg.experiment, cfg.method, cfg.seed);
+    let mut last = (run.trainer().iteration(), std::time::Instant::now());
     let summary = run.train(args.stop_after, |event| match event {
         Event::Iteration(it) => bar.set_position(it as u64),
-        Event::Eval(_, r) => bar.set_message(format!("eval return {:.3}", r.team_mean)),
+        Event::Eval(it, r) => {
+            bar.set_message(format!("eval return {:.3}", r.team_mean));
+            if lines {
+                let rate = (it - last.0) as f64 / last.1.elapsed().as_secs_f64().max(1e-9);
+                last = (it, std::time::Instant::now());
+                eprintln!(
+                    "{name}: iteration {it}/{}: eval return {:.3} ({rate:.1} it/s)",
+                    cfg.iterations, r.team_mean
+                );
+            }
+        }
     })?;
     bar.finish_and_clear();
     if let Some(s) = summary
@@ -375,35 +440,57 @@ fn adapter(device: &burn::tensor::Device) -> Option<String> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn reproduce(
-    experiments: &str,
-    methods: &str,
+/// What `burn-comm reproduce` was asked for.
+struct ReproduceArgs<'a> {
+    experiments: &'a str,
+    methods: &'a str,
     seeds: usize,
     jobs: usize,
-    budget: &str,
-    out: &Path,
-    emit_jobs: Option<&Path>,
-) -> Result<(), TrainError> {
+    budget: &'a str,
+    out: &'a Path,
+    emit_jobs: Option<&'a Path>,
+    sweeps: &'a [String],
+    sets: &'a [String],
+    force: bool,
+}
+
+fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
     use burn_comm_train::tools::reproduce::{
-        Outcome, job_lines, parse_experiments, parse_methods, plan, run_jobs,
+        Grid, JobState, Outcome, check_plan, job_lines, parse_experiments, parse_methods,
+        parse_sweeps, plan, run_jobs,
     };
-    if jobs == 0 {
+    if args.jobs == 0 {
         return Err(TrainError::Value {
             field: "--jobs".into(),
             expected: "at least 1".into(),
             value: "0".into(),
         });
     }
+    let (experiments, methods) = (
+        parse_experiments(args.experiments)?,
+        parse_methods(args.methods)?,
+    );
+    let sweep = parse_sweeps(args.sweeps)?;
     let grid = plan(
-        &parse_experiments(experiments)?,
-        &parse_methods(methods)?,
-        seeds,
-        budget.parse()?,
-        out,
+        &Grid {
+            experiments: &experiments,
+            methods: &methods,
+            seeds: args.seeds,
+            budget: args.budget.parse()?,
+            sets: args.sets,
+            sweep: &sweep,
+            force: args.force,
+        },
+        args.out,
     )?;
+    check_plan(&grid)?;
     let exe = std::env::current_exe()
         .map_err(|e| TrainError::Io("the burn-comm binary".into(), e.to_string()))?;
-    if let Some(file) = emit_jobs {
+    let finished = grid
+        .iter()
+        .filter(|j| j.state() == JobState::Finished)
+        .count();
+    if let Some(file) = args.emit_jobs {
         let lines = job_lines(&grid, &exe);
         let mut text = lines.join("\n");
         text.push('\n');
@@ -416,6 +503,23 @@ fn reproduce(
         );
         return Ok(());
     }
+    if finished == grid.len() {
+        println!(
+            "{finished} of {} runs already finished in {}: nothing to run (`burn-comm report {}` \
+             writes the table and figures; --force retrains)",
+            grid.len(),
+            args.out.display(),
+            args.out.display()
+        );
+        return Ok(());
+    }
+    println!(
+        "{} runs planned in {}: {finished} already finished, {} to run, {} at a time",
+        grid.len(),
+        args.out.display(),
+        grid.len() - finished,
+        args.jobs
+    );
     let bar = if std::io::stdout().is_terminal() {
         ProgressBar::new(grid.len() as u64)
     } else {
@@ -427,25 +531,43 @@ fn reproduce(
         )
         .expect("valid template"),
     );
-    let outcomes = run_jobs(&grid, &exe, jobs, |job, outcome, took| {
-        let name = format!("{} {} seed {}", job.experiment, job.method, job.seed);
-        let line = match outcome {
-            Outcome::Skipped => format!("skipped {name} (finished)"),
-            Outcome::Done(s) => format!(
-                "done    {name}: final-10% return {:.3} ± {:.3} in {:.0} s",
-                s.final_return_mean,
-                s.final_return_std,
-                took.as_secs_f64()
-            ),
-            Outcome::Failed(e) => format!("FAILED  {name}: {e}"),
-        };
-        if bar.is_hidden() {
-            println!("{line}");
-        } else {
-            bar.println(line);
-        }
-        bar.inc(1);
-    });
+    let lines = bar.is_hidden();
+    let outcomes = run_jobs(
+        &grid,
+        &exe,
+        args.jobs,
+        |job, outcome, took| {
+            let name = job.name();
+            let line = match outcome {
+                Outcome::Skipped => format!("skipped {name} (finished)"),
+                Outcome::Done(s) => format!(
+                    "done    {name}: final-10% return {:.3} ± {:.3} in {:.0} s",
+                    s.final_return_mean,
+                    s.final_return_std,
+                    took.as_secs_f64()
+                ),
+                Outcome::Failed(e) => format!("FAILED  {name}: {e}"),
+            };
+            if bar.is_hidden() {
+                println!("{line}");
+            } else {
+                bar.println(line);
+            }
+            bar.inc(1);
+        },
+        |job, p| {
+            if lines {
+                eprintln!(
+                    "{}: iteration {}/{}: eval return {:.3} ({:.1} it/s)",
+                    job.name(),
+                    p.iteration,
+                    job.iterations,
+                    p.team_return,
+                    p.iterations_per_s
+                );
+            }
+        },
+    );
     bar.finish_and_clear();
     let failed = outcomes
         .iter()
@@ -460,9 +582,45 @@ fn reproduce(
     println!(
         "{} runs complete in {}; `burn-comm report {}` writes the table and figures",
         grid.len(),
-        out.display(),
-        out.display()
+        args.out.display(),
+        args.out.display()
     );
+    Ok(())
+}
+
+fn report(dir: &Path, out: &Path, resamples: usize) -> Result<(), TrainError> {
+    let files = burn_comm_train::tools::report::write_report(dir, out, resamples)?;
+    for f in files.written {
+        println!("wrote {}", f.display());
+    }
+    for s in files.skipped {
+        println!("skipped {}: {}", s.dir.display(), s.reason);
+    }
+    Ok(())
+}
+
+fn migrate(dir: &Path) -> Result<(), TrainError> {
+    let mut stack = vec![dir.to_path_buf()];
+    let (mut changed, mut same) = (0, 0);
+    while let Some(d) = stack.pop() {
+        let entries = std::fs::read_dir(&d)
+            .map_err(|e| TrainError::Io(d.display().to_string(), e.to_string()))?;
+        for entry in entries.flatten() {
+            if entry.path().is_dir() && entry.file_name() != "checkpoints" {
+                stack.push(entry.path());
+            }
+        }
+        let path = d.join("metrics.csv");
+        if path.is_file() {
+            if burn_comm_train::experiment::metrics::migrate_file(&path)? {
+                println!("migrated {}", path.display());
+                changed += 1;
+            } else {
+                same += 1;
+            }
+        }
+    }
+    println!("{changed} metrics files migrated, {same} already in today's columns");
     Ok(())
 }
 
@@ -487,23 +645,31 @@ fn main() -> ExitCode {
             budget,
             out,
             emit_jobs,
-        } => reproduce(
-            &experiments,
-            &methods,
+            sweeps,
+            sets,
+            force,
+        } => reproduce(ReproduceArgs {
+            experiments: &experiments,
+            methods: &methods,
             seeds,
             jobs,
-            &budget,
-            &out,
-            emit_jobs.as_deref(),
-        ),
-        Command::Report { dir, out } => {
-            let out = out.unwrap_or_else(|| dir.clone());
-            burn_comm_train::tools::report::write_report(&dir, &out).map(|files| {
-                for f in files {
-                    println!("wrote {}", f.display());
-                }
-            })
+            budget: &budget,
+            out: &out,
+            emit_jobs: emit_jobs.as_deref(),
+            sweeps: &sweeps,
+            sets: &sets,
+            force,
+        }),
+        Command::Report {
+            dir,
+            out,
+            resamples,
+        } => report(&dir, out.as_deref().unwrap_or(&dir), resamples),
+        Command::Plot { dirs, out, metric } => {
+            burn_comm_train::tools::plot::plot_runs(&dirs, &out, &metric)
+                .map(|()| println!("wrote {}", out.display()))
         }
+        Command::Migrate { dir } => migrate(&dir),
         Command::Bench {
             experiments,
             episodes,

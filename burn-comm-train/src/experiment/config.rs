@@ -163,6 +163,11 @@ pub struct RunConfig {
     pub eval_episodes: usize,
     /// Checkpoint every this many iterations (a multiple of `eval_every`; 0: only at the end).
     pub checkpoint_every: usize,
+    /// A name for what sets this run apart from its preset, e.g. a sweep's
+    /// `unit.noise_std=0.5`: `report` shows (experiment, method, label) as one cell, and
+    /// `reproduce` puts the run under `runs/EXPERIMENT/METHOD/LABEL/`. None: the preset itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
     /// The environment.
     pub env: EnvConfig,
     /// The unit.
@@ -232,6 +237,56 @@ pub enum Algorithm {
     ComaDial,
 }
 
+/// How long the runs of a grid train, relative to their preset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Budget {
+    /// The presets' iterations: the paper's curves.
+    Full,
+    /// A tenth of each preset's iterations (at least one evaluation period), for a first look.
+    Quick,
+}
+
+impl Budget {
+    /// The budget's name, as `--budget` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Budget::Full => "full",
+            Budget::Quick => "quick",
+        }
+    }
+
+    /// The iterations of `preset` under this budget.
+    pub fn iterations(self, preset: &RunConfig) -> usize {
+        match self {
+            Budget::Full => preset.iterations,
+            Budget::Quick => (preset.iterations / 10).max(preset.eval_every),
+        }
+    }
+
+    /// The budget a run of `config` was trained with: `full` or `quick` when its experiment is
+    /// a preset and its iterations are that budget's, `custom` otherwise.
+    pub fn name_of(config: &RunConfig) -> String {
+        let Ok(preset) = RunConfig::preset(&config.experiment) else {
+            return "custom".into();
+        };
+        [Budget::Full, Budget::Quick]
+            .into_iter()
+            .find(|b| b.iterations(&preset) == config.iterations)
+            .map_or_else(|| "custom".into(), |b| b.name().into())
+    }
+}
+
+impl std::str::FromStr for Budget {
+    type Err = TrainError;
+    fn from_str(s: &str) -> Result<Self, TrainError> {
+        match s {
+            "full" => Ok(Budget::Full),
+            "quick" => Ok(Budget::Quick),
+            other => Err(bad("--budget", "full or quick", other)),
+        }
+    }
+}
+
 fn bad(field: &str, expected: &str, value: impl ToString) -> TrainError {
     TrainError::Value {
         field: field.to_string(),
@@ -278,6 +333,49 @@ impl RunConfig {
     /// The resolved TOML text.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a RunConfig serializes")
+    }
+
+    /// A hash of the resolved configuration (FNV-1a, 64 bits, of [`RunConfig::to_toml`]), as
+    /// 16 hex digits: equal hashes, equal runs (bar the code version).
+    pub fn hash(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in self.to_toml().bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+
+    /// Every key whose value differs between `self` and `other`, as `key: A vs B` (dotted
+    /// keys, sorted; a key present in one only shows `(absent)` for the other).
+    pub fn differences(&self, other: &RunConfig) -> Vec<String> {
+        fn table(c: &RunConfig) -> toml::Table {
+            c.to_toml().parse().expect("resolved TOML parses")
+        }
+        fn walk(prefix: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match (a.get(k), b.get(k)) {
+                    (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                        walk(&key, x, y, out)
+                    }
+                    (x, y) if x != y => {
+                        let show = |v: Option<&toml::Value>| {
+                            v.map_or_else(|| "(absent)".to_string(), |v| v.to_string())
+                        };
+                        out.push(format!("{key}: {} vs {}", show(x), show(y)));
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk("", &table(self), &table(other), &mut out);
+        out
     }
 
     /// The trainer: DIAL or COMA-DIAL (validated: exactly one table is present).
@@ -350,6 +448,15 @@ impl RunConfig {
 
     /// Checks every value; the error names the first bad one.
     pub fn validate(&self) -> Result<(), TrainError> {
+        if let Some(label) = &self.label
+            && (label.is_empty() || label.contains(['/', '\\']) || label.starts_with('.'))
+        {
+            return Err(bad(
+                "label",
+                "a non-empty name without '/' that does not start with '.'",
+                format!("{label:?}"),
+            ));
+        }
         if let Some(m) = self.matrix() {
             m.validate()?;
         }
@@ -518,6 +625,43 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn differences_name_each_changed_key_and_the_hash_follows_the_config() {
+        let a = RunConfig::preset("simple-matrix").unwrap();
+        let mut b = a.clone();
+        assert_eq!(a.hash(), b.hash());
+        assert!(a.differences(&b).is_empty());
+        b.iterations = 500;
+        b.label = Some("x".into());
+        b.dial.as_mut().unwrap().learning_rate = 0.5;
+        assert_ne!(a.hash(), b.hash());
+        assert_eq!(
+            a.differences(&b),
+            vec![
+                "dial.learning_rate: 0.001 vs 0.5",
+                "iterations: 5000 vs 500",
+                "label: (absent) vs \"x\""
+            ]
+        );
+    }
+
+    #[test]
+    fn budgets_are_named_from_the_iterations() {
+        let mut c = RunConfig::preset("simple-matrix").unwrap();
+        assert_eq!(Budget::name_of(&c), "full");
+        c.iterations = Budget::Quick.iterations(&c);
+        assert_eq!((c.iterations, Budget::name_of(&c).as_str()), (500, "quick"));
+        c.iterations = 123;
+        assert_eq!(Budget::name_of(&c), "custom");
+        assert!(
+            "fast"
+                .parse::<Budget>()
+                .unwrap_err()
+                .to_string()
+                .contains("fast")
+        );
+    }
 
     #[test]
     fn every_preset_parses_and_validates() {

@@ -5,7 +5,192 @@
 //! return, amplitude, and for COMA-DIAL the critic loss and the actor's learning rate); each
 //! agent's evaluation return.
 
+use std::path::Path;
+
+use crate::error::{TrainError, io_err};
 use crate::stats::{EvalResult, IterationStats};
+
+/// The version of the columns a run writes: 2 since COMA-DIAL added
+/// `train_critic_loss` and `actor_lr`; files of version 1 lack those two.
+pub const METRICS_SCHEMA: u32 = 2;
+
+/// Columns a file of an older schema may lack: measured by COMA-DIAL only, empty for DIAL.
+const ADDED_IN_SCHEMA_2: [&str; 2] = ["train_critic_loss", "actor_lr"];
+
+/// A metrics file read by column name: the one reader of `report`, `plot`, `eval`, resume and
+/// the summary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Metrics {
+    /// The header's column names.
+    pub columns: Vec<String>,
+    /// The rows' fields, as written (empty where not measured).
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Metrics {
+    /// Parses a metrics file; a row with another number of fields than the header is an error
+    /// naming it.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header = lines.next().ok_or("empty file (no header)")?;
+        let columns: Vec<String> = header.split(',').map(str::to_string).collect();
+        let rows = lines
+            .enumerate()
+            .map(|(i, line)| {
+                let fields: Vec<String> = line.split(',').map(str::to_string).collect();
+                if fields.len() == columns.len() {
+                    Ok(fields)
+                } else {
+                    Err(format!(
+                        "row {} has {} fields, the header {}: {line}",
+                        i + 1,
+                        fields.len(),
+                        columns.len()
+                    ))
+                }
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { columns, rows })
+    }
+
+    /// Reads and parses `path`.
+    pub fn read(path: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+        Self::parse(&text).map_err(|e| TrainError::Malformed(path.display().to_string(), e))
+    }
+
+    /// The index of column `name`.
+    pub fn column(&self, name: &str) -> Result<usize, String> {
+        self.columns
+            .iter()
+            .position(|c| c == name)
+            .ok_or_else(|| format!("no column `{name}`"))
+    }
+
+    /// Column `name` as numbers: NaN where the field is empty; an unparsable field is an error
+    /// naming its row.
+    pub fn values(&self, name: &str) -> Result<Vec<f64>, String> {
+        let c = self.column(name)?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| match r[c].as_str() {
+                "" => Ok(f64::NAN),
+                v => v
+                    .parse::<f64>()
+                    .map_err(|_| format!("row {}: `{v}` in column {name} is not a number", i + 1)),
+            })
+            .collect()
+    }
+
+    /// The `iteration` column.
+    pub fn iterations(&self) -> Result<Vec<usize>, String> {
+        let c = self.column("iteration")?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r[c].parse()
+                    .map_err(|_| format!("row {}: bad iteration `{}`", i + 1, r[c]))
+            })
+            .collect()
+    }
+
+    /// The CSV text.
+    pub fn to_csv(&self) -> String {
+        let mut out = self.columns.join(",");
+        out.push('\n');
+        for r in &self.rows {
+            out.push_str(&r.join(","));
+            out.push('\n');
+        }
+        out
+    }
+
+    /// This file in today's columns `expected` (the header a run writes today): itself
+    /// when the columns are the same; the rows with empty fields in the columns an older
+    /// schema lacks; an error naming the missing and unknown columns for anything else.
+    pub fn migrate(&self, expected: &[String]) -> Result<Self, String> {
+        if self.columns == expected {
+            return Ok(self.clone());
+        }
+        let missing: Vec<&String> = expected
+            .iter()
+            .filter(|c| !self.columns.contains(c))
+            .collect();
+        let unknown: Vec<&String> = self
+            .columns
+            .iter()
+            .filter(|c| !expected.contains(c))
+            .collect();
+        let in_order = expected
+            .iter()
+            .filter(|c| self.columns.contains(c))
+            .eq(self.columns.iter());
+        let older = unknown.is_empty()
+            && in_order
+            && missing
+                .iter()
+                .all(|c| ADDED_IN_SCHEMA_2.contains(&c.as_str()));
+        if !older {
+            let list = |v: &[&String]| {
+                if v.is_empty() {
+                    "none".to_string()
+                } else {
+                    v.iter().map(|c| c.as_str()).collect::<Vec<_>>().join(", ")
+                }
+            };
+            return Err(format!(
+                "its columns are not this version's (missing: {}; unknown: {}{})",
+                list(&missing),
+                list(&unknown),
+                if in_order { "" } else { "; in another order" }
+            ));
+        }
+        let rows = self
+            .rows
+            .iter()
+            .map(|r| {
+                expected
+                    .iter()
+                    .map(|c| match self.columns.iter().position(|x| x == c) {
+                        Some(i) => r[i].clone(),
+                        None => String::new(),
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(Self {
+            columns: expected.to_vec(),
+            rows,
+        })
+    }
+}
+
+/// Rewrites the metrics file `path` in today's columns if it is of an older schema (see
+/// [`Metrics::migrate`]); returns whether it changed. Anything it cannot migrate is an error
+/// and the file is left as it was.
+pub fn migrate_file(path: &Path) -> Result<bool, TrainError> {
+    let m = Metrics::read(path)?;
+    let n_agents = m
+        .columns
+        .iter()
+        .filter(|c| c.starts_with("eval_return_agent_") && *c != "eval_return_agent_sum")
+        .count();
+    let expected: Vec<String> = metrics_header(n_agents)
+        .trim_end()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let migrated = m
+        .migrate(&expected)
+        .map_err(|e| TrainError::Malformed(path.display().to_string(), e))?;
+    if migrated == m {
+        return Ok(false);
+    }
+    crate::checkpoint::write_atomic(path, migrated.to_csv().as_bytes())?;
+    Ok(true)
+}
 
 /// The header line of a run with `n_agents` agents.
 pub(crate) fn metrics_header(n_agents: usize) -> String {
@@ -87,18 +272,11 @@ impl Accumulator {
 
 /// (iteration, eval_return_mean) of every row of a metrics file.
 pub fn parse_metrics(text: &str) -> Result<Vec<(usize, f64)>, String> {
-    text.lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .enumerate()
-        .map(|(i, line)| {
-            let f: Vec<&str> = line.split(',').collect();
-            let it = f.first().and_then(|v| v.parse().ok());
-            let ret = f.get(3).and_then(|v| v.parse().ok());
-            it.zip(ret)
-                .ok_or_else(|| format!("row {} is malformed: {line}", i + 1))
-        })
-        .collect()
+    let m = Metrics::parse(text)?;
+    Ok(m.iterations()?
+        .into_iter()
+        .zip(m.values("eval_return_mean")?)
+        .collect())
 }
 
 /// Mean and population standard deviation (NaN for an empty sample).
@@ -123,11 +301,40 @@ mod tests {
     }
 
     #[test]
-    fn metrics_rows_parse_and_malformed_rows_are_named() {
-        let text = "iteration,env_steps,w,ret\n0,0,0.1,1.5\n100,6400,2.0,2.5\n";
+    fn metrics_rows_parse_by_name_and_malformed_rows_are_named() {
+        let text = "iteration,env_steps,eval_return_mean\n0,0,1.5\n100,6400,2.5\n";
         assert_eq!(parse_metrics(text).unwrap(), vec![(0, 1.5), (100, 2.5)]);
-        let err = parse_metrics("h\n0,0,0.1,x\n").unwrap_err();
+        let err = parse_metrics("iteration,eval_return_mean\n0,x\n").unwrap_err();
         assert!(err.contains("row 1"), "{err}");
+        let err = parse_metrics("iteration,eval_return_mean\n0,1,2\n").unwrap_err();
+        assert!(err.contains("row 1 has 3 fields"), "{err}");
+        let m = Metrics::parse("iteration,a\n0,\n").unwrap();
+        assert!(
+            m.values("a").unwrap()[0].is_nan(),
+            "an empty field is not measured"
+        );
+        assert!(m.values("b").unwrap_err().contains("no column `b`"));
+    }
+
+    #[test]
+    fn an_older_schema_migrates_and_any_other_header_is_refused() {
+        let today: Vec<String> = metrics_header(1)
+            .trim_end()
+            .split(',')
+            .map(String::from)
+            .collect();
+        let old = "iteration,env_steps,wall_time_s,eval_return_mean,eval_return_std,\
+                   eval_return_agent_sum,eval_comm_amplitude,train_loss,train_return,\
+                   train_comm_amplitude,eval_return_agent_0\n0,0,0.1,1,0,1,0.5,,,,1\n";
+        let m = Metrics::parse(old).unwrap().migrate(&today).unwrap();
+        assert_eq!(m.columns, today);
+        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,1");
+        let bad = Metrics::parse("iteration,eval_return_mean,extra\n0,1,2\n").unwrap();
+        let err = bad.migrate(&today).unwrap_err();
+        assert!(
+            err.contains("missing: env_steps") && err.contains("unknown: extra"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -25,9 +25,9 @@ use crate::checkpoint::{CheckpointState, latest_checkpoint, write_atomic, write_
 use crate::coma_dial::ComaDial;
 use crate::dial::Dial;
 use crate::error::{TrainError, io_err};
-use crate::experiment::config::{Algorithm, RunConfig};
+use crate::experiment::config::{Algorithm, Budget, RunConfig};
 use crate::experiment::metrics::{
-    Accumulator, mean_std, metrics_header, metrics_row, parse_metrics,
+    Accumulator, METRICS_SCHEMA, Metrics, mean_std, metrics_header, metrics_row, parse_metrics,
 };
 use crate::stats::EvalResult;
 use crate::trainer::Trainer;
@@ -56,8 +56,31 @@ pub struct Summary {
     pub method: String,
     /// The seed.
     pub seed: u64,
-    /// Training iterations.
-    pub iterations: usize,
+    /// The run's label (a sweep's combination), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+    /// Training iterations planned (the configuration's).
+    #[serde(alias = "iterations")]
+    pub planned_iterations: usize,
+    /// Training iterations done (the last metrics row's).
+    #[serde(default)]
+    pub completed_iterations: Option<usize>,
+    /// The budget, relative to the preset: `full`, `quick` or `custom`.
+    #[serde(default)]
+    pub budget: Option<String>,
+    /// The burn-comm version that trained the run.
+    #[serde(default)]
+    pub burn_comm_version: Option<String>,
+    /// The git commit of the checkout it was built from (`-dirty`: with uncommitted changes
+    /// to tracked files at build time; absent when not built from a checkout).
+    #[serde(default)]
+    pub git_commit: Option<String>,
+    /// [`RunConfig::hash`] of `config.toml`.
+    #[serde(default)]
+    pub config_hash: Option<String>,
+    /// The version of the `metrics.csv` columns ([`METRICS_SCHEMA`]).
+    #[serde(default)]
+    pub metrics_schema: Option<u32>,
     /// Evaluations at iterations ≥ (1 − 0.1) · iterations.
     pub final_evaluations: usize,
     /// Mean of their team returns.
@@ -119,21 +142,34 @@ impl Run {
         Ok(run)
     }
 
-    /// Opens `dir` at its newest checkpoint, keeping the metrics rows up to it.
+    /// Opens `dir` at its newest checkpoint, keeping the metrics rows up to it. A metrics file
+    /// of an older schema is migrated first; one with other columns is refused, untouched.
     pub fn resume(dir: &Path, device: &Device) -> Result<Self, TrainError> {
         let run = Self::open(dir, device)?;
-        let metrics = run.metrics_path();
-        let text = fs::read_to_string(&metrics).map_err(|e| io_err(&metrics, e))?;
+        let path = run.metrics_path();
+        let today: Vec<String> = metrics_header(run.trainer.n_agents())
+            .trim_end()
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut metrics = Metrics::read(&path)?.migrate(&today).map_err(|e| {
+            TrainError::Malformed(
+                path.display().to_string(),
+                format!("cannot resume: {e}; rows of another shape are never appended"),
+            )
+        })?;
+        let its = metrics
+            .iterations()
+            .map_err(|e| TrainError::Malformed(path.display().to_string(), e))?;
         let it = run.trainer.iteration();
-        let mut kept = String::new();
-        for (i, line) in text.lines().enumerate() {
-            let row_it = line.split(',').next().and_then(|f| f.parse::<usize>().ok());
-            if i == 0 || row_it.is_some_and(|r| r <= it) {
-                kept.push_str(line);
-                kept.push('\n');
-            }
-        }
-        write_atomic(&metrics, kept.as_bytes())?;
+        metrics.rows = metrics
+            .rows
+            .into_iter()
+            .zip(its)
+            .filter(|(_, r)| *r <= it)
+            .map(|(row, _)| row)
+            .collect();
+        write_atomic(&path, metrics.to_csv().as_bytes())?;
         Ok(run)
     }
 
@@ -286,7 +322,14 @@ impl Run {
             experiment: cfg.experiment.clone(),
             method: cfg.method.to_string(),
             seed: cfg.seed,
-            iterations: cfg.iterations,
+            label: cfg.label.clone(),
+            planned_iterations: cfg.iterations,
+            completed_iterations: rows.last().map(|r| r.0),
+            budget: Some(Budget::name_of(cfg)),
+            burn_comm_version: Some(env!("CARGO_PKG_VERSION").to_string()),
+            git_commit: option_env!("BURN_COMM_GIT_COMMIT").map(str::to_string),
+            config_hash: Some(cfg.hash()),
+            metrics_schema: Some(METRICS_SCHEMA),
             final_evaluations: finals.len(),
             final_return_mean: mean,
             final_return_std: std,

@@ -1,8 +1,10 @@
-//! The tools around training: the paper's grid of runs ([`reproduce`]), its table and figures
-//! ([`report`]), the units' response histograms ([`response`]) and the training-step benchmark
-//! behind `burn-comm bench` ([`mod@bench`]).
+//! The tools around training: the paper's grid of runs and sweeps ([`reproduce`]), its table
+//! and figures ([`report`]), learning curves of any runs ([`plot`]), the units' response
+//! histograms ([`response`]) and the training-step benchmark behind `burn-comm bench`
+//! ([`mod@bench`]).
 
 pub mod bench;
+pub mod plot;
 pub mod report;
 pub mod reproduce;
 pub mod response;

@@ -1,6 +1,10 @@
-//! `burn-comm report DIR`: the paper's Table 5, learning curves with bootstrap confidence bands,
-//! the complex matrix's communication amplitude and the error-correction protocols, from run
-//! directories alone (any directory below DIR that holds a `config.toml` and a `metrics.csv`).
+//! `burn-comm report DIR`: from run directories alone (any directory below DIR that holds a
+//! `config.toml` and a `metrics.csv`), grouped into cells by (experiment, method, label) as
+//! their `config.toml` says — any preset, any `--config` file, any sweep — the paper's Table 5
+//! for the paper's cells, a table of every cell with its provenance, learning curves with
+//! bootstrap confidence bands (one line per method and label), the complex matrix's
+//! communication amplitude and the error-correction protocols; directories it cannot use are
+//! listed with the reason.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -15,10 +19,10 @@ use serde::Deserialize;
 use crate::checkpoint::write_atomic;
 use crate::error::{TrainError, io_err};
 use crate::experiment::config::RunConfig;
-use crate::experiment::metrics::mean_std;
-use crate::experiment::run::FINAL_FRACTION;
+use crate::experiment::metrics::{Metrics, mean_std};
+use crate::experiment::run::{FINAL_FRACTION, Summary};
 
-/// Bootstrap resamples per band point (the paper: 25).
+/// Bootstrap resamples per band point by default (the paper: 25).
 pub const BOOTSTRAP_RESAMPLES: usize = 25;
 
 /// The paper's Table 5 (`data/paper-table5.toml`).
@@ -71,6 +75,20 @@ pub struct RunRecord {
     pub config: RunConfig,
     /// Its evaluations.
     pub points: Vec<Point>,
+    /// Its `summary.json`, when it has a readable one (provenance).
+    pub summary: Option<Summary>,
+}
+
+/// A report's cell: the runs of one (experiment, method, label), one per seed.
+pub type CellKey = (String, Method, Option<String>);
+
+/// A directory below the report root that looked like a run but was left out, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// The directory.
+    pub dir: PathBuf,
+    /// Why.
+    pub reason: String,
 }
 
 impl RunRecord {
@@ -109,9 +127,10 @@ pub fn bootstrap_ci(sample: &[f64], resamples: usize, rng: &mut EnvRng) -> (f64,
     (quantile(&means, 0.025), quantile(&means, 0.975))
 }
 
-/// Every run directory below `root` (a directory with `config.toml` and `metrics.csv`).
-pub fn collect(root: &Path) -> Result<Vec<RunRecord>, TrainError> {
-    let mut found = Vec::new();
+/// Every run directory below `root` (a directory with a `config.toml`): the usable runs, and
+/// those left out with the reason (a configuration or metrics file that does not parse).
+pub fn collect(root: &Path) -> Result<(Vec<RunRecord>, Vec<Skipped>), TrainError> {
+    let (mut found, mut skipped) = (Vec::new(), Vec::new());
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
         let entries = std::fs::read_dir(&dir).map_err(|e| io_err(&dir, e))?;
@@ -121,55 +140,47 @@ pub fn collect(root: &Path) -> Result<Vec<RunRecord>, TrainError> {
                 stack.push(p);
             }
         }
-        let (config, metrics) = (dir.join("config.toml"), dir.join("metrics.csv"));
-        if config.is_file() && metrics.is_file() {
-            let config = RunConfig::load(&config, &[])?;
-            let text = std::fs::read_to_string(&metrics).map_err(|e| io_err(&metrics, e))?;
-            let points = parse_points(&text)
-                .map_err(|e| TrainError::Malformed(metrics.display().to_string(), e))?;
-            found.push(RunRecord {
-                dir,
-                config,
-                points,
-            });
+        if !dir.join("config.toml").is_file() {
+            continue;
+        }
+        match read_run(&dir) {
+            Ok(r) => found.push(r),
+            Err(reason) => skipped.push(Skipped { dir, reason }),
         }
     }
     found.sort_by(|a, b| a.dir.cmp(&b.dir));
-    Ok(found)
+    skipped.sort_by(|a, b| a.dir.cmp(&b.dir));
+    Ok((found, skipped))
 }
 
-fn parse_points(text: &str) -> Result<Vec<Point>, String> {
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or_else(|| format!("no column `{name}`"))
-    };
-    let (it, team, sum, amp) = (
-        col("iteration")?,
-        col("eval_return_mean")?,
-        col("eval_return_agent_sum")?,
-        col("train_comm_amplitude")?,
-    );
-    lines
-        .filter(|l| !l.trim().is_empty())
-        .enumerate()
-        .map(|(i, line)| {
-            let f: Vec<&str> = line.split(',').collect();
-            let num = |c: usize| f.get(c).and_then(|v| v.parse::<f64>().ok());
-            Ok(Point {
-                iteration: f
-                    .get(it)
-                    .and_then(|v| v.parse().ok())
-                    .ok_or_else(|| format!("row {}: bad iteration", i + 1))?,
-                team: num(team).ok_or_else(|| format!("row {}: bad eval_return_mean", i + 1))?,
-                sum: num(sum).ok_or_else(|| format!("row {}: bad eval_return_agent_sum", i + 1))?,
-                train_amplitude: num(amp).unwrap_or(f64::NAN),
-            })
+fn read_run(dir: &Path) -> Result<RunRecord, String> {
+    let config = RunConfig::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
+    let metrics = Metrics::read(&dir.join("metrics.csv")).map_err(|e| e.to_string())?;
+    let points = points(&metrics).map_err(|e| format!("metrics.csv: {e}"))?;
+    let summary = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    Ok(RunRecord {
+        dir: dir.to_path_buf(),
+        config,
+        points,
+        summary,
+    })
+}
+
+fn points(m: &Metrics) -> Result<Vec<Point>, String> {
+    let iterations = m.iterations()?;
+    let team = m.values("eval_return_mean")?;
+    let sum = m.values("eval_return_agent_sum")?;
+    let amplitude = m.values("train_comm_amplitude")?;
+    Ok((0..iterations.len())
+        .map(|i| Point {
+            iteration: iterations[i],
+            team: team[i],
+            sum: sum[i],
+            train_amplitude: amplitude[i],
         })
-        .collect()
+        .collect())
 }
 
 /// The paper's five methods in its column order.
@@ -181,41 +192,92 @@ const METHODS: [Method; 5] = [
     Method::StGs,
 ];
 
-/// Writes TABLE.md, the figures and REPORT.md into `out` from the runs below `root`; returns
-/// the files written.
-pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError> {
-    let runs = collect(root)?;
-    if runs.is_empty() {
+/// What `write_report` wrote and what it left out.
+#[derive(Clone, Debug)]
+pub struct ReportFiles {
+    /// The files written.
+    pub written: Vec<PathBuf>,
+    /// The run directories left out, with the reason.
+    pub skipped: Vec<Skipped>,
+}
+
+/// A cell's display name: `ST-DRU`, or `ST-DRU unit.noise_std=0.5` with a label.
+fn cell_name(key: &CellKey) -> String {
+    let m = key.1.to_string().to_uppercase();
+    match &key.2 {
+        Some(label) => format!("{m} {label}"),
+        None => m,
+    }
+}
+
+/// Experiments in the paper's order, then the others by name.
+fn experiment_order(paper: &PaperTable, a: &str) -> (usize, String) {
+    let i = paper.experiment.iter().position(|e| e.name == a);
+    (i.unwrap_or(usize::MAX), a.to_string())
+}
+
+/// Writes TABLE.md, the figures and REPORT.md into `out` from the runs below `root`, with
+/// `resamples` bootstrap resamples per band point.
+pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportFiles, TrainError> {
+    if resamples == 0 {
+        return Err(TrainError::Value {
+            field: "--resamples".into(),
+            expected: "at least 1".into(),
+            value: "0".into(),
+        });
+    }
+    let (runs, mut skipped) = collect(root)?;
+    let mut finished = Vec::new();
+    for r in runs {
+        match r.points.last() {
+            Some(p) if p.iteration >= r.config.iterations => finished.push(r),
+            last => skipped.push(Skipped {
+                dir: r.dir.clone(),
+                reason: format!(
+                    "unfinished: iteration {} of {}",
+                    last.map_or(0, |p| p.iteration),
+                    r.config.iterations
+                ),
+            }),
+        }
+    }
+    if finished.is_empty() {
         return Err(TrainError::Checkpoint(
             root.display().to_string(),
-            "no run directories (config.toml + metrics.csv) below it".into(),
+            format!(
+                "no finished run directories (config.toml + metrics.csv) below it{}",
+                if skipped.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({} skipped)", skipped.len())
+                }
+            ),
         ));
     }
     super::register_font()?;
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).map_err(|e| io_err(&figures, e))?;
     let paper: PaperTable = toml::from_str(PAPER_TABLE).expect("the bundled paper table parses");
-    let mut by_cell: BTreeMap<(String, Method), Vec<&RunRecord>> = BTreeMap::new();
-    for r in runs.iter().filter(|r| r.finished()) {
-        by_cell
-            .entry((r.config.experiment.clone(), r.config.method))
-            .or_default()
-            .push(r);
+    let mut cells: BTreeMap<CellKey, Vec<&RunRecord>> = BTreeMap::new();
+    for r in &finished {
+        let key = (
+            r.config.experiment.clone(),
+            r.config.method,
+            r.config.label.clone(),
+        );
+        cells.entry(key).or_default().push(r);
     }
     let mut written = Vec::new();
-    let table = table_markdown(&paper, &by_cell);
+    let table = table_markdown(&paper, &cells, &skipped);
     let path = out.join("TABLE.md");
     write_atomic(&path, table.as_bytes())?;
     written.push(path);
     let mut rng = EnvRng::new(0x5eed_b007);
     let mut report = String::from("# burn-comm: reproduction of the paper's results\n\n");
     report.push_str("Generated by `burn-comm report` from the run directories; the table is [TABLE.md](TABLE.md).\n\n");
-    let experiments: Vec<String> = paper
-        .experiment
-        .iter()
-        .map(|e| e.name.clone())
-        .filter(|e| by_cell.keys().any(|(x, _)| x == e))
-        .collect();
+    let mut experiments: Vec<String> = cells.keys().map(|k| k.0.clone()).collect();
+    experiments.dedup();
+    experiments.sort_by_key(|e| experiment_order(&paper, e));
     for exp in &experiments {
         let title = paper
             .experiment
@@ -223,31 +285,33 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
             .find(|p| &p.name == exp)
             .map(|p| p.title.clone())
             .unwrap_or_else(|| exp.clone());
-        let curves: Vec<(Method, Vec<&RunRecord>)> = METHODS
+        let mut curves: Vec<(&CellKey, Vec<&RunRecord>)> = cells
             .iter()
-            .filter_map(|m| by_cell.get(&(exp.clone(), *m)).map(|r| (*m, r.clone())))
+            .filter(|(k, _)| &k.0 == exp)
+            .map(|(k, r)| (k, r.clone()))
             .collect();
+        curves.sort_by_key(|(k, _)| (METHODS.iter().position(|m| *m == k.1), k.2.clone()));
         let level = NO_COMMUNICATION
             .iter()
             .find(|(n, _)| n == exp)
             .map(|(_, v)| *v);
         let stem = figures.join(format!("{exp}-return"));
-        let band = bands(&curves, |p| p.team, &mut rng);
+        let band = bands(&curves, |p| p.team, resamples, &mut rng);
         plot_curves(&stem, &title, "evaluation return (team)", &band, level)?;
         written.push(stem.with_extension("png"));
         written.push(stem.with_extension("svg"));
         let seeds: Vec<String> = curves
             .iter()
-            .map(|(m, r)| format!("{m}: {}", r.len()))
+            .map(|(k, r)| format!("{}: {}", cell_name(k), r.len()))
             .collect();
         let _ = writeln!(
             report,
-            "## {title}\n\nMean over seeds ({}) with the bootstrap 95 % band ({BOOTSTRAP_RESAMPLES} resamples).\n\n![{title}](figures/{exp}-return.png)\n",
+            "## {title}\n\nMean over seeds ({}) with the bootstrap 95 % band ({resamples} resamples).\n\n![{title}](figures/{exp}-return.png)\n",
             seeds.join(", ")
         );
         if exp == "complex-matrix" {
             let stem = figures.join("complex-matrix-comm-amplitude");
-            let band = bands(&curves, |p| p.train_amplitude, &mut rng);
+            let band = bands(&curves, |p| p.train_amplitude, resamples, &mut rng);
             plot_curves(
                 &stem,
                 "Complex Matrix: communication amplitude",
@@ -265,7 +329,7 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
             let (stem, overlaps) = plot_protocols(&figures, &curves)?;
             written.push(stem.with_extension("png"));
             report.push_str("![protocols](figures/error-correction-protocols.png)\n\n");
-            report.push_str("Message codes whose corrupted forms overlap another input's (codes that reach a receiver for both input values), per seed:\n\n| method | overlapping codes |\n|---|---|\n");
+            report.push_str("Message codes whose corrupted forms overlap another input's (codes that reach a receiver for both input values), per seed:\n\n| cell | overlapping codes |\n|---|---|\n");
             for (m, n) in overlaps {
                 let _ = writeln!(report, "| {m} | {n} |");
             }
@@ -285,19 +349,37 @@ pub fn write_report(root: &Path, out: &Path) -> Result<Vec<PathBuf>, TrainError>
          ![responses](response/response_histograms.png)\n",
         response.draws, response.noise_std, response.temperature
     );
+    if !skipped.is_empty() {
+        report.push_str("## Skipped directories\n\n| directory | why |\n|---|---|\n");
+        for sk in &skipped {
+            let _ = writeln!(report, "| {} | {} |", relative(&sk.dir, root), sk.reason);
+        }
+    }
     let path = out.join("REPORT.md");
     write_atomic(&path, report.as_bytes())?;
     written.push(path);
-    Ok(written)
+    Ok(ReportFiles { written, skipped })
 }
 
-/// One curve per method: (method, points (iteration, mean, lo, hi)).
-type Band = Vec<(Method, Vec<(f64, f64, f64, f64)>)>;
+/// `dir` relative to `root` where it is below it.
+fn relative(dir: &Path, root: &Path) -> String {
+    dir.strip_prefix(root).unwrap_or(dir).display().to_string()
+}
 
-fn bands(curves: &[(Method, Vec<&RunRecord>)], value: fn(&Point) -> f64, rng: &mut EnvRng) -> Band {
+/// One curve per cell: (name, colour, points (iteration, mean, lo, hi)).
+pub(crate) type Band = Vec<(String, RGBColor, Vec<(f64, f64, f64, f64)>)>;
+
+fn bands(
+    curves: &[(&CellKey, Vec<&RunRecord>)],
+    value: fn(&Point) -> f64,
+    resamples: usize,
+    rng: &mut EnvRng,
+) -> Band {
+    let labelled = curves.iter().any(|(k, _)| k.2.is_some());
     curves
         .iter()
-        .map(|(m, runs)| {
+        .enumerate()
+        .map(|(i, (key, runs))| {
             let mut at: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
             for r in runs {
                 for p in &r.points {
@@ -311,15 +393,19 @@ fn bands(curves: &[(Method, Vec<&RunRecord>)], value: fn(&Point) -> f64, rng: &m
                 .into_iter()
                 .map(|(it, v)| {
                     let (mean, _) = mean_std(&v);
-                    let (lo, hi) = bootstrap_ci(&v, BOOTSTRAP_RESAMPLES, rng);
+                    let (lo, hi) = bootstrap_ci(&v, resamples, rng);
                     (it as f64, mean, lo, hi)
                 })
                 .collect();
-            (*m, pts)
+            // The paper's cells keep one colour per method across figures; a figure with
+            // labelled cells colours them in order.
+            let colour = if labelled { palette(i) } else { color(key.1) };
+            (cell_name(key), colour, pts)
         })
         .collect()
 }
 
+/// The paper's methods' colours.
 fn color(m: Method) -> RGBColor {
     match m {
         Method::Dru => RGBColor(31, 119, 180),
@@ -330,7 +416,46 @@ fn color(m: Method) -> RGBColor {
     }
 }
 
-fn draw_curves<DB: DrawingBackend>(
+/// The i-th of ten distinguishable colours (matplotlib's tab10).
+pub(crate) fn palette(i: usize) -> RGBColor {
+    const TAB10: [(u8, u8, u8); 10] = [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ];
+    let (r, g, b) = TAB10[i % 10];
+    RGBColor(r, g, b)
+}
+
+/// An axis tick: an integer, or with `thousands` (an axis that reaches 10 000) in thousands
+/// as `12k` — one style for every tick of an axis.
+pub fn tick_label(v: f64, thousands: bool) -> String {
+    let int_or = |x: f64, suffix: &str| {
+        if (x - x.round()).abs() < 1e-9 {
+            format!("{}{suffix}", x.round() as i64)
+        } else {
+            format!("{x:.1}{suffix}")
+        }
+    };
+    if v == 0.0 {
+        "0".into()
+    } else if thousands {
+        int_or(v / 1000.0, "k")
+    } else if (v - v.round()).abs() < 1e-9 {
+        int_or(v, "")
+    } else {
+        format!("{v}")
+    }
+}
+
+pub(crate) fn draw_curves<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     y_desc: &str,
@@ -339,7 +464,7 @@ fn draw_curves<DB: DrawingBackend>(
 ) -> Result<(), String> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(err)?;
-    let all = band.iter().flat_map(|(_, p)| p.iter());
+    let all = band.iter().flat_map(|(_, _, p)| p.iter());
     let (mut x1, mut y0, mut y1) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
     for &(x, _, lo, hi) in all {
         x1 = x1.max(x);
@@ -365,11 +490,12 @@ fn draw_curves<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("training iteration")
         .y_desc(y_desc)
+        .x_label_formatter(&|x| tick_label(*x, x1 >= 10_000.0))
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(err)?;
-    for (m, pts) in band {
-        let c = color(*m);
+    for (name, c, pts) in band {
+        let c = *c;
         let mut poly: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.3)).collect();
         poly.extend(pts.iter().rev().map(|p| (p.0, p.2)));
         chart
@@ -381,7 +507,7 @@ fn draw_curves<DB: DrawingBackend>(
                 c.stroke_width(2),
             ))
             .map_err(err)?
-            .label(m.to_string().to_uppercase())
+            .label(name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
     if let Some(l) = level {
@@ -468,11 +594,12 @@ fn overlapping_codes(counts: &BTreeMap<(String, usize, String), f64>) -> usize {
 /// the image stem and, per method, the overlapping codes of every seed.
 fn plot_protocols(
     figures: &Path,
-    curves: &[(Method, Vec<&RunRecord>)],
-) -> Result<(PathBuf, Vec<(Method, String)>), TrainError> {
+    curves: &[(&CellKey, Vec<&RunRecord>)],
+) -> Result<(PathBuf, Vec<(String, String)>), TrainError> {
     let mut tables = Vec::new();
     let mut overlaps = Vec::new();
-    for (m, runs) in curves {
+    for (key, runs) in curves {
+        let m = cell_name(key);
         let mut runs = runs.clone();
         runs.sort_by_key(|r| r.config.seed);
         let per_seed: Vec<String> = runs
@@ -482,7 +609,7 @@ fn plot_protocols(
                     .map(|c| format!("{} (seed {})", overlapping_codes(&c), r.config.seed))
             })
             .collect();
-        overlaps.push((*m, per_seed.join(", ")));
+        overlaps.push((m.clone(), per_seed.join(", ")));
         let Some((seed, counts)) = runs
             .iter()
             .find_map(|r| read_protocol(&r.dir).map(|c| (r.config.seed, c)))
@@ -493,7 +620,7 @@ fn plot_protocols(
         codes.sort();
         codes.dedup();
         let values = counts.keys().map(|k| k.1).max().map_or(0, |v| v + 1);
-        tables.push((*m, seed, codes, values, counts));
+        tables.push((m, seed, codes, values, counts));
     }
     let stem = figures.join("error-correction-protocols");
     let png = stem.with_extension("png");
@@ -513,10 +640,7 @@ fn plot_protocols(
         for (i, (m, seed, codes, values, counts)) in tables.iter().enumerate() {
             for (j, stage) in ["sent", "received"].iter().enumerate() {
                 let mut chart = ChartBuilder::on(&cells[i * 2 + j])
-                    .caption(
-                        format!("{} {stage} (seed {seed})", m.to_string().to_uppercase()),
-                        ("sans-serif", 14),
-                    )
+                    .caption(format!("{m} {stage} (seed {seed})"), ("sans-serif", 14))
                     .margin(6)
                     .x_label_area_size(24)
                     .y_label_area_size(30)
@@ -572,14 +696,116 @@ fn plot_protocols(
     Ok((stem, overlaps))
 }
 
-/// TABLE.md: ours (pooled mean ± std of the final-10 % evaluations over all seeds) beside the
-/// paper's, per experiment and method, and the same in the other return convention.
+/// The pooled mean ± std of the final-10 % evaluations of `runs` (team, sum over agents).
+fn final_stats(runs: &[&RunRecord]) -> ((f64, f64), (f64, f64)) {
+    let finals: Vec<&Point> = runs.iter().flat_map(|r| r.finals()).collect();
+    let team: Vec<f64> = finals.iter().map(|p| p.team).collect();
+    let sum: Vec<f64> = finals.iter().map(|p| p.sum).collect();
+    (mean_std(&team), mean_std(&sum))
+}
+
+/// The distinct values of `f` over `runs` (`not recorded` for runs without it), joined.
+fn distinct(runs: &[&RunRecord], f: impl Fn(&Summary) -> Option<String>) -> String {
+    let mut v: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            r.summary
+                .as_ref()
+                .and_then(&f)
+                .unwrap_or_else(|| "not recorded".into())
+        })
+        .collect();
+    v.sort();
+    v.dedup();
+    v.join(", ")
+}
+
+/// TABLE.md: the paper's Table 5 for its cells (unlabelled runs of the paper's experiments),
+/// ours beside the paper's; then every cell found, with its provenance; then the directories
+/// left out.
 fn table_markdown(
     paper: &PaperTable,
-    cells: &BTreeMap<(String, Method), Vec<&RunRecord>>,
+    cells: &BTreeMap<CellKey, Vec<&RunRecord>>,
+    skipped: &[Skipped],
 ) -> String {
+    let mut s = String::from("# Results: return over the final 10 % of training iterations\n\n");
+    let paper_cell = |name: &str, m: Method| {
+        let row = paper.experiment.iter().find(|r| r.name == name)?;
+        let i = METHODS.iter().position(|x| *x == m)?;
+        Some((row.mean[i], row.std[i]))
+    };
+    if cells
+        .keys()
+        .any(|k| k.2.is_none() && paper_cell(&k.0, k.1).is_some())
+    {
+        s.push_str(&table5_markdown(paper, cells));
+    }
+    s.push_str(
+        "\n## Every cell\n\nOne row per (experiment, method, label) found in the run directories' \
+         `config.toml`; n = seeds. Return: the team return (mean over agents), mean ± std over \
+         every evaluation in the final 10 % of training iterations of every seed; the paper's \
+         value only where the paper has the cell. Budget, iterations and code from each run's \
+         `summary.json` (`not recorded`: written before these fields existed).\n\n\
+         | experiment | method | label | n | return (team) | sum over agents | paper | budget | iterations | burn-comm | commit |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut keys: Vec<&CellKey> = cells.keys().collect();
+    keys.sort_by_key(|k| {
+        (
+            experiment_order(paper, &k.0),
+            METHODS.iter().position(|m| *m == k.1),
+            k.2.clone(),
+        )
+    });
+    for key in keys {
+        let runs = &cells[key];
+        let ((mean, std), (sum_mean, sum_std)) = final_stats(runs);
+        let paper_value = match (&key.2, paper_cell(&key.0, key.1)) {
+            (None, Some((m, sd))) => {
+                let outside = (mean - m).abs() > sd;
+                format!("{m:.3} ± {sd:.3}{}", if outside { " †" } else { "" })
+            }
+            _ => "—".into(),
+        };
+        let iterations: Vec<String> = {
+            let mut v: Vec<String> = runs
+                .iter()
+                .map(|r| r.config.iterations.to_string())
+                .collect();
+            v.dedup();
+            v
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {mean:.3} ± {std:.3} | {sum_mean:.3} ± {sum_std:.3} | {paper_value} | {} | {} | {} | {} |",
+            key.0,
+            key.1,
+            key.2.as_deref().unwrap_or("—"),
+            runs.len(),
+            distinct(runs, |s| s.budget.clone()),
+            iterations.join(", "),
+            distinct(runs, |s| s.burn_comm_version.clone()),
+            distinct(runs, |s| s
+                .git_commit
+                .as_ref()
+                .map(|c| c.chars().take(12).collect())),
+        );
+    }
+    if !skipped.is_empty() {
+        s.push_str("\n## Skipped directories\n\n| directory | why |\n|---|---|\n");
+        for sk in skipped {
+            let _ = writeln!(s, "| {} | {} |", sk.dir.display(), sk.reason);
+        }
+    }
+    s
+}
+
+/// The paper's Table 5 layout: ours (pooled mean ± std of the final-10 % evaluations over all
+/// seeds) beside the paper's, per experiment and method, and the same in the other return
+/// convention.
+fn table5_markdown(paper: &PaperTable, cells: &BTreeMap<CellKey, Vec<&RunRecord>>) -> String {
     let mut s = String::from(
-        "# Table 5: return over the final 10 % of training iterations\n\n\
+        "## Table 5\n\n\
          Ours: mean ± std over every evaluation in the final 10 % of training iterations of every \
          seed (n = seeds); paper: Table 5 of Vanneste et al. (5 runs), from \
          `burn-comm-train/data/paper-table5.toml`. Return convention: the team return, the mean \
@@ -587,7 +813,8 @@ fn table_markdown(
          parallel speaker listener) the team reward counted once, and for simple reference the \
          mean over the two agents; these fit the paper's numbers (the sum over agents, below, \
          would put the paper beyond the goal-known level on speaker listener). A cell is marked \
-         † when our mean is outside the paper's mean ± std.\n\n",
+         † when our mean is outside the paper's mean ± std. Only unlabelled runs of the paper's \
+         presets count here; every cell is in the next table.\n\n",
     );
     let header = |s: &mut String| {
         s.push_str("| experiment |");
@@ -607,19 +834,9 @@ fn table_markdown(
         let mut sum_row = format!("| {} |", row.title);
         let mut any = false;
         for (i, m) in METHODS.iter().enumerate() {
-            match cells.get(&(row.name.clone(), *m)) {
+            match cells.get(&(row.name.clone(), *m, None)) {
                 Some(runs) => {
-                    let team: Vec<f64> = runs
-                        .iter()
-                        .flat_map(|r| r.finals())
-                        .map(|p| p.team)
-                        .collect();
-                    let sum: Vec<f64> = runs
-                        .iter()
-                        .flat_map(|r| r.finals())
-                        .map(|p| p.sum)
-                        .collect();
-                    let (mean, std) = mean_std(&team);
+                    let ((mean, std), (sm, ss)) = final_stats(runs);
                     let outside = (mean - row.mean[i]).abs() > row.std[i];
                     let _ = write!(
                         s,
@@ -629,7 +846,6 @@ fn table_markdown(
                         row.mean[i],
                         row.std[i]
                     );
-                    let (sm, ss) = mean_std(&sum);
                     let _ = write!(sum_row, " {sm:.3} ± {ss:.3} |");
                     any = true;
                 }
@@ -668,6 +884,17 @@ mod tests {
         );
         assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.5), 2.0);
         assert_eq!(quantile(&[1.0, 3.0], 0.25), 1.5);
+    }
+
+    #[test]
+    fn ticks_are_integers_or_thousands() {
+        assert_eq!(tick_label(2000.0, false), "2000");
+        assert_eq!(tick_label(0.0, false), "0");
+        assert_eq!(tick_label(0.5, false), "0.5");
+        assert_eq!(tick_label(20000.0, true), "20k");
+        assert_eq!(tick_label(2000.0, true), "2k");
+        assert_eq!(tick_label(12500.0, true), "12.5k");
+        assert_eq!(tick_label(0.0, true), "0");
     }
 
     #[test]

@@ -1,6 +1,12 @@
-//! `burn-comm reproduce`: the paper's grid — experiments × methods × seeds — as independent run
-//! directories `OUT/runs/EXPERIMENT/METHOD/seed-S`, J single-threaded processes at a time;
-//! finished runs are skipped and interrupted ones resumed from their checkpoint.
+//! `burn-comm reproduce`: the paper's grid — experiments × methods × seeds, optionally × the
+//! values of a sweep — as independent run directories `OUT/runs/EXPERIMENT/METHOD/seed-S` (a
+//! sweep adds a level, `OUT/runs/EXPERIMENT/METHOD/LABEL/seed-S`), J single-threaded processes
+//! at a time.
+//!
+//! Before anything runs, every planned run is compared with what its directory holds: a
+//! finished run of the same configuration is skipped, an interrupted one resumed from its
+//! checkpoint; a run of another configuration (another budget, another sweep value, changed
+//! preset values) is refused, naming the keys that differ, unless `--force` retrains it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -9,32 +15,8 @@ use std::time::{Duration, Instant};
 use burn_comm::Method;
 
 use crate::error::TrainError;
-use crate::experiment::config::{PRESETS, RunConfig};
+use crate::experiment::config::{Budget, PRESETS, RunConfig};
 use crate::experiment::run::Summary;
-
-/// How long each run trains.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Budget {
-    /// The presets' iterations: the paper's curves.
-    Full,
-    /// A tenth of each preset's iterations, for a first look.
-    Quick,
-}
-
-impl std::str::FromStr for Budget {
-    type Err = TrainError;
-    fn from_str(s: &str) -> Result<Self, TrainError> {
-        match s {
-            "full" => Ok(Budget::Full),
-            "quick" => Ok(Budget::Quick),
-            other => Err(TrainError::Value {
-                field: "--budget".into(),
-                expected: "full or quick".into(),
-                value: other.into(),
-            }),
-        }
-    }
-}
 
 /// Where a run of the grid stands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,7 +29,7 @@ pub enum JobState {
     New,
 }
 
-/// One (experiment, method, seed) run of the grid.
+/// One (experiment, method, sweep label, seed) run of the grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Job {
     /// The preset.
@@ -56,22 +38,63 @@ pub struct Job {
     pub method: Method,
     /// The seed.
     pub seed: u64,
+    /// `--set` overrides of every run of the grid (not part of the label).
+    pub sets: Vec<String>,
+    /// The sweep combination's label and its `--set` overrides (None: the preset itself).
+    pub sweep: Option<Combination>,
     /// Its run directory.
     pub dir: PathBuf,
     /// Its training iterations.
     pub iterations: usize,
+    /// Retrain even when the directory holds a finished run or another configuration.
+    pub force: bool,
 }
 
 impl Job {
+    /// The configuration this job trains, resolved as `burn-comm train` resolves its arguments.
+    pub fn planned_config(&self) -> Result<RunConfig, TrainError> {
+        let (_, _, text) = PRESETS
+            .iter()
+            .find(|p| p.0 == self.experiment)
+            .ok_or_else(|| TrainError::UnknownExperiment(self.experiment.clone()))?;
+        let mut sets = self.sets.clone();
+        sets.extend(self.sweep.iter().flat_map(|c| c.sets.clone()));
+        sets.push(format!("method=\"{}\"", self.method));
+        sets.push(format!("seed={}", self.seed));
+        sets.push(format!("iterations={}", self.iterations));
+        let mut config = RunConfig::from_toml(text, &sets, &format!("preset {}", self.experiment))?;
+        config.label = self.sweep.as_ref().map(|c| c.label.clone());
+        config.validate()?;
+        Ok(config)
+    }
+
     /// Where the run stands on disk.
     pub fn state(&self) -> JobState {
-        if self.dir.join("summary.json").is_file() {
+        if self.force {
+            JobState::New
+        } else if self.dir.join("summary.json").is_file() {
             JobState::Finished
         } else if self.dir.join("checkpoints/latest").is_file() {
             JobState::Interrupted
         } else {
             JobState::New
         }
+    }
+
+    /// How the configuration in the run directory differs from the planned one (empty: the
+    /// same, or nothing there yet).
+    pub fn mismatch(&self) -> Result<Vec<String>, TrainError> {
+        let path = self.dir.join("config.toml");
+        if self.force || !path.is_file() || self.state() == JobState::New {
+            return Ok(Vec::new());
+        }
+        let there = RunConfig::load(&path, &[])?;
+        // How often checkpoints are written changes nothing that is learned.
+        Ok(there
+            .differences(&self.planned_config()?)
+            .into_iter()
+            .filter(|d| !d.starts_with("checkpoint_every:"))
+            .collect())
     }
 
     /// The `burn-comm` arguments that bring the run to its end (None when it is finished).
@@ -85,23 +108,114 @@ impl Job {
                 dir,
                 "--quiet".into(),
             ]),
-            JobState::New => Some(vec![
-                "train".into(),
-                "--experiment".into(),
-                self.experiment.clone(),
-                "--method".into(),
-                self.method.to_string(),
-                "--seed".into(),
-                self.seed.to_string(),
-                "--iterations".into(),
-                self.iterations.to_string(),
-                "--out".into(),
-                dir,
-                "--force".into(),
-                "--quiet".into(),
-            ]),
+            JobState::New => {
+                let mut args: Vec<String> = vec![
+                    "train".into(),
+                    "--experiment".into(),
+                    self.experiment.clone(),
+                    "--method".into(),
+                    self.method.to_string(),
+                    "--seed".into(),
+                    self.seed.to_string(),
+                    "--iterations".into(),
+                    self.iterations.to_string(),
+                ];
+                for set in self
+                    .sets
+                    .iter()
+                    .chain(self.sweep.iter().flat_map(|c| &c.sets))
+                {
+                    args.extend(["--set".into(), set.clone()]);
+                }
+                if let Some(c) = &self.sweep {
+                    args.extend(["--label".into(), c.label.clone()]);
+                }
+                args.extend(["--out".into(), dir, "--force".into(), "--quiet".into()]);
+                Some(args)
+            }
         }
     }
+
+    /// `experiment method [label] seed S`, for messages.
+    pub fn name(&self) -> String {
+        match &self.sweep {
+            Some(c) => format!(
+                "{} {} {} seed {}",
+                self.experiment, self.method, c.label, self.seed
+            ),
+            None => format!("{} {} seed {}", self.experiment, self.method, self.seed),
+        }
+    }
+}
+
+/// One combination of a sweep's values: its label (`unit.noise_std=0.5` or, for several keys,
+/// `unit.noise_std=0.5,dial.learning_rate=0.001`) and the `--set` overrides it applies.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Combination {
+    /// The label, also the directory level under `runs/EXPERIMENT/METHOD/`.
+    pub label: String,
+    /// `KEY=VALUE` overrides.
+    pub sets: Vec<String>,
+}
+
+/// The cartesian product of `--sweep KEY=V1,V2,...` arguments, in the order given (the last
+/// key varies fastest). Values may be TOML arrays (`anet_hidden=[64,64],[128]`).
+pub fn parse_sweeps(sweeps: &[String]) -> Result<Vec<Combination>, TrainError> {
+    if sweeps.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut combos = vec![Combination {
+        label: String::new(),
+        sets: Vec::new(),
+    }];
+    for sweep in sweeps {
+        let bad = |why: &str| TrainError::BadSet(sweep.clone(), format!("--sweep {why}"));
+        let (key, values) = sweep
+            .split_once('=')
+            .ok_or_else(|| bad("expects KEY=V1,V2,..."))?;
+        let key = key.trim();
+        let values = split_values(values);
+        if key.is_empty() || values.iter().any(|v| v.is_empty()) {
+            return Err(bad("expects KEY=V1,V2,... with no empty key or value"));
+        }
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                values.iter().map(move |v| {
+                    let set = format!("{key}={v}");
+                    let label = if c.label.is_empty() {
+                        set.clone()
+                    } else {
+                        format!("{},{set}", c.label)
+                    };
+                    let mut sets = c.sets.clone();
+                    sets.push(set);
+                    Combination { label, sets }
+                })
+            })
+            .collect();
+    }
+    Ok(combos)
+}
+
+/// Splits `v1,v2,...` at the commas outside brackets.
+fn split_values(values: &str) -> Vec<String> {
+    let (mut out, mut cur, mut depth) = (Vec::new(), String::new(), 0i32);
+    for ch in values.chars() {
+        match ch {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            ',' if depth == 0 => {
+                out.push(cur.trim().to_string());
+                cur.clear();
+                continue;
+            }
+            _ => {}
+        }
+        cur.push(ch);
+    }
+    out.push(cur.trim().to_string());
+    out
 }
 
 /// `all` or a comma-separated list of presets.
@@ -131,45 +245,91 @@ pub fn parse_methods(list: &str) -> Result<Vec<Method>, TrainError> {
         .collect()
 }
 
-/// The grid: every experiment × method × seed 0..seeds, under `out/runs`.
-pub fn plan(
-    experiments: &[String],
-    methods: &[Method],
-    seeds: usize,
-    budget: Budget,
-    out: &Path,
-) -> Result<Vec<Job>, TrainError> {
-    if seeds == 0 {
+/// What `reproduce` runs.
+#[derive(Clone, Debug)]
+pub struct Grid<'a> {
+    /// The presets.
+    pub experiments: &'a [String],
+    /// The methods.
+    pub methods: &'a [Method],
+    /// Seeds 0..seeds.
+    pub seeds: usize,
+    /// The budget.
+    pub budget: Budget,
+    /// `--set` overrides of every run.
+    pub sets: &'a [String],
+    /// The sweep's combinations (empty: no sweep).
+    pub sweep: &'a [Combination],
+    /// Retrain whatever the directories hold.
+    pub force: bool,
+}
+
+/// Every run of `grid` under `out/runs`, each configuration resolved and validated (a bad
+/// sweep key or value is an error before anything runs).
+pub fn plan(grid: &Grid<'_>, out: &Path) -> Result<Vec<Job>, TrainError> {
+    if grid.seeds == 0 {
         return Err(TrainError::Value {
             field: "--seeds".into(),
             expected: "at least 1".into(),
             value: "0".into(),
         });
     }
+    let combos: Vec<Option<&Combination>> = if grid.sweep.is_empty() {
+        vec![None]
+    } else {
+        grid.sweep.iter().map(Some).collect()
+    };
     let mut jobs = Vec::new();
-    for exp in experiments {
+    for exp in grid.experiments {
         let preset = RunConfig::preset(exp)?;
-        let iterations = match budget {
-            Budget::Full => preset.iterations,
-            Budget::Quick => (preset.iterations / 10).max(preset.eval_every),
-        };
-        for &method in methods {
-            for seed in 0..seeds as u64 {
-                jobs.push(Job {
-                    experiment: exp.clone(),
-                    method,
-                    seed,
-                    dir: out
-                        .join("runs")
-                        .join(exp)
-                        .join(method.to_string())
-                        .join(format!("seed-{seed}")),
-                    iterations,
-                });
+        let iterations = grid.budget.iterations(&preset);
+        for &method in grid.methods {
+            for combo in &combos {
+                let mut dir = out.join("runs").join(exp).join(method.to_string());
+                if let Some(c) = combo {
+                    dir = dir.join(&c.label);
+                }
+                for seed in 0..grid.seeds as u64 {
+                    let job = Job {
+                        experiment: exp.clone(),
+                        method,
+                        seed,
+                        sets: grid.sets.to_vec(),
+                        sweep: combo.cloned(),
+                        dir: dir.join(format!("seed-{seed}")),
+                        iterations,
+                        force: grid.force,
+                    };
+                    job.planned_config()?;
+                    jobs.push(job);
+                }
             }
         }
     }
     Ok(jobs)
+}
+
+/// Refuses a plan whose directories hold runs of another configuration, naming each and the
+/// keys that differ (the first few).
+pub fn check_plan(jobs: &[Job]) -> Result<(), TrainError> {
+    let mut conflicts = Vec::new();
+    for job in jobs {
+        let diff = job.mismatch()?;
+        if !diff.is_empty() {
+            conflicts.push(format!("{}: {}", job.dir.display(), diff.join("; ")));
+        }
+    }
+    if conflicts.is_empty() {
+        return Ok(());
+    }
+    let n = conflicts.len();
+    conflicts.truncate(3);
+    Err(TrainError::Unsupported(format!(
+        "{n} run directories hold another configuration than this plan (there vs planned): {}{}; \
+         pass --force to retrain them, or --out a new folder",
+        conflicts.join(" | "),
+        if n > 3 { " | …" } else { "" }
+    )))
 }
 
 /// One shell command per unfinished job (`exe` = the burn-comm binary).
@@ -203,18 +363,58 @@ pub enum Outcome {
     /// Already finished before this call.
     Skipped,
     /// Trained to the end now.
-    Done(Summary),
+    Done(Box<Summary>),
     /// The process failed; its stderr.
     Failed(String),
 }
 
+/// A new evaluation row of a running job (read from its `metrics.csv` as it grows).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// Training iterations done.
+    pub iteration: usize,
+    /// The evaluation's team return.
+    pub team_return: f64,
+    /// Training iterations per second since the previous row.
+    pub iterations_per_s: f64,
+}
+
+/// The rows of `dir/metrics.csv` after the first `seen`, as progress (with the row before
+/// them for the rate).
+fn new_rows(dir: &Path, seen: usize) -> Vec<Progress> {
+    let Ok(m) = crate::experiment::metrics::Metrics::read(&dir.join("metrics.csv")) else {
+        return Vec::new();
+    };
+    let (Ok(its), Ok(ret), Ok(wall)) = (
+        m.iterations(),
+        m.values("eval_return_mean"),
+        m.values("wall_time_s"),
+    ) else {
+        return Vec::new();
+    };
+    (seen..its.len())
+        .map(|i| {
+            let rate = match i.checked_sub(1) {
+                Some(p) if wall[i] > wall[p] => (its[i] - its[p]) as f64 / (wall[i] - wall[p]),
+                _ => f64::NAN,
+            };
+            Progress {
+                iteration: its[i],
+                team_return: ret[i],
+                iterations_per_s: rate,
+            }
+        })
+        .collect()
+}
+
 /// Runs the unfinished jobs with `exe`, `parallel` at a time (each single-threaded), calling
-/// `report` as each ends.
+/// `report` as each ends and `progress` for each evaluation row a running job writes.
 pub fn run_jobs(
     jobs: &[Job],
     exe: &Path,
     parallel: usize,
     mut report: impl FnMut(&Job, &Outcome, Duration),
+    mut progress: impl FnMut(&Job, Progress),
 ) -> Vec<Outcome> {
     let mut outcomes: Vec<Option<Outcome>> = jobs.iter().map(|_| None).collect();
     let mut queue: Vec<usize> = Vec::new();
@@ -227,7 +427,8 @@ pub fn run_jobs(
         }
     }
     queue.reverse();
-    let mut running: Vec<(usize, Child, Instant)> = Vec::new();
+    let mut running: Vec<(usize, Child, Instant, usize)> = Vec::new();
+    let mut polled = Instant::now();
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < parallel.max(1) {
             let Some(i) = queue.pop() else { break };
@@ -242,7 +443,8 @@ pub fn run_jobs(
                 .stderr(Stdio::piped())
                 .spawn()
             {
-                Ok(child) => running.push((i, child, Instant::now())),
+                // Resumed runs keep their rows up to the checkpoint: report only new ones.
+                Ok(child) => running.push((i, child, Instant::now(), usize::MAX)),
                 Err(e) => {
                     let o = Outcome::Failed(format!("cannot start {}: {e}", exe.display()));
                     report(&jobs[i], &o, Duration::ZERO);
@@ -251,16 +453,36 @@ pub fn run_jobs(
             }
         }
         std::thread::sleep(Duration::from_millis(100));
+        if polled.elapsed() >= Duration::from_secs(1) {
+            polled = Instant::now();
+            for (i, _, _, seen) in running.iter_mut() {
+                if *seen == usize::MAX {
+                    // The first look: what the run had before this call is not news.
+                    *seen = new_rows(&jobs[*i].dir, 0).len();
+                    continue;
+                }
+                let rows = new_rows(&jobs[*i].dir, *seen);
+                *seen += rows.len();
+                for p in rows {
+                    progress(&jobs[*i], p);
+                }
+            }
+        }
         let mut k = 0;
         while k < running.len() {
             let finished = running[k].1.try_wait().ok().flatten();
             match finished {
                 Some(status) => {
-                    let (i, child, started) = running.swap_remove(k);
+                    let (i, child, started, seen) = running.swap_remove(k);
+                    if seen != usize::MAX {
+                        for p in new_rows(&jobs[i].dir, seen) {
+                            progress(&jobs[i], p);
+                        }
+                    }
                     let out = child.wait_with_output().ok();
                     let o = if status.success() {
                         match read_summary(&jobs[i].dir) {
-                            Some(s) => Outcome::Done(s),
+                            Some(s) => Outcome::Done(Box::new(s)),
                             None => Outcome::Failed("finished without summary.json".into()),
                         }
                     } else {
@@ -291,17 +513,28 @@ fn read_summary(dir: &Path) -> Option<Summary> {
 mod tests {
     use super::*;
 
+    fn grid<'a>(
+        experiments: &'a [String],
+        methods: &'a [Method],
+        sweep: &'a [Combination],
+    ) -> Grid<'a> {
+        Grid {
+            experiments,
+            methods,
+            seeds: 3,
+            budget: Budget::Quick,
+            sets: &[],
+            sweep,
+            force: false,
+        }
+    }
+
     #[test]
     fn the_grid_names_every_cell_and_the_quick_budget_is_a_tenth() {
         let out = Path::new("/tmp/x");
-        let jobs = plan(
-            &parse_experiments("simple-matrix,speaker-listener-coma").unwrap(),
-            &parse_methods("ste,st-dru").unwrap(),
-            3,
-            Budget::Quick,
-            out,
-        )
-        .unwrap();
+        let exps = parse_experiments("simple-matrix,speaker-listener-coma").unwrap();
+        let methods = parse_methods("ste,st-dru").unwrap();
+        let jobs = plan(&grid(&exps, &methods, &[]), out).unwrap();
         assert_eq!(jobs.len(), 2 * 2 * 3);
         assert_eq!(jobs[0].dir, out.join("runs/simple-matrix/ste/seed-0"));
         assert_eq!(jobs[0].iterations, 500);
@@ -319,5 +552,54 @@ mod tests {
                 .contains("xx")
         );
         assert_eq!(shell_quote("a b"), "'a b'");
+    }
+
+    #[test]
+    fn a_sweep_is_the_cartesian_product_with_one_label_per_combination() {
+        let sweep = parse_sweeps(&[
+            "unit.noise_std=0.5,2".to_string(),
+            "dial.anet_hidden=[64,64],[32]".to_string(),
+        ])
+        .unwrap();
+        let labels: Vec<&str> = sweep.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            [
+                "unit.noise_std=0.5,dial.anet_hidden=[64,64]",
+                "unit.noise_std=0.5,dial.anet_hidden=[32]",
+                "unit.noise_std=2,dial.anet_hidden=[64,64]",
+                "unit.noise_std=2,dial.anet_hidden=[32]",
+            ]
+        );
+        assert_eq!(
+            sweep[1].sets,
+            ["unit.noise_std=0.5", "dial.anet_hidden=[32]"]
+        );
+        let exps = parse_experiments("simple-matrix").unwrap();
+        let methods = parse_methods("ste").unwrap();
+        let jobs = plan(&grid(&exps, &methods, &sweep), Path::new("/o")).unwrap();
+        assert_eq!(jobs.len(), 4 * 3);
+        assert_eq!(
+            jobs[3].dir,
+            Path::new("/o/runs/simple-matrix/ste/unit.noise_std=0.5,dial.anet_hidden=[32]/seed-0")
+        );
+        let config = jobs[3].planned_config().unwrap();
+        assert_eq!(config.unit.noise_std, 0.5);
+        assert_eq!(config.dial.unwrap().anet_hidden, [32]);
+        assert_eq!(config.label.as_deref(), Some(sweep[1].label.as_str()));
+        // A bad key or value is refused before anything runs.
+        for bad in ["unit.nois_std=1", "unit.noise_std=-1"] {
+            let sweep = parse_sweeps(&[bad.to_string()]).unwrap();
+            assert!(
+                plan(&grid(&exps, &methods, &sweep), Path::new("/o")).is_err(),
+                "{bad}"
+            );
+        }
+        assert!(
+            parse_sweeps(&[]).unwrap().is_empty(),
+            "no sweep: the presets alone"
+        );
+        assert!(parse_sweeps(&["unit.noise_std".to_string()]).is_err());
+        assert!(parse_sweeps(&["unit.noise_std=1,".to_string()]).is_err());
     }
 }
