@@ -104,7 +104,7 @@ fn flat_grads(cnet: &CNet, grads: &GradientsParams) -> Vec<f32> {
 #[test]
 fn the_receivers_loss_reaches_the_senders_c_net_as_the_composite_unit_says() {
     let _turn = rng_lock();
-    let device = Device::flex().autodiff();
+    let device = burn_comm::device::default_cpu_device().autodiff();
     device.seed(7);
     let nets = networks(&device);
     let game = MatrixConfig::simple().build().unwrap();
@@ -144,7 +144,7 @@ fn hand_wired_dial_learns_the_simple_matrix_game() {
     // an agent's own number says nothing about whether the others got the same). Measured:
     // 2.85 over rounds 1 400–1 499.
     let _turn = rng_lock();
-    let device = Device::flex().autodiff();
+    let device = burn_comm::device::default_cpu_device().autodiff();
     device.seed(3);
     let mut nets = networks(&device);
     let mut optim = AdamConfig::new().init();
@@ -190,7 +190,7 @@ fn a_trainer_run_from_a_users_own_config_is_logged_checkpointed_and_re_evaluated
     ];
     let config = RunConfig::from_toml(&text, &sets, "my-matrix.toml").unwrap();
     let dir = std::env::temp_dir().join(format!("burn-comm-e2e-{}", std::process::id()));
-    let device = Device::flex().autodiff();
+    let device = burn_comm::device::default_cpu_device().autodiff();
     let mut run = Run::create(config, &dir, true, &device).unwrap();
     let summary = run.train(None, |_| {}).unwrap().unwrap();
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();

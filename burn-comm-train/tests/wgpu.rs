@@ -17,6 +17,7 @@ use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
 use burn_comm_train::experiment::run::build_trainer;
+use burn_comm_train::trainer::Trainer;
 
 fn wgpu() -> Device {
     BackendKind::Wgpu.device().unwrap().autodiff()
