@@ -361,6 +361,14 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
     Ok(ReportFiles { written, skipped })
 }
 
+/// The first 12 digits of a commit id, keeping a `-dirty` mark.
+fn short_commit(commit: &str) -> String {
+    let id = commit.trim_end_matches("-dirty");
+    let mut short: String = id.chars().take(12).collect();
+    short.push_str(&commit[id.len()..]);
+    short
+}
+
 /// `dir` relative to `root` where it is below it.
 fn relative(dir: &Path, root: &Path) -> String {
     dir.strip_prefix(root).unwrap_or(dir).display().to_string()
@@ -785,10 +793,7 @@ fn table_markdown(
             distinct(runs, |s| s.budget.clone()),
             iterations.join(", "),
             distinct(runs, |s| s.burn_comm_version.clone()),
-            distinct(runs, |s| s
-                .git_commit
-                .as_ref()
-                .map(|c| c.chars().take(12).collect())),
+            distinct(runs, |s| s.git_commit.as_deref().map(short_commit)),
         );
     }
     if !skipped.is_empty() {
@@ -884,6 +889,13 @@ mod tests {
         );
         assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.5), 2.0);
         assert_eq!(quantile(&[1.0, 3.0], 0.25), 1.5);
+    }
+
+    #[test]
+    fn a_short_commit_keeps_the_dirty_mark() {
+        let id = "0123456789abcdef0123456789abcdef01234567";
+        assert_eq!(short_commit(id), "0123456789ab");
+        assert_eq!(short_commit(&format!("{id}-dirty")), "0123456789ab-dirty");
     }
 
     #[test]
