@@ -18,53 +18,31 @@ use burn_comm_train::tools::response::{
     GRID, ResponseOptions, mean_table, write_response_histograms,
 };
 
+/// Response histograms of the five discretization units (the paper's Figures *_response).
+#[derive(clap::Parser, Debug)]
+#[command(name = "response_histograms")]
 struct Args {
-    draws: usize,
+    /// Outputs drawn per input value and unit (at least 1).
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u32).range(1..))]
+    draws: u32,
+    /// σ_G, the DRU noise's standard deviation.
+    #[arg(long, default_value_t = 2.0)]
     noise_std: f64,
+    /// τ, the Gumbel-Softmax temperature.
+    #[arg(long, default_value_t = 1.0)]
     temperature: f64,
+    /// The seed of the device RNG.
+    #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Where to write the figures.
+    #[arg(long, default_value = "results/response")]
     out: PathBuf,
-}
-
-fn parse_args() -> Result<Args, String> {
-    let mut args = Args {
-        draws: 10_000,
-        noise_std: 2.0,
-        temperature: 1.0,
-        seed: 0,
-        out: PathBuf::from("results/response"),
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(flag) = it.next() {
-        let mut value = || it.next().ok_or(format!("{flag} needs a value"));
-        let bad = |v: &str| format!("invalid value `{v}` for {flag}");
-        match flag.as_str() {
-            "--draws" => args.draws = value()?.parse().map_err(|_| bad("--draws"))?,
-            "--noise-std" => args.noise_std = value()?.parse().map_err(|_| bad("--noise-std"))?,
-            "--temperature" => {
-                args.temperature = value()?.parse().map_err(|_| bad("--temperature"))?
-            }
-            "--seed" => args.seed = value()?.parse().map_err(|_| bad("--seed"))?,
-            "--out" => args.out = PathBuf::from(value()?),
-            "-h" | "--help" => {
-                println!(
-                    "response_histograms [--draws N] [--noise-std σ_G] [--temperature τ] [--seed S] [--out DIR]"
-                );
-                std::process::exit(0);
-            }
-            other => return Err(format!("unknown argument `{other}` (try --help)")),
-        }
-    }
-    if args.draws == 0 {
-        return Err("--draws must be at least 1, got 0".into());
-    }
-    Ok(args)
 }
 
 fn run(args: &Args) -> Result<(), String> {
     burn_comm_train::tools::register_font().map_err(|e| e.to_string())?;
     let opts = ResponseOptions {
-        draws: args.draws,
+        draws: args.draws as usize,
         noise_std: args.noise_std,
         temperature: args.temperature,
         seed: args.seed,
@@ -97,7 +75,8 @@ fn run(args: &Args) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match parse_args().and_then(|args| run(&args)) {
+    let args = <Args as clap::Parser>::parse();
+    match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(msg) => {
             eprintln!("error: {msg}");

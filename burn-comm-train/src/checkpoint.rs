@@ -52,6 +52,7 @@ pub(crate) fn write_checkpoint(
     }
     fs::rename(&tmp, &dest).map_err(|e| io_err(&dest, e))?;
     write_atomic(&root.join("latest"), name.as_bytes())?;
+    tracing::debug!(iteration = state.iteration, dir = %dest.display(), "checkpoint written");
     // Older checkpoints are no longer needed once `latest` names the new one.
     for entry in fs::read_dir(root).map_err(|e| io_err(root, e))?.flatten() {
         let n = entry.file_name().to_string_lossy().to_string();
@@ -72,7 +73,8 @@ pub(crate) fn latest_checkpoint(run: &Path) -> Result<(PathBuf, CheckpointState)
         )
     })?;
     let dir = run.join("checkpoints").join(name.trim());
-    let state = load_json(&dir, "state.json")?;
+    let state: CheckpointState = load_json(&dir, "state.json")?;
+    tracing::debug!(iteration = state.iteration, dir = %dir.display(), "checkpoint found");
     Ok((dir, state))
 }
 

@@ -1,5 +1,8 @@
-//! Errors of the trainers and the CLI. Every message names the bad value; all of them are the
-//! user's to fix, and the CLI exits with code 2 on each.
+//! Errors of the trainers and the CLI. Every message names the bad value. Bad input — a value
+//! out of range, an unknown name, a malformed or unreadable file, a missing checkpoint — is
+//! found before anything is written, and the CLI exits with code 2; a failure while running — a
+//! file that cannot be written, a run of a grid that failed — exits with code 1
+//! ([`TrainError::exit_code`]).
 
 use burn_comm::ConfigError;
 use burn_comm_envs::EnvError;
@@ -33,9 +36,16 @@ pub enum TrainError {
     /// A TOML or JSON file that does not parse or does not fit the schema.
     #[error("{0}: {1}")]
     Malformed(String, String),
-    /// A file that cannot be read or written.
+    /// A file that cannot be written (or a directory that cannot be made): a failure while
+    /// running.
     #[error("{0}: {1}")]
     Io(String, String),
+    /// An input file or directory that cannot be read.
+    #[error("{0}: cannot read: {1}")]
+    Read(String, String),
+    /// A run (of a grid) that failed.
+    #[error("{0}")]
+    RunFailed(String),
     /// A run directory without a usable checkpoint.
     #[error("{0}: {1}")]
     Checkpoint(String, String),
@@ -49,7 +59,23 @@ pub enum TrainError {
     Unsupported(String),
 }
 
-/// `Io` from a path and an I/O error.
+impl TrainError {
+    /// The CLI's exit code: 1 for a failure while running (`Io`, `RunFailed`), 2 for bad input
+    /// (everything else).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            TrainError::Io(..) | TrainError::RunFailed(..) => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// `Io` (a write that failed) from a path and an I/O error.
 pub(crate) fn io_err(path: &std::path::Path, e: impl std::fmt::Display) -> TrainError {
     TrainError::Io(path.display().to_string(), e.to_string())
+}
+
+/// `Read` (an input that cannot be read) from a path and an I/O error.
+pub(crate) fn read_err(path: &std::path::Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Read(path.display().to_string(), e.to_string())
 }

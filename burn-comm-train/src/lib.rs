@@ -18,7 +18,8 @@
 //! - [`experiment`]: the run configuration (TOML presets, `--set`), the batched environment, the
 //!   run directory (metrics, checkpoints, resume, summary, protocol);
 //! - [`tools`]: the paper's grid of runs and its report, the units' response histograms, the
-//!   training-step benchmark.
+//!   training-step benchmark;
+//! - `rl` (feature `burn-rl`): the environments as burn-rl environments.
 //!
 //! The dependencies point one way: `tools` → `experiment::run` → the algorithms → the shared
 //! pieces → `experiment::{config, env}`; `trainer` names neither algorithm.
@@ -30,6 +31,8 @@ pub mod dial;
 pub mod error;
 pub mod experiment;
 pub mod host;
+#[cfg(feature = "burn-rl")]
+pub mod rl;
 pub mod roles;
 pub mod seeding;
 pub mod stats;

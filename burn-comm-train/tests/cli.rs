@@ -1,5 +1,7 @@
-//! The `burn-comm` binary: every experiment × method trains through it, and every kind of bad
-//! input gets one line naming the problem, exit code 2, and leaves existing files untouched.
+//! The `burn-comm` binary: every experiment × method trains through it; every kind of bad
+//! input gets one line naming the problem (clap's own errors: its usage lines), exit code 2, and
+//! leaves existing files untouched; a failure while running exits 1; misspelt keys get
+//! suggestions; completions; logs with `RUST_LOG`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -133,7 +135,7 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
         ),
         (
             vec!["train", "--method", "xyz", "--out", fresh_s],
-            "unknown discretization method `xyz`",
+            "invalid value 'xyz' for '--method <METHOD>'",
         ),
         (
             vec!["train", "--set", "seed", "--out", fresh_s],
@@ -142,6 +144,20 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
         (
             vec!["train", "--set", "dial.lr=1", "--out", fresh_s],
             "unknown key `dial.lr`",
+        ),
+        (
+            vec!["train", "--set", "dial.learnin_rate=1", "--out", fresh_s],
+            "unknown key `dial.learnin_rate` (did you mean `dial.learning_rate`?)",
+        ),
+        (
+            vec![
+                "train",
+                "--config",
+                "/nonexistent/my.toml",
+                "--out",
+                fresh_s,
+            ],
+            "/nonexistent/my.toml: cannot read",
         ),
         (
             vec!["train", "--set", "env.n_agents=1", "--out", fresh_s],
@@ -173,7 +189,14 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
         ),
         (vec!["train", "--resume", fresh_s], "not a run directory"),
         (vec!["eval", fresh_s], "not a run directory"),
-        (vec!["train", "--device", "tpu", "--out", fresh_s], "tpu"),
+        (
+            vec!["train", "--device", "tpu", "--out", fresh_s],
+            "invalid value 'tpu' for '--device <DEVICE>'",
+        ),
+        (
+            vec!["reproduce", "--budget", "huge", "--out", fresh_s],
+            "invalid value 'huge' for '--budget <BUDGET>'",
+        ),
     ];
     for (args, expected) in &cases {
         let o = burn_comm(args);
@@ -183,11 +206,16 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
             err.contains(expected),
             "{args:?}: {err:?} lacks {expected:?}"
         );
-        assert_eq!(
-            err.trim().lines().count(),
-            1,
-            "{args:?}: one line, got {err:?}"
-        );
+        if err.contains("invalid value") {
+            // clap's: the message, the possible values, its usage line and a pointer to --help.
+            assert!(err.contains("possible values:"), "{args:?}: {err}");
+        } else {
+            assert_eq!(
+                err.trim().lines().count(),
+                1,
+                "{args:?}: one line, got {err:?}"
+            );
+        }
         assert_eq!(snapshot(&tmp), before, "{args:?} changed files");
         assert!(!fresh.exists(), "{args:?} created --out");
     }
@@ -213,5 +241,67 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("no checkpoint"), "{err}");
     assert_eq!(snapshot(&tmp), before);
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+#[test]
+fn a_failure_while_running_exits_1_and_the_help_documents_the_codes() {
+    let tmp = tempdir("cli-runtime");
+    let file = tmp.join("a-file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let out = file.join("run");
+    let mut args = vec!["train", "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend(FAST);
+    let o = burn_comm(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "an unwritable --out: {err}");
+    assert!(err.contains("a-file/run"), "{err}");
+    let help = String::from_utf8_lossy(&burn_comm(&["--help"]).stdout).to_string();
+    assert!(
+        help.contains("Exit codes:") && help.contains("1  a failure while running"),
+        "{help}"
+    );
+    let train = String::from_utf8_lossy(&burn_comm(&["train", "--help"]).stdout).to_string();
+    assert!(
+        train.contains("[possible values: ste, dru, gs, st-dru, st-gs]"),
+        "{train}"
+    );
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+#[test]
+fn completions_print_for_bash() {
+    let o = burn_comm(&["completions", "bash"]);
+    assert!(o.status.success());
+    let script = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        script.contains("_burn__comm()") && script.contains("complete -F"),
+        "{script}"
+    );
+    assert!(script.contains("st-dru"), "the methods complete");
+}
+
+#[test]
+fn logs_appear_with_rust_log_and_not_without() {
+    let tmp = tempdir("cli-logs");
+    let run = |dir: &str, log: Option<&str>| {
+        let out = tmp.join(dir);
+        let mut args = vec!["train", "--out", out.to_str().unwrap(), "--quiet"];
+        args.extend(FAST);
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_burn-comm"));
+        cmd.args(&args).env_remove("RUST_LOG");
+        if let Some(l) = log {
+            cmd.env("RUST_LOG", l);
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let logged = run("with", Some("burn_comm_train=debug"));
+    for line in ["configuration resolved", "checkpoint written", "evaluation"] {
+        assert!(logged.contains(line), "{line} missing from {logged}");
+    }
+    let quiet = run("without", None);
+    assert!(quiet.trim().is_empty(), "quiet by default: {quiet}");
     std::fs::remove_dir_all(tmp).unwrap();
 }

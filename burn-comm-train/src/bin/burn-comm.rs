@@ -21,7 +21,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[command(
     name = "burn-comm",
     version,
-    after_help = "Examples:\n  burn-comm list\n  burn-comm train --experiment simple-matrix --method st-dru --seed 0\n  burn-comm train --experiment error-correction --method ste --set dial.learning_rate=0.0005\n  burn-comm train --resume runs/simple-matrix-st-dru-s0\n  burn-comm eval runs/simple-matrix-st-dru-s0 --episodes 1000"
+    after_help = "Examples:\n  burn-comm list\n  burn-comm train --experiment simple-matrix --method st-dru --seed 0\n  burn-comm train --experiment error-correction --method ste --set dial.learning_rate=0.0005\n  burn-comm train --resume runs/simple-matrix-st-dru-s0\n  burn-comm eval runs/simple-matrix-st-dru-s0 --episodes 1000\n\nExit codes:\n  0  success\n  1  a failure while running (a file that cannot be written, a run of a grid that failed)\n  2  bad input: a value out of range, an unknown name or key, a malformed or unreadable file, a missing checkpoint, a non-empty --out; nothing was written\n\nLogs: RUST_LOG=burn_comm_train=debug shows the resolved configuration, checkpoint writes and evaluations on stderr."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -39,8 +39,8 @@ enum Command {
         /// Evaluation episodes (default: the run's eval_episodes).
         #[arg(long)]
         episodes: Option<usize>,
-        /// Backend: cpu (the default CPU one), flex, ndarray or wgpu (compiled-in ones only).
-        #[arg(long, default_value = "cpu")]
+        /// Backend: cpu (the default CPU one) or a compiled-in backend.
+        #[arg(long, default_value = "cpu", value_parser = device_parser())]
         device: String,
     },
     /// List the experiments (presets) and the discretization methods.
@@ -66,7 +66,7 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         jobs: usize,
         /// full: the presets' iterations (the paper's curves); quick: a tenth of them.
-        #[arg(long, default_value = "full")]
+        #[arg(long, default_value = "full", value_parser = ["full", "quick"])]
         budget: String,
         /// The results directory.
         #[arg(long, default_value = "results")]
@@ -115,6 +115,11 @@ enum Command {
         #[arg(long, default_value = "eval_return_mean")]
         metric: String,
     },
+    /// Print a shell completion script, e.g. `burn-comm completions bash > ~/.local/share/bash-completion/completions/burn-comm`.
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
     /// Rewrite the metrics.csv files below DIR written by older versions in today's columns
     /// (adding the empty columns they lack); files of unknown columns are named and left as
     /// they are.
@@ -135,7 +140,7 @@ enum Command {
         #[arg(long, default_value = "32,256", value_delimiter = ',')]
         episodes: Vec<usize>,
         /// Backends, comma-separated (compiled-in ones only).
-        #[arg(long, default_value = "flex,ndarray", value_delimiter = ',')]
+        #[arg(long, default_value = "flex,ndarray", value_delimiter = ',', value_parser = device_parser())]
         devices: Vec<String>,
         /// Timed iterations per cell.
         #[arg(long, default_value_t = 200)]
@@ -161,9 +166,9 @@ struct TrainArgs {
     /// Your own configuration file instead of a preset (same keys as the presets).
     #[arg(long, conflicts_with = "resume")]
     config: Option<PathBuf>,
-    /// The discretization method: dru, ste, gs, st-dru, st-gs (default: the preset's).
-    #[arg(long, conflicts_with = "resume")]
-    method: Option<String>,
+    /// The discretization method (default: the preset's).
+    #[arg(long, conflicts_with = "resume", value_parser = method_parser())]
+    method: Option<Method>,
     /// The run's seed (default: the preset's).
     #[arg(long, conflicts_with = "resume")]
     seed: Option<u64>,
@@ -186,8 +191,8 @@ struct TrainArgs {
     /// Start over in a non-empty --out directory (deletes what is there).
     #[arg(long)]
     force: bool,
-    /// Backend: cpu (the default CPU one), flex, ndarray or wgpu (compiled-in ones only).
-    #[arg(long, default_value = "cpu")]
+    /// Backend: cpu (the default CPU one) or a compiled-in backend.
+    #[arg(long, default_value = "cpu", value_parser = device_parser())]
     device: String,
     /// No progress bar and no summary line.
     #[arg(long, short)]
@@ -195,6 +200,30 @@ struct TrainArgs {
     /// Stop after this many iterations without a final checkpoint, as a crash would (testing).
     #[arg(long, hide = true)]
     stop_after: Option<usize>,
+}
+
+/// `--method`: the five units by name, listed in `--help` and completions.
+fn method_parser() -> impl clap::builder::TypedValueParser<Value = Method> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(Method::ALL.map(Method::name))
+        .map(|s| s.parse::<Method>().expect("a listed method"))
+}
+
+/// `--device`: `cpu` and the backends compiled into this binary.
+fn device_parser() -> clap::builder::PossibleValuesParser {
+    let names = BackendKind::compiled().into_iter().map(|b| b.name());
+    clap::builder::PossibleValuesParser::new(std::iter::once("cpu").chain(names))
+}
+
+/// Logs for `RUST_LOG` (e.g. `RUST_LOG=burn_comm_train=debug`: configuration, checkpoints,
+/// evaluations), on stderr; only warnings without it.
+fn init_logs() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
 }
 
 fn device(name: &str) -> Result<Device, TrainError> {
@@ -212,8 +241,7 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         Run::resume(dir, &dev)?
     } else {
         let mut sets = args.sets.clone();
-        if let Some(m) = &args.method {
-            let m: Method = m.parse()?;
+        if let Some(m) = args.method {
             sets.push(format!("method=\"{m}\""));
         }
         if let Some(s) = args.seed {
@@ -574,7 +602,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         .filter(|o| matches!(o, Outcome::Failed(_)))
         .count();
     if failed > 0 {
-        return Err(TrainError::Unsupported(format!(
+        return Err(TrainError::RunFailed(format!(
             "{failed} of {} runs failed (see above); rerun the same command to retry them",
             grid.len()
         )));
@@ -604,7 +632,7 @@ fn migrate(dir: &Path) -> Result<(), TrainError> {
     let (mut changed, mut same) = (0, 0);
     while let Some(d) = stack.pop() {
         let entries = std::fs::read_dir(&d)
-            .map_err(|e| TrainError::Io(d.display().to_string(), e.to_string()))?;
+            .map_err(|e| TrainError::Read(d.display().to_string(), e.to_string()))?;
         for entry in entries.flatten() {
             if entry.path().is_dir() && entry.file_name() != "checkpoints" {
                 stack.push(entry.path());
@@ -626,6 +654,7 @@ fn migrate(dir: &Path) -> Result<(), TrainError> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    init_logs();
     let result = match cli.command {
         Command::Train(args) => train(args),
         Command::Eval {
@@ -670,6 +699,11 @@ fn main() -> ExitCode {
                 .map(|()| println!("wrote {}", out.display()))
         }
         Command::Migrate { dir } => migrate(&dir),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut cmd, "burn-comm", &mut std::io::stdout());
+            Ok(())
+        }
         Command::Bench {
             experiments,
             episodes,
@@ -692,7 +726,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::from(2)
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -320,13 +320,22 @@ impl RunConfig {
                     TrainError::Malformed(source.to_string(), e.message().to_string())
                 })?;
         config.validate()?;
+        tracing::debug!(
+            source,
+            ?sets,
+            experiment = %config.experiment,
+            method = %config.method,
+            seed = config.seed,
+            iterations = config.iterations,
+            hash = %config.hash(),
+            "configuration resolved"
+        );
         Ok(config)
     }
 
     /// Reads and validates a TOML file.
     pub fn load(path: &Path, sets: &[String]) -> Result<Self, TrainError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| TrainError::Io(path.display().to_string(), e.to_string()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| crate::error::read_err(path, e))?;
         Self::from_toml(&text, sets, &path.display().to_string())
     }
 
@@ -601,7 +610,21 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
         .unwrap_or_else(|| toml::Value::String(value.to_string()));
     let mut parts: Vec<&str> = key.split('.').collect();
     let last = parts.pop().filter(|l| !l.is_empty());
-    let unknown = || TrainError::BadSet(set.to_string(), format!("unknown key `{key}`"));
+    let suggestion = closest_keys(table, key);
+    let unknown = || {
+        let hint = match suggestion.as_slice() {
+            [] => String::new(),
+            [one] => format!(" (did you mean `{one}`?)"),
+            many => format!(
+                " (did you mean one of {}?)",
+                many.iter()
+                    .map(|k| format!("`{k}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        };
+        TrainError::BadSet(set.to_string(), format!("unknown key `{key}`{hint}"))
+    };
     let mut node = table;
     for part in parts {
         node = node
@@ -620,6 +643,49 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
     }
     *slot = parsed;
     Ok(())
+}
+
+/// Every settable (non-table) key of `table`, dotted.
+fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => leaf_keys(t, &key, out),
+            _ => out.push(key),
+        }
+    }
+}
+
+/// The valid keys closest to a misspelt `key`: those at the smallest edit distance, if it is
+/// at most a third of the key's length (at least 2), or that end with the same last part.
+fn closest_keys(table: &toml::Table, key: &str) -> Vec<String> {
+    let mut keys = Vec::new();
+    leaf_keys(table, "", &mut keys);
+    if keys.iter().any(|k| k == key) {
+        return Vec::new();
+    }
+    let limit = (key.chars().count() / 3).max(2);
+    let scored: Vec<(usize, &String)> = keys
+        .iter()
+        .map(|k| (strsim::levenshtein(k, key), k))
+        .filter(|(d, _)| *d <= limit)
+        .collect();
+    if let Some(best) = scored.iter().map(|(d, _)| *d).min() {
+        return scored
+            .iter()
+            .filter(|(d, _)| *d == best)
+            .map(|(_, k)| (*k).clone())
+            .collect();
+    }
+    // A key in the wrong table, e.g. `learning_rate` for `dial.learning_rate`.
+    let last = key.rsplit('.').next().unwrap_or(key);
+    keys.into_iter()
+        .filter(|k| k.rsplit('.').next() == Some(last))
+        .collect()
 }
 
 #[cfg(test)]
@@ -695,7 +761,18 @@ mod tests {
         };
         assert_eq!(
             err("dial.lerning_rate=1"),
-            "--set dial.lerning_rate=1: unknown key `dial.lerning_rate`"
+            "--set dial.lerning_rate=1: unknown key `dial.lerning_rate` (did you mean \
+             `dial.learning_rate`?)"
+        );
+        assert_eq!(
+            err("learning_rate=1"),
+            "--set learning_rate=1: unknown key `learning_rate` (did you mean \
+             `dial.learning_rate`?)"
+        );
+        assert_eq!(
+            err("zzz=1"),
+            "--set zzz=1: unknown key `zzz`",
+            "nothing close: no suggestion"
         );
         assert_eq!(err("seed"), "--set seed: expected KEY=VALUE");
         assert_eq!(

@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use crate::error::{TrainError, io_err};
+use crate::error::{TrainError, read_err};
 use crate::stats::{EvalResult, IterationStats};
 
 /// The version of the columns a run writes: 2 since COMA-DIAL added
@@ -55,7 +55,7 @@ impl Metrics {
 
     /// Reads and parses `path`.
     pub fn read(path: &Path) -> Result<Self, TrainError> {
-        let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| read_err(path, e))?;
         Self::parse(&text).map_err(|e| TrainError::Malformed(path.display().to_string(), e))
     }
 
@@ -253,6 +253,11 @@ impl Accumulator {
         if let Some(l) = s.actor_lr {
             *self.lr.get_or_insert(0.0) += l as f64;
         }
+    }
+
+    /// The mean training loss since the previous row.
+    pub(crate) fn mean_loss(&self) -> f64 {
+        self.loss / self.n.max(1) as f64
     }
 
     /// `,loss,return,amplitude,critic_loss,actor_lr` (empty where not measured).

@@ -170,6 +170,7 @@ impl Run {
             .map(|(row, _)| row)
             .collect();
         write_atomic(&path, metrics.to_csv().as_bytes())?;
+        tracing::debug!(iteration = it, dir = %dir.display(), "resumed");
         Ok(run)
     }
 
@@ -250,6 +251,14 @@ impl Run {
             report(Event::Iteration(it));
             if it.is_multiple_of(cfg.eval_every) || it == cfg.iterations {
                 let r = self.trainer.evaluate();
+                tracing::debug!(
+                    iteration = it,
+                    team_return = r.team_mean,
+                    team_std = r.team_std,
+                    comm_amplitude = r.comm_amplitude,
+                    train_loss = acc.mean_loss(),
+                    "evaluation"
+                );
                 self.write_row(&mut metrics, &r, Some(&acc), start)?;
                 acc = Accumulator::default();
                 report(Event::Eval(it, &r));

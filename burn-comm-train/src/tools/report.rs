@@ -17,7 +17,7 @@ use plotters::prelude::*;
 use serde::Deserialize;
 
 use crate::checkpoint::write_atomic;
-use crate::error::{TrainError, io_err};
+use crate::error::{TrainError, io_err, read_err};
 use crate::experiment::config::RunConfig;
 use crate::experiment::metrics::{Metrics, mean_std};
 use crate::experiment::run::{FINAL_FRACTION, Summary};
@@ -133,7 +133,7 @@ pub fn collect(root: &Path) -> Result<(Vec<RunRecord>, Vec<Skipped>), TrainError
     let (mut found, mut skipped) = (Vec::new(), Vec::new());
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        let entries = std::fs::read_dir(&dir).map_err(|e| io_err(&dir, e))?;
+        let entries = std::fs::read_dir(&dir).map_err(|e| read_err(&dir, e))?;
         for entry in entries.flatten() {
             let p = entry.path();
             if p.is_dir() && entry.file_name() != "checkpoints" {
