@@ -312,6 +312,10 @@ impl Trainer for ComaDial {
         let (seed, it) = (self.config.seed, self.iteration);
         self.device.seed(stream(seed, TRAIN_DEVICE, it));
         let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        // ---- the unit at this iteration (σ_G, τ from their schedules) ----
+        let unit = self.config.discretizer_at(it).try_init();
+        let unit = unit.expect("the schedules are validated with the config");
+        self.agents.disc = unit;
         // ---- play: E episodes sampled from π_b ----
         let played = play(
             &self.roles,

@@ -168,6 +168,13 @@ impl Trainer for Dial {
         let (seed, it) = (self.config.seed, self.iteration);
         self.device.seed(stream(seed, TRAIN_DEVICE, it));
         let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        // ---- the unit at this iteration (σ_G, τ from their schedules) ----
+        let unit = self.config.discretizer_at(it).try_init();
+        let unit = unit.expect("the schedules are validated with the config");
+        if let Some(target) = &mut self.target {
+            target.disc = unit.clone();
+        }
+        self.agents.disc = unit;
         // ---- play: E ε-greedy episodes; the target only gives constants, so it runs
         // without autodiff (no graph to build) ----
         let target = self.target.as_ref().map(Module::valid);

@@ -289,7 +289,10 @@ fn a_run_records_its_provenance_and_logs_each_evaluation_off_a_terminal() {
     assert_eq!(s["label"], "mine");
     assert_eq!(s["burn_comm_version"], env!("CARGO_PKG_VERSION"));
     assert_eq!(s["config_hash"], config.hash().as_str());
-    assert_eq!(s["metrics_schema"], 2);
+    assert_eq!(
+        s["metrics_schema"],
+        burn_comm_train::experiment::metrics::METRICS_SCHEMA
+    );
     // Built from a checkout (the tests are): a full commit id, maybe marked dirty.
     let commit = s["git_commit"].as_str().expect("a commit is recorded");
     let id = commit.trim_end_matches("-dirty");

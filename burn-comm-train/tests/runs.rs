@@ -111,3 +111,47 @@ fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
     }
     std::fs::remove_dir_all(tmp).unwrap();
 }
+
+#[test]
+fn a_scheduled_noise_follows_its_schedule_through_a_resume() {
+    let _turn = rng_lock();
+    let tmp = tempdir("schedule");
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let scheduled = |seed| {
+        let mut c = config("error-correction", seed, 50);
+        c.unit.noise_std = toml::from_str::<toml::Table>(
+            "s = { kind = \"linear\", start = 3.0, end = 1.0, iterations = 40 }",
+        )
+        .unwrap()["s"]
+            .clone()
+            .try_into()
+            .unwrap();
+        c.method = "st-dru".parse().unwrap();
+        c
+    };
+    let whole = train(scheduled(6), &tmp.join("whole"), &device);
+    let mut constant = config("error-correction", 6, 50);
+    constant.method = "st-dru".parse().unwrap();
+    let constant = train(constant, &tmp.join("constant"), &device);
+    assert_ne!(whole, constant, "the schedule changes the run");
+    // The logged σ_G: 3 at 0, 2.5 at 10, …, 1 from 40 on.
+    let text = std::fs::read_to_string(tmp.join("whole/metrics.csv")).unwrap();
+    let m = burn_comm_train::experiment::metrics::Metrics::parse(&text).unwrap();
+    assert_eq!(
+        m.values("unit_noise_std").unwrap(),
+        [3.0, 2.5, 2.0, 1.5, 1.0, 1.0]
+    );
+    assert_eq!(m.values("unit_temperature").unwrap(), [1.0; 6]);
+    let dir = tmp.join("crashed");
+    let mut run = Run::create(scheduled(6), &dir, true, &device).unwrap();
+    assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+    drop(run);
+    let mut resumed = Run::resume(&dir, &device).unwrap();
+    resumed.train(None, |_| {}).unwrap().unwrap();
+    assert_eq!(
+        metrics(&dir),
+        whole,
+        "resumed = uninterrupted, schedule included"
+    );
+    std::fs::remove_dir_all(tmp).unwrap();
+}

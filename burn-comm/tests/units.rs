@@ -321,3 +321,38 @@ on_each_backend!(
     no_nan_or_inf_for_extreme_inputs,
     forward_samples_noise_from_the_seeded_device_rng,
 );
+
+#[cfg(feature = "flex")]
+#[test]
+fn the_path_is_chosen_from_the_device_kind_and_can_be_forced() {
+    use burn_comm::backend::{UnitPath, force_composite, unit_path};
+    let _rng = rng_lock();
+    let device = Device::flex();
+    assert_eq!(unit_path(&device), UnitPath::Fused);
+    assert_eq!(unit_path(&device.clone().autodiff()), UnitPath::Fused);
+    let unit = DiscretizerConfig::new(Method::Dru).init();
+    let x = Tensor::<1>::zeros([20_000], &device);
+    let draw = || {
+        device.seed(11);
+        values(unit.sample_noise(&x, Mode::Train).unwrap())
+    };
+    let fused = draw();
+    let previous = force_composite(true);
+    assert_eq!(unit_path(&device), UnitPath::Composite);
+    let composite = draw();
+    force_composite(previous);
+    assert_eq!(
+        unit_path(&device),
+        UnitPath::Fused,
+        "the setting is restored"
+    );
+    // Two generators of N(0, σ_G² = 4): other draws, the same distribution.
+    assert_ne!(
+        fused, composite,
+        "the composite path draws with Tensor::random"
+    );
+    for v in [&fused, &composite] {
+        let var = v.iter().map(|n| (n * n) as f64).sum::<f64>() / v.len() as f64;
+        assert!((var - 4.0).abs() < 0.15, "variance {var}");
+    }
+}

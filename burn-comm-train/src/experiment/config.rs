@@ -12,6 +12,7 @@ use burn_comm_envs::matrix::MatrixConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
+pub use crate::experiment::schedule::Schedule;
 
 /// The experiments of the paper that have a preset.
 pub const PRESETS: [(&str, &str, &str); 7] = [
@@ -88,10 +89,10 @@ pub enum EnvConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UnitConfig {
-    /// σ_G of DRU and ST-DRU.
-    pub noise_std: f64,
-    /// τ of GS and ST-GS.
-    pub temperature: f64,
+    /// σ_G of DRU and ST-DRU: a number, or a schedule ([`Schedule`]).
+    pub noise_std: Schedule,
+    /// τ of GS and ST-GS: a number, or a schedule ([`Schedule`]).
+    pub temperature: Schedule,
     /// Whether GS and ST-GS keep their Gumbel noise in evaluation (the paper: yes).
     pub gs_eval_noise: bool,
 }
@@ -437,11 +438,17 @@ impl RunConfig {
         }
     }
 
-    /// The unit's Burn configuration.
+    /// The unit's Burn configuration at the start of training (iteration 0).
     pub fn discretizer(&self) -> DiscretizerConfig {
+        self.discretizer_at(0)
+    }
+
+    /// The unit's Burn configuration at training iteration `iteration`: σ_G and τ from their
+    /// schedules.
+    pub fn discretizer_at(&self, iteration: usize) -> DiscretizerConfig {
         DiscretizerConfig::new(self.method)
-            .with_noise_std(self.unit.noise_std)
-            .with_temperature(self.unit.temperature)
+            .with_noise_std(self.unit.noise_std.at(iteration))
+            .with_temperature(self.unit.temperature.at(iteration))
             .with_gs_eval_noise(self.unit.gs_eval_noise)
     }
 
@@ -472,7 +479,21 @@ impl RunConfig {
         if self.bits() == 0 {
             return Err(bad("env.bits", "at least 1", 0));
         }
-        self.discretizer().validate()?;
+        for (field, schedule) in [
+            ("unit.noise_std", &self.unit.noise_std),
+            ("unit.temperature", &self.unit.temperature),
+        ] {
+            if let Some(why) = schedule.shape_error() {
+                return Err(bad(field, "a valid schedule", why));
+            }
+        }
+        // The paths are monotone: their ends are their extremes.
+        for i in 0..2 {
+            let unit = DiscretizerConfig::new(self.method)
+                .with_noise_std(self.unit.noise_std.extremes()[i])
+                .with_temperature(self.unit.temperature.extremes()[i]);
+            unit.validate()?;
+        }
         if let Some(c) = self.channel_config() {
             c.validate_for_bits(self.bits())?;
         }

@@ -10,12 +10,18 @@ use std::path::Path;
 use crate::error::{TrainError, read_err};
 use crate::stats::{EvalResult, IterationStats};
 
-/// The version of the columns a run writes: 2 since COMA-DIAL added
-/// `train_critic_loss` and `actor_lr`; files of version 1 lack those two.
-pub const METRICS_SCHEMA: u32 = 2;
+/// The version of the columns a run writes: 3 since `unit_noise_std` and `unit_temperature`
+/// (the schedules' values); 2 added `train_critic_loss` and `actor_lr` (COMA-DIAL); files of
+/// version 1 lack all four.
+pub const METRICS_SCHEMA: u32 = 3;
 
-/// Columns a file of an older schema may lack: measured by COMA-DIAL only, empty for DIAL.
-const ADDED_IN_SCHEMA_2: [&str; 2] = ["train_critic_loss", "actor_lr"];
+/// Columns a file of an older schema may lack; migrated, they are empty ("not recorded").
+const ADDED_SINCE_SCHEMA_1: [&str; 4] = [
+    "train_critic_loss",
+    "actor_lr",
+    "unit_noise_std",
+    "unit_temperature",
+];
 
 /// A metrics file read by column name: the one reader of `report`, `plot`, `eval`, resume and
 /// the summary.
@@ -111,6 +117,17 @@ impl Metrics {
     /// when the columns are the same; the rows with empty fields in the columns an older
     /// schema lacks; an error naming the missing and unknown columns for anything else.
     pub fn migrate(&self, expected: &[String]) -> Result<Self, String> {
+        self.migrate_filling(expected, |_, _| None)
+    }
+
+    /// [`Metrics::migrate`], with `fill(column, iteration)` giving the field of a missing
+    /// column where it is known (the unit's σ_G and τ from the run's configuration), empty
+    /// where it gives none.
+    pub fn migrate_filling(
+        &self,
+        expected: &[String],
+        fill: impl Fn(&str, usize) -> Option<String>,
+    ) -> Result<Self, String> {
         if self.columns == expected {
             return Ok(self.clone());
         }
@@ -131,7 +148,7 @@ impl Metrics {
             && in_order
             && missing
                 .iter()
-                .all(|c| ADDED_IN_SCHEMA_2.contains(&c.as_str()));
+                .all(|c| ADDED_SINCE_SCHEMA_1.contains(&c.as_str()));
         if !older {
             let list = |v: &[&String]| {
                 if v.is_empty() {
@@ -147,15 +164,17 @@ impl Metrics {
                 if in_order { "" } else { "; in another order" }
             ));
         }
+        let its = self.iterations()?;
         let rows = self
             .rows
             .iter()
-            .map(|r| {
+            .zip(its)
+            .map(|(r, it)| {
                 expected
                     .iter()
                     .map(|c| match self.columns.iter().position(|x| x == c) {
                         Some(i) => r[i].clone(),
-                        None => String::new(),
+                        None => fill(c, it).unwrap_or_default(),
                     })
                     .collect()
             })
@@ -167,8 +186,23 @@ impl Metrics {
     }
 }
 
+/// The unit's σ_G or τ of `config` at `iteration`, as [`metrics_row`] writes it, for the
+/// columns `unit_noise_std` and `unit_temperature` (None for any other column).
+pub(crate) fn unit_field(
+    config: &crate::experiment::config::RunConfig,
+    column: &str,
+    iteration: usize,
+) -> Option<String> {
+    match column {
+        "unit_noise_std" => Some(config.unit.noise_std.at(iteration).to_string()),
+        "unit_temperature" => Some(config.unit.temperature.at(iteration).to_string()),
+        _ => None,
+    }
+}
+
 /// Rewrites the metrics file `path` in today's columns if it is of an older schema (see
-/// [`Metrics::migrate`]); returns whether it changed. Anything it cannot migrate is an error
+/// [`Metrics::migrate`]; σ_G and τ are filled in from the `config.toml` beside it); returns
+/// whether it changed. Anything it cannot migrate is an error
 /// and the file is left as it was.
 pub fn migrate_file(path: &Path) -> Result<bool, TrainError> {
     let m = Metrics::read(path)?;
@@ -182,8 +216,15 @@ pub fn migrate_file(path: &Path) -> Result<bool, TrainError> {
         .split(',')
         .map(str::to_string)
         .collect();
+    let config = path
+        .parent()
+        .map(|d| d.join("config.toml"))
+        .filter(|c| c.is_file())
+        .and_then(|c| crate::experiment::config::RunConfig::load(&c, &[]).ok());
     let migrated = m
-        .migrate(&expected)
+        .migrate_filling(&expected, |column, it| {
+            unit_field(config.as_ref()?, column, it)
+        })
         .map_err(|e| TrainError::Malformed(path.display().to_string(), e))?;
     if migrated == m {
         return Ok(false);
@@ -197,7 +238,7 @@ pub(crate) fn metrics_header(n_agents: usize) -> String {
     let mut h = String::from(
         "iteration,env_steps,wall_time_s,eval_return_mean,eval_return_std,\
          eval_return_agent_sum,eval_comm_amplitude,train_loss,train_return,\
-         train_comm_amplitude,train_critic_loss,actor_lr",
+         train_comm_amplitude,train_critic_loss,actor_lr,unit_noise_std,unit_temperature",
     );
     for a in 0..n_agents {
         h.push_str(&format!(",eval_return_agent_{a}"));
@@ -207,13 +248,15 @@ pub(crate) fn metrics_header(n_agents: usize) -> String {
 }
 
 /// The row of an evaluation `r` after `iteration` iterations (`env_steps` steps, `wall_s`
-/// seconds), with the training means `train` since the previous row (none before training).
+/// seconds), with the training means `train` since the previous row (none before training) and
+/// the unit's σ_G and τ at `iteration` (their schedules' values).
 pub(crate) fn metrics_row(
     iteration: usize,
     env_steps: usize,
     wall_s: f64,
     r: &EvalResult,
     train: Option<&Accumulator>,
+    unit: (f64, f64),
 ) -> String {
     let mut row = format!(
         "{iteration},{env_steps},{wall_s:.3},{},{},{},{}",
@@ -223,6 +266,7 @@ pub(crate) fn metrics_row(
         Some(acc) => row.push_str(&acc.fields()),
         None => row.push_str(",,,,,"),
     }
+    row.push_str(&format!(",{},{}", unit.0, unit.1));
     for a in &r.per_agent {
         row.push_str(&format!(",{a}"));
     }
@@ -333,7 +377,7 @@ mod tests {
                    train_comm_amplitude,eval_return_agent_0\n0,0,0.1,1,0,1,0.5,,,,1\n";
         let m = Metrics::parse(old).unwrap().migrate(&today).unwrap();
         assert_eq!(m.columns, today);
-        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,1");
+        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,1");
         let bad = Metrics::parse("iteration,eval_return_mean,extra\n0,1,2\n").unwrap();
         let err = bad.migrate(&today).unwrap_err();
         assert!(
@@ -348,7 +392,7 @@ mod tests {
         let header = metrics_header(2);
         let columns = header.trim_end().split(',').count();
         assert_eq!(
-            metrics_row(0, 0, 0.0, &r, None)
+            metrics_row(0, 0, 0.0, &r, None, (2.0, 1.0))
                 .trim_end()
                 .split(',')
                 .count(),
@@ -362,8 +406,8 @@ mod tests {
             critic_loss: None,
             actor_lr: None,
         });
-        let row = metrics_row(1, 2, 0.5, &r, Some(&acc));
+        let row = metrics_row(1, 2, 0.5, &r, Some(&acc), (2.0, 0.5));
         assert_eq!(row.trim_end().split(',').count(), columns);
-        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,1,2\n");
+        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,1,2\n");
     }
 }

@@ -28,6 +28,7 @@ use crate::error::{TrainError, io_err};
 use crate::experiment::config::{Algorithm, Budget, RunConfig};
 use crate::experiment::metrics::{
     Accumulator, METRICS_SCHEMA, Metrics, mean_std, metrics_header, metrics_row, parse_metrics,
+    unit_field,
 };
 use crate::stats::EvalResult;
 use crate::trainer::Trainer;
@@ -152,12 +153,16 @@ impl Run {
             .split(',')
             .map(str::to_string)
             .collect();
-        let mut metrics = Metrics::read(&path)?.migrate(&today).map_err(|e| {
-            TrainError::Malformed(
-                path.display().to_string(),
-                format!("cannot resume: {e}; rows of another shape are never appended"),
-            )
-        })?;
+        let config = run.trainer.config().clone();
+        let fill = |column: &str, it: usize| unit_field(&config, column, it);
+        let mut metrics = Metrics::read(&path)?
+            .migrate_filling(&today, fill)
+            .map_err(|e| {
+                TrainError::Malformed(
+                    path.display().to_string(),
+                    format!("cannot resume: {e}; rows of another shape are never appended"),
+                )
+            })?;
         let its = metrics
             .iterations()
             .map_err(|e| TrainError::Malformed(path.display().to_string(), e))?;
@@ -296,7 +301,9 @@ impl Run {
     ) -> Result<(), TrainError> {
         let it = self.trainer.iteration();
         let steps = it * self.trainer.env_steps_per_iteration();
-        let row = metrics_row(it, steps, self.wall(start), r, train);
+        let unit = &self.trainer.config().unit;
+        let unit = (unit.noise_std.at(it), unit.temperature.at(it));
+        let row = metrics_row(it, steps, self.wall(start), r, train, unit);
         let path = self.metrics_path();
         use std::io::Write as _;
         file.write_all(row.as_bytes())

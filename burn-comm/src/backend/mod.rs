@@ -120,14 +120,125 @@ pub(crate) mod composite {
     }
 }
 
-// Backend-free entry points used by `Discretizer` (the dispatch layer routes to the backend
-// of the tensors' device).
+/// How the units run on a device: the backend extension's fused kernels, or the composite of
+/// plain tensor ops ([`crate::reference`], with the noise drawn by `Tensor::random`), which
+/// works on any Burn backend.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UnitPath {
+    /// The extension: one autodiff node per unit, single-pass CPU kernels or fused CubeCL ones.
+    Fused,
+    /// Plain tensor ops: the same values and gradients, a few more graph nodes.
+    Composite,
+}
+
+thread_local! {
+    static FORCE_COMPOSITE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Makes this thread's units take the composite path even where the extension exists (`true`)
+/// or not (`false`); returns the previous setting. For tests and comparisons.
+pub fn force_composite(on: bool) -> bool {
+    FORCE_COMPOSITE.with(|c| c.replace(on))
+}
+
+/// The path the units take on `device`: [`UnitPath::Fused`] on the backends the extension is
+/// implemented for in this build — Flex and NdArray (features `flex`, `ndarray`) and every
+/// CubeCL runtime (feature `wgpu`: wgpu, Vulkan, Metal, CUDA, ROCm, the CubeCL CPU runtime),
+/// with or without autodiff — and [`UnitPath::Composite`] on any other (LibTorch, Remote, a
+/// CubeCL runtime in a build without our `wgpu` feature), where the extension would panic. The
+/// choice reads the device's kind; it never calls the extension to find out.
+pub fn unit_path(device: &burn::tensor::Device) -> UnitPath {
+    if FORCE_COMPOSITE.with(|c| c.get()) {
+        return UnitPath::Composite;
+    }
+    use burn::backend::DispatchDevice;
+    let plain = device.clone().without_autodiff();
+    #[allow(unreachable_patterns)] // all variants may be covered in some feature sets
+    let fused = match plain.as_dispatch() {
+        #[cfg(feature = "flex")]
+        DispatchDevice::Flex(_) => true,
+        #[cfg(feature = "ndarray")]
+        DispatchDevice::NdArray(_) => true,
+        #[cfg(feature = "wgpu")]
+        DispatchDevice::Cube(_) => true,
+        _ => false,
+    };
+    if fused {
+        UnitPath::Fused
+    } else {
+        UnitPath::Composite
+    }
+}
+
+fn composite<const D: usize>(x: &Tensor<D>) -> bool {
+    unit_path(&x.device()) == UnitPath::Composite
+}
+
+/// The composite path at the tensor level (any backend): the noise never gets a gradient.
+mod tensor_composite {
+    use burn::tensor::{Distribution, Tensor, TensorCreationOptions};
+
+    use super::LOGISTIC_EPS;
+    use crate::reference;
+
+    fn options<const D: usize>(like: &Tensor<D>) -> TensorCreationOptions {
+        TensorCreationOptions::new(like.device()).with_dtype(like.dtype())
+    }
+
+    pub(super) fn gaussian_noise<const D: usize>(like: Tensor<D>, std: f32) -> Tensor<D> {
+        if std == 0.0 {
+            return like.zeros_like();
+        }
+        let options = options(&like);
+        Tensor::random(like.shape(), Distribution::Normal(0.0, std as f64), options)
+    }
+
+    pub(super) fn logistic_noise<const D: usize>(like: Tensor<D>) -> Tensor<D> {
+        let options = options(&like);
+        let u = Tensor::<D>::random(like.shape(), Distribution::Default, options)
+            .clamp(LOGISTIC_EPS, 1.0 - LOGISTIC_EPS);
+        u.clone().log() - u.neg().add_scalar(1.0).log()
+    }
+
+    pub(super) fn heaviside<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+        reference::heaviside(x)
+    }
+
+    pub(super) fn heaviside_shifted<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+        reference::heaviside(x + noise.detach())
+    }
+
+    pub(super) fn ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+        reference::ste(x)
+    }
+
+    pub(super) fn relaxed<const D: usize>(x: Tensor<D>, noise: Tensor<D>, tau: f32) -> Tensor<D> {
+        reference::gs(x, noise.detach(), tau as f64)
+    }
+
+    pub(super) fn straight_through<const D: usize>(
+        x: Tensor<D>,
+        noise: Tensor<D>,
+        tau: f32,
+    ) -> Tensor<D> {
+        reference::st_gs(x, noise.detach(), tau as f64)
+    }
+}
+
+// Backend-free entry points used by `Discretizer`: the extension where the device has it (the
+// dispatch layer routes to the backend of the tensors' device), the composite path elsewhere.
 
 pub(crate) fn heaviside<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::heaviside(x);
+    }
     Tensor::from_dispatch(Dispatch::heaviside(x.into_dispatch()))
 }
 
 pub(crate) fn heaviside_shifted<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::heaviside_shifted(x, noise);
+    }
     Tensor::from_dispatch(Dispatch::heaviside_shifted(
         x.into_dispatch(),
         noise.into_dispatch(),
@@ -135,14 +246,23 @@ pub(crate) fn heaviside_shifted<const D: usize>(x: Tensor<D>, noise: Tensor<D>) 
 }
 
 pub(crate) fn gaussian_noise<const D: usize>(like: Tensor<D>, std: f32) -> Tensor<D> {
+    if composite(&like) {
+        return tensor_composite::gaussian_noise(like, std);
+    }
     Tensor::from_dispatch(Dispatch::gaussian_noise(like.into_dispatch(), std))
 }
 
 pub(crate) fn logistic_noise<const D: usize>(like: Tensor<D>) -> Tensor<D> {
+    if composite(&like) {
+        return tensor_composite::logistic_noise(like);
+    }
     Tensor::from_dispatch(Dispatch::logistic_noise(like.into_dispatch()))
 }
 
 pub(crate) fn ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::ste(x);
+    }
     Tensor::from_dispatch(Dispatch::ste(x.into_dispatch()))
 }
 
@@ -151,6 +271,9 @@ pub(crate) fn relaxed<const D: usize>(
     noise: Tensor<D>,
     temperature: f32,
 ) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::relaxed(x, noise, temperature);
+    }
     Tensor::from_dispatch(Dispatch::relaxed(
         x.into_dispatch(),
         noise.into_dispatch(),
@@ -163,6 +286,9 @@ pub(crate) fn straight_through<const D: usize>(
     noise: Tensor<D>,
     temperature: f32,
 ) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::straight_through(x, noise, temperature);
+    }
     Tensor::from_dispatch(Dispatch::straight_through(
         x.into_dispatch(),
         noise.into_dispatch(),

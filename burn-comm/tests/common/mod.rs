@@ -4,7 +4,8 @@
 use burn::tensor::{DType, Device, Tensor, TensorData};
 
 /// Generates one `#[test]` per compiled-in backend for each named function `fn(Device)`:
-/// `flex::name`, `ndarray::name`, and `wgpu::name` (only under `--features wgpu`).
+/// `flex::name`, `ndarray::name`, `composite::name` (Flex with the units forced onto the
+/// composite path) and `wgpu::name` (only under `--features wgpu`).
 #[macro_export]
 macro_rules! on_each_backend {
     ($($test:ident),* $(,)?) => {
@@ -16,6 +17,16 @@ macro_rules! on_each_backend {
         #[allow(deprecated)] // NdArray is deprecated upstream but a supported backend here.
         mod ndarray {
             $( #[test] fn $test() { super::$test(burn::tensor::Device::ndarray()) } )*
+        }
+        // The composite path (plain tensor ops, as on a backend without the extension), forced
+        // on Flex.
+        #[cfg(feature = "flex")]
+        mod composite {
+            $( #[test] fn $test() {
+                let previous = burn_comm::backend::force_composite(true);
+                super::$test(burn::tensor::Device::flex());
+                burn_comm::backend::force_composite(previous);
+            } )*
         }
         #[cfg(feature = "wgpu")]
         mod wgpu {
