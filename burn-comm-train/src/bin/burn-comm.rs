@@ -223,6 +223,7 @@ fn init_logs() {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
 }
 
@@ -296,10 +297,16 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         Event::Eval(it, r) => {
             bar.set_message(format!("eval return {:.3}", r.team_mean));
             if lines {
-                let rate = (it - last.0) as f64 / last.1.elapsed().as_secs_f64().max(1e-9);
+                let done = it - last.0;
+                let rate = done as f64 / last.1.elapsed().as_secs_f64().max(1e-9);
                 last = (it, std::time::Instant::now());
+                let rate = if done > 0 {
+                    format!(" ({rate:.1} it/s)")
+                } else {
+                    String::new()
+                };
                 eprintln!(
-                    "{name}: iteration {it}/{}: eval return {:.3} ({rate:.1} it/s)",
+                    "{name}: iteration {it}/{}: eval return {:.3}{rate}",
                     cfg.iterations, r.team_mean
                 );
             }
@@ -585,13 +592,17 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         },
         |job, p| {
             if lines {
+                let rate = if p.iterations_per_s.is_finite() {
+                    format!(" ({:.1} it/s)", p.iterations_per_s)
+                } else {
+                    String::new()
+                };
                 eprintln!(
-                    "{}: iteration {}/{}: eval return {:.3} ({:.1} it/s)",
+                    "{}: iteration {}/{}: eval return {:.3}{rate}",
                     job.name(),
                     p.iteration,
                     job.iterations,
-                    p.team_return,
-                    p.iterations_per_s
+                    p.team_return
                 );
             }
         },

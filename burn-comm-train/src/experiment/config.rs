@@ -321,16 +321,6 @@ impl RunConfig {
                     TrainError::Malformed(source.to_string(), e.message().to_string())
                 })?;
         config.validate()?;
-        tracing::debug!(
-            source,
-            ?sets,
-            experiment = %config.experiment,
-            method = %config.method,
-            seed = config.seed,
-            iterations = config.iterations,
-            hash = %config.hash(),
-            "configuration resolved"
-        );
         Ok(config)
     }
 

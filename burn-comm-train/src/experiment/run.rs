@@ -94,6 +94,21 @@ pub struct Summary {
     pub wall_time_s: f64,
 }
 
+/// The resolved configuration, for `RUST_LOG=burn_comm_train=debug`.
+fn log_config(config: &RunConfig, dir: &Path) {
+    tracing::debug!(
+        dir = %dir.display(),
+        experiment = %config.experiment,
+        method = %config.method,
+        seed = config.seed,
+        iterations = config.iterations,
+        label = ?config.label,
+        hash = %config.hash(),
+        toml = %config.to_toml(),
+        "configuration resolved"
+    );
+}
+
 /// The trainer `config` names (DIAL or COMA-DIAL), on an autodiff `device`.
 pub fn build_trainer(config: RunConfig, device: &Device) -> Result<Box<dyn Trainer>, TrainError> {
     Ok(match config.algorithm() {
@@ -124,6 +139,7 @@ impl Run {
         if non_empty && !force {
             return Err(TrainError::OutExists(dir.display().to_string()));
         }
+        log_config(&config, dir);
         let trainer = build_trainer(config, device)?;
         if non_empty {
             fs::remove_dir_all(dir).map_err(|e| io_err(dir, e))?;
@@ -202,6 +218,7 @@ impl Run {
             config.eval_episodes = n;
             config.validate()?;
         }
+        log_config(&config, dir);
         let (ckpt, state) = latest_checkpoint(dir)?;
         let mut trainer = build_trainer(config, device)?;
         trainer.load(&ckpt, state.iteration)?;
