@@ -104,9 +104,9 @@ fn log_config(config: &RunConfig, dir: &Path) {
         iterations = config.iterations,
         label = ?config.label,
         hash = %config.hash(),
-        toml = %config.to_toml(),
         "configuration resolved"
     );
+    tracing::trace!("configuration:\n{}", config.to_toml());
 }
 
 /// The trainer `config` names (DIAL or COMA-DIAL), on an autodiff `device`.
