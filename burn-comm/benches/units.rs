@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use burn_comm::bench::{
     forward_backward as fwd_bwd, forward_backward_sampling as fwd_bwd_sampling,
-    median_seconds as time,
+    median_seconds as time, settle_allocator,
 };
 
 use burn::tensor::{Device, Distribution, Tensor};
@@ -174,6 +174,8 @@ fn main() {
         ext_only: args.iter().any(|a| a == "--ext-only"),
         elements,
     };
+    // The allocator's steady state, as in `burn-comm bench` (see `settle_allocator`).
+    settle_allocator();
     let per_byte = memcpy_seconds_per_byte();
     // 8 f32 streams of the big size (see the module docs).
     let floor = 8.0 * 4.0 * elements as f64 * per_byte;

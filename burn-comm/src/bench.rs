@@ -38,6 +38,24 @@ pub fn forward_backward_sampling<const D: usize>(unit: &Discretizer, x: &Tensor<
     grad
 }
 
+/// Brings the process's allocator to the steady state of a long run before anything is timed:
+/// allocates, touches and frees one 16 MiB block.
+///
+/// With glibc's malloc, freeing a block that was mapped with mmap raises the dynamic mmap
+/// threshold to its size (at most 32 MiB on 64-bit) and the trim threshold to twice that, so
+/// later buffers up to that size come from the heap and are reused; before, every tensor buffer
+/// above 128 KiB is mapped afresh and page-faulted on first touch (1 000 faults per 4 MB buffer,
+/// several buffers per call). A timing taken before that is the allocator's cold start, not the
+/// unit's cost: measured in one sitting on flex, ST-DRU forward + backward on 10⁶ elements took
+/// 4.7 ms in `burn-comm bench --units` without this and 2.1 ms with it (or with
+/// `MALLOC_MMAP_THRESHOLD_` and `MALLOC_TRIM_THRESHOLD_` raised), the 2.0 ms of `cargo bench`,
+/// whose memory-bandwidth probe had freed two 16 MiB buffers first. Both benchmarks call this.
+pub fn settle_allocator() {
+    let block = vec![1u8; 16 << 20];
+    std::hint::black_box(&block);
+    drop(block);
+}
+
 /// Median seconds of `reps` calls of `f`, after `reps / 10` (at least one) untimed calls.
 pub fn median_seconds<F: FnMut()>(reps: usize, mut f: F) -> f64 {
     for _ in 0..reps.div_ceil(10).max(1) {

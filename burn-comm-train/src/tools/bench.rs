@@ -41,6 +41,7 @@ pub fn bench_training(
     warmup: usize,
     iterations: usize,
 ) -> Result<BenchResult, TrainError> {
+    burn_comm::bench::settle_allocator();
     let mut config = RunConfig::preset(experiment)?;
     config.set_episodes_per_iteration(episodes);
     let mut trainer = build_trainer(config.clone(), device)?;
@@ -91,7 +92,9 @@ pub struct UnitBench {
 /// extension against the composite reference ([`burn_comm::bench::forward_backward`]).
 pub fn bench_units(device: &Device, elements: usize, reps: usize) -> Vec<UnitBench> {
     use burn::tensor::{Distribution, Tensor};
-    use burn_comm::bench::{forward_backward, median_seconds};
+    use burn_comm::bench::{forward_backward, median_seconds, settle_allocator};
+    // Without it the first units pay the allocator's cold start (see `settle_allocator`).
+    settle_allocator();
     use burn_comm::{DiscretizerConfig, Method, Mode};
     let device = device.clone().autodiff();
     device.seed(0);
