@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use super::report::{Band, draw_curves};
+use super::report::{Band, draw_curves, palette};
 use crate::error::TrainError;
 use crate::experiment::config::RunConfig;
 use crate::experiment::metrics::Metrics;
@@ -87,8 +87,4 @@ pub fn plot_runs(dirs: &[PathBuf], out: &Path, metric: &str) -> Result<(), Train
         )
     }
     .map_err(fail)
-}
-
-fn palette(i: usize) -> RGBColor {
-    super::report::palette(i)
 }
