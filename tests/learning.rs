@@ -4,8 +4,11 @@
 //! greedy episodes every 100 iterations); COMA-DIAL beats the no-communication level on speaker
 //! listener.
 
-use burn_comm::Method;
+use std::sync::Arc;
+
+use burn::tensor::Tensor;
 use burn_comm::device::rng_lock;
+use burn_comm::{Method, Mode, Unit, UnitParams, reference};
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
 use burn_comm_train::trainer::Trainer;
@@ -18,11 +21,29 @@ fn iterations_to(
     budget: usize,
     threshold: f32,
 ) -> Option<usize> {
-    let mut config = RunConfig::preset(experiment).unwrap();
+    iterations_to_with(experiment, &[], method, seed, budget, threshold, None)
+}
+
+/// [`iterations_to`] with `--set` overrides and a user's own unit.
+fn iterations_to_with(
+    experiment: &str,
+    sets: &[&str],
+    method: Method,
+    seed: u64,
+    budget: usize,
+    threshold: f32,
+    unit: Option<Arc<dyn Unit>>,
+) -> Option<usize> {
+    let text = RunConfig::preset(experiment).unwrap().to_toml();
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let mut config = RunConfig::from_toml(&text, &sets, experiment).unwrap();
     config.method = method;
     config.seed = seed;
     let device = burn_comm::device::default_cpu_device().autodiff();
-    let mut dial = Dial::new(config, &device).unwrap();
+    let mut dial = match unit {
+        Some(unit) => Dial::with_unit(config, unit, &device).unwrap(),
+        None => Dial::new(config, &device).unwrap(),
+    };
     for it in 0..=budget {
         if it % 100 == 0 && dial.evaluate().team_mean >= threshold {
             return Some(it);
@@ -46,6 +67,57 @@ fn every_method_learns_the_simple_matrix_game() {
             "{method}: eval return never reached 2.9 in 2000 iterations"
         );
     }
+}
+
+#[test]
+fn every_method_learns_the_simple_matrix_game_with_one_symbol_of_four() {
+    // Categorical messages: one symbol from a vocabulary of K = 4 (a one-hot) instead of 2 bits,
+    // everything else the preset. Measured (seed 0): 2.9 of 3 first reached at 700 (DRU) to 1 600
+    // (STE, ST-DRU) iterations; the budget is 2 000.
+    let _turn = rng_lock();
+    let sets = ["env.bits=0", "env.vocab_size=4"];
+    for method in Method::ALL {
+        let hit = iterations_to_with("simple-matrix", &sets, method, 0, 2000, 2.9, None);
+        eprintln!("{method}: 2.9 first reached at {hit:?}");
+        assert!(
+            hit.is_some(),
+            "{method}: eval return never reached 2.9 in 2000 iterations with symbols"
+        );
+    }
+}
+
+/// A user's unit: straight-through with a sigmoid-slope surrogate, forward H(x), backward
+/// σ'(x/τ)/τ.
+#[derive(Debug)]
+struct SlopeSte;
+
+impl Unit for SlopeSte {
+    fn name(&self) -> &str {
+        "slope-ste"
+    }
+    fn forward(&self, x: Tensor<2>, mode: Mode, p: &UnitParams) -> Tensor<2> {
+        let hard = reference::heaviside(x.clone());
+        match mode {
+            Mode::Eval => hard,
+            Mode::Train => {
+                let soft = burn::tensor::activation::sigmoid(x / p.temperature);
+                hard + (soft.clone() - soft.detach())
+            }
+        }
+    }
+}
+
+#[test]
+fn dial_learns_the_simple_matrix_game_with_a_users_own_unit() {
+    // Measured (seed 0): 2.9 of 3 first reached at 700 iterations; the budget is 2 000.
+    let _turn = rng_lock();
+    let unit: Arc<dyn Unit> = Arc::new(SlopeSte);
+    let hit = iterations_to_with("simple-matrix", &[], Method::Ste, 0, 2000, 2.9, Some(unit));
+    eprintln!("slope-ste: 2.9 first reached at {hit:?}");
+    assert!(
+        hit.is_some(),
+        "slope-ste never reached 2.9 in 2000 iterations"
+    );
 }
 
 #[test]

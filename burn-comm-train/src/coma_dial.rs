@@ -39,19 +39,22 @@
 //! critic step → actor step at the scaled learning rate → target update.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn_comm::Mode;
 use burn_comm::agents::{Mlp, MlpConfig};
+use burn_comm::{Mode, Unit};
 use burn_comm_envs::{Delivery, EnvRng, EnvSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{load_json, load_module, load_optim, save_json, save_module, save_optim};
-use crate::comm::{Comm, amplitude, amplitude_on_device, wire_agents};
+use crate::comm::{
+    Comm, adopt_unit, amplitude, amplitude_on_device, no_custom_unit, unit_at, wire_agents,
+};
 use crate::error::TrainError;
 pub use crate::experiment::config::ComaDialConfig;
 use crate::experiment::config::RunConfig;
@@ -154,6 +157,24 @@ pub struct ComaDial {
 impl ComaDial {
     /// Builds the run on an autodiff `device`.
     pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
+        no_custom_unit(&config)?;
+        Self::build(config, device)
+    }
+
+    /// Builds the run with a user's own [`Unit`] in place of `config.method` (recorded as
+    /// `unit.custom`); σ_G and τ (and their schedules) reach it as [`burn_comm::UnitParams`].
+    pub fn with_unit(
+        mut config: RunConfig,
+        unit: Arc<dyn Unit>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        adopt_unit(&mut config, unit.as_ref())?;
+        let mut run = Self::build(config, device)?;
+        run.set_unit(unit);
+        Ok(run)
+    }
+
+    fn build(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
         config.validate()?;
         let hp = config.coma_dial.clone().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL run needs a [coma_dial] table".to_string())
@@ -208,6 +229,11 @@ impl ComaDial {
     /// The networks.
     pub fn agents(&self) -> &Agents {
         &self.agents
+    }
+
+    /// Puts the user's unit in the networks.
+    fn set_unit(&mut self, unit: Arc<dyn Unit>) {
+        self.agents.disc = self.agents.disc.clone().with_unit(unit);
     }
 
     /// The smoothed critic loss L̄ the learning-rate scaling reads (None before training).
@@ -313,8 +339,7 @@ impl Trainer for ComaDial {
         self.device.seed(stream(seed, TRAIN_DEVICE, it));
         let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
         // ---- the unit at this iteration (σ_G, τ from their schedules) ----
-        let unit = self.config.discretizer_at(it).try_init();
-        let unit = unit.expect("the schedules are validated with the config");
+        let unit = unit_at(&self.config, &self.agents.disc, it);
         self.agents.disc = unit;
         // ---- play: E episodes sampled from π_b ----
         let played = play(

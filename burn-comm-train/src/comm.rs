@@ -17,7 +17,7 @@
 //! [`BitFlipChannel::route`] once per step for all receivers.
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn_comm::{BitFlipChannel, Mode, comm_amplitude};
+use burn_comm::{BitFlipChannel, Discretizer, Mode, Unit, comm_amplitude};
 use burn_comm_envs::{Delivery, EnvSpec};
 
 use crate::error::TrainError;
@@ -36,8 +36,10 @@ pub(crate) struct Comm {
     role_sizes: Vec<usize>,
     /// Sender slots.
     pub(crate) n_slots: usize,
-    /// Bits per message.
+    /// The message vector's width: bits, or symbols · K.
     pub(crate) bits: usize,
+    /// K for symbol messages (one-hots of K side by side), None for bits.
+    pub(crate) vocab: Option<usize>,
     /// Same round or next step.
     pub(crate) delivery: Delivery,
     /// The bit-flip channel, where the experiment has one.
@@ -46,11 +48,13 @@ pub(crate) struct Comm {
 }
 
 impl Comm {
-    /// The links of `spec` among `roles`, for messages of `bits` bits.
+    /// The links of `spec` among `roles`, for messages of `bits` bits (or `bits / K` symbols
+    /// from a vocabulary of K = `vocab`).
     pub(crate) fn new(
         spec: &EnvSpec,
         roles: &Roles,
         bits: usize,
+        vocab: Option<usize>,
         channel: Option<BitFlipChannel>,
         device: &Device,
     ) -> Result<Self, TrainError> {
@@ -93,6 +97,7 @@ impl Comm {
             role_sizes: roles.all.iter().map(|r| r.members.len()).collect(),
             n_slots,
             bits,
+            vocab,
             delivery: comm.delivery,
             channel,
             device: device.clone(),
@@ -126,7 +131,7 @@ impl Comm {
         for ((&k, net), x) in self.role_sizes.iter().zip(&agents.roles).zip(inputs) {
             if let Some(cnet) = &net.cnet {
                 let l = x.cnet(cnet);
-                let m = agents.disc.forward(l.clone(), mode);
+                let m = self.discretize(&agents.disc, l.clone(), mode);
                 messages.push(m.reshape([e, k, self.bits]));
                 logits.push(l);
             }
@@ -137,6 +142,25 @@ impl Comm {
             Tensor::cat(messages, 1)
         };
         (sent, logits)
+    }
+
+    /// The unit applied to message logits `[rows, width]`: elementwise for bits, over each
+    /// symbol's K logits for symbols.
+    pub(crate) fn discretize(
+        &self,
+        disc: &Discretizer,
+        logits: Tensor<2>,
+        mode: Mode,
+    ) -> Tensor<2> {
+        match self.vocab {
+            None => disc.forward(logits, mode),
+            Some(k) => {
+                let rows = logits.dims()[0];
+                let symbols = logits.reshape([rows, self.bits / k, k]);
+                disc.forward_categorical(symbols, mode)
+                    .reshape([rows, self.bits])
+            }
+        }
     }
 
     /// Every acting role's A-Net outputs, `[E·k, actions]`, from the messages `heard` this
@@ -218,6 +242,43 @@ pub(crate) fn amplitude(logits: Vec<Tensor<2>>, device: &Device) -> f32 {
     read_host(amplitude_on_device(logits, device))[0]
 }
 
+/// The unit at training iteration `it`: σ_G and τ from the config's schedules, and the user's
+/// own unit of `current`, if it has one, kept in place of the method.
+pub(crate) fn unit_at(config: &RunConfig, current: &Discretizer, it: usize) -> Discretizer {
+    let unit = config.discretizer_at(it).try_init();
+    let unit = unit.expect("the schedules are validated with the config");
+    match current.custom_unit() {
+        Some(custom) => unit.with_unit(custom.clone()),
+        None => unit,
+    }
+}
+
+/// Checks that a user's unit fits `config` (a name, and a categorical form for symbol
+/// messages) and records its name as `unit.custom`.
+pub(crate) fn adopt_unit(config: &mut RunConfig, unit: &dyn Unit) -> Result<(), TrainError> {
+    if config.message().vocab().is_some() && !unit.categorical() {
+        return Err(TrainError::Unsupported(format!(
+            "unit `{}` has no categorical form (Unit::categorical is false), and env.vocab_size \
+             asks for symbol messages",
+            unit.name()
+        )));
+    }
+    config.unit.custom = Some(unit.name().to_string());
+    config.validate()
+}
+
+/// Refuses a config naming a user's unit when none is given (a binary cannot rebuild it).
+pub(crate) fn no_custom_unit(config: &RunConfig) -> Result<(), TrainError> {
+    match &config.unit.custom {
+        Some(name) => Err(TrainError::Unsupported(format!(
+            "this run trained the user's own unit `{name}` (unit.custom), which is not built \
+             in; build it through the library with `Dial::with_unit` / `ComaDial::with_unit` \
+             (or `Run::create_with_unit` / `Run::resume_with_unit`)"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// The roles of `spec`, the message path between them and fresh networks, as `config` and a
 /// trainer's network sizes say (both trainers start this way).
 pub(crate) fn wire_agents(
@@ -230,7 +291,8 @@ pub(crate) fn wire_agents(
 ) -> Result<(Roles, Comm, Agents), TrainError> {
     let roles = Roles::new(spec, agent_index, config.matrix().is_some(), device);
     let channel = config.channel_config().map(|c| c.try_init()).transpose()?;
-    let comm = Comm::new(spec, &roles, config.bits(), channel, device)?;
+    let vocab = config.message().vocab();
+    let comm = Comm::new(spec, &roles, config.bits(), vocab, channel, device)?;
     let agents = roles.init_agents(
         config.bits(),
         &config.discretizer(),

@@ -23,16 +23,19 @@
 //! plays fresh episodes greedily with the unit in evaluation mode.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn_comm::Mode;
+use burn_comm::{Mode, Unit};
 use burn_comm_envs::EnvRng;
 
 use crate::checkpoint::{load_module, load_optim, save_module, save_optim};
-use crate::comm::{Comm, amplitude, amplitude_on_device, wire_agents};
+use crate::comm::{
+    Comm, adopt_unit, amplitude, amplitude_on_device, no_custom_unit, unit_at, wire_agents,
+};
 use crate::error::TrainError;
 pub use crate::experiment::config::DialConfig;
 use crate::experiment::config::{OptimizerKind, RunConfig};
@@ -65,6 +68,24 @@ pub struct Dial {
 impl Dial {
     /// Builds the run on an autodiff `device` (e.g. `default_cpu_device().autodiff()`).
     pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
+        no_custom_unit(&config)?;
+        Self::build(config, device)
+    }
+
+    /// Builds the run with a user's own [`Unit`] in place of `config.method` (recorded as
+    /// `unit.custom`); σ_G and τ (and their schedules) reach it as [`burn_comm::UnitParams`].
+    pub fn with_unit(
+        mut config: RunConfig,
+        unit: Arc<dyn Unit>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        adopt_unit(&mut config, unit.as_ref())?;
+        let mut run = Self::build(config, device)?;
+        run.set_unit(unit);
+        Ok(run)
+    }
+
+    fn build(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
         config.validate()?;
         let hp = config.dial.clone().ok_or_else(|| {
             TrainError::Unsupported("a DIAL run needs a [dial] table".to_string())
@@ -110,6 +131,14 @@ impl Dial {
     /// The networks.
     pub fn agents(&self) -> &Agents {
         &self.agents
+    }
+
+    /// Puts the user's unit in the networks (and the target's).
+    fn set_unit(&mut self, unit: Arc<dyn Unit>) {
+        self.agents.disc = self.agents.disc.clone().with_unit(unit.clone());
+        if let Some(target) = &mut self.target {
+            target.disc = self.agents.disc.clone();
+        }
     }
 
     /// Who shares which networks.
@@ -169,8 +198,7 @@ impl Trainer for Dial {
         self.device.seed(stream(seed, TRAIN_DEVICE, it));
         let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
         // ---- the unit at this iteration (σ_G, τ from their schedules) ----
-        let unit = self.config.discretizer_at(it).try_init();
-        let unit = unit.expect("the schedules are validated with the config");
+        let unit = unit_at(&self.config, &self.agents.disc, it);
         if let Some(target) = &mut self.target {
             target.disc = unit.clone();
         }
@@ -247,6 +275,10 @@ impl Trainer for Dial {
     /// confusion_matrices), as counts per message code.
     fn protocol(&mut self, samples: usize) -> Option<Protocol> {
         let m = self.config.matrix()?.n_values;
+        // Message codes are bit patterns; symbol messages (which have no channel) have none.
+        if self.comm.vocab.is_some() {
+            return None;
+        }
         self.device
             .seed(stream(self.config.seed, EVAL_DEVICE, usize::MAX));
         let agents = self.agents.valid();

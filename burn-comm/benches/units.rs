@@ -6,6 +6,7 @@
 //! cargo bench -p burn-comm --bench units -- --quick # fewer repetitions
 //! cargo bench -p burn-comm --bench units -- --only st-dru --ext-only   # one unit, extension only
 //! cargo bench -p burn-comm --features wgpu --bench units -- --backends wgpu,flex --elements 10000000
+//! cargo bench -p burn-comm --bench units -- --only st-gs --categorical 131072x8   # K-symbol units
 //! ```
 //!
 //! Every timed call ends with `device.sync()`, so asynchronous backends (wgpu) are timed to the
@@ -20,8 +21,9 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use burn_comm::bench::{
-    forward_backward as fwd_bwd, forward_backward_sampling as fwd_bwd_sampling,
-    median_seconds as time, settle_allocator,
+    forward_backward as fwd_bwd, forward_backward_categorical as cat_fwd_bwd,
+    forward_backward_categorical_sampling as cat_fwd_bwd_sampling,
+    forward_backward_sampling as fwd_bwd_sampling, median_seconds as time, settle_allocator,
 };
 
 use burn::tensor::{Device, Distribution, Tensor};
@@ -122,14 +124,69 @@ fn bench_backend(name: &str, device: Device, opts: &Opts, floor: Option<f64>) {
     }
 }
 
+/// The categorical units on `[rows, K]` logits (default [131 072, 8], about 1M elements):
+/// forward + backward at fixed noise, extension vs reference, and with the unit's own noise
+/// sampling (what PyTorch's `F.gumbel_softmax(logits, tau, hard)` does).
+fn bench_categorical(name: &str, device: Device, opts: &Opts) {
+    let device = device.autodiff();
+    device.seed(0);
+    let (rows, k) = opts.categorical;
+    println!("\n### {name}, categorical [{rows}, {k}]\n");
+    println!("| unit | ext | ref | ext speed-up | ext incl. noise sampling |");
+    println!("|---|---|---|---|---|");
+    let reps = if opts.quick { 5 } else { 30 };
+    let x: Tensor<2> = Tensor::random([rows, k], Distribution::Normal(0.0, 2.0), &device);
+    for method in Method::ALL
+        .into_iter()
+        .filter(|m| opts.only.is_none_or(|o| o == *m))
+    {
+        let unit = DiscretizerConfig::new(method).init();
+        let noise = unit
+            .sample_categorical_noise(&x, Mode::Train)
+            .unwrap_or_else(|| x.zeros_like());
+        let ext = time(reps, || {
+            black_box(cat_fwd_bwd(&unit, &x, &noise, false));
+        });
+        let refr = if opts.ext_only {
+            f64::NAN
+        } else {
+            time(reps, || {
+                black_box(cat_fwd_bwd(&unit, &x, &noise, true));
+            })
+        };
+        let sampling = time(reps, || {
+            black_box(cat_fwd_bwd_sampling(&unit, &x));
+        });
+        let ms = |s: f64| {
+            if s.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{:.2} ms", s * 1e3)
+            }
+        };
+        println!(
+            "| {method} | {} | {} | {} | {} |",
+            ms(ext),
+            ms(refr),
+            if refr.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{:.1}×", refr / ext)
+            },
+            ms(sampling)
+        );
+    }
+}
+
 /// Command-line options: `--quick` (fewer repetitions), `--only UNIT`, `--ext-only`,
-/// `--elements N` (the big size, default 1 000 000), `--backends a,b` (default: the CPU
-/// backends compiled in).
+/// `--elements N` (the big size, default 1 000 000), `--categorical ROWSxK` (the categorical
+/// shape, default 131072x8), `--backends a,b` (default: the CPU backends compiled in).
 struct Opts {
     quick: bool,
     only: Option<Method>,
     ext_only: bool,
     elements: usize,
+    categorical: (usize, usize),
 }
 
 fn fail(message: &str) -> ! {
@@ -168,11 +225,18 @@ fn main() {
             })
             .collect(),
     };
+    let categorical = value_of("--categorical").map_or((131_072, 8), |v| {
+        v.split_once('x')
+            .and_then(|(r, k)| Some((r.parse().ok()?, k.parse().ok()?)))
+            .filter(|&(r, k): &(usize, usize)| r > 0 && k >= 2)
+            .unwrap_or_else(|| fail(&format!("--categorical needs ROWSxK with K ≥ 2, not `{v}`")))
+    });
     let opts = Opts {
         quick: args.iter().any(|a| a == "--quick"),
         only,
         ext_only: args.iter().any(|a| a == "--ext-only"),
         elements,
+        categorical,
     };
     // The allocator's steady state, as in `burn-comm bench` (see `settle_allocator`).
     settle_allocator();
@@ -188,6 +252,7 @@ fn main() {
         let device = kind.device().unwrap_or_else(|e| fail(&e.to_string()));
         // The floor is the CPU's memory bandwidth: not a bound for a GPU.
         let cpu_floor = (kind != BackendKind::Wgpu).then_some(floor);
-        bench_backend(kind.name(), device, &opts, cpu_floor);
+        bench_backend(kind.name(), device.clone(), &opts, cpu_floor);
+        bench_categorical(kind.name(), device, &opts);
     }
 }

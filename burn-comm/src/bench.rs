@@ -38,6 +38,40 @@ pub fn forward_backward_sampling<const D: usize>(unit: &Discretizer, x: &Tensor<
     grad
 }
 
+/// [`forward_backward`] for categorical messages ([`Discretizer::forward_categorical_with_noise`],
+/// or [`reference::forward_categorical_with_noise`] with `use_reference`), over the last
+/// dimension.
+pub fn forward_backward_categorical<const D: usize>(
+    unit: &Discretizer,
+    logits: &Tensor<D>,
+    noise: &Tensor<D>,
+    use_reference: bool,
+) -> Tensor<D> {
+    let xt = logits.clone().require_grad();
+    let out = if use_reference {
+        reference::forward_categorical_with_noise(unit, xt.clone(), noise.clone(), Mode::Train)
+    } else {
+        unit.forward_categorical_with_noise(xt.clone(), noise.clone(), Mode::Train)
+    };
+    let grads = out.backward();
+    let grad = xt.grad(&grads).expect("logits require a gradient");
+    logits.device().sync().expect("the device runs");
+    grad
+}
+
+/// [`forward_backward_categorical`] with the unit drawing its own noise, as PyTorch's
+/// `F.gumbel_softmax` does.
+pub fn forward_backward_categorical_sampling<const D: usize>(
+    unit: &Discretizer,
+    logits: &Tensor<D>,
+) -> Tensor<D> {
+    let xt = logits.clone().require_grad();
+    let grads = unit.forward_categorical(xt.clone(), Mode::Train).backward();
+    let grad = xt.grad(&grads).expect("logits require a gradient");
+    logits.device().sync().expect("the device runs");
+    grad
+}
+
 /// Brings the process's allocator to the steady state of a long run before anything is timed:
 /// allocates, touches and frees one 16 MiB block.
 ///

@@ -1,11 +1,13 @@
 //! The discretization unit as a Burn module.
 
+use std::sync::Arc;
+
 use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::Tensor;
 
 use crate::method::NoiseKind;
-use crate::{ConfigError, Method, Mode, backend};
+use crate::{ConfigError, Method, Mode, Unit, UnitParams, backend};
 
 /// Configuration of a [`Discretizer`].
 ///
@@ -52,6 +54,7 @@ impl DiscretizerConfig {
             noise_std: self.noise_std,
             temperature: self.temperature,
             gs_eval_noise: self.gs_eval_noise,
+            custom: None,
         })
     }
 
@@ -83,6 +86,10 @@ impl DiscretizerConfig {
 /// = σ((x + L)/τ) with L = g₁ − g₂, and one_hot(argmax\[gᵢ + log πᵢ\])\[0\] = H(x + L).
 /// Evaluation outputs carry no gradient (H' = 0 almost everywhere); the noise never gets one.
 ///
+/// [`Discretizer::forward_categorical`] gives the same five units over K-symbol vocabularies
+/// (one-hot messages over the last dimension); [`Discretizer::with_unit`] puts a user's own
+/// [`Unit`] in place of the built-in method.
+///
 /// The unit has no parameters; it is a [`Module`] so that it can be a field of any model.
 #[derive(Module, Debug)]
 pub struct Discretizer {
@@ -91,12 +98,45 @@ pub struct Discretizer {
     noise_std: f64,
     temperature: f64,
     gs_eval_noise: bool,
+    /// A user's own unit, in place of `method` where set.
+    #[module(skip)]
+    custom: Option<Arc<dyn Unit>>,
 }
 
 impl Discretizer {
-    /// The unit's method.
+    /// The unit's built-in method (the configured one; see [`Discretizer::custom_unit`] for a
+    /// user's own unit in its place).
     pub fn method(&self) -> Method {
         self.method
+    }
+
+    /// This unit with a user's own [`Unit`] in place of the built-in method, keeping σ_G, τ
+    /// and `gs_eval_noise`, which the unit receives as [`UnitParams`].
+    pub fn with_unit(mut self, unit: Arc<dyn Unit>) -> Self {
+        self.custom = Some(unit);
+        self
+    }
+
+    /// The user's own unit, if one replaces the built-in method.
+    pub fn custom_unit(&self) -> Option<&Arc<dyn Unit>> {
+        self.custom.as_ref()
+    }
+
+    /// The unit's name: the user's unit's, or the method's (`"st-dru"`, …).
+    pub fn name(&self) -> &str {
+        match &self.custom {
+            Some(unit) => unit.name(),
+            None => self.method.name(),
+        }
+    }
+
+    /// σ_G, τ and `gs_eval_noise`, as a user's unit receives them.
+    pub fn params(&self) -> UnitParams {
+        UnitParams {
+            noise_std: self.noise_std,
+            temperature: self.temperature,
+            gs_eval_noise: self.gs_eval_noise,
+        }
     }
 
     /// σ_G.
@@ -138,6 +178,8 @@ impl Discretizer {
             NoiseKind::None => None,
             NoiseKind::Gaussian => Some(backend::gaussian_noise(like, self.noise_std as f32)),
             NoiseKind::Logistic => Some(backend::logistic_noise(like)),
+            // The binary units never draw per-category Gumbel noise.
+            NoiseKind::Gumbel => Some(backend::gumbel_noise(like)),
         }
     }
 
@@ -147,6 +189,9 @@ impl Discretizer {
     /// - `x`: any shape `[..]` (C-Net outputs, one element per bit)
     /// - output: the same shape
     pub fn forward<const D: usize>(&self, x: Tensor<D>, mode: Mode) -> Tensor<D> {
+        if let Some(unit) = &self.custom {
+            return on_rows(x, |rows| unit.forward(rows, mode, &self.params()));
+        }
         match self.sample_noise(&x, mode) {
             Some(noise) => self.forward_with_noise(x, noise, mode),
             None => self.apply(x, None, mode),
@@ -154,7 +199,8 @@ impl Discretizer {
     }
 
     /// Applies the unit with explicit noise: n ~ N(0, σ_G²) for DRU / ST-DRU, L ~ Logistic(0, 1)
-    /// for GS / ST-GS (ignored where the method or mode uses none). The noise gets no gradient.
+    /// for GS / ST-GS (ignored where the method or mode uses none, and by a user's own unit,
+    /// which draws its own). The noise gets no gradient.
     ///
     /// # Shapes
     /// - `x`, `noise`, output: the same shape `[..]`
@@ -172,7 +218,121 @@ impl Discretizer {
             noise.shape(),
             "Discretizer::forward_with_noise: noise must have the shape of x"
         );
+        if self.custom.is_some() {
+            return self.forward(x, mode);
+        }
         self.apply(x, Some(noise), mode)
+    }
+
+    /// Which noise the categorical unit adds in `mode`: n ~ N(0, σ_G²) per category for DRU /
+    /// ST-DRU, g ~ Gumbel(0, 1) per category for GS / ST-GS (in evaluation only with
+    /// `gs_eval_noise`), none for STE.
+    pub fn categorical_noise_kind(&self, mode: Mode) -> NoiseKind {
+        match self.noise_kind(mode) {
+            NoiseKind::Logistic => NoiseKind::Gumbel,
+            kind => kind,
+        }
+    }
+
+    /// Draws the noise `forward_categorical` would use for `logits` in `mode` from the device
+    /// RNG (on the CPU backends through the same fast generator as the bits; Gumbel draws
+    /// −2.8 ≤ g ≤ 16.6).
+    pub fn sample_categorical_noise<const D: usize>(
+        &self,
+        logits: &Tensor<D>,
+        mode: Mode,
+    ) -> Option<Tensor<D>> {
+        let like = logits.clone().detach();
+        match self.categorical_noise_kind(mode) {
+            NoiseKind::None => None,
+            NoiseKind::Gumbel | NoiseKind::Logistic => Some(backend::gumbel_noise(like)),
+            NoiseKind::Gaussian => Some(backend::gaussian_noise(like, self.noise_std as f32)),
+        }
+    }
+
+    /// Applies the unit to categorical messages, drawing its noise from the device RNG: one
+    /// symbol from a vocabulary of K per row of the last dimension, one autodiff node per call.
+    /// With n ~ N(0, σ_G²) and g ~ Gumbel(0, 1) per category and S(z) = softmax(z) over the
+    /// last dimension:
+    ///
+    /// | method | [`Mode::Train`] forward  | backward               | [`Mode::Eval`]         |
+    /// |--------|--------------------------|------------------------|------------------------|
+    /// | STE    | one_hot(argmax x)        | identity               | one_hot(argmax x)      |
+    /// | DRU    | S(x + n)                 | Jacobian of S(x + n)   | one_hot(argmax x)      |
+    /// | GS     | S((x + g)/τ)             | Jacobian of S((x+g)/τ) | one_hot(argmax(x + g)) |
+    /// | ST-DRU | one_hot(argmax(x + n))   | Jacobian of S(x + n)   | one_hot(argmax x)      |
+    /// | ST-GS  | one_hot(argmax(x + g))   | Jacobian of S((x+g)/τ) | one_hot(argmax(x + g)) |
+    ///
+    /// (GS / ST-GS evaluate one_hot(argmax x) with `gs_eval_noise = false`.) Ties break to the
+    /// lowest index. K = 2 and the binary units: GS with logits [x, 0] is the binary GS (g₁ − g₂
+    /// is the logistic L), its first category σ((x + L)/τ); DRU is not, since both categories
+    /// get noise: [x + n₁, n₂] is the binary DRU with noise n₁ − n₂ ~ N(0, 2σ_G²).
+    ///
+    /// # Shapes
+    /// - `logits`: `[.., K]` with K ≥ 2; output: the same shape.
+    ///
+    /// # Panics
+    /// If the last dimension is smaller than 2.
+    pub fn forward_categorical<const D: usize>(&self, logits: Tensor<D>, mode: Mode) -> Tensor<D> {
+        check_vocab(&logits);
+        if let Some(unit) = &self.custom {
+            return on_rows(logits, |rows| {
+                unit.forward_categorical(rows, mode, &self.params())
+            });
+        }
+        let noise = self.sample_categorical_noise(&logits, mode);
+        self.apply_categorical(logits, noise, mode)
+    }
+
+    /// [`Discretizer::forward_categorical`] with explicit noise (n ~ N(0, σ_G²) for DRU /
+    /// ST-DRU, g ~ Gumbel(0, 1) for GS / ST-GS; ignored where the method or mode uses none).
+    ///
+    /// # Shapes
+    /// - `logits`, `noise`, output: `[.., K]` with K ≥ 2.
+    ///
+    /// # Panics
+    /// If `noise` does not have the shape of `logits`, or K < 2.
+    pub fn forward_categorical_with_noise<const D: usize>(
+        &self,
+        logits: Tensor<D>,
+        noise: Tensor<D>,
+        mode: Mode,
+    ) -> Tensor<D> {
+        assert_eq!(
+            logits.shape(),
+            noise.shape(),
+            "Discretizer::forward_categorical_with_noise: noise must have the shape of logits"
+        );
+        check_vocab(&logits);
+        if self.custom.is_some() {
+            return self.forward_categorical(logits, mode);
+        }
+        self.apply_categorical(logits, Some(noise), mode)
+    }
+
+    fn apply_categorical<const D: usize>(
+        &self,
+        x: Tensor<D>,
+        noise: Option<Tensor<D>>,
+        mode: Mode,
+    ) -> Tensor<D> {
+        let tau = self.temperature as f32;
+        let needs = |noise: Option<Tensor<D>>| {
+            noise.expect("a noisy unit was called without noise; use forward_categorical")
+        };
+        match (self.method, mode, self.categorical_noise_kind(mode)) {
+            (Method::Ste, Mode::Train, _) => backend::categorical_ste(x),
+            (Method::Dru, Mode::Train, _) => backend::categorical_relaxed(x, needs(noise), 1.0),
+            (Method::StDru, Mode::Train, _) => {
+                backend::categorical_straight_through(x, needs(noise), 1.0)
+            }
+            (Method::Gs, Mode::Train, _) => backend::categorical_relaxed(x, needs(noise), tau),
+            (Method::StGs, Mode::Train, _) => {
+                backend::categorical_straight_through(x, needs(noise), tau)
+            }
+            (_, Mode::Eval, NoiseKind::Gumbel) => backend::one_hot_argmax_shifted(x, needs(noise)),
+            (_, Mode::Eval, _) => backend::one_hot_argmax(x),
+        }
     }
 
     fn apply<const D: usize>(
@@ -195,6 +355,22 @@ impl Discretizer {
             (_, Mode::Eval, _) => backend::heaviside(x),
         }
     }
+}
+
+fn check_vocab<const D: usize>(logits: &Tensor<D>) {
+    let k = logits.dims()[D - 1];
+    assert!(
+        k >= 2,
+        "a categorical unit needs K ≥ 2 categories in the last dimension, got {k}"
+    );
+}
+
+/// Runs a `[rows, last]` function on a tensor of any rank (a user's unit sees rank 2).
+fn on_rows<const D: usize>(x: Tensor<D>, f: impl FnOnce(Tensor<2>) -> Tensor<2>) -> Tensor<D> {
+    let dims = x.dims();
+    let last = if D == 0 { 1 } else { dims[D - 1] };
+    let rows = x.shape().num_elements() / last.max(1);
+    f(x.reshape([rows, last])).reshape(dims)
 }
 
 #[cfg(test)]

@@ -41,6 +41,7 @@ mod method;
 mod metrics;
 mod mode;
 pub mod reference;
+mod unit;
 
 pub use agents::{ANet, ANetConfig, CNet, CNetConfig};
 pub use channel::{BitFlipChannel, BitFlipChannelConfig};
@@ -49,3 +50,4 @@ pub use error::ConfigError;
 pub use method::{Method, NoiseKind};
 pub use metrics::comm_amplitude;
 pub use mode::Mode;
+pub use unit::{Unit, UnitParams};

@@ -70,6 +70,8 @@ pub enum NoiseKind {
     Gaussian,
     /// L = g₁ − g₂ ~ Logistic(0, 1), the difference of two Gumbel(0, 1) draws (GS, ST-GS).
     Logistic,
+    /// g ~ Gumbel(0, 1) per category (categorical GS, ST-GS).
+    Gumbel,
 }
 
 impl fmt::Display for Method {

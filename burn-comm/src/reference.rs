@@ -5,7 +5,7 @@
 //! gradient is that of `soft`. Unlike the backend extension, a noise tensor that requires a
 //! gradient gets one here. The tests compare [`crate::Discretizer`] with these functions.
 
-use burn::tensor::Tensor;
+use burn::tensor::{IndexingUpdateOp, Tensor};
 
 use crate::{Discretizer, Method, Mode};
 
@@ -65,5 +65,76 @@ pub fn forward_with_noise<const D: usize>(
         (Method::StGs, Mode::Train) => st_gs(x, noise, tau),
         (Method::Gs | Method::StGs, Mode::Eval) if unit.gs_eval_noise() => heaviside(x + noise),
         (_, Mode::Eval) => heaviside(x),
+    }
+}
+
+// ---- categorical (K-symbol) units: the last dimension holds the K categories ----
+
+/// one_hot(argmax z) over the last dimension, ties to the lowest index (no gradient).
+pub fn one_hot_argmax<const D: usize>(z: Tensor<D>) -> Tensor<D> {
+    let z = z.detach();
+    let index = z.clone().argmax(D - 1);
+    let ones = Tensor::ones(index.shape(), (&z.device(), z.dtype()));
+    z.zeros_like()
+        .scatter(D - 1, index, ones, IndexingUpdateOp::Assign)
+}
+
+fn softmax_last<const D: usize>(z: Tensor<D>) -> Tensor<D> {
+    burn::tensor::activation::softmax(z, D - 1)
+}
+
+/// Categorical STE training output: one_hot(argmax x), gradient the identity.
+pub fn categorical_ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    straight_through(one_hot_argmax(x.clone()), x)
+}
+
+/// Categorical DRU training output softmax(x + n).
+pub fn categorical_dru<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    softmax_last(x + noise)
+}
+
+/// Categorical GS training output softmax((x + g)/τ), g ~ Gumbel(0, 1).
+pub fn categorical_gs<const D: usize>(
+    x: Tensor<D>,
+    gumbel: Tensor<D>,
+    temperature: f64,
+) -> Tensor<D> {
+    softmax_last((x + gumbel) / temperature)
+}
+
+/// Categorical ST-DRU training output: one_hot(argmax(x + n)), gradient of softmax(x + n).
+pub fn categorical_st_dru<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    let z = x + noise;
+    straight_through(one_hot_argmax(z.clone()), softmax_last(z))
+}
+
+/// Categorical ST-GS training output: one_hot(argmax(x + g)), gradient of softmax((x + g)/τ).
+pub fn categorical_st_gs<const D: usize>(
+    x: Tensor<D>,
+    gumbel: Tensor<D>,
+    temperature: f64,
+) -> Tensor<D> {
+    let z = x + gumbel;
+    straight_through(one_hot_argmax(z.clone()), softmax_last(z / temperature))
+}
+
+/// What [`Discretizer::forward_categorical_with_noise`] computes, in plain tensor ops.
+pub fn forward_categorical_with_noise<const D: usize>(
+    unit: &Discretizer,
+    x: Tensor<D>,
+    noise: Tensor<D>,
+    mode: Mode,
+) -> Tensor<D> {
+    let tau = unit.temperature();
+    match (unit.method(), mode) {
+        (Method::Ste, Mode::Train) => categorical_ste(x),
+        (Method::Dru, Mode::Train) => categorical_dru(x, noise),
+        (Method::Gs, Mode::Train) => categorical_gs(x, noise, tau),
+        (Method::StDru, Mode::Train) => categorical_st_dru(x, noise),
+        (Method::StGs, Mode::Train) => categorical_st_gs(x, noise, tau),
+        (Method::Gs | Method::StGs, Mode::Eval) if unit.gs_eval_noise() => {
+            one_hot_argmax(x + noise)
+        }
+        (_, Mode::Eval) => one_hot_argmax(x),
     }
 }

@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::TrainError;
 pub use crate::experiment::schedule::Schedule;
 
-/// The experiments of the paper that have a preset.
-pub const PRESETS: [(&str, &str, &str); 7] = [
+/// The experiments that have a preset: the paper's seven, and categorical messages beside them.
+pub const PRESETS: [(&str, &str, &str); 8] = [
     (
         "simple-matrix",
         "matrix game N = 3, M = 4, 2 bits (DIAL)",
@@ -25,6 +25,11 @@ pub const PRESETS: [(&str, &str, &str); 7] = [
         "complex-matrix",
         "matrix game N = 5, M = 256, 8 bits (DIAL)",
         include_str!("../../presets/complex-matrix.toml"),
+    ),
+    (
+        "complex-matrix-symbols",
+        "matrix game N = 5, M = 256, one symbol of K = 256 (DIAL; beyond the paper)",
+        include_str!("../../presets/complex-matrix-symbols.toml"),
     ),
     (
         "error-correction",
@@ -64,25 +69,176 @@ pub enum EnvConfig {
         /// M.
         n_values: usize,
         /// Message bits per agent.
+        #[serde(default, skip_serializing_if = "is_zero")]
         bits: usize,
+        /// Symbols per message, with `vocab_size` (default 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        message_length: Option<usize>,
+        /// K: messages of `message_length` symbols from a vocabulary of K (one-hot each),
+        /// in place of `bits`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        vocab_size: Option<usize>,
     },
     /// mpe2's speaker listener.
     SpeakerListener {
         /// Message bits from the speaker.
+        #[serde(default, skip_serializing_if = "is_zero")]
         bits: usize,
+        /// Symbols per message, with `vocab_size` (default 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        message_length: Option<usize>,
+        /// K: messages of `message_length` symbols from a vocabulary of K (one-hot each),
+        /// in place of `bits`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        vocab_size: Option<usize>,
     },
     /// mpe2's simple reference (both agents speak and move).
     SimpleReference {
         /// Message bits from each agent.
+        #[serde(default, skip_serializing_if = "is_zero")]
         bits: usize,
+        /// Symbols per message, with `vocab_size` (default 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        message_length: Option<usize>,
+        /// K: messages of `message_length` symbols from a vocabulary of K (one-hot each),
+        /// in place of `bits`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        vocab_size: Option<usize>,
     },
     /// The parallel speaker listener: one speaker, K listeners, one shared goal.
     ParallelSpeakerListener {
         /// K, the listeners.
         listeners: usize,
         /// Message bits from the speaker.
+        #[serde(default, skip_serializing_if = "is_zero")]
         bits: usize,
+        /// Symbols per message, with `vocab_size` (default 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        message_length: Option<usize>,
+        /// K: messages of `message_length` symbols from a vocabulary of K (one-hot each),
+        /// in place of `bits`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        vocab_size: Option<usize>,
     },
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+/// What a sender sends: binary units, or symbols from a vocabulary (one-hot each).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Message {
+    /// `bits` independent bits.
+    Bits(usize),
+    /// `length` symbols from a vocabulary of `vocab` (K).
+    Symbols {
+        /// Symbols per message.
+        length: usize,
+        /// K.
+        vocab: usize,
+    },
+}
+
+impl Message {
+    /// The message vector's width: bits, or length · K (the one-hots side by side).
+    pub fn width(self) -> usize {
+        match self {
+            Message::Bits(b) => b,
+            Message::Symbols { length, vocab } => length * vocab,
+        }
+    }
+
+    /// K for symbol messages.
+    pub fn vocab(self) -> Option<usize> {
+        match self {
+            Message::Bits(_) => None,
+            Message::Symbols { vocab, .. } => Some(vocab),
+        }
+    }
+}
+
+impl EnvConfig {
+    /// The message each sender sends: `vocab_size` (with `message_length`, default 1) makes
+    /// symbol messages, otherwise `bits` bits.
+    pub fn message(&self) -> Message {
+        let (bits, length, vocab) = match *self {
+            EnvConfig::Matrix {
+                bits,
+                message_length,
+                vocab_size,
+                ..
+            }
+            | EnvConfig::SpeakerListener {
+                bits,
+                message_length,
+                vocab_size,
+            }
+            | EnvConfig::SimpleReference {
+                bits,
+                message_length,
+                vocab_size,
+            }
+            | EnvConfig::ParallelSpeakerListener {
+                bits,
+                message_length,
+                vocab_size,
+                ..
+            } => (bits, message_length, vocab_size),
+        };
+        match vocab {
+            Some(vocab) => Message::Symbols {
+                length: length.unwrap_or(1),
+                vocab,
+            },
+            None => Message::Bits(bits),
+        }
+    }
+
+    /// Checks the message fields: exactly one of `bits` ≥ 1 and `vocab_size` ≥ 2, and
+    /// `message_length` ≥ 1 only with `vocab_size`.
+    fn validate_message(&self) -> Result<(), TrainError> {
+        let (bits, length) = match *self {
+            EnvConfig::Matrix {
+                bits,
+                message_length,
+                ..
+            }
+            | EnvConfig::SpeakerListener {
+                bits,
+                message_length,
+                ..
+            }
+            | EnvConfig::SimpleReference {
+                bits,
+                message_length,
+                ..
+            }
+            | EnvConfig::ParallelSpeakerListener {
+                bits,
+                message_length,
+                ..
+            } => (bits, message_length),
+        };
+        match self.message() {
+            Message::Bits(0) => Err(bad("env.bits", "at least 1 (or env.vocab_size)", 0)),
+            Message::Bits(_) if length.is_some() => Err(bad(
+                "env.message_length",
+                "absent without env.vocab_size",
+                length.unwrap_or(0),
+            )),
+            Message::Symbols { .. } if bits != 0 => Err(bad(
+                "env.bits",
+                "absent (or 0) with env.vocab_size: a message is bits or symbols",
+                bits,
+            )),
+            Message::Symbols { vocab, .. } if vocab < 2 => {
+                Err(bad("env.vocab_size", "at least 2", vocab))
+            }
+            Message::Symbols { length: 0, .. } => Err(bad("env.message_length", "at least 1", 0)),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// The discretization unit's hyperparameters (the method comes from [`RunConfig::method`]).
@@ -95,6 +251,10 @@ pub struct UnitConfig {
     pub temperature: Schedule,
     /// Whether GS and ST-GS keep their Gumbel noise in evaluation (the paper: yes).
     pub gs_eval_noise: bool,
+    /// The name of a user's own unit that replaced `method` (set by `Dial::with_unit` /
+    /// `ComaDial::with_unit`; such a run is resumed through the library, with the unit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub custom: Option<String>,
 }
 
 /// The bit-flip error channel (error correction).
@@ -410,21 +570,28 @@ impl RunConfig {
     pub fn matrix(&self) -> Option<MatrixConfig> {
         match self.env {
             EnvConfig::Matrix {
-                n_agents,
-                n_values,
-                bits,
-            } => Some(MatrixConfig::new(n_agents, n_values).with_bits(bits)),
+                n_agents, n_values, ..
+            } => Some(MatrixConfig::new(n_agents, n_values).with_bits(self.env.message().width())),
             _ => None,
         }
     }
 
-    /// Message bits per sender.
+    /// What each sender sends.
+    pub fn message(&self) -> Message {
+        self.env.message()
+    }
+
+    /// The width of each sender's message vector: its bits, or its symbols' one-hots side by
+    /// side (length · K).
     pub fn bits(&self) -> usize {
-        match self.env {
-            EnvConfig::Matrix { bits, .. }
-            | EnvConfig::SpeakerListener { bits }
-            | EnvConfig::SimpleReference { bits }
-            | EnvConfig::ParallelSpeakerListener { bits, .. } => bits,
+        self.env.message().width()
+    }
+
+    /// The unit's name: the user's unit's (`unit.custom`), or the method's.
+    pub fn unit_name(&self) -> String {
+        match &self.unit.custom {
+            Some(name) => name.clone(),
+            None => self.method.to_string(),
         }
     }
 
@@ -463,11 +630,34 @@ impl RunConfig {
                 format!("{label:?}"),
             ));
         }
-        if let Some(m) = self.matrix() {
-            m.validate()?;
+        self.env.validate_message()?;
+        if let Some(name) = &self.unit.custom {
+            let ok = !name.is_empty()
+                && name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+                && name.parse::<Method>().is_err();
+            if !ok {
+                return Err(bad(
+                    "unit.custom",
+                    "a name of letters, digits, '-' and '_' that is not one of the five methods",
+                    format!("{name:?}"),
+                ));
+            }
         }
-        if self.bits() == 0 {
-            return Err(bad("env.bits", "at least 1", 0));
+        match (self.matrix(), self.message()) {
+            (Some(m), Message::Bits(_)) => m.validate()?,
+            (Some(m), Message::Symbols { length, vocab }) => {
+                let capacity = (vocab as f64).powi(length as i32);
+                if capacity < m.n_values as f64 {
+                    return Err(bad(
+                        "env.vocab_size",
+                        format!("K^message_length ≥ n_values = {}", m.n_values).as_str(),
+                        format!("{vocab}^{length}"),
+                    ));
+                }
+            }
+            _ => {}
         }
         for (field, schedule) in [
             ("unit.noise_std", &self.unit.noise_std),
@@ -485,6 +675,13 @@ impl RunConfig {
             unit.validate()?;
         }
         if let Some(c) = self.channel_config() {
+            if let Message::Symbols { .. } = self.message() {
+                return Err(bad(
+                    "channel",
+                    "absent with symbol messages (the bit-flip channel corrupts bits)",
+                    "[channel]",
+                ));
+            }
             c.validate_for_bits(self.bits())?;
         }
         if self.iterations == 0 {
@@ -609,6 +806,10 @@ fn validate_dial(d: &DialConfig) -> Result<(), TrainError> {
 
 /// Applies one `key=value` override; `value` is read as TOML (`0.5`, `true`, `[64, 64]`,
 /// `"adam"`), or as a bare string when it does not parse (`optimizer=rmsprop`).
+/// Keys a configuration may leave out that `--set` may still add: symbol messages in place of
+/// bits (`env.bits=0 env.vocab_size=K [env.message_length=L]`) and bits in place of symbols.
+const OPTIONAL_KEYS: [&str; 3] = ["env.bits", "env.message_length", "env.vocab_size"];
+
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
     let (key, value) = set
         .split_once('=')
@@ -643,9 +844,12 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
             .and_then(toml::Value::as_table_mut)
             .ok_or_else(unknown)?;
     }
-    let slot = node
-        .get_mut(last.ok_or_else(unknown)?)
-        .ok_or_else(unknown)?;
+    let last = last.ok_or_else(unknown)?;
+    // Keys that a resolved file may leave out (absent = their default) can still be set.
+    if OPTIONAL_KEYS.contains(&key) && !node.contains_key(last) {
+        node.insert(last.to_string(), toml::Value::Integer(0));
+    }
+    let slot = node.get_mut(last).ok_or_else(unknown)?;
     if slot.is_table() {
         return Err(TrainError::BadSet(
             set.to_string(),
@@ -799,5 +1003,79 @@ mod tests {
             "bits = 1 cannot encode n_values = 4 (needs at least 2)"
         );
         assert!(err("method=foo").contains("foo"), "{}", err("method=foo"));
+    }
+
+    #[test]
+    fn symbol_messages_are_configured_in_env_and_bad_ones_name_the_key() {
+        let c = RunConfig::preset("complex-matrix-symbols").unwrap();
+        assert_eq!(
+            c.message(),
+            Message::Symbols {
+                length: 1,
+                vocab: 256
+            }
+        );
+        assert_eq!(c.bits(), 256);
+        // The binary presets serialize as before: no new keys (their config hashes hold).
+        let binary = RunConfig::preset("complex-matrix").unwrap();
+        assert_eq!(binary.message(), Message::Bits(8));
+        assert!(!binary.to_toml().contains("vocab_size"));
+        let text = PRESETS[0].2;
+        let err = |sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            RunConfig::from_toml(text, &sets, "t")
+                .unwrap_err()
+                .to_string()
+        };
+        assert_eq!(
+            err(&["env.vocab_size=4"]),
+            "env.bits must be absent (or 0) with env.vocab_size: a message is bits or symbols, got 2"
+        );
+        assert_eq!(
+            err(&["env.bits=0", "env.vocab_size=1"]),
+            "env.vocab_size must be at least 2, got 1"
+        );
+        assert_eq!(
+            err(&["env.bits=0", "env.vocab_size=3"]),
+            "env.vocab_size must be K^message_length ≥ n_values = 4, got 3^1"
+        );
+        assert_eq!(
+            err(&["env.message_length=2"]),
+            "env.message_length must be absent without env.vocab_size, got 2"
+        );
+        assert_eq!(
+            err(&["env.bits=0"]),
+            "env.bits must be at least 1 (or env.vocab_size), got 0"
+        );
+        let two = ["env.bits=0", "env.vocab_size=2", "env.message_length=2"];
+        let sets: Vec<String> = two.iter().map(|s| s.to_string()).collect();
+        let c = RunConfig::from_toml(text, &sets, "t").unwrap();
+        assert_eq!((c.message().vocab(), c.bits()), (Some(2), 4));
+        let ec = PRESETS
+            .iter()
+            .find(|p| p.0 == "error-correction")
+            .unwrap()
+            .2;
+        let sets = ["env.bits=0".to_string(), "env.vocab_size=8".to_string()];
+        let e = RunConfig::from_toml(ec, &sets, "t")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("channel must be absent with symbol messages"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_users_unit_name_is_checked() {
+        let mut c = RunConfig::preset("simple-matrix").unwrap();
+        c.unit.custom = Some("slope-ste".into());
+        assert!(c.validate().is_ok());
+        assert_eq!(c.unit_name(), "slope-ste");
+        for bad in ["", "st-dru", "a/b"] {
+            c.unit.custom = Some(bad.into());
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.starts_with("unit.custom must be"), "{bad}: {e}");
+        }
     }
 }

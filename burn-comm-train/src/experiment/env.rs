@@ -32,28 +32,27 @@ macro_rules! each {
 impl TrainEnv {
     /// `n_episodes` parallel episodes of `config`.
     pub fn new(config: &EnvConfig, n_episodes: usize) -> Result<Self, TrainError> {
+        let bits = config.message().width();
         Ok(match *config {
             EnvConfig::Matrix {
-                n_agents,
-                n_values,
-                bits,
+                n_agents, n_values, ..
             } => {
                 let game = burn_comm_envs::matrix::MatrixConfig::new(n_agents, n_values)
                     .with_bits(bits)
                     .build()?;
                 TrainEnv::Matrix(VecEnv::new(game, n_episodes)?)
             }
-            EnvConfig::SpeakerListener { bits } => {
+            EnvConfig::SpeakerListener { .. } => {
                 no_bits(bits)?;
                 let env = MpeEnv::new(SpeakerListener::new(bits));
                 TrainEnv::SpeakerListener(VecEnv::new(env, n_episodes)?)
             }
-            EnvConfig::ParallelSpeakerListener { listeners, bits } => {
+            EnvConfig::ParallelSpeakerListener { listeners, .. } => {
                 no_bits(bits)?;
                 let env = MpeEnv::new(SpeakerListener::parallel(listeners, bits)?);
                 TrainEnv::SpeakerListener(VecEnv::new(env, n_episodes)?)
             }
-            EnvConfig::SimpleReference { bits } => {
+            EnvConfig::SimpleReference { .. } => {
                 no_bits(bits)?;
                 let env = MpeEnv::new(SimpleReference::new(bits));
                 TrainEnv::SimpleReference(VecEnv::new(env, n_episodes)?)

@@ -16,9 +16,11 @@
 
 use std::fs::{self, File, OpenOptions};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use burn::tensor::Device;
+use burn_comm::Unit;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{CheckpointState, latest_checkpoint, write_atomic, write_checkpoint};
@@ -53,7 +55,7 @@ pub enum Event<'a> {
 pub struct Summary {
     /// The experiment.
     pub experiment: String,
-    /// The method.
+    /// The unit: a method (`st-dru`, …) or a user's own unit's name.
     pub method: String,
     /// The seed.
     pub seed: u64,
@@ -111,9 +113,20 @@ fn log_config(config: &RunConfig, dir: &Path) {
 
 /// The trainer `config` names (DIAL or COMA-DIAL), on an autodiff `device`.
 pub fn build_trainer(config: RunConfig, device: &Device) -> Result<Box<dyn Trainer>, TrainError> {
-    Ok(match config.algorithm() {
-        Algorithm::Dial => Box::new(Dial::new(config, device)?),
-        Algorithm::ComaDial => Box::new(ComaDial::new(config, device)?),
+    build_trainer_with(config, device, None)
+}
+
+/// [`build_trainer`] with a user's own unit in place of `config.method` (where `unit` is set).
+pub fn build_trainer_with(
+    config: RunConfig,
+    device: &Device,
+    unit: Option<Arc<dyn Unit>>,
+) -> Result<Box<dyn Trainer>, TrainError> {
+    Ok(match (config.algorithm(), unit) {
+        (Algorithm::Dial, None) => Box::new(Dial::new(config, device)?),
+        (Algorithm::Dial, Some(u)) => Box::new(Dial::with_unit(config, u, device)?),
+        (Algorithm::ComaDial, None) => Box::new(ComaDial::new(config, device)?),
+        (Algorithm::ComaDial, Some(u)) => Box::new(ComaDial::with_unit(config, u, device)?),
     })
 }
 
@@ -132,6 +145,18 @@ impl Run {
         force: bool,
         device: &Device,
     ) -> Result<Self, TrainError> {
+        Self::create_with_unit(config, dir, force, device, None)
+    }
+
+    /// [`Run::create`] with a user's own unit in place of `config.method` (where `unit` is
+    /// set): `config.toml` records its name as `unit.custom`, `report` shows it by name.
+    pub fn create_with_unit(
+        config: RunConfig,
+        dir: &Path,
+        force: bool,
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
         config.validate()?;
         let non_empty = fs::read_dir(dir)
             .map(|mut d| d.next().is_some())
@@ -140,7 +165,7 @@ impl Run {
             return Err(TrainError::OutExists(dir.display().to_string()));
         }
         log_config(&config, dir);
-        let trainer = build_trainer(config, device)?;
+        let trainer = build_trainer_with(config, device, unit)?;
         if non_empty {
             fs::remove_dir_all(dir).map_err(|e| io_err(dir, e))?;
         }
@@ -162,7 +187,16 @@ impl Run {
     /// Opens `dir` at its newest checkpoint, keeping the metrics rows up to it. A metrics file
     /// of an older schema is migrated first; one with other columns is refused, untouched.
     pub fn resume(dir: &Path, device: &Device) -> Result<Self, TrainError> {
-        let run = Self::open(dir, device)?;
+        Self::resume_with_unit(dir, device, None)
+    }
+
+    /// [`Run::resume`] of a run that trained a user's own unit, given again as `unit`.
+    pub fn resume_with_unit(
+        dir: &Path,
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
+        let run = Self::open_with_unit(dir, device, None, unit)?;
         let path = run.metrics_path();
         let today: Vec<String> = metrics_header(run.trainer.n_agents())
             .trim_end()
@@ -206,6 +240,15 @@ impl Run {
         device: &Device,
         eval_episodes: Option<usize>,
     ) -> Result<Self, TrainError> {
+        Self::open_with_unit(dir, device, eval_episodes, None)
+    }
+
+    fn open_with_unit(
+        dir: &Path,
+        device: &Device,
+        eval_episodes: Option<usize>,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
         let config_path = dir.join("config.toml");
         if !config_path.is_file() {
             return Err(TrainError::Checkpoint(
@@ -220,7 +263,7 @@ impl Run {
         }
         log_config(&config, dir);
         let (ckpt, state) = latest_checkpoint(dir)?;
-        let mut trainer = build_trainer(config, device)?;
+        let mut trainer = build_trainer_with(config, device, unit)?;
         trainer.load(&ckpt, state.iteration)?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -353,7 +396,7 @@ impl Run {
         let (mean, std) = mean_std(&finals);
         Ok(Summary {
             experiment: cfg.experiment.clone(),
-            method: cfg.method.to_string(),
+            method: cfg.unit_name(),
             seed: cfg.seed,
             label: cfg.label.clone(),
             planned_iterations: cfg.iterations,

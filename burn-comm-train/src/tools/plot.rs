@@ -18,11 +18,15 @@ pub const SIZE: (u32, u32) = (900, 560);
 fn legend(dir: &Path) -> String {
     match RunConfig::load(&dir.join("config.toml"), &[]) {
         Ok(c) => {
-            let label = c.label.map(|l| format!(" {l}")).unwrap_or_default();
+            let label = c
+                .label
+                .as_ref()
+                .map(|l| format!(" {l}"))
+                .unwrap_or_default();
             format!(
                 "{} {}{label} seed {}",
                 c.experiment,
-                c.method.to_string().to_uppercase(),
+                c.unit_name().to_uppercase(),
                 c.seed
             )
         }

@@ -79,8 +79,9 @@ pub struct RunRecord {
     pub summary: Option<Summary>,
 }
 
-/// A report's cell: the runs of one (experiment, method, label), one per seed.
-pub type CellKey = (String, Method, Option<String>);
+/// A report's cell: the runs of one (experiment, unit, label), one per seed; the unit is a
+/// method's name (`st-dru`) or a user's own unit's (`unit.custom`).
+pub type CellKey = (String, String, Option<String>);
 
 /// A directory below the report root that looked like a run but was left out, and why.
 #[derive(Clone, Debug, PartialEq)]
@@ -201,9 +202,15 @@ pub struct ReportFiles {
     pub skipped: Vec<Skipped>,
 }
 
+/// The paper's methods in its column order, then users' units by name.
+fn unit_order(name: &str) -> (usize, String) {
+    let i = METHODS.iter().position(|m| m.name() == name);
+    (i.unwrap_or(METHODS.len()), name.to_string())
+}
+
 /// A cell's display name: `ST-DRU`, or `ST-DRU unit.noise_std=0.5` with a label.
 fn cell_name(key: &CellKey) -> String {
-    let m = key.1.to_string().to_uppercase();
+    let m = key.1.to_uppercase();
     match &key.2 {
         Some(label) => format!("{m} {label}"),
         None => m,
@@ -262,7 +269,7 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
     for r in &finished {
         let key = (
             r.config.experiment.clone(),
-            r.config.method,
+            r.config.unit_name(),
             r.config.label.clone(),
         );
         cells.entry(key).or_default().push(r);
@@ -290,7 +297,7 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
             .filter(|(k, _)| &k.0 == exp)
             .map(|(k, r)| (k, r.clone()))
             .collect();
-        curves.sort_by_key(|(k, _)| (METHODS.iter().position(|m| *m == k.1), k.2.clone()));
+        curves.sort_by_key(|(k, _)| (unit_order(&k.1), k.2.clone()));
         let level = NO_COMMUNICATION
             .iter()
             .find(|(n, _)| n == exp)
@@ -407,20 +414,25 @@ fn bands(
                 .collect();
             // The paper's cells keep one colour per method across figures; a figure with
             // labelled cells colours them in order.
-            let colour = if labelled { palette(i) } else { color(key.1) };
+            let colour = if labelled {
+                palette(i)
+            } else {
+                color(&key.1, i)
+            };
             (cell_name(key), colour, pts)
         })
         .collect()
 }
 
-/// The paper's methods' colours.
-fn color(m: Method) -> RGBColor {
-    match m {
-        Method::Dru => RGBColor(31, 119, 180),
-        Method::Ste => RGBColor(255, 127, 14),
-        Method::Gs => RGBColor(44, 160, 44),
-        Method::StDru => RGBColor(214, 39, 40),
-        Method::StGs => RGBColor(148, 103, 189),
+/// The paper's methods' colours; a user's unit, the i-th curve, takes tab10's sixth colour on.
+fn color(unit: &str, i: usize) -> RGBColor {
+    match unit.parse::<Method>() {
+        Ok(Method::Dru) => RGBColor(31, 119, 180),
+        Ok(Method::Ste) => RGBColor(255, 127, 14),
+        Ok(Method::Gs) => RGBColor(44, 160, 44),
+        Ok(Method::StDru) => RGBColor(214, 39, 40),
+        Ok(Method::StGs) => RGBColor(148, 103, 189),
+        Err(_) => palette(5 + i),
     }
 }
 
@@ -737,14 +749,14 @@ fn table_markdown(
     skipped: &[Skipped],
 ) -> String {
     let mut s = String::from("# Results: return over the final 10 % of training iterations\n\n");
-    let paper_cell = |name: &str, m: Method| {
+    let paper_cell = |name: &str, m: &str| {
         let row = paper.experiment.iter().find(|r| r.name == name)?;
-        let i = METHODS.iter().position(|x| *x == m)?;
+        let i = METHODS.iter().position(|x| x.name() == m)?;
         Some((row.mean[i], row.std[i]))
     };
     if cells
         .keys()
-        .any(|k| k.2.is_none() && paper_cell(&k.0, k.1).is_some())
+        .any(|k| k.2.is_none() && paper_cell(&k.0, &k.1).is_some())
     {
         s.push_str(&table5_markdown(paper, cells));
     }
@@ -758,17 +770,11 @@ fn table_markdown(
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut keys: Vec<&CellKey> = cells.keys().collect();
-    keys.sort_by_key(|k| {
-        (
-            experiment_order(paper, &k.0),
-            METHODS.iter().position(|m| *m == k.1),
-            k.2.clone(),
-        )
-    });
+    keys.sort_by_key(|k| (experiment_order(paper, &k.0), unit_order(&k.1), k.2.clone()));
     for key in keys {
         let runs = &cells[key];
         let ((mean, std), (sum_mean, sum_std)) = final_stats(runs);
-        let paper_value = match (&key.2, paper_cell(&key.0, key.1)) {
+        let paper_value = match (&key.2, paper_cell(&key.0, &key.1)) {
             (None, Some((m, sd))) => {
                 let outside = (mean - m).abs() > sd;
                 format!("{m:.3} ± {sd:.3}{}", if outside { " †" } else { "" })
@@ -839,7 +845,7 @@ fn table5_markdown(paper: &PaperTable, cells: &BTreeMap<CellKey, Vec<&RunRecord>
         let mut sum_row = format!("| {} |", row.title);
         let mut any = false;
         for (i, m) in METHODS.iter().enumerate() {
-            match cells.get(&(row.name.clone(), *m, None)) {
+            match cells.get(&(row.name.clone(), m.name().to_string(), None)) {
                 Some(runs) => {
                     let ((mean, std), (sm, ss)) = final_stats(runs);
                     let outside = (mean - row.mean[i]).abs() > row.std[i];

@@ -112,6 +112,70 @@ pub(crate) fn straight_through_forward<B: CpuBuffers>(
         _ => composite::straight_through_forward::<B>(x, noise, temperature))
 }
 
+pub(crate) fn gumbel_noise<B: CpuBuffers>(like: FloatTensor<B>) -> FloatTensor<B> {
+    let draws = || noise::gumbel(like.shape().num_elements(), device_seed::<B>(&like));
+    by_dtype!(like, T => B::from_vec(widen::<T>(draws()), &like),
+        _ => composite::gumbel_noise::<B>(like))
+}
+
+/// The size of the last dimension: the K categories of a categorical op.
+fn vocab<B: CpuBuffers>(x: &FloatTensor<B>) -> usize {
+    let shape = x.shape();
+    shape[shape.num_dims() - 1]
+}
+
+pub(crate) fn one_hot_argmax<B: CpuBuffers>(x: FloatTensor<B>) -> FloatTensor<B> {
+    by_dtype!(x, T => B::from_vec(
+            kernels::one_hot_argmax_into(&T::view::<B>(&x), None, vocab::<B>(&x)), &x),
+        _ => composite::one_hot_argmax::<B>(x))
+}
+
+pub(crate) fn one_hot_argmax_shifted<B: CpuBuffers>(
+    x: FloatTensor<B>,
+    noise: FloatTensor<B>,
+) -> FloatTensor<B> {
+    by_dtype!(x, T => B::from_vec(kernels::one_hot_argmax_into(
+            &T::view::<B>(&x), Some(&*T::view::<B>(&noise)), vocab::<B>(&x)), &x),
+        _ => composite::one_hot_argmax::<B>(B::float_add(x, noise)))
+}
+
+pub(crate) fn categorical_relaxed<B: CpuBuffers>(
+    x: FloatTensor<B>,
+    noise: FloatTensor<B>,
+    temperature: f32,
+) -> FloatTensor<B> {
+    by_dtype!(x, T => B::from_vec(kernels::softmax_into(
+            &T::view::<B>(&x), &T::view::<B>(&noise), temperature, vocab::<B>(&x)), &x),
+        _ => composite::softmax::<B>(B::float_add(x, noise), temperature))
+}
+
+pub(crate) fn categorical_relaxed_backward<B: CpuBuffers>(
+    output: FloatTensor<B>,
+    grad: FloatTensor<B>,
+    temperature: f32,
+) -> FloatTensor<B> {
+    by_dtype!(output, T => B::from_vec(kernels::softmax_backward_into(
+            &T::view::<B>(&output), &T::view::<B>(&grad), temperature, vocab::<B>(&output)),
+            &output),
+        _ => composite::softmax_backward::<B>(output, grad, temperature))
+}
+
+pub(crate) fn categorical_straight_through_forward<B: CpuBuffers>(
+    x: FloatTensor<B>,
+    noise: FloatTensor<B>,
+    temperature: f32,
+) -> (FloatTensor<B>, FloatTensor<B>) {
+    by_dtype!(x, T => {
+        let (out, s) = kernels::categorical_straight_through_into(
+            &T::view::<B>(&x), &T::view::<B>(&noise), temperature, vocab::<B>(&x));
+        (B::from_vec(out, &x), B::from_vec(s, &x))
+    },
+    _ => {
+        let z = B::float_add(x, noise);
+        (composite::one_hot_argmax::<B>(z.clone()), composite::softmax::<B>(z, temperature))
+    })
+}
+
 /// Implements [`DiscretizeBackend`](super::DiscretizeBackend) on a [`CpuBuffers`] backend with
 /// the single-pass kernels (`ste` and `straight_through` keep their default bodies, which call
 /// these ops; the custom backward lives on `Autodiff<B>`).
@@ -163,6 +227,54 @@ macro_rules! impl_discretize_on_cpu {
                 ::burn::backend::tensor::FloatTensor<Self>,
             ) {
                 $crate::backend::cpu::straight_through_forward::<Self>(x, noise, temperature)
+            }
+            fn gumbel_noise(
+                like: ::burn::backend::tensor::FloatTensor<Self>,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::gumbel_noise::<Self>(like)
+            }
+            fn one_hot_argmax(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::one_hot_argmax::<Self>(x)
+            }
+            fn one_hot_argmax_shifted(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+                noise: ::burn::backend::tensor::FloatTensor<Self>,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::one_hot_argmax_shifted::<Self>(x, noise)
+            }
+            fn categorical_relaxed(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+                noise: ::burn::backend::tensor::FloatTensor<Self>,
+                temperature: f32,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::categorical_relaxed::<Self>(x, noise, temperature)
+            }
+            fn categorical_relaxed_backward(
+                output: ::burn::backend::tensor::FloatTensor<Self>,
+                grad: ::burn::backend::tensor::FloatTensor<Self>,
+                temperature: f32,
+            ) -> ::burn::backend::tensor::FloatTensor<Self> {
+                $crate::backend::cpu::categorical_relaxed_backward::<Self>(
+                    output,
+                    grad,
+                    temperature,
+                )
+            }
+            fn categorical_straight_through_forward(
+                x: ::burn::backend::tensor::FloatTensor<Self>,
+                noise: ::burn::backend::tensor::FloatTensor<Self>,
+                temperature: f32,
+            ) -> (
+                ::burn::backend::tensor::FloatTensor<Self>,
+                ::burn::backend::tensor::FloatTensor<Self>,
+            ) {
+                $crate::backend::cpu::categorical_straight_through_forward::<Self>(
+                    x,
+                    noise,
+                    temperature,
+                )
             }
         }
     };

@@ -9,13 +9,14 @@ use super::composite;
 /// Burn backend extension that runs the discretization units.
 ///
 /// Implemented for `Autodiff<B>` (custom backward), Flex and NdArray (single-pass kernels),
-/// and the CubeCL backend behind the `wgpu` feature (fused CubeCL kernels, see `cube.rs`).
+/// and the CubeCL backend behind the `wgpu` and `cuda` features (fused CubeCL kernels for the
+/// binary units, see `cube.rs`; the categorical ops run their composite default bodies there).
 /// Use it through [`crate::Discretizer`]; the methods here work on backend primitives.
 #[backend_extension(
     Autodiff,
     Flex: cfg(feature = "flex"),
     NdArray: cfg(feature = "ndarray"),
-    Cube: cfg(feature = "wgpu")
+    Cube: cfg(any(feature = "wgpu", feature = "cuda"))
 )]
 pub trait DiscretizeBackend: Backend {
     /// H(x) with H(0) = 0. No gradient.
@@ -82,5 +83,70 @@ pub trait DiscretizeBackend: Backend {
         temperature: f32,
     ) -> (FloatTensor<Self>, FloatTensor<Self>) {
         composite::straight_through_forward::<Self>(x, noise, temperature)
+    }
+
+    // ---- categorical (K-symbol) messages: the last dimension holds the K categories ----
+
+    /// Gumbel(0, 1) noise g = −ln(−ln u) of the shape, dtype and device of `like`, drawn from the
+    /// device RNG. No gradient.
+    fn gumbel_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::gumbel_noise::<Self>(like)
+    }
+
+    /// one_hot(argmax x) over the last dimension, ties to the lowest index. No gradient.
+    fn one_hot_argmax(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::one_hot_argmax::<Self>(x)
+    }
+
+    /// one_hot(argmax (x + noise)) over the last dimension. No gradient.
+    fn one_hot_argmax_shifted(x: FloatTensor<Self>, noise: FloatTensor<Self>) -> FloatTensor<Self> {
+        composite::one_hot_argmax::<Self>(Self::float_add(x, noise))
+    }
+
+    /// Categorical STE: forward one_hot(argmax x), backward identity.
+    fn categorical_ste(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::one_hot_argmax(x)
+    }
+
+    /// Categorical DRU / GS training output softmax((x + noise)/τ) over the last dimension;
+    /// backward its Jacobian.
+    fn categorical_relaxed(
+        x: FloatTensor<Self>,
+        noise: FloatTensor<Self>,
+        temperature: f32,
+    ) -> FloatTensor<Self> {
+        composite::softmax::<Self>(Self::float_add(x, noise), temperature)
+    }
+
+    /// Input gradient of a softmax from its saved output s: s ⊙ (grad − Σ_k grad_k s_k)/τ.
+    fn categorical_relaxed_backward(
+        output: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        temperature: f32,
+    ) -> FloatTensor<Self> {
+        composite::softmax_backward::<Self>(output, grad, temperature)
+    }
+
+    /// Categorical ST-DRU / ST-GS training output: forward one_hot(argmax (x + noise)), backward
+    /// the Jacobian of softmax((x + noise)/τ).
+    fn categorical_straight_through(
+        x: FloatTensor<Self>,
+        noise: FloatTensor<Self>,
+        temperature: f32,
+    ) -> FloatTensor<Self> {
+        let _ = temperature;
+        Self::one_hot_argmax_shifted(x, noise)
+    }
+
+    /// Forward of [`DiscretizeBackend::categorical_straight_through`] together with the saved
+    /// s = softmax((x + noise)/τ) its backward needs.
+    fn categorical_straight_through_forward(
+        x: FloatTensor<Self>,
+        noise: FloatTensor<Self>,
+        temperature: f32,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        let z = Self::float_add(x, noise);
+        let hard = composite::one_hot_argmax::<Self>(z.clone());
+        (hard, composite::softmax::<Self>(z, temperature))
     }
 }

@@ -202,9 +202,151 @@ pub(crate) fn straight_through_into<T: Real>(
     (out, deriv)
 }
 
+/// Index of the largest element of `row`, ties to the lowest index (NaN never wins).
+#[inline(always)]
+fn argmax_row<T: Real>(row: impl Iterator<Item = T>) -> usize {
+    let mut best = 0;
+    let mut max = None::<T>;
+    for (i, v) in row.enumerate() {
+        if max.is_none_or(|m| v > m) && v == v {
+            (best, max) = (i, Some(v));
+        }
+    }
+    best
+}
+
+/// Categorical one-hot: `out[r, k] = 1` where k = argmax_j (x[r, j] + noise[r, j]) (ties to
+/// the lowest index), else 0, over rows of `vocab` elements. `noise = None` means no shift.
+pub(crate) fn one_hot_argmax_into<T: Real>(x: &[T], noise: Option<&[T]>, vocab: usize) -> Vec<T> {
+    let mut out = vec![T::ZERO; x.len()];
+    for (r, row) in out.chunks_exact_mut(vocab).enumerate() {
+        let xs = &x[r * vocab..(r + 1) * vocab];
+        let k = match noise {
+            Some(n) => argmax_row(xs.iter().zip(&n[r * vocab..]).map(|(&a, &b)| a.add(b))),
+            None => argmax_row(xs.iter().copied()),
+        };
+        row[k] = T::ONE;
+    }
+    out
+}
+
+/// Row-wise softmax s = softmax((x + noise)/τ) written into `s`, max-subtracted so that it
+/// never overflows; returns the argmax of each row (ties to the lowest index).
+fn softmax_rows<T: Real>(
+    x: &[T],
+    noise: &[T],
+    temperature: f32,
+    vocab: usize,
+    s: &mut [T],
+) -> Vec<usize> {
+    let inv_t = T::ONE.div(T::from_f32(temperature));
+    let mut argmax = Vec::with_capacity(x.len() / vocab.max(1));
+    for ((row, xs), ns) in s
+        .chunks_exact_mut(vocab)
+        .zip(x.chunks_exact(vocab))
+        .zip(noise.chunks_exact(vocab))
+    {
+        for ((o, &a), &b) in row.iter_mut().zip(xs).zip(ns) {
+            *o = a.add(b).mul(inv_t);
+        }
+        let k = argmax_row(row.iter().copied());
+        let max = row[k];
+        let mut sum = T::ZERO;
+        for o in row.iter_mut() {
+            // z − max ≤ 0: e^(−|z − max|) is e^(z − max).
+            *o = o.add(max.mul(T::from_f32(-1.0))).neg_abs_exp();
+            sum = sum.add(*o);
+        }
+        let inv_sum = T::ONE.div(sum);
+        for o in row.iter_mut() {
+            *o = o.mul(inv_sum);
+        }
+        argmax.push(k);
+    }
+    argmax
+}
+
+/// `s[r, :] = softmax((x[r, :] + noise[r, :]) / τ)` over rows of `vocab` elements.
+pub(crate) fn softmax_into<T: Real>(
+    x: &[T],
+    noise: &[T],
+    temperature: f32,
+    vocab: usize,
+) -> Vec<T> {
+    let mut s = vec![T::ZERO; x.len()];
+    softmax_rows(x, noise, temperature, vocab, &mut s);
+    s
+}
+
+/// Straight-through softmax forward: the one-hot of argmax (x + noise) (argmax of
+/// (x + noise)/τ is the same for τ > 0) and the saved s = softmax((x + noise)/τ), in one pass.
+pub(crate) fn categorical_straight_through_into<T: Real>(
+    x: &[T],
+    noise: &[T],
+    temperature: f32,
+    vocab: usize,
+) -> (Vec<T>, Vec<T>) {
+    let mut s = vec![T::ZERO; x.len()];
+    let argmax = softmax_rows(x, noise, temperature, vocab, &mut s);
+    let mut out = vec![T::ZERO; x.len()];
+    for (row, k) in argmax.into_iter().enumerate() {
+        out[row * vocab + k] = T::ONE;
+    }
+    (out, s)
+}
+
+/// Softmax backward from the saved output s: `grad_x[r, i] = s_i (g_i − Σ_j g_j s_j) / τ`.
+pub(crate) fn softmax_backward_into<T: Real>(
+    s: &[T],
+    grad: &[T],
+    temperature: f32,
+    vocab: usize,
+) -> Vec<T> {
+    let inv_t = T::ONE.div(T::from_f32(temperature));
+    let mut out = vec![T::ZERO; s.len()];
+    for ((o, ss), gs) in out
+        .chunks_exact_mut(vocab)
+        .zip(s.chunks_exact(vocab))
+        .zip(grad.chunks_exact(vocab))
+    {
+        let dot = ss
+            .iter()
+            .zip(gs)
+            .fold(T::ZERO, |acc, (&a, &b)| acc.add(a.mul(b)));
+        let minus_dot = dot.mul(T::from_f32(-1.0));
+        for ((o, &a), &b) in o.iter_mut().zip(ss).zip(gs) {
+            *o = a.mul(b.add(minus_dot)).mul(inv_t);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_hot_argmax_breaks_ties_to_the_lowest_index() {
+        let x = [0.0f32, 0.0, 0.0, 1.0, 3.0, 3.0];
+        assert_eq!(
+            one_hot_argmax_into(&x, None, 3),
+            [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        );
+        let n = [0.0f32, 0.0, 1.0, 0.0, 0.0, 0.5];
+        assert_eq!(
+            one_hot_argmax_into(&x, Some(&n), 3),
+            [0.0, 0.0, 1.0, 0.0, 0.0, 1.0]
+        );
+    }
+
+    #[test]
+    fn softmax_kernel_is_stable_for_huge_arguments_and_sums_to_one() {
+        let s = softmax_into(&[1e4f32, -1e4, 0.0, 1.0, 2.0, 3.0], &[0.0; 6], 1e-3, 3);
+        assert_eq!(&s[..3], [1.0, 0.0, 0.0]);
+        assert!(s.iter().all(|v| v.is_finite()));
+        let sum: f32 = s[3..].iter().sum();
+        assert!((sum - 1.0).abs() < 1e-6, "{s:?}");
+    }
 
     #[test]
     fn fast_exp_is_within_two_ulp_of_std_exp() {

@@ -24,7 +24,7 @@
 mod autodiff;
 #[cfg(any(feature = "flex", feature = "ndarray"))]
 mod cpu;
-#[cfg(feature = "wgpu")]
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
 mod cube;
 mod extension;
 #[cfg(feature = "flex")]
@@ -118,6 +118,53 @@ pub(crate) mod composite {
         let d = B::float_mul(s, one_minus_s);
         (out, B::float_div_scalar(d, temperature.into()))
     }
+
+    /// g = −ln(−ln u) with u clamped to [ε, 1 − ε], ε = [`LOGISTIC_EPS`].
+    pub(crate) fn gumbel_noise<B: Backend>(like: FloatTensor<B>) -> FloatTensor<B> {
+        let (shape, device, dtype) = (like.shape(), like.device(), like.dtype().into());
+        let u = B::float_random(shape, Distribution::Default, &device, dtype);
+        let u = B::float_clamp(u, LOGISTIC_EPS.into(), (1.0 - LOGISTIC_EPS).into());
+        B::float_neg(B::float_log(B::float_neg(B::float_log(u))))
+    }
+
+    /// one_hot(argmax z) over the last dimension (the backend's argmax decides ties; Flex,
+    /// NdArray and the CubeCL backends take the lowest index).
+    pub(crate) fn one_hot_argmax<B: Backend>(z: FloatTensor<B>) -> FloatTensor<B> {
+        let (shape, device, dtype) = (z.shape(), z.device(), z.dtype());
+        let last = shape.num_dims() - 1;
+        let int_dtype = get_or_init_device_settings::<B>(&device).int_dtype;
+        let index = B::float_argmax(z, last, int_dtype);
+        let ones = B::float_ones(index.shape(), &device, dtype.into());
+        let zeros = B::float_zeros(shape, &device, dtype.into());
+        B::float_scatter(
+            last,
+            zeros,
+            index,
+            ones,
+            burn::tensor::IndexingUpdateOp::Assign,
+        )
+    }
+
+    /// softmax(z/τ) over the last dimension, max-subtracted.
+    pub(crate) fn softmax<B: Backend>(z: FloatTensor<B>, temperature: f32) -> FloatTensor<B> {
+        let last = z.shape().num_dims() - 1;
+        let z = B::float_div_scalar(z, temperature.into());
+        let max = B::float_max_dim(z.clone(), last);
+        let e = B::float_exp(B::float_sub(z, max));
+        let sum = B::float_sum_dim(e.clone(), last);
+        B::float_div(e, sum)
+    }
+
+    pub(crate) fn softmax_backward<B: Backend>(
+        s: FloatTensor<B>,
+        grad: FloatTensor<B>,
+        temperature: f32,
+    ) -> FloatTensor<B> {
+        let last = s.shape().num_dims() - 1;
+        let dot = B::float_sum_dim(B::float_mul(s.clone(), grad.clone()), last);
+        let centered = B::float_sub(grad, dot);
+        B::float_div_scalar(B::float_mul(s, centered), temperature.into())
+    }
 }
 
 /// How the units run on a device: the backend extension's fused kernels, or the composite of
@@ -159,7 +206,7 @@ pub fn unit_path(device: &burn::tensor::Device) -> UnitPath {
         DispatchDevice::Flex(_) => true,
         #[cfg(feature = "ndarray")]
         DispatchDevice::NdArray(_) => true,
-        #[cfg(feature = "wgpu")]
+        #[cfg(any(feature = "wgpu", feature = "cuda"))]
         DispatchDevice::Cube(_) => true,
         _ => false,
     };
@@ -222,6 +269,37 @@ mod tensor_composite {
         tau: f32,
     ) -> Tensor<D> {
         reference::st_gs(x, noise.detach(), tau as f64)
+    }
+
+    pub(super) fn gumbel_noise<const D: usize>(like: Tensor<D>) -> Tensor<D> {
+        let options = options(&like);
+        let u = Tensor::<D>::random(like.shape(), Distribution::Default, options)
+            .clamp(LOGISTIC_EPS, 1.0 - LOGISTIC_EPS);
+        u.log().neg().log().neg()
+    }
+
+    pub(super) fn one_hot_argmax<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+        reference::one_hot_argmax(x)
+    }
+
+    pub(super) fn categorical_ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+        reference::categorical_ste(x)
+    }
+
+    pub(super) fn categorical_relaxed<const D: usize>(
+        x: Tensor<D>,
+        noise: Tensor<D>,
+        tau: f32,
+    ) -> Tensor<D> {
+        reference::categorical_gs(x, noise.detach(), tau as f64)
+    }
+
+    pub(super) fn categorical_straight_through<const D: usize>(
+        x: Tensor<D>,
+        noise: Tensor<D>,
+        tau: f32,
+    ) -> Tensor<D> {
+        reference::categorical_st_gs(x, noise.detach(), tau as f64)
     }
 }
 
@@ -290,6 +368,67 @@ pub(crate) fn straight_through<const D: usize>(
         return tensor_composite::straight_through(x, noise, temperature);
     }
     Tensor::from_dispatch(Dispatch::straight_through(
+        x.into_dispatch(),
+        noise.into_dispatch(),
+        temperature,
+    ))
+}
+
+pub(crate) fn gumbel_noise<const D: usize>(like: Tensor<D>) -> Tensor<D> {
+    if composite(&like) {
+        return tensor_composite::gumbel_noise(like);
+    }
+    Tensor::from_dispatch(Dispatch::gumbel_noise(like.into_dispatch()))
+}
+
+pub(crate) fn one_hot_argmax<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::one_hot_argmax(x);
+    }
+    Tensor::from_dispatch(Dispatch::one_hot_argmax(x.into_dispatch()))
+}
+
+pub(crate) fn one_hot_argmax_shifted<const D: usize>(x: Tensor<D>, noise: Tensor<D>) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::one_hot_argmax(x + noise.detach());
+    }
+    Tensor::from_dispatch(Dispatch::one_hot_argmax_shifted(
+        x.into_dispatch(),
+        noise.into_dispatch(),
+    ))
+}
+
+pub(crate) fn categorical_ste<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::categorical_ste(x);
+    }
+    Tensor::from_dispatch(Dispatch::categorical_ste(x.into_dispatch()))
+}
+
+pub(crate) fn categorical_relaxed<const D: usize>(
+    x: Tensor<D>,
+    noise: Tensor<D>,
+    temperature: f32,
+) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::categorical_relaxed(x, noise, temperature);
+    }
+    Tensor::from_dispatch(Dispatch::categorical_relaxed(
+        x.into_dispatch(),
+        noise.into_dispatch(),
+        temperature,
+    ))
+}
+
+pub(crate) fn categorical_straight_through<const D: usize>(
+    x: Tensor<D>,
+    noise: Tensor<D>,
+    temperature: f32,
+) -> Tensor<D> {
+    if composite(&x) {
+        return tensor_composite::categorical_straight_through(x, noise, temperature);
+    }
+    Tensor::from_dispatch(Dispatch::categorical_straight_through(
         x.into_dispatch(),
         noise.into_dispatch(),
         temperature,

@@ -7,7 +7,8 @@
 //! that the compiler vectorizes turns them into noise:
 //! - Gaussian: Box–Muller, z = √(−2 ln u₁)·(cos 2πu₂, sin 2πu₂), with 24-bit uniforms
 //!   u₁ ∈ (0, 1), which bounds |z| by 5.9 (the normal mass beyond is 4e−9);
-//! - Logistic: L = ln(u/(1 − u)) with 23-bit u ∈ (0, 1) (1 − u is then exact), |L| ≤ 16.6.
+//! - Logistic: L = ln(u/(1 − u)) with 23-bit u ∈ (0, 1) (1 − u is then exact), |L| ≤ 16.6;
+//! - Gumbel: g = −ln(−ln u) with the same 23-bit u, −2.8 ≤ g ≤ 16.6.
 //!
 //! `ln`, `sin` and `cos` are Cephes' single-precision approximations (≈ 1–2 ulp).
 
@@ -72,6 +73,16 @@ pub(crate) fn logistic(n: usize, seed: u64) -> Vec<f32> {
     for v in buf.iter_mut() {
         let u = (((v.to_bits() >> 9) as i32) as f32 + 0.5) * (1.0 / 8_388_608.0);
         *v = ln(u / (1.0 - u));
+    }
+    buf
+}
+
+/// `n` draws of Gumbel(0, 1), from `seed`.
+pub(crate) fn gumbel(n: usize, seed: u64) -> Vec<f32> {
+    let mut buf = raw_words(n, seed);
+    for v in buf.iter_mut() {
+        let u = (((v.to_bits() >> 9) as i32) as f32 + 0.5) * (1.0 / 8_388_608.0);
+        *v = -ln(-ln(u));
     }
     buf
 }
@@ -181,6 +192,15 @@ mod tests {
         assert!(m.abs() < 4.0 * 1.82e-3, "mean {m}");
         assert!((var - 3.289_868).abs() < 0.03, "var {var}");
         assert!((kurt - 4.2).abs() < 0.1, "kurtosis {kurt}");
+    }
+
+    #[test]
+    fn gumbel_draws_have_gumbel_moments() {
+        // Mean γ ≈ 0.5772, variance π²/6 ≈ 1.6449, kurtosis 5.4.
+        let (m, var, kurt) = moments(&gumbel(1_000_000, 11));
+        assert!((m - 0.577_216).abs() < 4.0 * 1.29e-3, "mean {m}");
+        assert!((var - 1.644_934).abs() < 0.02, "var {var}");
+        assert!((kurt - 5.4).abs() < 0.2, "kurtosis {kurt}");
     }
 
     #[test]
