@@ -204,6 +204,7 @@ pub(crate) fn straight_through_into<T: Real>(
 
 /// Index of the largest element of `row`, ties to the lowest index (NaN never wins).
 #[inline(always)]
+#[allow(clippy::eq_op)] // `v == v` is false exactly for NaN
 fn argmax_row<T: Real>(row: impl Iterator<Item = T>) -> usize {
     let mut best = 0;
     let mut max = None::<T>;

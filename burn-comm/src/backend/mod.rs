@@ -127,22 +127,21 @@ pub(crate) mod composite {
         B::float_neg(B::float_log(B::float_neg(B::float_log(u))))
     }
 
-    /// one_hot(argmax z) over the last dimension (the backend's argmax decides ties; Flex,
-    /// NdArray and the CubeCL backends take the lowest index).
+    /// one_hot(argmax z) over the last dimension, ties to the lowest index on every backend: the
+    /// maxima m = (z ≥ max z), then the first of them, m ⊙ (cumsum(m) = 1) (a backend's own
+    /// argmax may break ties otherwise).
     pub(crate) fn one_hot_argmax<B: Backend>(z: FloatTensor<B>) -> FloatTensor<B> {
         let (shape, device, dtype) = (z.shape(), z.device(), z.dtype());
         let last = shape.num_dims() - 1;
-        let int_dtype = get_or_init_device_settings::<B>(&device).int_dtype;
-        let index = B::float_argmax(z, last, int_dtype);
-        let ones = B::float_ones(index.shape(), &device, dtype.into());
-        let zeros = B::float_zeros(shape, &device, dtype.into());
-        B::float_scatter(
-            last,
-            zeros,
-            index,
-            ones,
-            burn::tensor::IndexingUpdateOp::Assign,
-        )
+        let bool_dtype = get_or_init_device_settings::<B>(&device).bool_dtype;
+        let max = B::float_expand(B::float_max_dim(z.clone(), last), shape);
+        let maxima = B::bool_into_float(B::float_greater_equal(z, max, bool_dtype), dtype.into());
+        let first = B::float_equal_elem(
+            B::float_cumsum(maxima.clone(), last),
+            1f32.into(),
+            bool_dtype,
+        );
+        B::float_mul(maxima, B::bool_into_float(first, dtype.into()))
     }
 
     /// softmax(z/τ) over the last dimension, max-subtracted.
@@ -433,4 +432,44 @@ pub(crate) fn categorical_straight_through<const D: usize>(
         noise.into_dispatch(),
         temperature,
     ))
+}
+
+#[cfg(all(test, feature = "flex"))]
+mod tests {
+    use burn::backend::flex::Flex;
+    use burn::tensor::{Shape, TensorData};
+
+    use super::cpu::CpuBuffers;
+    use super::{Backend, composite, kernels};
+
+    fn tensor<B: Backend>(v: &[f32], k: usize) -> burn::backend::tensor::FloatTensor<B> {
+        let data = TensorData::new(v.to_vec(), Shape::new([v.len() / k, k]));
+        B::float_from_data(data, &Default::default())
+    }
+
+    /// The default bodies (what CubeCL runs for the categorical ops) agree with the CPU kernels.
+    #[test]
+    fn categorical_default_bodies_match_the_cpu_kernels() {
+        let x = [
+            0.0f32, 0.0, 0.0, -1.0, 2.5, 2.5, 3.0, -7.0, 0.5, 1e4, -1e4, 0.0,
+        ];
+        let g = [
+            0.5f32, -1.0, 2.0, 0.0, 1.0, -0.25, 0.3, 0.2, 0.1, -0.5, 0.0, 4.0,
+        ];
+        let hard = composite::one_hot_argmax::<Flex>(tensor::<Flex>(&x, 3));
+        assert_eq!(
+            Flex::f32s(&hard).to_vec(),
+            kernels::one_hot_argmax_into(&x, None, 3)
+        );
+        let s = composite::softmax::<Flex>(tensor::<Flex>(&x, 3), 0.5);
+        let expected = kernels::softmax_into(&x, &[0.0; 12], 0.5, 3);
+        for (a, b) in Flex::f32s(&s).iter().zip(&expected) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+        let back = composite::softmax_backward::<Flex>(s, tensor::<Flex>(&g, 3), 0.5);
+        let expected = kernels::softmax_backward_into(&expected, &g, 0.5, 3);
+        for (a, b) in Flex::f32s(&back).iter().zip(&expected) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+    }
 }
