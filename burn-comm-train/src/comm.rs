@@ -14,7 +14,8 @@
 //!
 //! Senders have slots: senders in role order, members in order. Each acting role's members
 //! read their senders' slots (member-major: `links`), routed and corrupted by
-//! [`BitFlipChannel::route`] once per step for all receivers.
+//! [`BitFlipChannel::route`] (bits) or [`BitFlipChannel::route_symbols`] (symbols) once per
+//! step for all receivers.
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::{BitFlipChannel, Discretizer, Mode, Unit, comm_amplitude};
@@ -172,7 +173,10 @@ impl Comm {
         heard: Tensor<3>,
     ) -> Vec<Option<Tensor<2>>> {
         let delivered = self.links.as_ref().map(|links| match &self.channel {
-            Some(c) => c.route(heard, links.clone()),
+            Some(c) => match self.vocab {
+                Some(k) => c.route_symbols(heard, links.clone(), k),
+                None => c.route(heard, links.clone()),
+            },
             None => heard.select(1, links.clone()),
         });
         agents

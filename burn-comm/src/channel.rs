@@ -2,7 +2,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::{Distribution, Int, Tensor, TensorCreationOptions};
+use burn::tensor::{Distribution, IndexingUpdateOp, Int, Tensor, TensorCreationOptions};
 
 use crate::ConfigError;
 
@@ -172,6 +172,73 @@ impl BitFlipChannel {
             self.forward(sent).select(1, senders)
         }
     }
+
+    // ---- categorical messages: the same channel on symbols ----
+
+    /// The categorical analogue of [`BitFlipChannel::forward`] on messages of L symbols from a
+    /// vocabulary of K (one-hot, or relaxed, over the last dimension): with probability p a
+    /// message is corrupted, and then k of its symbols (distinct, uniformly chosen) are each
+    /// replaced by one of the K − 1 other symbols, uniformly (the current symbol is the
+    /// argmax). m' = m ⊙ (1 − c) + c ⊙ one_hot(r), with c the 0/1 mask of replaced symbols: the
+    /// gradient passes unchanged through kept symbols and is zero through replaced ones.
+    ///
+    /// # Shapes
+    /// - `message`, output: `[rows, L, K]`
+    ///
+    /// # Panics
+    /// If k exceeds L or K < 2.
+    pub fn forward_symbols(&self, message: Tensor<3>) -> Tensor<3> {
+        let [rows, length, vocab] = message.dims();
+        assert!(
+            vocab >= 2,
+            "BitFlipChannel: symbols need K ≥ 2, got {vocab}"
+        );
+        let device = message.device();
+        let options = TensorCreationOptions::new(device.clone()).with_dtype(message.dtype());
+        // Which symbols are replaced: the bit-flip mask over the L symbols of each message.
+        let like: Tensor<2> = Tensor::zeros([rows, length], options.clone());
+        let replaced = self.sample_flip_mask(&like).reshape([rows, length, 1]);
+        // By which: (current + 1 + ⌊u (K − 1)⌋) mod K, never the current one.
+        let current = message.clone().detach().argmax(2);
+        let u: Tensor<3> = Tensor::random([rows, length, 1], Distribution::Default, options);
+        let offset = u
+            .mul_scalar((vocab - 1) as f64)
+            .floor()
+            .clamp(0.0, (vocab - 2) as f64);
+        let new = (current + offset.int())
+            .add_scalar(1)
+            .remainder_scalar(vocab as i64);
+        let ones = Tensor::ones([rows, length, 1], (&device, message.dtype()));
+        let replacement = message
+            .zeros_like()
+            .scatter(2, new, ones, IndexingUpdateOp::Assign);
+        let kept = replaced.clone().neg().add_scalar(1.0);
+        message * kept + replaced * replacement
+    }
+
+    /// [`BitFlipChannel::route`] for symbol messages: `sent` holds each sender's L symbols of
+    /// K side by side (`[batch, senders, L·K]`); each routed copy (per receiver) or each
+    /// sender's message (shared) goes through [`BitFlipChannel::forward_symbols`].
+    ///
+    /// # Shapes
+    /// - `sent`: `[batch, senders, L·K]`; `senders`: `[links]`; output: `[batch, links, L·K]`
+    pub fn route_symbols(
+        &self,
+        sent: Tensor<3>,
+        senders: Tensor<1, Int>,
+        vocab: usize,
+    ) -> Tensor<3> {
+        let corrupt = |m: Tensor<3>| {
+            let [b, s, width] = m.dims();
+            self.forward_symbols(m.reshape([b * s, width / vocab, vocab]))
+                .reshape([b, s, width])
+        };
+        if self.per_receiver {
+            corrupt(sent.select(1, senders))
+        } else {
+            corrupt(sent).select(1, senders)
+        }
+    }
 }
 
 #[cfg(test)]
@@ -196,6 +263,53 @@ mod tests {
             "flips (k) = 4 exceeds the message size of 3 bits"
         );
         assert!(BitFlipChannelConfig::new().validate_for_bits(3).is_ok());
+    }
+
+    #[test]
+    fn replaced_symbols_change_kept_ones_do_not_and_the_rate_is_p() {
+        let device = burn::tensor::Device::flex();
+        let _rng = crate::device::rng_lock();
+        device.seed(5);
+        let channel = BitFlipChannelConfig::new().with_error_prob(0.3).init();
+        // 20 000 messages of 2 symbols of K = 4, every symbol 2.
+        let (rows, length, vocab) = (20_000, 2, 4);
+        let mut v = vec![0f32; rows * length * vocab];
+        for chunk in v.chunks_mut(vocab) {
+            chunk[2] = 1.0;
+        }
+        let m = Tensor::<3>::from_data(
+            burn::tensor::TensorData::new(v, [rows, length, vocab]),
+            &device,
+        );
+        let out = channel.forward_symbols(m);
+        let out = out.into_data().try_into_vec_as::<f32>().unwrap();
+        let mut changed_messages = 0;
+        let mut counts = [0usize; 4];
+        for msg in out.chunks(length * vocab) {
+            let symbols: Vec<usize> = msg
+                .chunks(vocab)
+                .map(|s| {
+                    assert_eq!(s.iter().sum::<f32>(), 1.0, "one-hot: {s:?}");
+                    s.iter().position(|&x| x == 1.0).unwrap()
+                })
+                .collect();
+            let changed: Vec<usize> = symbols.iter().copied().filter(|&k| k != 2).collect();
+            // k = 1: at most one symbol of a corrupted message is replaced, never by itself.
+            assert!(changed.len() <= 1, "{symbols:?}");
+            changed_messages += changed.len();
+            for k in changed {
+                counts[k] += 1;
+            }
+        }
+        // P(corrupted) = 0.3: se = √(0.3 · 0.7 / 20 000) ≈ 0.0032.
+        let rate = changed_messages as f64 / rows as f64;
+        assert!((rate - 0.3).abs() < 4.0 * 0.0033, "rate {rate}");
+        // The replacement is uniform over the 3 others.
+        for k in [0, 1, 3] {
+            let f = counts[k] as f64 / changed_messages as f64;
+            assert!((f - 1.0 / 3.0).abs() < 0.03, "symbol {k}: {f}");
+        }
+        assert_eq!(counts[2], 0);
     }
 
     #[test]

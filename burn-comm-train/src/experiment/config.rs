@@ -675,14 +675,21 @@ impl RunConfig {
             unit.validate()?;
         }
         if let Some(c) = self.channel_config() {
-            if let Message::Symbols { .. } = self.message() {
-                return Err(bad(
-                    "channel",
-                    "absent with symbol messages (the bit-flip channel corrupts bits)",
-                    "[channel]",
-                ));
+            match self.message() {
+                Message::Bits(bits) => c.validate_for_bits(bits)?,
+                // On symbols the channel replaces `flips` of a message's symbols.
+                Message::Symbols { length, .. } => {
+                    c.validate()?;
+                    if c.flips > length {
+                        return Err(bad(
+                            "channel.flips",
+                            format!("at most env.message_length = {length} (symbols replaced)")
+                                .as_str(),
+                            c.flips,
+                        ));
+                    }
+                }
             }
-            c.validate_for_bits(self.bits())?;
         }
         if self.iterations == 0 {
             return Err(bad("iterations", "at least 1", 0));
@@ -1056,14 +1063,16 @@ mod tests {
             .find(|p| p.0 == "error-correction")
             .unwrap()
             .2;
-        let sets = ["env.bits=0".to_string(), "env.vocab_size=8".to_string()];
+        let sets = ["env.bits=0", "env.vocab_size=2", "channel.flips=2"].map(String::from);
         let e = RunConfig::from_toml(ec, &sets, "t")
             .unwrap_err()
             .to_string();
-        assert!(
-            e.starts_with("channel must be absent with symbol messages"),
-            "{e}"
+        assert_eq!(
+            e,
+            "channel.flips must be at most env.message_length = 1 (symbols replaced), got 2"
         );
+        let sets = ["env.bits=0", "env.vocab_size=2"].map(String::from);
+        assert!(RunConfig::from_toml(ec, &sets, "t").is_ok());
     }
 
     #[test]

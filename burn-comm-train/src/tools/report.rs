@@ -342,6 +342,9 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
             }
             report.push('\n');
         }
+        if let Some(base) = exp.strip_suffix("-symbols") {
+            report.push_str(&binary_vs_symbols(&cells, base, exp));
+        }
     }
     let response = super::response::ResponseOptions::default();
     written.extend(super::response::write_response_histograms(
@@ -366,6 +369,62 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
     write_atomic(&path, report.as_bytes())?;
     written.push(path);
     Ok(ReportFiles { written, skipped })
+}
+
+/// Binary messages (`base`) beside categorical ones (`symbols`, the same preset with
+/// `env.vocab_size`): per unit, the final-10 % team return of both.
+fn binary_vs_symbols(
+    cells: &BTreeMap<CellKey, Vec<&RunRecord>>,
+    base: &str,
+    symbols: &str,
+) -> String {
+    let describe = |exp: &str| {
+        cells
+            .iter()
+            .find(|(k, _)| k.0 == exp)
+            .map(|(_, r)| match r[0].config.message() {
+                crate::experiment::config::Message::Bits(b) => format!("{b} bits"),
+                crate::experiment::config::Message::Symbols { length, vocab } => {
+                    format!("{length} symbol(s) of K = {vocab}")
+                }
+            })
+            .unwrap_or_else(|| "—".into())
+    };
+    let mut units: Vec<&String> = cells
+        .keys()
+        .filter(|k| (k.0 == base || k.0 == symbols) && k.2.is_none())
+        .map(|k| &k.1)
+        .collect();
+    units.sort_by_key(|u| unit_order(u));
+    units.dedup();
+    let mut s = format!(
+        "### Binary vs categorical messages (beyond the paper)\n\n`{base}` and `{symbols}` differ \
+         only in the message: {} vs {}, everything else the same preset (hyperparameters, budget, \
+         seeds). Team return over the final 10 % of training iterations, mean ± std over every \
+         evaluation of every seed (n = seeds).\n\n| unit | {} | {} |\n|---|---|---|\n",
+        describe(base),
+        describe(symbols),
+        describe(base),
+        describe(symbols)
+    );
+    for unit in units {
+        let cell = |exp: &str| match cells.get(&(exp.to_string(), unit.clone(), None)) {
+            Some(runs) => {
+                let ((m, sd), _) = final_stats(runs);
+                format!("{m:.3} ± {sd:.3} (n = {})", runs.len())
+            }
+            None => "—".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} |",
+            unit.to_uppercase(),
+            cell(base),
+            cell(symbols)
+        );
+    }
+    s.push('\n');
+    s
 }
 
 /// The first 12 digits of a commit id, keeping a `-dirty` mark.
