@@ -267,7 +267,7 @@ mod tests {
 
     #[test]
     fn replaced_symbols_change_kept_ones_do_not_and_the_rate_is_p() {
-        let device = burn::tensor::Device::flex();
+        let device = crate::device::default_cpu_device();
         let _rng = crate::device::rng_lock();
         device.seed(5);
         let channel = BitFlipChannelConfig::new().with_error_prob(0.3).init();

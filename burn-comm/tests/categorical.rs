@@ -209,7 +209,7 @@ on_each_backend!(
 #[test]
 #[should_panic = "needs K ≥ 2 categories"]
 fn a_single_category_is_refused() {
-    let device = Device::flex();
+    let device = burn_comm::device::default_cpu_device();
     unit(Method::Gs).forward_categorical(Tensor::<2>::zeros([3, 1], &device), Mode::Train);
 }
 
@@ -235,7 +235,7 @@ impl Unit for SlopeSte {
 
 #[test]
 fn a_users_unit_replaces_the_method_and_receives_the_parameters() {
-    let device = Device::flex().autodiff();
+    let device = burn_comm::device::default_cpu_device().autodiff();
     let disc = unit(Method::Dru).with_unit(Arc::new(SlopeSte));
     assert_eq!(disc.name(), "slope-ste");
     assert_eq!(disc.params().temperature, 0.5);
