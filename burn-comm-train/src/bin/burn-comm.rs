@@ -152,6 +152,10 @@ enum Command {
         /// (extension vs composite reference); 0: not.
         #[arg(long, default_value_t = 0)]
         units: usize,
+        /// With --units: the categorical units on messages of one symbol from K, i.e.
+        /// [units / K, K] logits (compare: tools/torch_categorical_bench.py).
+        #[arg(long)]
+        vocab: Option<usize>,
         /// Skip the training benchmark (with --units: only the units).
         #[arg(long)]
         no_training: bool,
@@ -374,6 +378,7 @@ struct BenchPlan<'a> {
     iterations: usize,
     warmup: usize,
     units: usize,
+    vocab: Option<usize>,
     training: bool,
 }
 
@@ -399,26 +404,38 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
             println!("{name}: {id}");
         }
     }
+    if let Some(k) = plan.vocab.filter(|&k| k < 2 || units < k) {
+        return Err(TrainError::Value {
+            field: "--vocab".into(),
+            expected: "at least 2, with --units at least K".into(),
+            value: k.to_string(),
+        });
+    }
     if units > 0 {
+        let shape = match plan.vocab {
+            Some(k) => format!("[{}, {k}] categorical logits", units / k),
+            None => format!("[{units}, 1]"),
+        };
         println!(
-            "\nunits: forward + backward on {units} elements at fixed noise, median ms \
-             (extension vs composite reference)"
+            "\nunits: forward + backward on {shape}, median ms (extension vs composite \
+             reference at fixed noise; and the extension drawing its own noise)"
         );
         println!(
-            "{:<8} {:<7} {:>12} {:>12} {:>9}",
-            "backend", "unit", "extension", "reference", "speed-up"
+            "{:<8} {:<7} {:>12} {:>12} {:>9} {:>14}",
+            "backend", "unit", "extension", "reference", "speed-up", "with sampling"
         );
         for name in devices {
             let dev = device(name)?;
             let reps = (100_000_000 / units).clamp(5, 200);
-            for u in burn_comm_train::tools::bench::bench_units(&dev, units, reps) {
+            for u in burn_comm_train::tools::bench::bench_units(&dev, units, plan.vocab, reps) {
                 println!(
-                    "{:<8} {:<7} {:>12.3} {:>12.3} {:>8.1}×",
+                    "{:<8} {:<7} {:>12.3} {:>12.3} {:>8.1}× {:>14.3}",
                     name,
                     u.method.to_string(),
                     u.ms_extension,
                     u.ms_reference,
-                    u.ms_reference / u.ms_extension
+                    u.ms_reference / u.ms_extension,
+                    u.ms_sampling
                 );
             }
         }
@@ -722,6 +739,7 @@ fn main() -> ExitCode {
             iterations,
             warmup,
             units,
+            vocab,
             no_training,
         } => bench(BenchPlan {
             experiments: &experiments,
@@ -730,6 +748,7 @@ fn main() -> ExitCode {
             iterations,
             warmup,
             units,
+            vocab,
             training: !no_training,
         }),
     };

@@ -86,36 +86,61 @@ pub struct UnitBench {
     pub ms_extension: f64,
     /// The composite reference in plain tensor ops, ms.
     pub ms_reference: f64,
+    /// The extension with the unit drawing its own noise (as PyTorch's ops do), ms.
+    pub ms_sampling: f64,
 }
 
-/// Median forward + backward time of every unit at fixed noise on `[elements, 1]` inputs, the
-/// extension against the composite reference ([`burn_comm::bench::forward_backward`]).
-pub fn bench_units(device: &Device, elements: usize, reps: usize) -> Vec<UnitBench> {
+/// Median forward + backward time of every unit at fixed noise on `[elements, 1]` inputs (or,
+/// with `vocab = Some(K)`, the categorical units on `[elements / K, K]` logits), the extension
+/// against the composite reference ([`burn_comm::bench::forward_backward`],
+/// [`burn_comm::bench::forward_backward_categorical`]), and the extension drawing its noise.
+pub fn bench_units(
+    device: &Device,
+    elements: usize,
+    vocab: Option<usize>,
+    reps: usize,
+) -> Vec<UnitBench> {
     use burn::tensor::{Distribution, Tensor};
-    use burn_comm::bench::{forward_backward, median_seconds, settle_allocator};
+    use burn_comm::bench::{
+        forward_backward, forward_backward_categorical, forward_backward_categorical_sampling,
+        forward_backward_sampling, median_seconds, settle_allocator,
+    };
     // Without it the first units pay the allocator's cold start (see `settle_allocator`).
     settle_allocator();
     use burn_comm::{DiscretizerConfig, Method, Mode};
     let device = device.clone().autodiff();
     device.seed(0);
+    let k = vocab.unwrap_or(1).max(1);
     Method::ALL
         .into_iter()
         .map(|method| {
             let unit = DiscretizerConfig::new(method).init();
             let x: Tensor<2> =
-                Tensor::random([elements, 1], Distribution::Normal(0.0, 2.0), &device);
-            let noise = unit
-                .sample_noise(&x, Mode::Train)
-                .unwrap_or_else(|| x.zeros_like());
+                Tensor::random([elements / k, k], Distribution::Normal(0.0, 2.0), &device);
+            let noise = match vocab {
+                Some(_) => unit.sample_categorical_noise(&x, Mode::Train),
+                None => unit.sample_noise(&x, Mode::Train),
+            };
+            let noise = noise.unwrap_or_else(|| x.zeros_like());
             let time = |reference| {
                 median_seconds(reps, || {
-                    std::hint::black_box(forward_backward(&unit, &x, &noise, reference));
+                    std::hint::black_box(match vocab {
+                        Some(_) => forward_backward_categorical(&unit, &x, &noise, reference),
+                        None => forward_backward(&unit, &x, &noise, reference),
+                    });
                 }) * 1e3
             };
+            let sampling = median_seconds(reps, || {
+                std::hint::black_box(match vocab {
+                    Some(_) => forward_backward_categorical_sampling(&unit, &x),
+                    None => forward_backward_sampling(&unit, &x),
+                });
+            }) * 1e3;
             UnitBench {
                 method,
                 ms_extension: time(false),
                 ms_reference: time(true),
+                ms_sampling: sampling,
             }
         })
         .collect()
