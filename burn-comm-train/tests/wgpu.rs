@@ -25,11 +25,21 @@ fn wgpu() -> Device {
 
 #[test]
 fn wgpu_dial_with_ste_tracks_a_flex_run_from_the_same_networks() {
-    // STE draws no noise and the matrix game has no channel; exploration and episodes come from
-    // host streams of (seed, iteration). Started from the same networks (the wgpu run's
-    // initial checkpoint, loaded on flex), the two runs differ only by floating-point rounding.
+    ste_tracks_a_flex_run("complex-matrix", 40);
+}
+
+#[test]
+fn wgpu_dial_with_categorical_ste_tracks_a_flex_run_from_the_same_networks() {
+    // One symbol of 256 per message: the CubeCL row kernels against the CPU ones in training.
+    ste_tracks_a_flex_run("complex-matrix-symbols", 20);
+}
+
+/// STE draws no noise and the matrix game has no channel; exploration and episodes come from
+/// host streams of (seed, iteration). Started from the same networks (the wgpu run's initial
+/// checkpoint, loaded on flex), the two runs differ only by floating-point rounding.
+fn ste_tracks_a_flex_run(preset: &str, iterations: usize) {
     let _turn = rng_lock();
-    let mut config = RunConfig::preset("complex-matrix").unwrap();
+    let mut config = RunConfig::preset(preset).unwrap();
     config.method = Method::Ste;
     config.seed = 3;
     let dir = common::tempdir("wgpu-start");
@@ -39,19 +49,19 @@ fn wgpu_dial_with_ste_tracks_a_flex_run_from_the_same_networks() {
     // Burn reads a checkpoint lazily, at the tensors' first use: the files stay until the end.
     cpu.load(&dir, 0).unwrap();
     let (mut on_gpu, mut on_cpu) = (Vec::new(), Vec::new());
-    for it in 0..40 {
+    for it in 0..iterations {
         let (g, c) = (gpu.train_iteration().loss, cpu.train_iteration().loss);
         on_gpu.push(g);
         on_cpu.push(c);
         assert!(
             (c - g).abs() <= 1e-3 * c.abs().max(1e-2),
-            "iteration {it}: loss {g} on wgpu, {c} on flex\nflex {on_cpu:?}\nwgpu {on_gpu:?}"
+            "{preset}, iteration {it}: loss {g} on wgpu, {c} on flex\nflex {on_cpu:?}\nwgpu {on_gpu:?}"
         );
     }
     let (g, c) = (gpu.evaluate(), cpu.evaluate());
     assert!(
         (g.team_mean - c.team_mean).abs() < 1e-6,
-        "greedy evaluation after 40 iterations: {} on wgpu, {} on flex",
+        "{preset}, greedy evaluation after {iterations} iterations: {} on wgpu, {} on flex",
         g.team_mean,
         c.team_mean
     );

@@ -117,8 +117,15 @@ fn the_extension_matches_the_reference_on_random_inputs(device: Device) {
     let _rng = rng_lock();
     device.seed(7);
     let ad = device.clone().autodiff();
-    let x = Tensor::<3>::random([16, 4, 5], Distribution::Normal(0.0, 3.0), &ad);
-    let w = Tensor::<3>::random([16, 4, 5], Distribution::Normal(0.0, 1.0), &ad);
+    // K = 5 and the preset's K = 256 (rows longer than a vector of the row kernels).
+    for shape in [[16, 4, 5], [40, 2, 256]] {
+        extension_matches_reference_at(shape, &ad);
+    }
+}
+
+fn extension_matches_reference_at(shape: [usize; 3], ad: &Device) {
+    let x = Tensor::<3>::random(shape, Distribution::Normal(0.0, 3.0), ad);
+    let w = Tensor::<3>::random(shape, Distribution::Normal(0.0, 1.0), ad);
     for method in Method::ALL {
         let unit = unit(method);
         for mode in [Mode::Train, Mode::Eval] {
@@ -185,13 +192,20 @@ fn st_gs_picks_each_symbol_with_its_softmax_probability(device: Device) {
     let logits = [1.0f32, 0.0, -0.5, 2.0];
     let n = 200_000;
     let x = Tensor::<2>::from_data(TensorData::new(logits.repeat(n), [n, 4]), &device);
-    let out = unit(Method::StGs).forward_categorical(x, Mode::Train);
-    let freq = values(out.sum_dim(0) / n as f64);
+    let out = values(unit(Method::StGs).forward_categorical(x, Mode::Train));
+    // Counted on the host: on wgpu (lavapipe, Burn 0.22.1) `sum_dim` over more than 65 532
+    // rows returns the sum of the first 65 532 only (an upstream defect; see the README).
+    let mut freq = [0f64; 4];
+    for row in out.chunks(4) {
+        for (f, &v) in freq.iter_mut().zip(row) {
+            *f += v as f64 / n as f64;
+        }
+    }
     let z: f64 = logits.iter().map(|&v| (v as f64).exp()).sum();
     for (k, &f) in freq.iter().enumerate() {
         let p = (logits[k] as f64).exp() / z;
         let se = (p * (1.0 - p) / n as f64).sqrt();
-        assert!((f as f64 - p).abs() < 4.0 * se, "symbol {k}: {f} vs {p}");
+        assert!((f - p).abs() < 4.0 * se, "symbol {k}: {f} vs {p}");
     }
 }
 
@@ -203,31 +217,8 @@ on_each_backend!(
     the_extension_matches_the_reference_on_random_inputs,
     binary_gs_is_categorical_gs_with_logits_x_and_zero,
     no_nan_for_huge_logits_and_tiny_temperatures,
+    st_gs_picks_each_symbol_with_its_softmax_probability,
 );
-
-// Not on wgpu: on lavapipe (CI, 2026-12-16) symbol 0 came out with frequency 0.076 against
-// softmax 0.232 — the Gumbel draws of the CubeCL path are wrong there (open defect, see the
-// README's support matrix); the closed-form and extension-vs-reference tests pass on wgpu.
-#[cfg(feature = "flex")]
-#[test]
-fn flex_st_gs_picks_each_symbol_with_its_softmax_probability() {
-    st_gs_picks_each_symbol_with_its_softmax_probability(Device::flex());
-}
-
-#[cfg(feature = "ndarray")]
-#[test]
-#[allow(deprecated)] // NdArray is deprecated upstream but a supported backend here.
-fn ndarray_st_gs_picks_each_symbol_with_its_softmax_probability() {
-    st_gs_picks_each_symbol_with_its_softmax_probability(Device::ndarray());
-}
-
-#[cfg(feature = "flex")]
-#[test]
-fn composite_st_gs_picks_each_symbol_with_its_softmax_probability() {
-    let previous = burn_comm::backend::force_composite(true);
-    st_gs_picks_each_symbol_with_its_softmax_probability(Device::flex());
-    burn_comm::backend::force_composite(previous);
-}
 
 #[test]
 #[should_panic = "needs K ≥ 2 categories"]

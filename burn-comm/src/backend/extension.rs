@@ -9,8 +9,8 @@ use super::composite;
 /// Burn backend extension that runs the discretization units.
 ///
 /// Implemented for `Autodiff<B>` (custom backward), Flex and NdArray (single-pass kernels),
-/// and the CubeCL backend behind the `wgpu` and `cuda` features (fused CubeCL kernels for the
-/// binary units, see `cube.rs`; the categorical ops run their composite default bodies there).
+/// and the CubeCL backend behind the `wgpu` and `cuda` features (fused elementwise and row
+/// kernels, see `cube.rs`).
 /// Use it through [`crate::Discretizer`]; the methods here work on backend primitives.
 #[backend_extension(
     Autodiff,

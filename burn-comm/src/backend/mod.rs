@@ -447,7 +447,7 @@ mod tests {
         B::float_from_data(data, &Default::default())
     }
 
-    /// The default bodies (what CubeCL runs for the categorical ops) agree with the CPU kernels.
+    /// The default bodies (what a backend without its own kernels runs) agree with the CPU kernels.
     #[test]
     fn categorical_default_bodies_match_the_cpu_kernels() {
         let x = [
