@@ -249,7 +249,7 @@ impl ComaDial {
         role: &Role,
         played: &Played,
         target_critics: &Critics,
-    ) -> (Tensor<1>, Tensor<1>) {
+    ) -> RoleLosses {
         let trace = &played.roles[slot];
         let rewards = critic_rewards(
             &played.rewards,
@@ -282,9 +282,21 @@ impl ComaDial {
         let y = td_targets(&rewards, &target_q, self.hp.gamma, self.hp.td_lambda);
         let y: Vec<f32> = y.into_iter().flatten().collect();
         let y = Tensor::<2>::from_data(TensorData::new(y, [rows, 1]), &self.device);
-        let critic_loss = (q.clone().gather(1, taken.clone()) - y)
-            .powi_scalar(2)
-            .mean();
+        let squared = (q.clone().gather(1, taken.clone()) - y).powi_scalar(2);
+        // The diagnostics: the same loss over the first and the second half of the steps
+        // (rows are step-major, E per step), detached.
+        let steps = rewards.len();
+        let split = (steps / 2).max(1).min(steps.saturating_sub(1)) * (rows / steps.max(1));
+        let halves = if split > 0 && split < rows {
+            let d = squared.clone().detach();
+            Some((
+                d.clone().slice(0..split).mean(),
+                d.slice(split..rows).mean(),
+            ))
+        } else {
+            None
+        };
+        let critic_loss = squared.mean();
         // ---- actor: mean −A · (π/π_b) · ln π(u), the advantage a constant ----
         let pi = Tensor::cat(trace.pi.clone(), 0);
         let mut advantage = counterfactual_advantage(q.detach(), pi, taken);
@@ -297,7 +309,11 @@ impl ComaDial {
         let ratio = Tensor::<2>::from_data(TensorData::new(ratio, [rows, 1]), &self.device);
         let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 0);
         let actor_loss = (advantage * ratio * log_pi).mean().neg();
-        (critic_loss, actor_loss)
+        RoleLosses {
+            critic: critic_loss,
+            actor: actor_loss,
+            critic_halves: halves,
+        }
     }
 
     /// α of Eq. lr_scaling after folding this iteration's critic loss into L̄.
@@ -354,22 +370,32 @@ impl Trainer for ComaDial {
         // ---- losses, summed over the acting roles; the target critic only gives constants,
         // so it runs without autodiff ----
         let target_critics = self.target_critics.valid();
-        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) = self
+        let losses: Vec<RoleLosses> = self
             .roles
             .acting()
             .enumerate()
             .map(|(slot, (_, role))| self.role_losses(slot, role, &played, &target_critics))
-            .unzip();
+            .collect();
+        // Summed over the roles like the critic loss; absent for episodes of one step.
+        let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
+            losses.iter().map(|l| l.critic_halves.clone()).collect();
+        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
+            losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
         let critic_loss = sum(critic_losses);
         let mut actor_loss = sum(actor_losses);
         if self.hp.l1_coefficient > 0.0 {
             actor_loss = actor_loss + l1(&self.agents) * self.hp.l1_coefficient;
         }
-        let stats = vec![
+        let mut stats = vec![
             critic_loss.clone().detach(),
             actor_loss.clone().detach(),
             amplitude_on_device(played.logits, &self.device),
         ];
+        if let Some(halves) = halves {
+            let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
+            stats.push(sum(early));
+            stats.push(sum(late));
+        }
         // ---- critic step ----
         let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
         let critics = self.critics.clone();
@@ -394,6 +420,8 @@ impl Trainer for ComaDial {
             comm_amplitude: stats[2],
             critic_loss: Some(stats[0]),
             actor_lr: Some(alpha as f32),
+            critic_loss_early: stats.get(3).copied(),
+            critic_loss_late: stats.get(4).copied(),
         }
     }
 
@@ -412,7 +440,25 @@ impl Trainer for ComaDial {
             None,
         );
         let amplitude = amplitude(played.logits, &self.device);
+        let (entropy, rows) = played.roles.iter().fold((0.0, 0), |(h, n), t| {
+            (
+                h + t.entropy_sum,
+                n + t.actions.iter().map(Vec::len).sum::<usize>(),
+            )
+        });
+        let greedy = played
+            .roles
+            .iter()
+            .zip(self.roles.acting())
+            .map(|(t, (_, r))| {
+                let mut counts = vec![0usize; r.n_actions];
+                t.actions.iter().flatten().for_each(|&a| counts[a] += 1);
+                let total = counts.iter().sum::<usize>().max(1) as f32;
+                counts.into_iter().map(|c| c as f32 / total).collect()
+            })
+            .collect();
         EvalResult::from_returns(&played.returns, self.roles.n_agents, amplitude)
+            .with_policy((entropy / rows.max(1) as f64) as f32, greedy)
     }
 
     /// Writes the networks, the critics, the target critics, both optimizers and L̄.
@@ -472,6 +518,19 @@ struct RoleTrace {
     ratio: Vec<Vec<f32>>,
     /// Per step, per row: the reward.
     rewards: Vec<Vec<f32>>,
+    /// Σ over steps and rows of the policy's entropy −Σ π ln π (nats).
+    entropy_sum: f64,
+}
+
+/// One acting role's losses over a played batch.
+struct RoleLosses {
+    /// The critic's TD loss (in the graph).
+    critic: Tensor<1>,
+    /// The actor's loss (in the graph).
+    actor: Tensor<1>,
+    /// The critic's TD loss over the first and the second half of the steps (detached; none
+    /// for one-step episodes).
+    critic_halves: Option<(Tensor<1>, Tensor<1>)>,
 }
 
 /// One played batch.
@@ -557,6 +616,11 @@ fn sample_actions(
     let pi_host = read_host(pi.clone());
     let (mut actions, mut ratio) = (Vec::with_capacity(pi_host.len() / r.n_actions), Vec::new());
     for (row, p) in pi_host.chunks(r.n_actions).enumerate() {
+        trace.entropy_sum -= p
+            .iter()
+            .filter(|&&q| q > 0.0)
+            .map(|&q| q as f64 * (q as f64).ln())
+            .sum::<f64>();
         let a = match explore.as_mut() {
             Some((eps, rng)) => {
                 let pb = behaviour_policy(p, *eps);

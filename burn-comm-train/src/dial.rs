@@ -247,6 +247,8 @@ impl Trainer for Dial {
             comm_amplitude: stats[1],
             critic_loss: None,
             actor_lr: None,
+            critic_loss_early: None,
+            critic_loss_late: None,
         }
     }
 

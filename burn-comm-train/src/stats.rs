@@ -14,6 +14,10 @@ pub struct IterationStats {
     pub critic_loss: Option<f32>,
     /// COMA-DIAL: the scaled actor learning rate α used this iteration.
     pub actor_lr: Option<f32>,
+    /// COMA-DIAL: the critic's TD loss over the first ⌊T/2⌋ steps of the episodes.
+    pub critic_loss_early: Option<f32>,
+    /// COMA-DIAL: the critic's TD loss over the remaining steps (t ≥ ⌊T/2⌋).
+    pub critic_loss_late: Option<f32>,
 }
 
 /// What an evaluation measured (greedy, units in evaluation mode).
@@ -30,6 +34,12 @@ pub struct EvalResult {
     pub per_agent: Vec<f32>,
     /// Communication amplitude of the units' inputs.
     pub comm_amplitude: f32,
+    /// COMA-DIAL: the mean entropy −Σ π ln π (nats) of the actors' policies over the
+    /// evaluation's rows and steps (the policy the greedy action is taken from).
+    pub policy_entropy: Option<f32>,
+    /// COMA-DIAL: per acting role, the fraction of the evaluation's greedy actions that were
+    /// each action (empty where not measured).
+    pub greedy_actions: Vec<Vec<f32>>,
 }
 
 impl EvalResult {
@@ -59,7 +69,26 @@ impl EvalResult {
             sum_mean: per_agent.iter().sum(),
             per_agent,
             comm_amplitude,
+            policy_entropy: None,
+            greedy_actions: Vec::new(),
         }
+    }
+
+    /// This result with the actors' mean policy entropy and greedy-action fractions.
+    pub fn with_policy(mut self, entropy: f32, greedy_actions: Vec<Vec<f32>>) -> Self {
+        self.policy_entropy = Some(entropy);
+        self.greedy_actions = greedy_actions;
+        self
+    }
+
+    /// The greedy-action fractions as one CSV field: per role the fractions joined by `;`,
+    /// roles joined by `|` (empty where not measured).
+    pub fn greedy_actions_field(&self) -> String {
+        self.greedy_actions
+            .iter()
+            .map(|h| h.iter().map(f32::to_string).collect::<Vec<_>>().join(";"))
+            .collect::<Vec<_>>()
+            .join("|")
     }
 }
 

@@ -2,25 +2,33 @@
 //!
 //! Columns: iteration, env steps, wall time, the evaluation's team return (mean, std), its sum
 //! over agents and communication amplitude; the training means since the previous row (loss,
-//! return, amplitude, and for COMA-DIAL the critic loss and the actor's learning rate); each
-//! agent's evaluation return.
+//! return, amplitude, and for COMA-DIAL the critic loss and the actor's learning rate); the
+//! unit's σ_G and τ; for COMA-DIAL the diagnostics (the critic loss over the first and the
+//! second half of the steps, the evaluation's mean policy entropy in nats and its greedy-action
+//! fractions, `a₀;a₁;…` per acting role, roles joined by `|`); each agent's evaluation return.
 
 use std::path::Path;
 
 use crate::error::{TrainError, read_err};
 use crate::stats::{EvalResult, IterationStats};
 
-/// The version of the columns a run writes: 3 since `unit_noise_std` and `unit_temperature`
-/// (the schedules' values); 2 added `train_critic_loss` and `actor_lr` (COMA-DIAL); files of
-/// version 1 lack all four.
-pub const METRICS_SCHEMA: u32 = 3;
+/// The version of the columns a run writes: 4 since the COMA-DIAL diagnostics
+/// `train_critic_loss_early`, `train_critic_loss_late`, `eval_policy_entropy` and
+/// `eval_greedy_actions`; 3 added `unit_noise_std` and `unit_temperature` (the schedules'
+/// values); 2 added `train_critic_loss` and `actor_lr` (COMA-DIAL); files of version 1 lack
+/// all of them.
+pub const METRICS_SCHEMA: u32 = 4;
 
 /// Columns a file of an older schema may lack; migrated, they are empty ("not recorded").
-const ADDED_SINCE_SCHEMA_1: [&str; 4] = [
+const ADDED_SINCE_SCHEMA_1: [&str; 8] = [
     "train_critic_loss",
     "actor_lr",
     "unit_noise_std",
     "unit_temperature",
+    "train_critic_loss_early",
+    "train_critic_loss_late",
+    "eval_policy_entropy",
+    "eval_greedy_actions",
 ];
 
 /// A metrics file read by column name: the one reader of `report`, `plot`, `eval`, resume and
@@ -238,7 +246,8 @@ pub(crate) fn metrics_header(n_agents: usize) -> String {
     let mut h = String::from(
         "iteration,env_steps,wall_time_s,eval_return_mean,eval_return_std,\
          eval_return_agent_sum,eval_comm_amplitude,train_loss,train_return,\
-         train_comm_amplitude,train_critic_loss,actor_lr,unit_noise_std,unit_temperature",
+         train_comm_amplitude,train_critic_loss,actor_lr,unit_noise_std,unit_temperature,\
+         train_critic_loss_early,train_critic_loss_late,eval_policy_entropy,eval_greedy_actions",
     );
     for a in 0..n_agents {
         h.push_str(&format!(",eval_return_agent_{a}"));
@@ -267,6 +276,12 @@ pub(crate) fn metrics_row(
         None => row.push_str(",,,,,"),
     }
     row.push_str(&format!(",{},{}", unit.0, unit.1));
+    match train {
+        Some(acc) => row.push_str(&acc.diagnostics()),
+        None => row.push_str(",,"),
+    }
+    let entropy = r.policy_entropy.map(|h| h.to_string()).unwrap_or_default();
+    row.push_str(&format!(",{entropy},{}", r.greedy_actions_field()));
     for a in &r.per_agent {
         row.push_str(&format!(",{a}"));
     }
@@ -283,6 +298,8 @@ pub(crate) struct Accumulator {
     amp: f64,
     critic: Option<f64>,
     lr: Option<f64>,
+    critic_early: Option<f64>,
+    critic_late: Option<f64>,
 }
 
 impl Accumulator {
@@ -297,6 +314,19 @@ impl Accumulator {
         if let Some(l) = s.actor_lr {
             *self.lr.get_or_insert(0.0) += l as f64;
         }
+        if let Some(c) = s.critic_loss_early {
+            *self.critic_early.get_or_insert(0.0) += c as f64;
+        }
+        if let Some(c) = s.critic_loss_late {
+            *self.critic_late.get_or_insert(0.0) += c as f64;
+        }
+    }
+
+    /// `,critic_loss_early,critic_loss_late` (empty where not measured).
+    fn diagnostics(&self) -> String {
+        let n = self.n.max(1) as f64;
+        let opt = |v: Option<f64>| v.map(|v| (v / n).to_string()).unwrap_or_default();
+        format!(",{},{}", opt(self.critic_early), opt(self.critic_late))
     }
 
     /// The mean training loss since the previous row.
@@ -377,7 +407,7 @@ mod tests {
                    train_comm_amplitude,eval_return_agent_0\n0,0,0.1,1,0,1,0.5,,,,1\n";
         let m = Metrics::parse(old).unwrap().migrate(&today).unwrap();
         assert_eq!(m.columns, today);
-        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,1");
+        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,,,,,1");
         let bad = Metrics::parse("iteration,eval_return_mean,extra\n0,1,2\n").unwrap();
         let err = bad.migrate(&today).unwrap_err();
         assert!(
@@ -405,9 +435,29 @@ mod tests {
             comm_amplitude: 3.0,
             critic_loss: None,
             actor_lr: None,
+            critic_loss_early: None,
+            critic_loss_late: None,
         });
         let row = metrics_row(1, 2, 0.5, &r, Some(&acc), (2.0, 0.5));
         assert_eq!(row.trim_end().split(',').count(), columns);
-        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,1,2\n");
+        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,,,,,1,2\n");
+        let r = r.with_policy(1.25, vec![vec![0.5, 0.25, 0.25], vec![1.0, 0.0]]);
+        let mut acc = Accumulator::default();
+        acc.add(&IterationStats {
+            loss: 1.0,
+            team_return: 2.0,
+            comm_amplitude: 3.0,
+            critic_loss: Some(0.5),
+            actor_lr: Some(0.001),
+            critic_loss_early: Some(0.75),
+            critic_loss_late: Some(0.25),
+        });
+        let row = metrics_row(1, 2, 0.5, &r, Some(&acc), (2.0, 0.5));
+        assert_eq!(row.trim_end().split(',').count(), columns);
+        assert_eq!(
+            row,
+            "1,2,0.500,1.5,0,3,0.5,1,2,3,0.5,0.0010000000474974513,2,0.5,0.75,0.25,1.25,\
+             0.5;0.25;0.25|1;0,1,2\n"
+        );
     }
 }
