@@ -155,3 +155,60 @@ fn a_scheduled_noise_follows_its_schedule_through_a_resume() {
     );
     std::fs::remove_dir_all(tmp).unwrap();
 }
+
+#[test]
+fn coma_dial_rows_carry_the_diagnostics_and_dial_rows_leave_them_empty() {
+    use burn_comm_train::experiment::metrics::Metrics;
+    let _turn = rng_lock();
+    let tmp = tempdir("diagnostics");
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    for experiment in ["speaker-listener-coma", "simple-reference-coma"] {
+        let dir = tmp.join(experiment);
+        train(config(experiment, 2, 20), &dir, &device);
+        let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
+        let col = |name: &str| m.values(name).unwrap();
+        let (critic, early, late) = (
+            col("train_critic_loss"),
+            col("train_critic_loss_early"),
+            col("train_critic_loss_late"),
+        );
+        for row in 1..m.rows.len() {
+            // The whole loss is the step-weighted mean of its two halves.
+            let (lo, hi) = (early[row].min(late[row]), early[row].max(late[row]));
+            assert!(
+                lo > 0.0 && lo <= critic[row] * (1.0 + 1e-5) && critic[row] <= hi * (1.0 + 1e-5),
+                "{experiment}, row {row}: {} not between {} and {}",
+                critic[row],
+                early[row],
+                late[row]
+            );
+        }
+        let entropy = col("eval_policy_entropy");
+        let greedy = m.column("eval_greedy_actions").unwrap();
+        for (row, fields) in m.rows.iter().enumerate() {
+            assert!(
+                entropy[row] > 0.0 && entropy[row] <= 5f64.ln() + 1e-6,
+                "{experiment}: entropy {} of a policy over 5 actions",
+                entropy[row]
+            );
+            for role in fields[greedy].split('|') {
+                let fractions: Vec<f64> = role.split(';').map(|v| v.parse().unwrap()).collect();
+                assert_eq!(fractions.len(), 5, "{experiment}: {role}");
+                let total: f64 = fractions.iter().sum();
+                assert!((total - 1.0).abs() < 1e-5, "{experiment}: {role}");
+            }
+        }
+    }
+    let dir = tmp.join("dial");
+    train(config("speaker-listener-dial", 2, 10), &dir, &device);
+    let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
+    for name in [
+        "train_critic_loss_early",
+        "eval_policy_entropy",
+        "eval_greedy_actions",
+    ] {
+        let c = m.column(name).unwrap();
+        assert!(m.rows.iter().all(|r| r[c].is_empty()), "DIAL: {name} empty");
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
