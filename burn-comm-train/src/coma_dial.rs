@@ -202,7 +202,7 @@ impl ComaDial {
         }
         let nets = roles
             .acting()
-            .map(|(_, r)| critic_config(spec, r, &hp.critic_hidden).init(device))
+            .map(|(_, r)| critic_config(spec, r, &hp).init(device))
             .collect();
         let critics = Critics { nets };
         let target_critics = critics.clone();
@@ -263,6 +263,7 @@ impl ComaDial {
             role,
             played,
             self.train_env.obs_width(),
+            self.hp.critic_time_feature,
             &self.device,
         );
         let rows = x.dims()[0];
@@ -305,10 +306,20 @@ impl ComaDial {
             let std = centered.powi_scalar(2).mean().sqrt().add_scalar(1e-8);
             advantage = advantage / std.unsqueeze_dim(0);
         }
-        let ratio: Vec<f32> = trace.ratio.iter().flatten().copied().collect();
+        let floor = self.hp.behaviour_weight_floor as f32;
+        let ratio: Vec<f32> = trace
+            .ratio
+            .iter()
+            .flatten()
+            .map(|&w| if floor > 0.0 { w.max(floor) } else { w })
+            .collect();
         let ratio = Tensor::<2>::from_data(TensorData::new(ratio, [rows, 1]), &self.device);
         let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 0);
-        let actor_loss = (advantage * ratio * log_pi).mean().neg();
+        let mut actor_loss = (advantage * ratio * log_pi).mean().neg();
+        if self.hp.entropy_coefficient > 0.0 {
+            let entropy = Tensor::cat(trace.entropy.clone(), 0).mean();
+            actor_loss = actor_loss - entropy * self.hp.entropy_coefficient;
+        }
         RoleLosses {
             critic: critic_loss,
             actor: actor_loss,
@@ -365,7 +376,7 @@ impl Trainer for ComaDial {
             &mut self.train_env,
             stream(seed, TRAIN_EPISODES, it),
             Mode::Train,
-            Some((self.hp.epsilon, &mut rng)),
+            Some((self.hp.epsilon, &mut rng, self.hp.entropy_coefficient > 0.0)),
         );
         // ---- losses, summed over the acting roles; the target critic only gives constants,
         // so it runs without autodiff ----
@@ -491,7 +502,7 @@ impl Trainer for ComaDial {
 /// The critic of acting role `r`: input = the global state (every agent's physical
 /// observation), a one-hot index among the role's members (when shared) and the other acting
 /// agents' actions (one-hot); output = one Q-value per action of `r`.
-fn critic_config(spec: &EnvSpec, r: &Role, hidden: &[usize]) -> MlpConfig {
+fn critic_config(spec: &EnvSpec, r: &Role, hp: &ComaDialConfig) -> MlpConfig {
     let state_size: usize = spec.obs_sizes.iter().sum();
     let others: usize = (0..spec.n_agents())
         .filter(|&b| spec.action_counts[b] > 1 && b != r.members[0])
@@ -502,7 +513,12 @@ fn critic_config(spec: &EnvSpec, r: &Role, hidden: &[usize]) -> MlpConfig {
     } else {
         0
     };
-    MlpConfig::new(state_size + index + others, hidden.to_vec(), r.n_actions)
+    let time = usize::from(hp.critic_time_feature);
+    MlpConfig::new(
+        state_size + index + others + time,
+        hp.critic_hidden.clone(),
+        r.n_actions,
+    )
 }
 
 /// One acting role's record of a played batch.
@@ -520,6 +536,8 @@ struct RoleTrace {
     rewards: Vec<Vec<f32>>,
     /// Σ over steps and rows of the policy's entropy −Σ π ln π (nats).
     entropy_sum: f64,
+    /// Per step: H(π) of every row, `[rows, 1]` (in the graph; only with an entropy bonus).
+    entropy: Vec<Tensor<2>>,
 }
 
 /// One acting role's losses over a played batch.
@@ -549,8 +567,9 @@ struct Played {
     logits: Vec<Tensor<2>>,
 }
 
-/// ε and the iteration's exploration stream, while training (None: greedy).
-type Explore<'a> = Option<(f64, &'a mut EnvRng)>;
+/// ε, the iteration's exploration stream and whether to keep H(π) in the graph (for an
+/// entropy bonus), while training (None: greedy).
+type Explore<'a> = Option<(f64, &'a mut EnvRng, bool)>;
 
 /// Plays one batch of `env`'s episodes from `episode_seed`: every step, the message path of
 /// [`crate::comm`] then actions sampled from π_b with `explore`, greedy (argmax π) without.
@@ -582,7 +601,7 @@ fn play(
         let mut joint = vec![0usize; e * n];
         for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
             let logits = outputs[g].take().expect("acting roles have an A-Net");
-            sample_actions(r, logits, &mut joint, n, &mut explore, trace, comm.device());
+            sample_actions(r, logits, &mut joint, n, &mut explore, trace);
         }
         let step = env.step(&joint);
         for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
@@ -610,8 +629,9 @@ fn sample_actions(
     n: usize,
     explore: &mut Explore<'_>,
     trace: &mut RoleTrace,
-    device: &Device,
 ) {
+    let device = &logits.device();
+    let entropy_in_graph = matches!(explore, Some((_, _, true)));
     let pi = softmax(logits.clone(), 1);
     let pi_host = read_host(pi.clone());
     let (mut actions, mut ratio) = (Vec::with_capacity(pi_host.len() / r.n_actions), Vec::new());
@@ -622,7 +642,7 @@ fn sample_actions(
             .map(|&q| q as f64 * (q as f64).ln())
             .sum::<f64>();
         let a = match explore.as_mut() {
-            Some((eps, rng)) => {
+            Some((eps, rng, _)) => {
                 let pb = behaviour_policy(p, *eps);
                 let a = sample(&pb, rng.uniform());
                 ratio.push(p[a] / pb[a]);
@@ -637,9 +657,12 @@ fn sample_actions(
         let rows = actions.len();
         let idx: Vec<i64> = actions.iter().map(|&a| a as i64).collect();
         let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [rows, 1]), device);
-        trace
-            .log_pi_taken
-            .push(log_softmax(logits, 1).gather(1, idx));
+        let log_pi = log_softmax(logits, 1);
+        if entropy_in_graph {
+            let h = (log_pi.clone().exp() * log_pi.clone()).sum_dim(1).neg();
+            trace.entropy.push(h);
+        }
+        trace.log_pi_taken.push(log_pi.gather(1, idx));
         trace.pi.push(pi.detach());
         trace.ratio.push(ratio);
     }
@@ -677,15 +700,17 @@ fn critic_inputs(
     r: &Role,
     played: &Played,
     width: usize,
+    time_feature: bool,
     device: &Device,
 ) -> Tensor<2> {
     let n = spec.n_agents();
+    let horizon = spec.episode_length as f32;
     let k = r.members.len();
     let e = played.returns.len() / n;
     let one_hot = |i: usize, len: usize| (0..len).map(move |j| if i == j { 1.0 } else { 0.0 });
     let mut rows = Vec::new();
     let mut cols = 0;
-    for (obs, joint) in played.obs.iter().zip(&played.joint) {
+    for (t, (obs, joint)) in played.obs.iter().zip(&played.joint).enumerate() {
         for ep in 0..e {
             for (j, &a) in r.members.iter().enumerate() {
                 let start = rows.len();
@@ -698,6 +723,9 @@ fn critic_inputs(
                 }
                 for b in (0..n).filter(|&b| spec.action_counts[b] > 1 && b != a) {
                     rows.extend(one_hot(joint[ep * n + b], spec.action_counts[b]));
+                }
+                if time_feature {
+                    rows.push((horizon - t as f32) / horizon);
                 }
                 cols = rows.len() - start;
             }
@@ -838,6 +866,61 @@ mod tests {
             mc[0],
             vec![1.0 + 0.5 * (2.0 + 0.5 * 3.0), 0.5 * (1.0 - 0.5 * 1.0)]
         );
+    }
+
+    /// A speaker-listener COMA-DIAL trainer at E = 4 with `edit` applied to its
+    /// hyperparameters.
+    fn speaker_listener(edit: impl Fn(&mut ComaDialConfig)) -> ComaDial {
+        let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
+        config.set_episodes_per_iteration(4);
+        edit(config.coma_dial.as_mut().unwrap());
+        ComaDial::new(config, &device()).unwrap()
+    }
+
+    #[test]
+    fn the_time_feature_widens_the_critic_input_by_one_and_trains() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut coma = speaker_listener(|hp| hp.critic_time_feature = true);
+        let (_, role) = coma.roles.acting().next().unwrap();
+        let spec = coma.train_env.spec();
+        let mut off = coma.hp.clone();
+        off.critic_time_feature = false;
+        assert_eq!(
+            critic_config(spec, role, &coma.hp).d_input,
+            critic_config(spec, role, &off).d_input + 1
+        );
+        assert!(coma.train_iteration().critic_loss.unwrap().is_finite());
+    }
+
+    #[test]
+    fn the_entropy_bonus_lowers_the_actor_loss_by_beta_times_the_policy_entropy() {
+        let _turn = burn_comm::device::rng_lock();
+        // The same seed plays the same batch: the losses differ by β · mean H(π) of the one
+        // acting role (the listener, 5 actions), so 0 < H ≤ ln 5.
+        let beta = 0.1;
+        let plain = speaker_listener(|_| {}).train_iteration().loss;
+        let bonus = speaker_listener(|hp| hp.entropy_coefficient = beta)
+            .train_iteration()
+            .loss;
+        let entropy = (plain - bonus) as f64 / beta;
+        assert!(
+            entropy > 0.0 && entropy <= 5f64.ln() + 1e-4,
+            "H = {entropy}"
+        );
+    }
+
+    #[test]
+    fn a_behaviour_weight_floor_changes_the_actor_loss_and_off_it_does_not() {
+        let _turn = burn_comm::device::rng_lock();
+        let plain = speaker_listener(|_| {}).train_iteration().loss;
+        let zero = speaker_listener(|hp| hp.behaviour_weight_floor = 0.0)
+            .train_iteration()
+            .loss;
+        assert_eq!(plain, zero);
+        let floored = speaker_listener(|hp| hp.behaviour_weight_floor = 1.0)
+            .train_iteration()
+            .loss;
+        assert!(floored.is_finite() && floored != plain);
     }
 
     #[test]

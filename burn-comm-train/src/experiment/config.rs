@@ -304,6 +304,27 @@ pub struct DialConfig {
     pub anet_hidden: Vec<usize>,
     /// Append a one-hot agent index to the inputs of networks shared by several agents.
     pub agent_index: bool,
+    /// Append the time left (T − t)/T to the critic's input (not in the paper; off: absent from
+    /// the file). The episodes end after T steps, so Q of the same state depends on t.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub critic_time_feature: bool,
+    /// Coefficient β of an entropy bonus: the actor minimizes its loss − β · mean H(π) (not in
+    /// the paper; 0: off, absent from the file).
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub entropy_coefficient: f64,
+    /// Floor of the behaviour weight π(u)/π_b(u) in the actor loss, so that an explored action
+    /// the policy has all but ruled out still carries its advantage (not in the paper; 0: off,
+    /// absent from the file).
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub behaviour_weight_floor: f64,
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
+}
+
+fn is_zero_f64(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Everything a run needs; `config.toml` in the run directory.
@@ -387,6 +408,19 @@ pub struct ComaDialConfig {
     pub critic_hidden: Vec<usize>,
     /// Append a one-hot agent index to the inputs of networks shared by several agents.
     pub agent_index: bool,
+    /// Append the time left (T − t)/T to the critic's input (not in the paper; off: absent from
+    /// the file). The episodes end after T steps, so Q of the same state depends on t.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub critic_time_feature: bool,
+    /// Coefficient β of an entropy bonus: the actor minimizes its loss − β · mean H(π) (not in
+    /// the paper; 0: off, absent from the file).
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub entropy_coefficient: f64,
+    /// Floor of the behaviour weight π(u)/π_b(u) in the actor loss, so that an explored action
+    /// the policy has all but ruled out still carries its advantage (not in the paper; 0: off,
+    /// absent from the file).
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub behaviour_weight_floor: f64,
 }
 
 /// Which trainer a configuration names.
@@ -755,6 +789,20 @@ fn validate_coma(c: &ComaDialConfig) -> Result<(), TrainError> {
     if !(c.eta_min.is_finite() && c.eta_min >= 0.0) {
         return Err(bad("coma_dial.eta_min", "a finite number ≥ 0", c.eta_min));
     }
+    if !(c.entropy_coefficient.is_finite() && c.entropy_coefficient >= 0.0) {
+        return Err(bad(
+            "coma_dial.entropy_coefficient",
+            "a finite number ≥ 0",
+            c.entropy_coefficient,
+        ));
+    }
+    if !(0.0..=1.0).contains(&c.behaviour_weight_floor) {
+        return Err(bad(
+            "coma_dial.behaviour_weight_floor",
+            "in [0, 1]",
+            c.behaviour_weight_floor,
+        ));
+    }
     if !(c.eta_max.is_finite() && c.eta_max > c.eta_min) {
         return Err(bad(
             "coma_dial.eta_max",
@@ -815,7 +863,14 @@ fn validate_dial(d: &DialConfig) -> Result<(), TrainError> {
 /// `"adam"`), or as a bare string when it does not parse (`optimizer=rmsprop`).
 /// Keys a configuration may leave out that `--set` may still add: symbol messages in place of
 /// bits (`env.bits=0 env.vocab_size=K [env.message_length=L]`) and bits in place of symbols.
-const OPTIONAL_KEYS: [&str; 3] = ["env.bits", "env.message_length", "env.vocab_size"];
+const OPTIONAL_KEYS: [&str; 6] = [
+    "env.bits",
+    "env.message_length",
+    "env.vocab_size",
+    "coma_dial.critic_time_feature",
+    "coma_dial.entropy_coefficient",
+    "coma_dial.behaviour_weight_floor",
+];
 
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
     let (key, value) = set
@@ -1086,5 +1141,42 @@ mod tests {
             let e = c.validate().unwrap_err().to_string();
             assert!(e.starts_with("unit.custom must be"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn the_coma_dial_options_are_absent_when_off_settable_and_checked() {
+        let preset = RunConfig::preset("simple-reference-coma").unwrap();
+        let text = preset.to_toml();
+        for key in [
+            "critic_time_feature",
+            "entropy_coefficient",
+            "behaviour_weight_floor",
+        ] {
+            assert!(
+                !text.contains(key),
+                "off, {key} is not written (hashes hold)"
+            );
+        }
+        let sets = [
+            "coma_dial.critic_time_feature=true",
+            "coma_dial.entropy_coefficient=0.01",
+            "coma_dial.behaviour_weight_floor=0.1",
+        ]
+        .map(String::from);
+        let c = RunConfig::from_toml(&text, &sets, "t").unwrap();
+        let hp = c.coma_dial.as_ref().unwrap();
+        assert!(hp.critic_time_feature);
+        assert_eq!(
+            (hp.entropy_coefficient, hp.behaviour_weight_floor),
+            (0.01, 0.1)
+        );
+        assert_ne!(c.hash(), preset.hash());
+        let err = |set: &str| {
+            RunConfig::from_toml(&text, &[set.to_string()], "t")
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err("coma_dial.entropy_coefficient=-1").contains("coma_dial.entropy_coefficient"));
+        assert!(err("coma_dial.behaviour_weight_floor=2").contains("in [0, 1]"));
     }
 }
