@@ -223,8 +223,13 @@ fn experiment_order(paper: &PaperTable, a: &str) -> (usize, String) {
     (i.unwrap_or(usize::MAX), a.to_string())
 }
 
+/// The hand-written section "Differences from the paper" that REPORT.md includes when the
+/// output directory has it.
+pub const DIFFERENCES: &str = "DIFFERENCES.md";
+
 /// Writes TABLE.md, the figures and REPORT.md into `out` from the runs below `root`, with
-/// `resamples` bootstrap resamples per band point.
+/// `resamples` bootstrap resamples per band point; `out/DIFFERENCES.md`, where it exists, is
+/// included before the skipped directories.
 pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportFiles, TrainError> {
     if resamples == 0 {
         return Err(TrainError::Value {
@@ -359,6 +364,14 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
          ![responses](response/response_histograms.png)\n",
         response.draws, response.noise_std, response.temperature
     );
+    // Written by hand from evidence (ablations, diagnostics): kept beside the report and
+    // included verbatim, so that regenerating the report never loses it.
+    let differences = out.join(DIFFERENCES);
+    if differences.is_file() {
+        let text = std::fs::read_to_string(&differences).map_err(|e| read_err(&differences, e))?;
+        report.push_str(text.trim_end());
+        report.push_str("\n\n");
+    }
     if !skipped.is_empty() {
         report.push_str("## Skipped directories\n\n| directory | why |\n|---|---|\n");
         for sk in &skipped {
