@@ -128,8 +128,14 @@ pub fn bootstrap_ci(sample: &[f64], resamples: usize, rng: &mut EnvRng) -> (f64,
     (quantile(&means, 0.025), quantile(&means, 0.975))
 }
 
-/// Every run directory below `root` (a directory with a `config.toml`): the usable runs, and
-/// those left out with the reason (a configuration or metrics file that does not parse).
+/// Where a results directory keeps its ablations: each `ablations/NAME` is a results
+/// directory of its own (its own report), so their runs — an ablation's baseline is an
+/// unlabelled preset run — never join the cells of the directory above.
+pub const ABLATIONS: &str = "ablations";
+
+/// Every run directory below `root` (a directory with a `config.toml`), not descending into
+/// `checkpoints` or [`ABLATIONS`]: the usable runs, and those left out with the reason (a
+/// configuration or metrics file that does not parse).
 pub fn collect(root: &Path) -> Result<(Vec<RunRecord>, Vec<Skipped>), TrainError> {
     let (mut found, mut skipped) = (Vec::new(), Vec::new());
     let mut stack = vec![root.to_path_buf()];
@@ -137,7 +143,8 @@ pub fn collect(root: &Path) -> Result<(Vec<RunRecord>, Vec<Skipped>), TrainError
         let entries = std::fs::read_dir(&dir).map_err(|e| read_err(&dir, e))?;
         for entry in entries.flatten() {
             let p = entry.path();
-            if p.is_dir() && entry.file_name() != "checkpoints" {
+            let name = entry.file_name();
+            if p.is_dir() && name != "checkpoints" && name != ABLATIONS {
                 stack.push(p);
             }
         }
@@ -967,6 +974,29 @@ mod tests {
         );
         assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.5), 2.0);
         assert_eq!(quantile(&[1.0, 3.0], 0.25), 1.5);
+    }
+
+    #[test]
+    fn runs_under_ablations_are_not_collected_with_the_directory_above() {
+        let committed =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../results/runs/simple-matrix/ste/seed-0");
+        let root = std::env::temp_dir().join(format!("burn-comm-ablations-{}", std::process::id()));
+        for dir in ["runs/a", "ablations/x/runs/a"] {
+            let d = root.join(dir);
+            std::fs::create_dir_all(&d).unwrap();
+            for f in ["config.toml", "metrics.csv"] {
+                std::fs::copy(committed.join(f), d.join(f)).unwrap();
+            }
+        }
+        let (runs, _) = collect(&root).unwrap();
+        assert_eq!(runs.len(), 1, "only runs/a");
+        let (inside, _) = collect(&root.join("ablations/x")).unwrap();
+        assert_eq!(
+            inside.len(),
+            1,
+            "an ablation is a results directory of its own"
+        );
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]
