@@ -925,6 +925,7 @@ mod tests {
 
     #[test]
     fn the_listeners_actor_loss_reaches_the_speakers_c_net() {
+        let _turn = burn_comm::device::rng_lock();
         let d = device();
         let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
         config.set_episodes_per_iteration(4);
@@ -945,6 +946,7 @@ mod tests {
 
     #[test]
     fn the_actor_unfreezes_within_100_iterations_with_the_defaults() {
+        let _turn = burn_comm::device::rng_lock();
         let d = device();
         let mut coma =
             ComaDial::new(RunConfig::preset("speaker-listener-coma").unwrap(), &d).unwrap();

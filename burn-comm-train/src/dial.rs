@@ -478,6 +478,7 @@ mod tests {
 
     #[test]
     fn roles_follow_the_topology() {
+        let _turn = burn_comm::device::rng_lock();
         let device = burn_comm::device::default_cpu_device().autodiff();
         let matrix = Dial::new(RunConfig::preset("error-correction").unwrap(), &device).unwrap();
         assert_eq!(matrix.roles().len(), 1, "all matrix agents share one role");
@@ -493,6 +494,7 @@ mod tests {
 
     #[test]
     fn the_soft_update_moves_the_target_by_tau() {
+        let _turn = burn_comm::device::rng_lock();
         let device = burn_comm::device::default_cpu_device().autodiff();
         let mut dial =
             Dial::new(RunConfig::preset("speaker-listener-dial").unwrap(), &device).unwrap();
