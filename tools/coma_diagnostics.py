@@ -12,7 +12,7 @@ greedy policy never takes is 0), the critic loss over the first ⌊T/2⌋ steps 
 
 Reads `metrics.csv` (schema 4: `train_critic_loss_early`, `train_critic_loss_late`,
 `eval_policy_entropy`, `eval_greedy_actions`) and `config.toml` (its `label`) of every
-directory below the argument that has both. Standard library only.
+finished directory below the argument that has both. Standard library only.
 """
 import csv
 import math
@@ -55,6 +55,8 @@ def summarize(d):
     with open(os.path.join(d, "metrics.csv")) as f:
         rows = list(csv.DictReader(f))
     last = int(rows[-1]["iteration"])
+    if last < int(field(config, "iterations")):
+        return None
     final = [r for r in rows if int(r["iteration"]) >= 0.9 * last]
     mean = lambda xs: statistics.fmean(xs) if xs else math.nan
     greedy = rows[-1].get("eval_greedy_actions", "")
@@ -78,6 +80,8 @@ def main():
     cells = {}
     for d in sorted(runs(sys.argv[1])):
         s = summarize(d)
+        if s is None:
+            continue  # unfinished
         cells.setdefault(s["cell"], []).append(s)
     print(
         "| experiment | method | change | seeds | final return | H(π) at 100 / 800 / end "
