@@ -304,19 +304,6 @@ pub struct DialConfig {
     pub anet_hidden: Vec<usize>,
     /// Append a one-hot agent index to the inputs of networks shared by several agents.
     pub agent_index: bool,
-    /// Append the time left (T − t)/T to the critic's input (not in the paper; off: absent from
-    /// the file). The episodes end after T steps, so Q of the same state depends on t.
-    #[serde(default, skip_serializing_if = "is_false")]
-    pub critic_time_feature: bool,
-    /// Coefficient β of an entropy bonus: the actor minimizes its loss − β · mean H(π) (not in
-    /// the paper; 0: off, absent from the file).
-    #[serde(default, skip_serializing_if = "is_zero_f64")]
-    pub entropy_coefficient: f64,
-    /// Floor of the behaviour weight π(u)/π_b(u) in the actor loss, so that an explored action
-    /// the policy has all but ruled out still carries its advantage (not in the paper; 0: off,
-    /// absent from the file).
-    #[serde(default, skip_serializing_if = "is_zero_f64")]
-    pub behaviour_weight_floor: f64,
 }
 
 fn is_false(v: &bool) -> bool {
@@ -1178,5 +1165,12 @@ mod tests {
         };
         assert!(err("coma_dial.entropy_coefficient=-1").contains("coma_dial.entropy_coefficient"));
         assert!(err("coma_dial.behaviour_weight_floor=2").contains("in [0, 1]"));
+        // COMA-DIAL's options only: DIAL has no critic and no policy gradient.
+        let dial = RunConfig::preset("speaker-listener-dial")
+            .unwrap()
+            .to_toml();
+        assert!(
+            RunConfig::from_toml(&dial, &["dial.entropy_coefficient=0.01".into()], "t").is_err()
+        );
     }
 }
