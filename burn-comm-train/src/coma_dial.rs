@@ -287,8 +287,8 @@ impl ComaDial {
         // The diagnostics: the same loss over the first and the second half of the steps
         // (rows are step-major, E per step), detached.
         let steps = rewards.len();
-        let split = (steps / 2).max(1).min(steps.saturating_sub(1)) * (rows / steps.max(1));
-        let halves = if split > 0 && split < rows {
+        let halves = if steps >= 2 {
+            let split = steps / 2 * (rows / steps);
             let d = squared.clone().detach();
             Some((
                 d.clone().slice(0..split).mean(),
@@ -534,7 +534,7 @@ struct RoleTrace {
     ratio: Vec<Vec<f32>>,
     /// Per step, per row: the reward.
     rewards: Vec<Vec<f32>>,
-    /// Σ over steps and rows of the policy's entropy −Σ π ln π (nats).
+    /// Σ over steps and rows of the policy's entropy −Σ π ln π (nats; greedy plays only).
     entropy_sum: f64,
     /// Per step: H(π) of every row, `[rows, 1]` (in the graph; only with an entropy bonus).
     entropy: Vec<Tensor<2>>,
@@ -636,11 +636,14 @@ fn sample_actions(
     let pi_host = read_host(pi.clone());
     let (mut actions, mut ratio) = (Vec::with_capacity(pi_host.len() / r.n_actions), Vec::new());
     for (row, p) in pi_host.chunks(r.n_actions).enumerate() {
-        trace.entropy_sum -= p
-            .iter()
-            .filter(|&&q| q > 0.0)
-            .map(|&q| q as f64 * (q as f64).ln())
-            .sum::<f64>();
+        if explore.is_none() {
+            // Reported for evaluations only: no work on the training path.
+            trace.entropy_sum -= p
+                .iter()
+                .filter(|&&q| q > 0.0)
+                .map(|&q| q as f64 * (q as f64).ln())
+                .sum::<f64>();
+        }
         let a = match explore.as_mut() {
             Some((eps, rng, _)) => {
                 let pb = behaviour_policy(p, *eps);

@@ -199,6 +199,14 @@ fn gumbel_kernel<F: Float, N: Size>(
 // lowest index, as on the CPU); the softmax subtracts the row's maximum, so e^(z − max) ≤ 1
 // never overflows.
 
+/// Row `base..base + vocab` of `out` = the one-hot of `best`.
+#[cube]
+fn write_one_hot<F: Float>(out: &mut Tensor<F>, base: usize, vocab: usize, best: usize) {
+    for k in 0..vocab {
+        out[base + k] = select(k == best, F::new(1.0), F::new(0.0));
+    }
+}
+
 /// out[r] = one_hot(argmax x[r]).
 #[cube(launch_unchecked, address_type = "dynamic")]
 fn one_hot_kernel<F: Float>(
@@ -220,9 +228,7 @@ fn one_hot_kernel<F: Float>(
             best = k;
         }
     }
-    for k in 0..vocab {
-        out[base + k] = select(k == best, F::new(1.0), F::new(0.0));
-    }
+    write_one_hot::<F>(out, base, vocab, best);
 }
 
 /// out[r] = one_hot(argmax (x[r] + noise[r])).
@@ -247,9 +253,7 @@ fn one_hot_shifted_kernel<F: Float>(
             best = k;
         }
     }
-    for k in 0..vocab {
-        out[base + k] = select(k == best, F::new(1.0), F::new(0.0));
-    }
+    write_one_hot::<F>(out, base, vocab, best);
 }
 
 /// soft[r] = softmax((x[r] + noise[r])/τ) and, with `hard`, one_hot[r] = one_hot(argmax of the
@@ -292,9 +296,7 @@ fn softmax_kernel<F: Float>(
         soft[base + k] *= inv_sum;
     }
     if hard {
-        for k in 0..vocab {
-            one_hot[base + k] = select(k == best, F::new(1.0), F::new(0.0));
-        }
+        write_one_hot::<F>(one_hot, base, vocab, best);
     }
 }
 
