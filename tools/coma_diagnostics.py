@@ -7,11 +7,14 @@ Columns: the final return (mean over the last 10 % of the evaluations, as `repor
 then mean ± std over seeds), the evaluation's policy entropy (nats; ln 5 = 1.609 is uniform) at
 iteration 100, 800 and at the end, the smallest greedy-action fraction at the end (a move the
 greedy policy never takes is 0), the critic loss over the first ⌊T/2⌋ steps and over the rest
-(first row and final 10 %), and the mean actor learning rate over the first 500 iterations
-(α_max = 0.001 there means the learning-rate scaling never slowed the actor).
+(first row and final 10 %), the mean actor learning rate over the first 500 iterations
+(α_max = 0.001 there means the learning-rate scaling never slowed the actor), and the spread
+max_u − min_u of the critic's counterfactual Q over an agent's actions (mean over the first 500
+iterations and over the final 10 %; "—" in files of schema 4, which lack it).
 
 Reads `metrics.csv` (schema 4: `train_critic_loss_early`, `train_critic_loss_late`,
-`eval_policy_entropy`, `eval_greedy_actions`) and `config.toml` (its `label`) of every
+`eval_policy_entropy`, `eval_greedy_actions`; schema 5: `train_q_spread`) and `config.toml`
+(its `label`) of every
 finished directory below the argument that has both. Standard library only.
 """
 import csv
@@ -73,7 +76,15 @@ def summarize(d):
         "early": mean([num(r.get("train_critic_loss_early")) for r in final]),
         "late": mean([num(r.get("train_critic_loss_late")) for r in final]),
         "lr500": mean([num(r.get("actor_lr")) for r in rows[1:] if int(r["iteration"]) <= 500]),
+        "spread500": mean(
+            [num(r.get("train_q_spread")) for r in rows[1:] if int(r["iteration"]) <= 500]
+        ),
+        "spread": mean([num(r.get("train_q_spread")) for r in final]),
     }
+
+
+def fmt(v, spec):
+    return "—" if math.isnan(v) else format(v, spec)
 
 
 def main():
@@ -86,9 +97,10 @@ def main():
     print(
         "| experiment | method | change | seeds | final return | H(π) at 100 / 800 / end "
         "| min greedy fraction (end) | critic loss early / late, first row | "
-        "critic loss early / late, final 10 % | mean α, iterations ≤ 500 |"
+        "critic loss early / late, final 10 % | mean α, iterations ≤ 500 | "
+        "Q spread, iterations ≤ 500 / final 10 % |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for (experiment, method, label), ss in sorted(cells.items()):
         m = lambda k: statistics.fmean(s[k] for s in ss)
         finals = [s["final"] for s in ss]
@@ -97,7 +109,8 @@ def main():
             f"| {experiment} | {method} | {label or 'preset'} | {len(ss)} "
             f"| {m('final'):.2f} ± {std:.2f} | {m('h100'):.2f} / {m('h800'):.2f} / "
             f"{m('hend'):.2f} | {m('min_greedy'):.3f} | {m('early0'):.3f} / {m('late0'):.3f} "
-            f"| {m('early'):.3f} / {m('late'):.3f} | {m('lr500'):.2e} |"
+            f"| {m('early'):.3f} / {m('late'):.3f} | {m('lr500'):.2e} "
+            f"| {fmt(m('spread500'), '.3f')} / {fmt(m('spread'), '.3f')} |"
         )
 
 

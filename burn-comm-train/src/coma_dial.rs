@@ -300,7 +300,9 @@ impl ComaDial {
         let critic_loss = squared.mean();
         // ---- actor: mean −A · (π/π_b) · ln π(u), the advantage a constant ----
         let pi = Tensor::cat(trace.pi.clone(), 0);
-        let mut advantage = counterfactual_advantage(q.detach(), pi, taken);
+        let q = q.detach();
+        let q_spread = (q.clone().max_dim(1) - q.clone().min_dim(1)).mean();
+        let mut advantage = counterfactual_advantage(q, pi, taken);
         if self.hp.normalize_advantage {
             let centered = advantage.clone() - advantage.clone().mean().unsqueeze_dim(0);
             let std = centered.powi_scalar(2).mean().sqrt().add_scalar(1e-8);
@@ -324,6 +326,7 @@ impl ComaDial {
             critic: critic_loss,
             actor: actor_loss,
             critic_halves: halves,
+            q_spread,
         }
     }
 
@@ -390,6 +393,8 @@ impl Trainer for ComaDial {
         // Summed over the roles like the critic loss; absent for episodes of one step.
         let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
             losses.iter().map(|l| l.critic_halves.clone()).collect();
+        let n_roles = losses.len();
+        let q_spread = sum(losses.iter().map(|l| l.q_spread.clone()).collect()) / n_roles as f32;
         let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
             losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
         let critic_loss = sum(critic_losses);
@@ -401,6 +406,7 @@ impl Trainer for ComaDial {
             critic_loss.clone().detach(),
             actor_loss.clone().detach(),
             amplitude_on_device(played.logits, &self.device),
+            q_spread,
         ];
         if let Some(halves) = halves {
             let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
@@ -431,8 +437,9 @@ impl Trainer for ComaDial {
             comm_amplitude: stats[2],
             critic_loss: Some(stats[0]),
             actor_lr: Some(alpha as f32),
-            critic_loss_early: stats.get(3).copied(),
-            critic_loss_late: stats.get(4).copied(),
+            critic_loss_early: stats.get(4).copied(),
+            critic_loss_late: stats.get(5).copied(),
+            q_spread: Some(stats[3]),
         }
     }
 
@@ -549,6 +556,8 @@ struct RoleLosses {
     /// The critic's TD loss over the first and the second half of the steps (detached; none
     /// for one-step episodes).
     critic_halves: Option<(Tensor<1>, Tensor<1>)>,
+    /// Mean over rows of max_u − min_u of the critic's Q(s, (u, u⁻ᵃ)) (detached).
+    q_spread: Tensor<1>,
 }
 
 /// One played batch.
@@ -597,7 +606,7 @@ fn play(
         let inputs = roles.observe(&obs, e, width);
         let (sent, logits) = comm.send(agents, &inputs, mode);
         played.logits.extend(logits);
-        let mut outputs = comm.act(agents, &inputs, in_flight.exchange(sent));
+        let mut outputs = comm.act(agents, &inputs, in_flight.exchange(sent), mode);
         let mut joint = vec![0usize; e * n];
         for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
             let logits = outputs[g].take().expect("acting roles have an A-Net");

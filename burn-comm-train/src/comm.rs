@@ -4,10 +4,10 @@
 //!
 //! One step of either trainer reads, in order:
 //! ```text
-//! let inputs = roles.observe(&obs, e, width);          // roles.rs
+//! let inputs = roles.observe(&obs, e, width);            // roles.rs
 //! let (sent, logits) = comm.send(agents, &inputs, mode); // C-Nets → unit, [E, slots, bits]
-//! let heard = in_flight.exchange(sent);                // same round, or next step
-//! let outputs = comm.act(agents, &inputs, heard);      // channel → A-Nets, per acting role
+//! let heard = in_flight.exchange(sent);                  // same round, or next step
+//! let outputs = comm.act(agents, &inputs, heard, mode); // channel → A-Nets, per acting role
 //! ```
 //! Nothing here is detached: a receiver's loss flows back through its A-Net, the channel
 //! (∂m'/∂m = ±1) and the unit's backward into the senders' C-Nets.
@@ -45,6 +45,8 @@ pub(crate) struct Comm {
     pub(crate) delivery: Delivery,
     /// The bit-flip channel, where the experiment has one.
     pub(crate) channel: Option<BitFlipChannel>,
+    /// The channel corrupts evaluation messages only (training messages arrive intact).
+    channel_eval_only: bool,
     device: Device,
 }
 
@@ -57,6 +59,7 @@ impl Comm {
         bits: usize,
         vocab: Option<usize>,
         channel: Option<BitFlipChannel>,
+        channel_eval_only: bool,
         device: &Device,
     ) -> Result<Self, TrainError> {
         let comm = &spec.comm;
@@ -101,6 +104,7 @@ impl Comm {
             vocab,
             delivery: comm.delivery,
             channel,
+            channel_eval_only,
             device: device.clone(),
         })
     }
@@ -165,14 +169,20 @@ impl Comm {
     }
 
     /// Every acting role's A-Net outputs, `[E·k, actions]`, from the messages `heard` this
-    /// step (`[E, slots, bits]`): routed to each receiver through the channel, then read.
+    /// step (`[E, slots, bits]`): routed to each receiver through the channel (in `mode`'s
+    /// plays; not in training ones where the channel is for evaluation only), then read.
     pub(crate) fn act(
         &self,
         agents: &Agents,
         inputs: &[Input],
         heard: Tensor<3>,
+        mode: Mode,
     ) -> Vec<Option<Tensor<2>>> {
-        let delivered = self.links.as_ref().map(|links| match &self.channel {
+        let channel = self
+            .channel
+            .as_ref()
+            .filter(|_| !(self.channel_eval_only && mode == Mode::Train));
+        let delivered = self.links.as_ref().map(|links| match channel {
             Some(c) => match self.vocab {
                 Some(k) => c.route_symbols(heard, links.clone(), k),
                 None => c.route(heard, links.clone()),
@@ -296,12 +306,23 @@ pub(crate) fn wire_agents(
     let roles = Roles::new(spec, agent_index, config.matrix().is_some(), device);
     let channel = config.channel_config().map(|c| c.try_init()).transpose()?;
     let vocab = config.message().vocab();
-    let comm = Comm::new(spec, &roles, config.bits(), vocab, channel, device)?;
-    let agents = roles.init_agents(
+    let eval_only = config.channel.as_ref().is_some_and(|c| c.eval_only);
+    let comm = Comm::new(
+        spec,
+        &roles,
+        config.bits(),
+        vocab,
+        channel,
+        eval_only,
+        device,
+    )?;
+    let recurrent_anet = config.dial.as_ref().is_some_and(|d| d.recurrent_anet);
+    let agents = roles.init_agents_with(
         config.bits(),
         &config.discretizer(),
         cnet_hidden,
         anet_hidden,
+        recurrent_anet,
     )?;
     Ok((roles, comm, agents))
 }

@@ -249,6 +249,7 @@ impl Trainer for Dial {
             actor_lr: None,
             critic_loss_early: None,
             critic_loss_late: None,
+            q_spread: None,
         }
     }
 
@@ -379,10 +380,10 @@ fn play(
         let inputs = roles.observe(&obs, e, width);
         let (sent, logits) = comm.send(agents, &inputs, mode);
         played.logits.extend(logits);
-        let q = comm.act(agents, &inputs, in_flight.exchange(sent));
+        let q = comm.act(agents, &inputs, in_flight.exchange(sent), mode);
         if let Some(target) = target {
             let (sent, _) = comm.send(target, &inputs, mode);
-            let q_target = comm.act(target, &inputs, in_flight_target.exchange(sent));
+            let q_target = comm.act(target, &inputs, in_flight_target.exchange(sent), mode);
             let maxes: Vec<Tensor<2>> = q_target
                 .into_iter()
                 .flatten()
@@ -490,6 +491,74 @@ mod tests {
         assert!(sl.agents().roles[0].cnet.is_some() && sl.agents().roles[0].anet.is_none());
         assert!(sl.agents().roles[1].cnet.is_none() && sl.agents().roles[1].anet.is_some());
         assert_eq!((roles[1].n_in, roles[1].n_actions), (1, 5));
+    }
+
+    #[test]
+    fn an_eval_only_channel_leaves_training_messages_intact_and_corrupts_evaluation_ones() {
+        let _turn = burn_comm::device::rng_lock();
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let text = RunConfig::preset("error-correction").unwrap().to_toml();
+        let sets = ["channel.eval_only=true", "channel.error_prob=1.0"].map(String::from);
+        let mut eval_only =
+            Dial::new(RunConfig::from_toml(&text, &sets, "t").unwrap(), &device).unwrap();
+        // The networks are drawn lazily, from the seed each build sets: read before the next.
+        let initial = flat_params(&eval_only.agents);
+        let mut no_channel = RunConfig::preset("error-correction").unwrap();
+        no_channel.channel = None;
+        let mut clean = Dial::new(no_channel, &device).unwrap();
+        assert_eq!(initial, flat_params(&clean.agents));
+        // Q of the taken actions in one batch of 64 episodes from the same streams.
+        let q = |dial: &mut Dial, mode: Mode| {
+            dial.device.seed(3);
+            let agents = dial.agents.valid();
+            let played = play(
+                &dial.roles,
+                &dial.comm,
+                &agents,
+                None,
+                &mut dial.train_env,
+                11,
+                mode,
+                None,
+            );
+            read_host(Tensor::cat(played.q_taken, 0))
+        };
+        assert_eq!(q(&mut eval_only, Mode::Train), q(&mut clean, Mode::Train));
+        // p = 1: every evaluation message has one bit flipped, so the receivers' Q differ.
+        let (corrupted, intact) = (q(&mut eval_only, Mode::Eval), q(&mut clean, Mode::Eval));
+        let differing = corrupted
+            .iter()
+            .zip(&intact)
+            .filter(|(a, b)| (*a - *b).abs() > 1e-6)
+            .count();
+        assert!(
+            differing > corrupted.len() / 2,
+            "{differing} of {}",
+            corrupted.len()
+        );
+        // And training itself: the same update from the same streams.
+        let (a, b) = (eval_only.train_iteration(), clean.train_iteration());
+        assert_eq!(a.loss, b.loss);
+        assert_eq!(flat_params(&eval_only.agents), flat_params(&clean.agents));
+    }
+
+    #[test]
+    fn a_recurrent_anet_run_trains_and_differs_from_the_mlp() {
+        let _turn = burn_comm::device::rng_lock();
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let text = RunConfig::preset("error-correction").unwrap().to_toml();
+        let sets = ["dial.recurrent_anet=true".to_string()];
+        let mut gru = Dial::new(RunConfig::from_toml(&text, &sets, "t").unwrap(), &device).unwrap();
+        assert!(gru.agents.roles[0].anet.as_ref().unwrap().is_recurrent());
+        let before = flat_params(&gru.agents);
+        let first = gru.train_iteration();
+        let stats = (0..20).map(|_| gru.train_iteration()).last().unwrap();
+        assert!(first.loss.is_finite() && stats.loss.is_finite());
+        assert!(stats.loss < first.loss, "{} → {}", first.loss, stats.loss);
+        assert_ne!(before, flat_params(&gru.agents));
+        let mut mlp = Dial::new(RunConfig::preset("error-correction").unwrap(), &device).unwrap();
+        assert!(!mlp.agents.roles[0].anet.as_ref().unwrap().is_recurrent());
+        assert_ne!(mlp.train_iteration().loss, first.loss);
     }
 
     #[test]

@@ -187,6 +187,19 @@ impl Roles {
         cnet_hidden: &[usize],
         anet_hidden: &[usize],
     ) -> Result<Agents, ConfigError> {
+        self.init_agents_with(bits, unit, cnet_hidden, anet_hidden, false)
+    }
+
+    /// [`Roles::init_agents`], with recurrent A-Nets where `recurrent_anet` says so (see
+    /// [`burn_comm::ANet`]).
+    pub fn init_agents_with(
+        &self,
+        bits: usize,
+        unit: &DiscretizerConfig,
+        cnet_hidden: &[usize],
+        anet_hidden: &[usize],
+        recurrent_anet: bool,
+    ) -> Result<Agents, ConfigError> {
         let roles = self
             .all
             .iter()
@@ -201,6 +214,7 @@ impl Roles {
                     anet: r.acts().then(|| {
                         ANetConfig::new(input, r.n_in * bits, r.n_actions)
                             .with_hidden(anet_hidden.to_vec())
+                            .with_recurrent(recurrent_anet)
                             .init(&self.device)
                     }),
                 }

@@ -18,6 +18,11 @@ pub struct IterationStats {
     pub critic_loss_early: Option<f32>,
     /// COMA-DIAL: the critic's TD loss over the remaining steps (t ≥ ⌊T/2⌋).
     pub critic_loss_late: Option<f32>,
+    /// COMA-DIAL: the mean over the batch's rows of max_u Q(s, (u, u⁻ᵃ)) − min_u Q(s, (u, u⁻ᵃ)),
+    /// the spread of the critic's counterfactual values over an agent's actions (mean over the
+    /// acting roles): how much the critic tells the actions apart, before the advantage's
+    /// normalisation.
+    pub q_spread: Option<f32>,
 }
 
 /// What an evaluation measured (greedy, units in evaluation mode).

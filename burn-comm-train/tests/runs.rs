@@ -183,6 +183,15 @@ fn coma_dial_rows_carry_the_diagnostics_and_dial_rows_leave_them_empty() {
                 late[row]
             );
         }
+        let spread = col("train_q_spread");
+        assert!(spread[0].is_nan(), "no training before the first row");
+        for (row, s) in spread.iter().enumerate().skip(1) {
+            // max − min over the actions: ≥ 0, and > 0 for a critic that is not constant.
+            assert!(
+                s.is_finite() && *s > 0.0,
+                "{experiment}, row {row}: spread {s}"
+            );
+        }
         let entropy = col("eval_policy_entropy");
         let greedy = m.column("eval_greedy_actions").unwrap();
         for (row, fields) in m.rows.iter().enumerate() {
@@ -204,6 +213,7 @@ fn coma_dial_rows_carry_the_diagnostics_and_dial_rows_leave_them_empty() {
     let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
     for name in [
         "train_critic_loss_early",
+        "train_q_spread",
         "eval_policy_entropy",
         "eval_greedy_actions",
     ] {

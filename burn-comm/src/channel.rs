@@ -19,6 +19,11 @@ pub struct BitFlipChannelConfig {
     /// receivers see one corrupted copy (`false`).
     #[config(default = true)]
     pub per_receiver: bool,
+    /// The flip model: `false` (the paper's) corrupts a message with probability p by flipping
+    /// exactly k distinct bits; `true` flips every bit independently with probability p (k is
+    /// then not used).
+    #[config(default = false)]
+    pub per_bit: bool,
 }
 
 impl BitFlipChannelConfig {
@@ -33,7 +38,7 @@ impl BitFlipChannelConfig {
     /// Checks p ∈ [0, 1] and k ≤ `bits`, the message size.
     pub fn validate_for_bits(&self, bits: usize) -> Result<(), ConfigError> {
         self.validate()?;
-        if self.flips > bits {
+        if !self.per_bit && self.flips > bits {
             return Err(ConfigError::TooManyFlips {
                 flips: self.flips,
                 bits,
@@ -49,6 +54,7 @@ impl BitFlipChannelConfig {
             error_prob: self.error_prob,
             flips: self.flips,
             per_receiver: self.per_receiver,
+            per_bit: self.per_bit,
         })
     }
 
@@ -63,7 +69,7 @@ impl BitFlipChannelConfig {
 }
 
 /// A noisy channel: with probability p a message gets exactly k flips at distinct, uniformly
-/// random bit positions.
+/// random bit positions (or, per bit, every bit flips with probability p).
 ///
 /// Differentiable: m' = m + f ⊙ (1 − 2m), with f the 0/1 flip mask, so ∂m'/∂m = 1 − 2f: the
 /// gradient passes unchanged on kept bits and negated on flipped ones. For continuous messages
@@ -73,6 +79,7 @@ pub struct BitFlipChannel {
     error_prob: f64,
     flips: usize,
     per_receiver: bool,
+    per_bit: bool,
 }
 
 impl BitFlipChannel {
@@ -91,22 +98,33 @@ impl BitFlipChannel {
         self.per_receiver
     }
 
+    /// Whether every bit flips independently with probability p (instead of exactly k flips
+    /// in a corrupted message).
+    pub fn per_bit(&self) -> bool {
+        self.per_bit
+    }
+
     /// Draws a flip mask for messages of shape `[.., bits]` from the device RNG: each message
     /// (a row along the last dimension) is corrupted with probability p, and then has exactly k
     /// ones at distinct positions (ranks of i.i.d. uniform keys, so every k-subset is equally
-    /// likely).
+    /// likely). Per bit: every element is 1 with probability p, independently.
     ///
     /// # Panics
-    /// If k exceeds the number of bits.
+    /// If k exceeds the number of bits (exactly-k model only).
     pub fn sample_flip_mask<const D: usize>(&self, like: &Tensor<D>) -> Tensor<D> {
         let shape = like.shape();
+        let options = TensorCreationOptions::new(like.device()).with_dtype(like.dtype());
+        if self.per_bit {
+            return Tensor::<D>::random(shape, Distribution::Default, options)
+                .lower_elem(self.error_prob)
+                .float();
+        }
         let bits = shape[D - 1];
         assert!(
             self.flips <= bits,
             "BitFlipChannel: flips (k) = {} exceeds the message size of {bits} bits",
             self.flips
         );
-        let options = TensorCreationOptions::new(like.device()).with_dtype(like.dtype());
         let keys: Tensor<D> = Tensor::random(shape.clone(), Distribution::Default, options.clone());
         // argsort of argsort = the rank of each key within its message: a permutation of 0..bits.
         let ranks = keys.argsort(D - 1).argsort(D - 1);
@@ -263,6 +281,9 @@ mod tests {
             "flips (k) = 4 exceeds the message size of 3 bits"
         );
         assert!(BitFlipChannelConfig::new().validate_for_bits(3).is_ok());
+        // Per bit, k is not used and not checked.
+        let c = BitFlipChannelConfig::new().with_flips(4).with_per_bit(true);
+        assert!(c.validate_for_bits(3).is_ok());
     }
 
     #[test]
@@ -315,6 +336,9 @@ mod tests {
     #[test]
     fn defaults_are_the_papers() {
         let c = BitFlipChannelConfig::new();
-        assert_eq!((c.error_prob, c.flips, c.per_receiver), (0.5, 1, true));
+        assert_eq!(
+            (c.error_prob, c.flips, c.per_receiver, c.per_bit),
+            (0.5, 1, true, false)
+        );
     }
 }

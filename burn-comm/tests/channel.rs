@@ -48,6 +48,32 @@ fn corrupts_a_fraction_p_of_messages_with_exactly_k_distinct_flips(device: Devic
     }
 }
 
+fn per_bit_flips_follow_a_binomial_count_per_message(device: Device) {
+    let _rng = rng_lock();
+    device.seed(7);
+    let (p, bits) = (1.0 / 6.0, 3);
+    // Per bit, k is not used.
+    let channel = BitFlipChannelConfig::new()
+        .with_error_prob(p)
+        .with_flips(3)
+        .with_per_bit(true)
+        .init();
+    assert!(channel.per_bit());
+    let m = random_bits(&device, bits);
+    let flips = flips_per_message(m.clone(), channel.forward(m));
+    // Binomial(3, p): P(0) = (1 − p)³, P(1) = 3p(1 − p)², P(2) = 3p²(1 − p), P(3) = p³.
+    let q = 1.0 - p;
+    let expected = [q * q * q, 3.0 * p * q * q, 3.0 * p * p * q, p * p * p];
+    for (n, e) in expected.iter().enumerate() {
+        let frac = flips.iter().filter(|&&f| f == n).count() as f64 / MESSAGES as f64;
+        let se = (e * (1.0 - e) / MESSAGES as f64).sqrt();
+        assert!(
+            (frac - e).abs() <= 4.0 * se + 1e-12,
+            "{n} flips: {frac} vs {e}"
+        );
+    }
+}
+
 fn flip_positions_are_uniform(device: Device) {
     let _rng = rng_lock();
     device.seed(6);
@@ -165,6 +191,7 @@ fn comm_amplitude_is_the_mean_absolute_input(device: Device) {
 
 on_each_backend!(
     corrupts_a_fraction_p_of_messages_with_exactly_k_distinct_flips,
+    per_bit_flips_follow_a_binomial_count_per_message,
     flip_positions_are_uniform,
     gradient_is_negated_on_flipped_bits,
     receivers_get_independent_or_shared_copies_as_configured,

@@ -267,6 +267,14 @@ pub struct ChannelConfig {
     pub flips: usize,
     /// Each receiver its own corrupted copy (true) or one copy for all (false).
     pub per_receiver: bool,
+    /// Flip every bit independently with probability p instead of exactly k bits of a message
+    /// corrupted with probability p (not the paper's model; off: absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub per_bit: bool,
+    /// Corrupt the messages of evaluation plays only; training messages arrive intact (not the
+    /// paper's setup; off: absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub eval_only: bool,
 }
 
 /// The optimizer.
@@ -304,6 +312,11 @@ pub struct DialConfig {
     pub anet_hidden: Vec<usize>,
     /// Append a one-hot agent index to the inputs of networks shared by several agents.
     pub agent_index: bool,
+    /// The original DIAL's recurrent A-Net (an embedding, one GRU layer per `anet_hidden`
+    /// size, a linear output) in place of the MLP, for the one-step matrix games only (not the
+    /// paper's setup; off: absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub recurrent_anet: bool,
 }
 
 fn is_false(v: &bool) -> bool {
@@ -637,6 +650,7 @@ impl RunConfig {
                 .with_error_prob(c.error_prob)
                 .with_flips(c.flips)
                 .with_per_receiver(c.per_receiver)
+                .with_per_bit(c.per_bit)
         })
     }
 
@@ -729,7 +743,18 @@ impl RunConfig {
             ));
         }
         match (&self.dial, &self.coma_dial) {
-            (Some(d), None) => validate_dial(d),
+            (Some(d), None) => {
+                validate_dial(d)?;
+                if d.recurrent_anet && self.matrix().is_none() {
+                    // Each call is one step from the zero state: no hidden state is carried.
+                    return Err(bad(
+                        "dial.recurrent_anet",
+                        "false outside the one-step matrix games",
+                        true,
+                    ));
+                }
+                Ok(())
+            }
             (None, Some(c)) => validate_coma(c),
             _ => Err(bad(
                 "dial / coma_dial",
@@ -850,7 +875,10 @@ fn validate_dial(d: &DialConfig) -> Result<(), TrainError> {
 /// `"adam"`), or as a bare string when it does not parse (`optimizer=rmsprop`).
 /// Keys a configuration may leave out that `--set` may still add: symbol messages in place of
 /// bits (`env.bits=0 env.vocab_size=K [env.message_length=L]`) and bits in place of symbols.
-const OPTIONAL_KEYS: [&str; 6] = [
+const OPTIONAL_KEYS: [&str; 9] = [
+    "channel.per_bit",
+    "dial.recurrent_anet",
+    "channel.eval_only",
     "env.bits",
     "env.message_length",
     "env.vocab_size",
@@ -1131,8 +1159,45 @@ mod tests {
     }
 
     #[test]
+    fn the_error_correction_readings_are_absent_when_off_and_settable() {
+        let preset = RunConfig::preset("error-correction").unwrap();
+        let text = preset.to_toml();
+        assert!(!text.contains("per_bit") && !text.contains("eval_only"));
+        let sets = ["channel.per_bit=true", "channel.eval_only=true"].map(String::from);
+        let c = RunConfig::from_toml(&text, &sets, "t").unwrap();
+        let ch = c.channel.as_ref().unwrap();
+        assert!(ch.per_bit && ch.eval_only);
+        assert!(c.channel_config().unwrap().per_bit);
+        assert_ne!(c.hash(), preset.hash());
+        // Per bit, k is not checked against the message size.
+        let c = RunConfig::from_toml(&text, &["dial.recurrent_anet=true".into()], "t").unwrap();
+        assert!(c.dial.as_ref().unwrap().recurrent_anet);
+        assert!(!text.contains("recurrent_anet"));
+        let sl = RunConfig::preset("speaker-listener-dial")
+            .unwrap()
+            .to_toml();
+        let e = RunConfig::from_toml(&sl, &["dial.recurrent_anet=true".into()], "t")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("dial.recurrent_anet"), "{e}");
+        let sets = ["channel.per_bit=true", "channel.flips=9"].map(String::from);
+        assert!(RunConfig::from_toml(&text, &sets, "t").is_ok());
+        assert!(RunConfig::from_toml(&text, &["channel.flips=9".into()], "t").is_err());
+    }
+
+    #[test]
     fn the_coma_dial_options_are_absent_when_off_settable_and_checked() {
-        let preset = RunConfig::preset("simple-reference-coma").unwrap();
+        // The three COMA-DIAL presets turn the critic's time feature on (issue #13).
+        for name in [
+            "speaker-listener-coma",
+            "simple-reference-coma",
+            "parallel-speaker-listener-coma",
+        ] {
+            let c = RunConfig::preset(name).unwrap();
+            assert!(c.coma_dial.as_ref().unwrap().critic_time_feature, "{name}");
+        }
+        let mut preset = RunConfig::preset("simple-reference-coma").unwrap();
+        preset.coma_dial.as_mut().unwrap().critic_time_feature = false;
         let text = preset.to_toml();
         for key in [
             "critic_time_feature",
@@ -1141,7 +1206,7 @@ mod tests {
         ] {
             assert!(
                 !text.contains(key),
-                "off, {key} is not written (hashes hold)"
+                "off, {key} is not written (older files' hashes hold)"
             );
         }
         let sets = [

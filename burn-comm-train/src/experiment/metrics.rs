@@ -4,7 +4,8 @@
 //! over agents and communication amplitude; the training means since the previous row (loss,
 //! return, amplitude, and for COMA-DIAL the critic loss and the actor's learning rate); the
 //! unit's σ_G and τ; for COMA-DIAL the diagnostics (the critic loss over the first and the
-//! second half of the steps, the evaluation's mean policy entropy in nats and its greedy-action
+//! second half of the steps, the spread max − min of the critic's counterfactual Q over an
+//! agent's actions, the evaluation's mean policy entropy in nats and its greedy-action
 //! fractions, `a₀;a₁;…` per acting role, roles joined by `|`); each agent's evaluation return.
 
 use std::path::Path;
@@ -12,21 +13,23 @@ use std::path::Path;
 use crate::error::{TrainError, read_err};
 use crate::stats::{EvalResult, IterationStats};
 
-/// The version of the columns a run writes: 4 since the COMA-DIAL diagnostics
+/// The version of the columns a run writes: 5 since `train_q_spread` (COMA-DIAL); 4 added the
+/// COMA-DIAL diagnostics
 /// `train_critic_loss_early`, `train_critic_loss_late`, `eval_policy_entropy` and
 /// `eval_greedy_actions`; 3 added `unit_noise_std` and `unit_temperature` (the schedules'
 /// values); 2 added `train_critic_loss` and `actor_lr` (COMA-DIAL); files of version 1 lack
 /// all of them.
-pub const METRICS_SCHEMA: u32 = 4;
+pub const METRICS_SCHEMA: u32 = 5;
 
 /// Columns a file of an older schema may lack; migrated, they are empty ("not recorded").
-const ADDED_SINCE_SCHEMA_1: [&str; 8] = [
+const ADDED_SINCE_SCHEMA_1: [&str; 9] = [
     "train_critic_loss",
     "actor_lr",
     "unit_noise_std",
     "unit_temperature",
     "train_critic_loss_early",
     "train_critic_loss_late",
+    "train_q_spread",
     "eval_policy_entropy",
     "eval_greedy_actions",
 ];
@@ -247,7 +250,8 @@ pub(crate) fn metrics_header(n_agents: usize) -> String {
         "iteration,env_steps,wall_time_s,eval_return_mean,eval_return_std,\
          eval_return_agent_sum,eval_comm_amplitude,train_loss,train_return,\
          train_comm_amplitude,train_critic_loss,actor_lr,unit_noise_std,unit_temperature,\
-         train_critic_loss_early,train_critic_loss_late,eval_policy_entropy,eval_greedy_actions",
+         train_critic_loss_early,train_critic_loss_late,train_q_spread,eval_policy_entropy,\
+         eval_greedy_actions",
     );
     for a in 0..n_agents {
         h.push_str(&format!(",eval_return_agent_{a}"));
@@ -278,7 +282,7 @@ pub(crate) fn metrics_row(
     row.push_str(&format!(",{},{}", unit.0, unit.1));
     match train {
         Some(acc) => row.push_str(&acc.diagnostics()),
-        None => row.push_str(",,"),
+        None => row.push_str(",,,"),
     }
     let entropy = r.policy_entropy.map(|h| h.to_string()).unwrap_or_default();
     row.push_str(&format!(",{entropy},{}", r.greedy_actions_field()));
@@ -300,6 +304,7 @@ pub(crate) struct Accumulator {
     lr: Option<f64>,
     critic_early: Option<f64>,
     critic_late: Option<f64>,
+    q_spread: Option<f64>,
 }
 
 impl Accumulator {
@@ -320,13 +325,21 @@ impl Accumulator {
         if let Some(c) = s.critic_loss_late {
             *self.critic_late.get_or_insert(0.0) += c as f64;
         }
+        if let Some(q) = s.q_spread {
+            *self.q_spread.get_or_insert(0.0) += q as f64;
+        }
     }
 
-    /// `,critic_loss_early,critic_loss_late` (empty where not measured).
+    /// `,critic_loss_early,critic_loss_late,q_spread` (empty where not measured).
     fn diagnostics(&self) -> String {
         let n = self.n.max(1) as f64;
         let opt = |v: Option<f64>| v.map(|v| (v / n).to_string()).unwrap_or_default();
-        format!(",{},{}", opt(self.critic_early), opt(self.critic_late))
+        format!(
+            ",{},{},{}",
+            opt(self.critic_early),
+            opt(self.critic_late),
+            opt(self.q_spread)
+        )
     }
 
     /// The mean training loss since the previous row.
@@ -407,7 +420,7 @@ mod tests {
                    train_comm_amplitude,eval_return_agent_0\n0,0,0.1,1,0,1,0.5,,,,1\n";
         let m = Metrics::parse(old).unwrap().migrate(&today).unwrap();
         assert_eq!(m.columns, today);
-        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,,,,,1");
+        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,,,,,,1");
         let bad = Metrics::parse("iteration,eval_return_mean,extra\n0,1,2\n").unwrap();
         let err = bad.migrate(&today).unwrap_err();
         assert!(
@@ -437,10 +450,11 @@ mod tests {
             actor_lr: None,
             critic_loss_early: None,
             critic_loss_late: None,
+            q_spread: None,
         });
         let row = metrics_row(1, 2, 0.5, &r, Some(&acc), (2.0, 0.5));
         assert_eq!(row.trim_end().split(',').count(), columns);
-        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,,,,,1,2\n");
+        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,,,,,,1,2\n");
         let r = r.with_policy(1.25, vec![vec![0.5, 0.25, 0.25], vec![1.0, 0.0]]);
         let mut acc = Accumulator::default();
         acc.add(&IterationStats {
@@ -451,12 +465,13 @@ mod tests {
             actor_lr: Some(0.001),
             critic_loss_early: Some(0.75),
             critic_loss_late: Some(0.25),
+            q_spread: Some(1.5),
         });
         let row = metrics_row(1, 2, 0.5, &r, Some(&acc), (2.0, 0.5));
         assert_eq!(row.trim_end().split(',').count(), columns);
         assert_eq!(
             row,
-            "1,2,0.500,1.5,0,3,0.5,1,2,3,0.5,0.0010000000474974513,2,0.5,0.75,0.25,1.25,\
+            "1,2,0.500,1.5,0,3,0.5,1,2,3,0.5,0.0010000000474974513,2,0.5,0.75,0.25,1.5,1.25,\
              0.5;0.25;0.25|1;0,1,2\n"
         );
     }

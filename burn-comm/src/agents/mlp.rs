@@ -37,15 +37,19 @@ impl MlpConfig {
 #[derive(Module, Debug)]
 pub struct Mlp {
     pub(crate) layers: Vec<Linear>,
-    activation: Relu,
+    pub(crate) activation: Relu,
 }
 
 impl Mlp {
     /// # Shapes
     /// - `x`: `[batch, d_input]`; output: `[batch, d_output]`
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let h = self.layers[0].forward(x);
-        self.forward_after_first(h)
+        self.forward_after_first(self.first(x))
+    }
+
+    /// The first layer's pre-activation output, W_1 x + b_1.
+    pub(crate) fn first(&self, x: Tensor<2>) -> Tensor<2> {
+        self.layers[0].forward(x)
     }
 
     /// `forward([one_hot(index, n_one_hot), rest])` without building the one-hot block: its
@@ -65,6 +69,17 @@ impl Mlp {
         n_one_hot: usize,
         rest: Option<Tensor<2>>,
     ) -> Tensor<2> {
+        self.forward_after_first(self.first_one_hot(index, n_one_hot, rest))
+    }
+
+    /// The first layer's pre-activation output for a one-hot block given by its index; see
+    /// [`Mlp::forward_one_hot`].
+    pub(crate) fn first_one_hot(
+        &self,
+        index: Tensor<1, Int>,
+        n_one_hot: usize,
+        rest: Option<Tensor<2>>,
+    ) -> Tensor<2> {
         let first = &self.layers[0];
         let w = first.weight.val();
         let [d_in, d_out] = w.dims();
@@ -75,11 +90,11 @@ impl Mlp {
         if let Some(b) = &first.bias {
             h = h + b.val().unsqueeze_dim(0);
         }
-        self.forward_after_first(h)
+        h
     }
 
     /// The layers after the first, given the first layer's pre-activation output.
-    fn forward_after_first(&self, h: Tensor<2>) -> Tensor<2> {
+    pub(crate) fn forward_after_first(&self, h: Tensor<2>) -> Tensor<2> {
         self.layers[1..]
             .iter()
             .fold(h, |h, layer| layer.forward(self.activation.forward(h)))
