@@ -4,7 +4,11 @@
 //! equal bits).
 //!
 //! The committed grid was trained on flex (the default CPU backend), single-threaded, one
-//! process per run. A change that alters results on purpose regenerates `results/` in the same
+//! process per run. Equal bits hold on one CPU type: flex picks its SIMD reduction kernels at
+//! run time, and on a CPU with another instruction set (AVX-512 against AVX2) the last bits
+//! differ from the first iterations (results/DIFFERENCES.md, the speaker-listener entry). The
+//! cells below were trained on the CPU type CI runs on; some of speaker-listener-coma's runs
+//! were not, and STE seed 1 is one that was. A change that alters results on purpose regenerates `results/` in the same
 //! submission (`burn-comm reproduce`, then `burn-comm report`), and this test with it.
 #![cfg(feature = "flex")]
 
@@ -23,7 +27,7 @@ const CELLS: [(&str, &str, u64, usize); 5] = [
     ("simple-matrix", "ste", 0, 300),
     ("error-correction", "st-dru", 1, 200),
     ("speaker-listener-dial", "dru", 2, 200),
-    ("speaker-listener-coma", "st-gs", 3, 100),
+    ("speaker-listener-coma", "ste", 1, 100),
     ("simple-reference-coma", "gs", 4, 100),
 ];
 

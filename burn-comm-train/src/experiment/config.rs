@@ -1187,14 +1187,19 @@ mod tests {
 
     #[test]
     fn the_coma_dial_options_are_absent_when_off_settable_and_checked() {
-        // The three COMA-DIAL presets turn the critic's time feature on (issue #13).
-        for name in [
-            "speaker-listener-coma",
-            "simple-reference-coma",
-            "parallel-speaker-listener-coma",
+        // Two COMA-DIAL presets turn the critic's time feature on (issue #13); parallel
+        // speaker listener follows once its runs are regenerated with it.
+        for (name, on) in [
+            ("speaker-listener-coma", true),
+            ("simple-reference-coma", true),
+            ("parallel-speaker-listener-coma", false),
         ] {
             let c = RunConfig::preset(name).unwrap();
-            assert!(c.coma_dial.as_ref().unwrap().critic_time_feature, "{name}");
+            assert_eq!(
+                c.coma_dial.as_ref().unwrap().critic_time_feature,
+                on,
+                "{name}"
+            );
         }
         let mut preset = RunConfig::preset("simple-reference-coma").unwrap();
         preset.coma_dial.as_mut().unwrap().critic_time_feature = false;
