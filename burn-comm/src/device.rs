@@ -91,6 +91,38 @@ pub fn is_cpu(device: &Device) -> bool {
         .any(|cpu| cpu == *device)
 }
 
+/// The SIMD instruction level that Flex's vector kernels dispatch on at run time on this CPU:
+/// `x86-64-v4` (AVX-512), `x86-64-v3` (AVX2 + FMA), `x86-64-v2`, `x86-64` (scalar), or the
+/// target architecture's name elsewhere (`aarch64`, …).
+///
+/// Flex (through `macerator`) picks its reduction kernels by this level, and a wider vector
+/// sums in another order: the same binary and seed give bit-equal results on CPUs of one level,
+/// and results that differ in the last bits (then grow through training) across levels. Runs
+/// record it in `summary.json` so that an exact comparison is made only where it can hold.
+/// The feature lists mirror macerator 0.5's `V4`, `V3` and `V2`; matrix products (`gemm`,
+/// built without its `x86-v4` feature) use AVX2 on both of the first two levels.
+pub fn cpu_simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        macro_rules! all_detected {
+            ($($feature:tt),*) => { true $(&& std::is_x86_feature_detected!($feature))* };
+        }
+        let v2 = all_detected!("sse3", "ssse3", "sse4.1", "sse4.2", "popcnt");
+        let v3 = v2 && all_detected!("avx", "avx2", "bmi1", "bmi2", "fma", "lzcnt", "f16c");
+        let v4 = v3 && all_detected!("avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl");
+        match (v4, v3, v2) {
+            (true, _, _) => "x86-64-v4",
+            (_, true, _) => "x86-64-v3",
+            (_, _, true) => "x86-64-v2",
+            _ => "x86-64",
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH
+    }
+}
+
 impl fmt::Display for BackendKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())

@@ -1187,12 +1187,11 @@ mod tests {
 
     #[test]
     fn the_coma_dial_options_are_absent_when_off_settable_and_checked() {
-        // Two COMA-DIAL presets turn the critic's time feature on (issue #13); parallel
-        // speaker listener follows once its runs are regenerated with it.
+        // The three COMA-DIAL presets turn the critic's time feature on (issue #13).
         for (name, on) in [
             ("speaker-listener-coma", true),
             ("simple-reference-coma", true),
-            ("parallel-speaker-listener-coma", false),
+            ("parallel-speaker-listener-coma", true),
         ] {
             let c = RunConfig::preset(name).unwrap();
             assert_eq!(

@@ -78,6 +78,11 @@ pub struct Summary {
     /// to tracked files at build time; absent when not built from a checkout).
     #[serde(default)]
     pub git_commit: Option<String>,
+    /// The CPU's SIMD level that Flex dispatched on ([`burn_comm::device::cpu_simd_level`]):
+    /// bit-equal re-runs hold on the same level only. Absent in runs trained before it was
+    /// recorded, and in runs on a GPU.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_simd: Option<String>,
     /// [`RunConfig::hash`] of `config.toml`.
     #[serde(default)]
     pub config_hash: Option<String>,
@@ -94,6 +99,11 @@ pub struct Summary {
     pub best_return: f64,
     /// Wall-clock seconds of training and evaluation.
     pub wall_time_s: f64,
+}
+
+/// [`burn_comm::device::cpu_simd_level`] where `device` is a CPU one.
+fn current_cpu_simd(device: &Device) -> Option<String> {
+    burn_comm::device::is_cpu(device).then(|| burn_comm::device::cpu_simd_level().to_string())
 }
 
 /// The resolved configuration, for `RUST_LOG=burn_comm_train=debug`.
@@ -135,6 +145,8 @@ pub struct Run {
     dir: PathBuf,
     trainer: Box<dyn Trainer>,
     wall_offset: f64,
+    /// The CPU SIMD level(s) the run was trained on, for `summary.json`.
+    cpu_simd: Option<String>,
 }
 
 impl Run {
@@ -179,6 +191,7 @@ impl Run {
             dir: dir.to_path_buf(),
             trainer,
             wall_offset: 0.0,
+            cpu_simd: current_cpu_simd(device),
         };
         write_atomic(&run.metrics_path(), header.as_bytes())?;
         Ok(run)
@@ -265,10 +278,20 @@ impl Run {
         let (ckpt, state) = latest_checkpoint(dir)?;
         let mut trainer = build_trainer_with(config, device, unit)?;
         trainer.load(&ckpt, state.iteration)?;
+        // A run resumed on a CPU of another SIMD level records both (`x86-64-v3+x86-64-v4`).
+        let before = fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Summary>(&t).ok())
+            .and_then(|s| s.cpu_simd);
+        let cpu_simd = match (before, current_cpu_simd(device)) {
+            (Some(b), Some(now)) if !b.split('+').any(|l| l == now) => Some(format!("{b}+{now}")),
+            (b, now) => b.or(now),
+        };
         Ok(Self {
             dir: dir.to_path_buf(),
             trainer,
             wall_offset: state.wall_time_s,
+            cpu_simd,
         })
     }
 
@@ -404,6 +427,7 @@ impl Run {
             budget: Some(Budget::name_of(cfg)),
             burn_comm_version: Some(env!("CARGO_PKG_VERSION").to_string()),
             git_commit: option_env!("BURN_COMM_GIT_COMMIT").map(str::to_string),
+            cpu_simd: self.cpu_simd.clone(),
             config_hash: Some(cfg.hash()),
             metrics_schema: Some(METRICS_SCHEMA),
             final_evaluations: finals.len(),
