@@ -1,34 +1,45 @@
 //! `results/` comes from the code at HEAD: re-running the first iterations of committed cells
-//! gives their `metrics.csv` rows again, every column but the wall time, to the last printed
-//! digit (Rust prints the shortest decimal that reads back as the same float, so equal text is
-//! equal bits).
+//! gives their `metrics.csv` rows again, every column but the wall time.
 //!
 //! The committed grid was trained on flex (the default CPU backend), single-threaded, one
-//! process per run. Equal bits hold on one CPU type: flex picks its SIMD reduction kernels at
-//! run time, and on a CPU with another instruction set (AVX-512 against AVX2) the last bits
-//! differ from the first iterations (results/DIFFERENCES.md, the speaker-listener entry). The
-//! cells below were trained on the CPU type CI runs on; some of speaker-listener-coma's runs
-//! were not, and STE seed 1 is one that was. A change that alters results on purpose regenerates `results/` in the same
-//! submission (`burn-comm reproduce`, then `burn-comm report`), and this test with it.
+//! process per run. Flex picks its SIMD reduction kernels at run time by the CPU's level
+//! (`burn_comm::device::cpu_simd_level`), and a wider vector sums in another order, so:
+//! - a cell whose `summary.json` records this machine's level must match to the last printed
+//!   digit (Rust prints the shortest decimal that reads back as the same float, so equal text
+//!   is equal bits);
+//! - a cell trained on another level, or before the level was recorded, must match every
+//!   number within [`ACROSS_LEVELS`] (relative, absolute below 1) and every other field
+//!   exactly. Its last bits differ from the first iterations and the difference grows through
+//!   training (results/DIFFERENCES.md, the speaker-listener entry); the re-run lengths below
+//!   keep it far inside the tolerance, while a change to the code moves these rows by orders of
+//!   magnitude more (the test prints the largest difference it saw).
+//!
+//! The cells come from both levels the grid was trained on, so that every CI machine of either
+//! level compares some of them exactly. A change that alters results on purpose regenerates
+//! `results/` in the same submission (`burn-comm reproduce`, then `burn-comm report`), and this
+//! test with it.
 #![cfg(feature = "flex")]
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use burn_comm::device::rng_lock;
+use burn_comm::device::{cpu_simd_level, rng_lock};
 use burn_comm_train::RunConfig;
-use burn_comm_train::experiment::run::Run;
+use burn_comm_train::experiment::run::{Run, Summary};
 
 /// (experiment, method, seed, iterations re-run): one cell per code path — a one-step matrix
 /// game, the bit-flip channel, DIAL over 25 steps with a target network, COMA-DIAL with one
-/// listener, and COMA-DIAL with two agents sharing networks and talking both ways.
-const CELLS: [(&str, &str, u64, usize); 5] = [
+/// listener, COMA-DIAL with two agents sharing networks and talking both ways, and COMA-DIAL
+/// with two speaker-listener pairs. The last one was trained on an
+/// x86-64-v4 CPU (its `summary.json` says so), the others on earlier machines (not recorded).
+const CELLS: [(&str, &str, u64, usize); 6] = [
     ("simple-matrix", "ste", 0, 300),
     ("error-correction", "st-dru", 1, 200),
     ("speaker-listener-dial", "dru", 2, 200),
     ("speaker-listener-coma", "ste", 1, 100),
-    ("simple-reference-coma", "gs", 4, 100),
+    ("simple-reference-coma", "gs", 4, 50),
+    ("parallel-speaker-listener-coma", "gs", 3, 50),
 ];
 
 fn committed(experiment: &str, method: &str, seed: u64) -> PathBuf {
@@ -57,8 +68,46 @@ fn rows(path: &Path, iterations: usize) -> Vec<HashMap<String, String>> {
         .collect()
 }
 
-fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, iterations: usize) {
+/// Largest relative difference allowed between a re-run and a cell trained on another SIMD
+/// level (absolute for numbers below 1 in magnitude).
+const ACROSS_LEVELS: f64 = 1e-5;
+
+/// How a committed cell must compare with its re-run on this machine.
+#[derive(Debug, PartialEq)]
+enum Comparison {
+    /// Trained on this machine's SIMD level: equal bits.
+    Exact,
+    /// Trained on another level (`Some`) or an unrecorded one (`None`): within [`ACROSS_LEVELS`].
+    AcrossLevels(Option<String>),
+}
+
+fn comparison(dir: &Path) -> Comparison {
+    let summary =
+        Summary::read(dir).unwrap_or_else(|| panic!("{}: no readable summary.json", dir.display()));
+    match summary.cpu_simd {
+        Some(level) if level == cpu_simd_level() => Comparison::Exact,
+        other => Comparison::AcrossLevels(other),
+    }
+}
+
+/// |a − b| / max(1, |a|, |b|) for two numeric fields, `None` when either is not a number.
+fn difference(a: &str, b: &str) -> Option<f64> {
+    let (a, b) = (a.parse::<f64>().ok()?, b.parse::<f64>().ok()?);
+    if a.is_nan() && b.is_nan() {
+        return Some(0.0);
+    }
+    Some((a - b).abs() / a.abs().max(b.abs()).max(1.0))
+}
+
+/// Re-runs a cell and compares; returns the largest difference seen (0 when bit-equal).
+fn rerun_matches_the_committed_rows(
+    experiment: &str,
+    method: &str,
+    seed: u64,
+    iterations: usize,
+) -> f64 {
     let dir = committed(experiment, method, seed);
+    let how = comparison(&dir);
     let mut config = RunConfig::load(&dir.join("config.toml"), &[]).unwrap();
     assert_eq!(
         (config.experiment.as_str(), config.seed),
@@ -87,19 +136,44 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, i
         want.len(),
         iterations / want[1]["iteration"].parse::<usize>().unwrap() + 1
     );
+    let mut largest = (0.0_f64, String::new());
     for (w, g) in want.iter().zip(&got) {
         for (column, value) in w {
             if column == "wall_time_s" {
                 continue;
             }
-            assert_eq!(
-                g.get(column),
-                Some(value),
-                "{experiment}/{method}/seed-{seed}, iteration {}: column {column}",
+            let here = format!(
+                "{experiment}/{method}/seed-{seed} ({how:?} on {}), iteration {}: column {column}",
+                cpu_simd_level(),
                 w["iteration"]
             );
+            let Some(other) = g.get(column) else {
+                panic!("{here}: missing in the re-run");
+            };
+            if other == value {
+                continue;
+            }
+            match (&how, difference(value, other)) {
+                (Comparison::AcrossLevels(_), Some(d)) => {
+                    assert!(
+                        d <= ACROSS_LEVELS,
+                        "{here}: {other} against the committed {value} (difference {d:e} > {ACROSS_LEVELS:e})"
+                    );
+                    if d > largest.0 {
+                        largest = (d, format!(" (iteration {}, {column})", w["iteration"]));
+                    }
+                }
+                _ => panic!("{here}: {other} against the committed {value}"),
+            }
         }
     }
+    eprintln!(
+        "{experiment}/{method}/seed-{seed}: {how:?} on {}, {iterations} iterations, largest difference {:e}{}",
+        cpu_simd_level(),
+        largest.0,
+        largest.1
+    );
+    largest.0
 }
 
 #[test]

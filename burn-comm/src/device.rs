@@ -140,3 +140,35 @@ impl FromStr for BackendKind {
             .ok_or_else(|| ConfigError::UnknownBackend(s.to_string()))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cpu_simd_level_is_an_x86_64_level_or_the_architecture() {
+        let level = cpu_simd_level();
+        #[cfg(target_arch = "x86_64")]
+        {
+            assert!(
+                ["x86-64-v4", "x86-64-v3", "x86-64-v2", "x86-64"].contains(&level),
+                "{level}"
+            );
+            let avx512 = std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512bw")
+                && std::is_x86_feature_detected!("avx512cd")
+                && std::is_x86_feature_detected!("avx512dq")
+                && std::is_x86_feature_detected!("avx512vl");
+            let avx2 =
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+            match level {
+                "x86-64-v4" => assert!(avx512 && avx2),
+                "x86-64-v3" => assert!(avx2 && !avx512),
+                _ => assert!(!avx2),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        assert_eq!(level, std::env::consts::ARCH);
+        assert_eq!(level, cpu_simd_level(), "stable within a process");
+    }
+}

@@ -101,6 +101,14 @@ pub struct Summary {
     pub wall_time_s: f64,
 }
 
+impl Summary {
+    /// The `summary.json` of run directory `dir`, if it has a readable one.
+    pub fn read(dir: &Path) -> Option<Summary> {
+        let text = fs::read_to_string(dir.join("summary.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+}
+
 /// [`burn_comm::device::cpu_simd_level`] where `device` is a CPU one.
 fn current_cpu_simd(device: &Device) -> Option<String> {
     burn_comm::device::is_cpu(device).then(|| burn_comm::device::cpu_simd_level().to_string())
@@ -279,10 +287,7 @@ impl Run {
         let mut trainer = build_trainer_with(config, device, unit)?;
         trainer.load(&ckpt, state.iteration)?;
         // A run resumed on a CPU of another SIMD level records both (`x86-64-v3+x86-64-v4`).
-        let before = fs::read_to_string(dir.join("summary.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str::<Summary>(&t).ok())
-            .and_then(|s| s.cpu_simd);
+        let before = Summary::read(dir).and_then(|s| s.cpu_simd);
         let cpu_simd = match (before, current_cpu_simd(device)) {
             (Some(b), Some(now)) if !b.split('+').any(|l| l == now) => Some(format!("{b}+{now}")),
             (b, now) => b.or(now),

@@ -165,9 +165,7 @@ fn read_run(dir: &Path) -> Result<RunRecord, String> {
     let config = RunConfig::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
     let metrics = Metrics::read(&dir.join("metrics.csv")).map_err(|e| e.to_string())?;
     let points = points(&metrics).map_err(|e| format!("metrics.csv: {e}"))?;
-    let summary = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let summary = Summary::read(dir);
     Ok(RunRecord {
         dir: dir.to_path_buf(),
         config,
@@ -843,10 +841,11 @@ fn table_markdown(
         "\n## Every cell\n\nOne row per (experiment, method, label) found in the run directories' \
          `config.toml`; n = seeds. Return: the team return (mean over agents), mean ± std over \
          every evaluation in the final 10 % of training iterations of every seed; the paper's \
-         value only where the paper has the cell. Budget, iterations and code from each run's \
-         `summary.json` (`not recorded`: written before these fields existed).\n\n\
-         | experiment | method | label | n | return (team) | sum over agents | paper | budget | iterations | burn-comm | commit |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         value only where the paper has the cell. Budget, iterations, code and the CPU's SIMD \
+         level from each run's `summary.json` (`not recorded`: written before these fields \
+         existed); runs re-run bit-equal on a CPU of the same level only.\n\n\
+         | experiment | method | label | n | return (team) | sum over agents | paper | budget | iterations | burn-comm | commit | CPU SIMD |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut keys: Vec<&CellKey> = cells.keys().collect();
     keys.sort_by_key(|k| (experiment_order(paper, &k.0), unit_order(&k.1), k.2.clone()));
@@ -870,7 +869,7 @@ fn table_markdown(
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {mean:.3} ± {std:.3} | {sum_mean:.3} ± {sum_std:.3} | {paper_value} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {mean:.3} ± {std:.3} | {sum_mean:.3} ± {sum_std:.3} | {paper_value} | {} | {} | {} | {} | {} |",
             key.0,
             key.1,
             key.2.as_deref().unwrap_or("—"),
@@ -879,6 +878,7 @@ fn table_markdown(
             iterations.join(", "),
             distinct(runs, |s| s.burn_comm_version.clone()),
             distinct(runs, |s| s.git_commit.as_deref().map(short_commit)),
+            distinct(runs, |s| s.cpu_simd.clone()),
         );
     }
     if !skipped.is_empty() {

@@ -481,7 +481,7 @@ pub fn run_jobs(
                     }
                     let out = child.wait_with_output().ok();
                     let o = if status.success() {
-                        match read_summary(&jobs[i].dir) {
+                        match Summary::read(&jobs[i].dir) {
                             Some(s) => Outcome::Done(Box::new(s)),
                             None => Outcome::Failed("finished without summary.json".into()),
                         }
@@ -502,11 +502,6 @@ pub fn run_jobs(
         .into_iter()
         .map(|o| o.unwrap_or(Outcome::Skipped))
         .collect()
-}
-
-fn read_summary(dir: &Path) -> Option<Summary> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    serde_json::from_str(&text).ok()
 }
 
 #[cfg(test)]
