@@ -73,12 +73,34 @@ fn rows(path: &Path, iterations: usize) -> Vec<HashMap<String, String>> {
 const ACROSS_LEVELS: f64 = 1e-5;
 
 /// How a committed cell must compare with its re-run on this machine.
-#[derive(Debug, PartialEq)]
+#[derive(Debug)]
 enum Comparison {
     /// Trained on this machine's SIMD level: equal bits.
     Exact,
     /// Trained on another level (`Some`) or an unrecorded one (`None`): within [`ACROSS_LEVELS`].
     AcrossLevels(Option<String>),
+}
+
+impl std::fmt::Display for Comparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Comparison::Exact => write!(f, "exact, trained on {}", cpu_simd_level()),
+            Comparison::AcrossLevels(Some(level)) => {
+                write!(
+                    f,
+                    "within {ACROSS_LEVELS:e}, trained on {level}, run on {}",
+                    cpu_simd_level()
+                )
+            }
+            Comparison::AcrossLevels(None) => {
+                write!(
+                    f,
+                    "within {ACROSS_LEVELS:e}, trained on an unrecorded level, run on {}",
+                    cpu_simd_level()
+                )
+            }
+        }
+    }
 }
 
 fn comparison(dir: &Path) -> Comparison {
@@ -99,13 +121,8 @@ fn difference(a: &str, b: &str) -> Option<f64> {
     Some((a - b).abs() / a.abs().max(b.abs()).max(1.0))
 }
 
-/// Re-runs a cell and compares; returns the largest difference seen (0 when bit-equal).
-fn rerun_matches_the_committed_rows(
-    experiment: &str,
-    method: &str,
-    seed: u64,
-    iterations: usize,
-) -> f64 {
+/// Re-runs a cell, compares, and prints the largest difference seen (0 when bit-equal).
+fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, iterations: usize) {
     let dir = committed(experiment, method, seed);
     let how = comparison(&dir);
     let mut config = RunConfig::load(&dir.join("config.toml"), &[]).unwrap();
@@ -142,17 +159,16 @@ fn rerun_matches_the_committed_rows(
             if column == "wall_time_s" {
                 continue;
             }
+            if g.get(column) == Some(value) {
+                continue;
+            }
             let here = format!(
-                "{experiment}/{method}/seed-{seed} ({how:?} on {}), iteration {}: column {column}",
-                cpu_simd_level(),
+                "{experiment}/{method}/seed-{seed} ({how}), iteration {}: column {column}",
                 w["iteration"]
             );
             let Some(other) = g.get(column) else {
                 panic!("{here}: missing in the re-run");
             };
-            if other == value {
-                continue;
-            }
             match (&how, difference(value, other)) {
                 (Comparison::AcrossLevels(_), Some(d)) => {
                     assert!(
@@ -168,12 +184,9 @@ fn rerun_matches_the_committed_rows(
         }
     }
     eprintln!(
-        "{experiment}/{method}/seed-{seed}: {how:?} on {}, {iterations} iterations, largest difference {:e}{}",
-        cpu_simd_level(),
-        largest.0,
-        largest.1
+        "{experiment}/{method}/seed-{seed}: {how}, {iterations} iterations, largest difference {:e}{}",
+        largest.0, largest.1
     );
-    largest.0
 }
 
 #[test]
