@@ -95,6 +95,25 @@ impl<E: Environment> VecEnv<E> {
         }
     }
 
+    /// Re-seeds the episodes of a population: the E episodes are `seeds.len()` equal blocks of
+    /// E / P, member p's block seeded from `seeds[p]` exactly as a `VecEnv` of E / P episodes
+    /// by [`VecEnv::seed`] — so each member plays the episodes of its single run.
+    ///
+    /// # Panics
+    /// If `seeds` is empty or P does not divide E.
+    pub fn seed_members(&mut self, seeds: &[u64]) {
+        let e = self.envs.len();
+        assert!(
+            !seeds.is_empty() && e.is_multiple_of(seeds.len()),
+            "VecEnv::seed_members: {} members do not divide {e} episodes",
+            seeds.len()
+        );
+        let per_member = e / seeds.len();
+        for (i, rng) in self.rngs.iter_mut().enumerate() {
+            *rng = EnvRng::new(episode_seed(seeds[i / per_member], i % per_member));
+        }
+    }
+
     /// Starts a new episode in every slot (`Some(seed)` re-seeds all RNGs) and returns the
     /// `[E, N, W]` observations.
     pub fn reset(&mut self, seed: Option<u64>) -> &[f32] {
@@ -152,6 +171,54 @@ impl<E: Environment> VecEnv<E> {
                 }
                 row[size..].fill(0.0);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpe::{MpeEnv, SpeakerListener};
+
+    #[test]
+    fn each_member_of_a_population_plays_its_single_runs_episodes() {
+        let env = || MpeEnv::new(SpeakerListener::default());
+        let (per_member, seeds) = (4, [17u64, 3, 99]);
+        let mut population = VecEnv::new(env(), per_member * seeds.len()).unwrap();
+        population.seed_members(&seeds);
+        let n = population.spec().n_agents();
+        let counts = population.spec().action_counts.clone();
+        let mut obs = population.reset(None).to_vec();
+        let mut singles: Vec<_> = (0..seeds.len())
+            .map(|_| VecEnv::new(env(), per_member).unwrap())
+            .collect();
+        let mut expected: Vec<Vec<f32>> = singles
+            .iter_mut()
+            .zip(seeds)
+            .map(|(v, s)| v.reset(Some(s)).to_vec())
+            .collect();
+        for step in 0..4 {
+            let block = obs.len() / seeds.len();
+            for (p, exp) in expected.iter().enumerate() {
+                assert_eq!(
+                    obs[p * block..(p + 1) * block],
+                    exp[..],
+                    "member {p}, step {step}"
+                );
+            }
+            // Different actions per member and per episode.
+            let actions = |p: usize| -> Vec<usize> {
+                (0..per_member * n)
+                    .map(|i| (i + p + step) % counts[i % n])
+                    .collect()
+            };
+            let all: Vec<usize> = (0..seeds.len()).flat_map(actions).collect();
+            obs = population.step(&all).observations.to_vec();
+            expected = singles
+                .iter_mut()
+                .enumerate()
+                .map(|(p, v)| v.step(&actions(p)).observations.to_vec())
+                .collect();
         }
     }
 }

@@ -2,7 +2,9 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::{Distribution, IndexingUpdateOp, Int, Tensor, TensorCreationOptions};
+use burn::tensor::{
+    Distribution, IndexingUpdateOp, Int, Shape, Tensor, TensorCreationOptions, TensorData,
+};
 
 use crate::ConfigError;
 
@@ -112,12 +114,55 @@ impl BitFlipChannel {
     /// # Panics
     /// If k exceeds the number of bits (exactly-k model only).
     pub fn sample_flip_mask<const D: usize>(&self, like: &Tensor<D>) -> Tensor<D> {
-        let shape = like.shape();
         let options = TensorCreationOptions::new(like.device()).with_dtype(like.dtype());
+        self.flip_mask_from(like.shape(), |shape| {
+            Tensor::random(shape, Distribution::Default, options.clone())
+        })
+    }
+
+    /// [`BitFlipChannel::sample_flip_mask`] for a population: the leading dimension holds P =
+    /// `rngs.len()` equal blocks, member-major (`[P, ..]`, or a batch of P · E rows), and member
+    /// p's block is drawn from `rngs[p]` exactly as the single run of that member draws its mask
+    /// from the device RNG of a CPU backend (see [`crate::population::MemberRng`]).
+    ///
+    /// # Shapes
+    /// - `like`, output: `[P · n, .., bits]`
+    ///
+    /// # Panics
+    /// As [`BitFlipChannel::sample_flip_mask`], and if P does not divide the leading dimension.
+    pub fn sample_member_flip_mask<const D: usize>(
+        &self,
+        like: &Tensor<D>,
+        rngs: &mut [crate::population::MemberRng],
+    ) -> Tensor<D> {
+        let (lead, n_members) = (like.dims()[0], rngs.len());
+        assert!(
+            n_members > 0 && lead.is_multiple_of(n_members),
+            "{n_members} member streams do not divide a leading dimension of {lead}"
+        );
+        let options = TensorCreationOptions::new(like.device()).with_dtype(like.dtype());
+        self.flip_mask_from(like.shape(), |shape| {
+            // Each member draws its slice's uniforms from its own stream, in its single run's
+            // order (the streams are independent: the order across members does not matter).
+            let per_member = shape.num_elements() / n_members;
+            let mut values = Vec::with_capacity(shape.num_elements());
+            for rng in rngs.iter_mut() {
+                let u = rng.uniform([per_member]);
+                values.extend(u.try_into_vec::<f32>().expect("f32 uniforms"));
+            }
+            Tensor::from_data(TensorData::new(values, shape), options.clone())
+        })
+    }
+
+    /// The flip mask for messages of `shape`, from `uniform(shape)`: uniforms in [0, 1) drawn in
+    /// the order the device RNG draws them.
+    fn flip_mask_from<const D: usize>(
+        &self,
+        shape: Shape,
+        mut uniform: impl FnMut(Shape) -> Tensor<D>,
+    ) -> Tensor<D> {
         if self.per_bit {
-            return Tensor::<D>::random(shape, Distribution::Default, options)
-                .lower_elem(self.error_prob)
-                .float();
+            return uniform(shape).lower_elem(self.error_prob).float();
         }
         let bits = shape[D - 1];
         assert!(
@@ -125,15 +170,13 @@ impl BitFlipChannel {
             "BitFlipChannel: flips (k) = {} exceeds the message size of {bits} bits",
             self.flips
         );
-        let keys: Tensor<D> = Tensor::random(shape.clone(), Distribution::Default, options.clone());
+        let keys = uniform(shape.clone());
         // argsort of argsort = the rank of each key within its message: a permutation of 0..bits.
         let ranks = keys.argsort(D - 1).argsort(D - 1);
         let chosen = ranks.lower_elem(self.flips as i64).float();
         let mut row_shape = shape;
         row_shape[D - 1] = 1;
-        let corrupted = Tensor::<D>::random(row_shape, Distribution::Default, options)
-            .lower_elem(self.error_prob)
-            .float();
+        let corrupted = uniform(row_shape).lower_elem(self.error_prob).float();
         chosen * corrupted
     }
 
@@ -188,6 +231,29 @@ impl BitFlipChannel {
             self.forward(sent.select(1, senders))
         } else {
             self.forward(sent).select(1, senders)
+        }
+    }
+
+    /// [`BitFlipChannel::route`] for a population: `sent` holds P = `rngs.len()` blocks of
+    /// episodes, member-major, and member p's flips come from `rngs[p]` as its single run's
+    /// come from the device RNG ([`BitFlipChannel::sample_member_flip_mask`]).
+    ///
+    /// # Shapes
+    /// - `sent`: `[P · batch, senders, bits]`; `senders`: `[L]`; output: `[P · batch, L, bits]`
+    pub fn route_members(
+        &self,
+        sent: Tensor<3>,
+        senders: Tensor<1, Int>,
+        rngs: &mut [crate::population::MemberRng],
+    ) -> Tensor<3> {
+        let corrupt = |message: Tensor<3>, rngs: &mut [crate::population::MemberRng]| {
+            let mask = self.sample_member_flip_mask(&message, rngs);
+            self.forward_with_mask(message, mask)
+        };
+        if self.per_receiver {
+            corrupt(sent.select(1, senders), rngs)
+        } else {
+            corrupt(sent, rngs).select(1, senders)
         }
     }
 

@@ -40,6 +40,7 @@ mod error;
 mod method;
 mod metrics;
 mod mode;
+pub mod population;
 pub mod reference;
 mod unit;
 

@@ -32,7 +32,7 @@ mod flex;
 pub(crate) mod kernels;
 #[cfg(feature = "ndarray")]
 mod ndarray;
-mod noise;
+pub(crate) mod noise;
 
 pub use extension::DiscretizeBackend;
 

@@ -1,0 +1,352 @@
+//! Adam for a population: one optimizer over modules whose every parameter has a leading
+//! population dimension (`burn_comm::population`), with each member's own learning rate and
+//! its own gradient-norm clipping.
+//!
+//! Burn's optimizers take one learning rate for the whole module and clip a parameter's
+//! gradient by the norm of the whole tensor — across all members. Here, for every parameter
+//! tensor θ of shape `[P, …]` and its gradient g, member p's slice is updated exactly as
+//! `burn::optim::Adam` (with `GradientClippingConfig::Norm(c)` where given) updates a single
+//! run's tensor:
+//!
+//! - clipping (optional, per member and per tensor, as Burn's): g_p ← g_p · min(1, c / (‖g_p‖₂ + ε_min)),
+//!   ε_min the smallest positive f32;
+//! - moments: m ← β₁ m + (1 − β₁) g, v ← β₂ v + (1 − β₂) g² (from m = v = 0), t ← t + 1;
+//! - step: θ_p ← θ_p − α_p · m · (√(1 − β₂ᵗ) / (1 − β₁ᵗ)) / (√v + ε √(1 − β₂ᵗ)),
+//!
+//! with α_p member p's learning rate — the operations in Burn's order, so that a population of
+//! one is bit for bit Burn's Adam (tested), and so is each member of a larger one without
+//! clipping (the update is elementwise). With clipping, the norm is a reduction over the member's
+//! slice, which may sum in another order than over a whole tensor: equal within f32 rounding.
+
+use std::collections::HashMap;
+
+use burn::config::Config;
+use burn::module::{Module, ModuleMapper, Param, ParamId};
+use burn::optim::GradientsParams;
+use burn::tensor::{Tensor, TensorData};
+
+/// Configuration of a [`PopulationAdam`]: Burn's `AdamConfig` defaults.
+#[derive(Config, Debug)]
+pub struct PopulationAdamConfig {
+    /// β₁, the first moment's decay.
+    #[config(default = 0.9)]
+    pub beta_1: f32,
+    /// β₂, the second moment's decay.
+    #[config(default = 0.999)]
+    pub beta_2: f32,
+    /// ε, added to √v (scaled by the bias correction, as Burn does).
+    #[config(default = 1e-5)]
+    pub epsilon: f32,
+    /// c: each member's gradient of each parameter tensor is clipped to this L2 norm (`None`:
+    /// no clipping).
+    pub grad_clip_norm: Option<f32>,
+}
+
+impl PopulationAdamConfig {
+    /// The optimizer, with no state yet.
+    pub fn init(&self) -> PopulationAdam {
+        PopulationAdam {
+            config: self.clone(),
+            states: HashMap::new(),
+        }
+    }
+}
+
+/// One parameter's moments, flattened to `[P, n]`.
+#[derive(Clone, Debug)]
+struct Moments {
+    time: i32,
+    moment_1: Tensor<2>,
+    moment_2: Tensor<2>,
+}
+
+/// Adam over a population; see the module's documentation for the formula.
+#[derive(Clone, Debug)]
+pub struct PopulationAdam {
+    config: PopulationAdamConfig,
+    states: HashMap<ParamId, Moments>,
+}
+
+impl PopulationAdam {
+    /// One step of every parameter of `module` that has a gradient in `grads`, member p at
+    /// learning rate `learning_rates[p]`.
+    ///
+    /// # Panics
+    /// If a parameter's leading dimension is not `learning_rates.len()`.
+    pub fn step<M: Module>(
+        &mut self,
+        learning_rates: &[f64],
+        module: M,
+        grads: GradientsParams,
+    ) -> M {
+        let mut stepper = Stepper {
+            optim: self,
+            learning_rates,
+            grads,
+        };
+        module.map(&mut stepper)
+    }
+
+    /// The number of steps taken so far (0 before the first).
+    pub fn time(&self) -> usize {
+        self.states
+            .values()
+            .map(|s| s.time as usize)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Member `p`'s state of the parameter `id`: (t, m, v) as flat vectors, e.g. to compare
+    /// with or convert to a single run's Burn Adam state.
+    pub fn member_state(&self, id: ParamId, p: usize) -> Option<(usize, Vec<f32>, Vec<f32>)> {
+        let s = self.states.get(&id)?;
+        let row = |t: &Tensor<2>| {
+            t.clone()
+                .slice(p..p + 1)
+                .into_data()
+                .try_into_vec_as::<f32>()
+                .expect("f32 moments")
+        };
+        Some((s.time as usize, row(&s.moment_1), row(&s.moment_2)))
+    }
+
+    fn update<const D: usize>(
+        &mut self,
+        id: ParamId,
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        learning_rates: &[f64],
+    ) -> Tensor<D> {
+        let c = &self.config;
+        let dims = tensor.dims();
+        let n_members = dims[0];
+        assert_eq!(
+            n_members,
+            learning_rates.len(),
+            "a parameter of a population of {n_members} members, {} learning rates",
+            learning_rates.len()
+        );
+        let n = dims[1..].iter().product::<usize>();
+        let device = tensor.device();
+        let per_member = |values: Vec<f32>| {
+            Tensor::<2>::from_data(TensorData::new(values, [n_members, 1]), &device)
+        };
+        let mut grad: Tensor<2> = grad.reshape([n_members, n]);
+        if let Some(threshold) = c.grad_clip_norm {
+            // Burn's clip_by_norm per member: threshold / (‖g‖ + min_positive), at most 1.
+            let norm = grad.clone().square().sum_dim(1).sqrt();
+            let coef = norm
+                .ones_like()
+                .mul_scalar(threshold)
+                .div(norm.add_scalar(f32::MIN_POSITIVE))
+                .clamp_max(1.0);
+            grad = grad.mul(coef);
+        }
+        let moments = match self.states.remove(&id) {
+            Some(mut s) => {
+                s.moment_1 = s
+                    .moment_1
+                    .mul_scalar(c.beta_1)
+                    .add(grad.clone().mul_scalar(1.0 - c.beta_1));
+                s.moment_2 = s
+                    .moment_2
+                    .mul_scalar(c.beta_2)
+                    .add(grad.square().mul_scalar(1.0 - c.beta_2));
+                s.time += 1;
+                s
+            }
+            None => Moments {
+                time: 1,
+                moment_1: grad.clone().mul_scalar(1.0 - c.beta_1),
+                moment_2: grad.square().mul_scalar(1.0 - c.beta_2),
+            },
+        };
+        let bias_correction2_sqrt = (1.0 - c.beta_2.powi(moments.time)).sqrt();
+        let combined_factor = bias_correction2_sqrt / (1.0 - c.beta_1.powi(moments.time));
+        let direction = moments.moment_1.clone().mul_scalar(combined_factor).div(
+            moments
+                .moment_2
+                .clone()
+                .sqrt()
+                .add_scalar(c.epsilon * bias_correction2_sqrt),
+        );
+        let lr = per_member(learning_rates.iter().map(|&a| a as f32).collect());
+        let delta = direction.mul(lr);
+        self.states.insert(id, moments);
+        let flat: Tensor<2> = tensor.reshape([n_members, n]);
+        (flat - delta).reshape(dims)
+    }
+}
+
+struct Stepper<'a> {
+    optim: &'a mut PopulationAdam,
+    learning_rates: &'a [f64],
+    grads: GradientsParams,
+}
+
+impl ModuleMapper for Stepper<'_> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let (id, tensor, mapper) = param.consume();
+        let Some(grad) = self.grads.remove::<D>(id) else {
+            return Param::from_mapped_value(id, tensor, mapper);
+        };
+        let require_grad = tensor.is_require_grad();
+        let updated = self
+            .optim
+            .update(id, tensor.inner(), grad, self.learning_rates);
+        let mut updated = Tensor::from_inner(updated);
+        if require_grad {
+            updated = updated.require_grad();
+        }
+        Param::from_mapped_value(id, updated, mapper)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::optim::grad_clipping::GradientClippingConfig;
+    use burn::optim::{AdamConfig, ModuleOptimizer};
+    use burn::tensor::{Device, Distribution};
+
+    /// One parameter tensor, for a single run.
+    #[derive(Module, Debug)]
+    struct Single {
+        w: Param<Tensor<2>>,
+    }
+
+    /// The same, for a population: `[P, rows, cols]`.
+    #[derive(Module, Debug)]
+    struct Population {
+        w: Param<Tensor<3>>,
+    }
+
+    fn device() -> Device {
+        burn_comm::device::default_cpu_device().autodiff()
+    }
+
+    fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().try_into_vec_as::<f32>().unwrap()
+    }
+
+    /// ∂ Σ(w ⊙ c) / ∂w = c exactly: both optimizers see the very same gradients.
+    fn single_step(optim: &mut ModuleOptimizer, lr: f64, m: Single, c: &Tensor<2>) -> Single {
+        let loss = (m.w.val() * c.clone()).sum();
+        let grads = GradientsParams::from_grads(loss.backward(), &m);
+        optim.step(lr, m, grads)
+    }
+
+    fn population_step(
+        optim: &mut PopulationAdam,
+        lrs: &[f64],
+        m: Population,
+        c: &Tensor<3>,
+    ) -> Population {
+        let loss = (m.w.val() * c.clone()).sum();
+        let grads = GradientsParams::from_grads(loss.backward(), &m);
+        optim.step(lrs, m, grads)
+    }
+
+    /// Gradients of several scales, so that clipping engages on some steps and not others.
+    fn gradients(d: &Device, steps: usize, shape: [usize; 2]) -> Vec<Tensor<2>> {
+        d.seed(11);
+        (0..steps)
+            .map(|s| {
+                Tensor::random(shape, Distribution::Normal(0.0, 1.0), d)
+                    .mul_scalar(0.3 * (1 + s % 4) as f32)
+            })
+            .collect()
+    }
+
+    fn run_both(clip: Option<f32>, lrs: &[f64]) -> (Vec<Vec<f32>>, Vec<f32>) {
+        let d = device();
+        let shape = [4, 7];
+        let p = lrs.len();
+        d.seed(5);
+        let starts: Vec<Tensor<2>> = (0..p)
+            .map(|_| Tensor::random(shape, Distribution::Normal(0.0, 1.0), &d))
+            .collect();
+        let per_member: Vec<Vec<Tensor<2>>> = (0..p)
+            .map(|k| {
+                gradients(&d, 6, shape)
+                    .into_iter()
+                    .map(|g| g.mul_scalar(1.0 + k as f32))
+                    .collect()
+            })
+            .collect();
+        // P single runs with Burn's Adam.
+        let singles = (0..p)
+            .map(|k| {
+                let mut optim = AdamConfig::new()
+                    .with_grad_clipping(clip.map(GradientClippingConfig::Norm))
+                    .init();
+                let mut m = Single {
+                    w: Param::from_tensor(starts[k].clone()),
+                };
+                for c in &per_member[k] {
+                    m = single_step(&mut optim, lrs[k], m, c);
+                }
+                values(m.w.val())
+            })
+            .collect();
+        // One population.
+        let mut optim = PopulationAdamConfig::new().with_grad_clip_norm(clip).init();
+        let mut m = Population {
+            w: Param::from_tensor(Tensor::stack(starts, 0)),
+        };
+        for s in 0..6 {
+            let c = Tensor::stack(per_member.iter().map(|g| g[s].clone()).collect(), 0);
+            m = population_step(&mut optim, lrs, m, &c);
+        }
+        assert_eq!(optim.time(), 6);
+        (singles, values(m.w.val()))
+    }
+
+    #[test]
+    fn a_population_of_one_is_burns_adam_bit_for_bit() {
+        let (singles, population) = run_both(None, &[1e-3]);
+        assert_eq!(singles[0], population);
+    }
+
+    #[test]
+    fn each_member_steps_as_its_own_adam_at_its_own_learning_rate() {
+        let lrs = [1e-3, 3e-3, 5e-4];
+        let (singles, population) = run_both(None, &lrs);
+        for (k, single) in singles.iter().enumerate() {
+            assert_eq!(single[..], population[k * 28..(k + 1) * 28], "member {k}");
+        }
+    }
+
+    #[test]
+    fn clipping_is_per_member_and_matches_burns_within_rounding() {
+        // c = 2 engages on the larger gradients (norms ≈ 1.6–6.4 × the member's scale).
+        let lrs = [1e-2, 1e-2, 2e-2];
+        let (singles, population) = run_both(Some(2.0), &lrs);
+        let (unclipped, _) = run_both(None, &lrs);
+        for (k, single) in singles.iter().enumerate() {
+            let member = &population[k * 28..(k + 1) * 28];
+            for (a, b) in member.iter().zip(single) {
+                assert!(
+                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                    "member {k}: {a} vs {b}"
+                );
+            }
+            assert_ne!(single, &unclipped[k], "clipping engaged for member {k}");
+        }
+    }
+
+    #[test]
+    fn a_parameter_without_a_gradient_is_left_alone() {
+        let d = device();
+        let mut optim = PopulationAdamConfig::new().init();
+        let m = Population {
+            w: Param::from_tensor(Tensor::ones([2, 3, 3], &d)),
+        };
+        let before = values(m.w.val());
+        let unrelated = Tensor::<1>::ones([1], &d).require_grad();
+        let grads = GradientsParams::from_grads(unrelated.sum().backward(), &m);
+        let m = optim.step(&[1e-3, 1e-3], m, grads);
+        assert_eq!(values(m.w.val()), before);
+        assert_eq!(optim.time(), 0);
+    }
+}

@@ -1,0 +1,28 @@
+//! Populations: P independent copies of a network held as one module, so that P training runs
+//! (seeds) evaluate as one batched computation instead of P small ones.
+//!
+//! Every parameter carries a leading population dimension: a [`PopulationLinear`] holds P weight
+//! matrices `[P, d_input, d_output]` and computes y_p = x_p W_p + b_p for all members in one
+//! batched matmul. Members share nothing: member p's output depends on member p's input and
+//! parameters only, so the gradient of a sum of per-member losses, Σ_p L_p, with respect to
+//! member p's slice is ∂L_p/∂θ_p — the single run's gradient (tested).
+//!
+//! A population is built from its members ([`PopulationMlp::from_members`]) — so that each
+//! member starts from exactly the initialization its single run would draw — and gives them
+//! back ([`PopulationMlp::member`]), e.g. to write each member's checkpoint as its single run
+//! would.
+//!
+//! Each member keeps its own random streams: a [`MemberRng`] replays, on the host, the CPU
+//! backends' device RNG as the member's single run would have seeded it, and [`member_noise`]
+//! draws the unit's noise for all members from them.
+//!
+//! # Shapes
+//! Inputs and outputs are `[P, batch, features]`: member p's rows are `[p, .., ..]`.
+
+mod linear;
+mod mlp;
+mod streams;
+
+pub use linear::PopulationLinear;
+pub use mlp::PopulationMlp;
+pub use streams::{MemberRng, member_noise};

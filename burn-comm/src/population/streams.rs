@@ -1,0 +1,145 @@
+//! Each member's own random stream, so that a population draws exactly what its members' single
+//! runs draw.
+//!
+//! A single run on a CPU backend draws everything random (unit noise, channel flips) from the
+//! backend's one process-wide device RNG, seeded per iteration with `device.seed(s)`. Burn can
+//! only seed that RNG, not fork it, so P members cannot each keep theirs on the device. A
+//! [`MemberRng`] is a host-side replica: Flex and NdArray seed a `StdRng` with
+//! `seed_from_u64(s)` and fill `Tensor::random(shape, Distribution::Default)` through
+//! `TensorData::random`, which this does with the same generator, so member p's k-th draw
+//! is bit for bit the k-th draw of its single run (tested against both backends; a test fails
+//! if a Burn release changes the device RNG).
+//!
+//! [`member_noise`] is the unit's noise for a population: member p's slice is what
+//! [`Discretizer::sample_noise`] draws for that slice on a CPU backend after
+//! `device.seed(..)` with member p's seed — a 64-bit seed from four uniforms of the member's
+//! stream, then the fast generator (`backend::noise`).
+
+use burn::tensor::{Distribution, Shape, Tensor, TensorData};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use crate::backend::noise;
+use crate::{Discretizer, Mode, NoiseKind};
+
+/// One member's replica of the CPU backends' device RNG.
+#[derive(Debug)]
+pub struct MemberRng(StdRng);
+
+impl MemberRng {
+    /// The stream `device.seed(seed)` starts on Flex and NdArray.
+    pub fn seeded(seed: u64) -> Self {
+        Self(StdRng::seed_from_u64(seed))
+    }
+
+    /// What `Tensor::random(shape, Distribution::Default, ..)` (f32) draws next from the device
+    /// RNG: uniforms in [0, 1).
+    pub fn uniform(&mut self, shape: impl Into<Shape>) -> TensorData {
+        TensorData::random::<f32, _, _>(shape, Distribution::Default, &mut self.0)
+    }
+
+    /// Advances the stream past `n` draws of one 32-bit word each — a `Tensor::random` of `n`
+    /// elements with `Distribution::Default` or `Distribution::Uniform` (f32), e.g. the
+    /// initialization of `n` network parameters (Burn's Kaiming-uniform default).
+    pub fn skip(&mut self, n: usize) {
+        for _ in 0..n {
+            rand::Rng::next_u32(&mut self.0);
+        }
+    }
+
+    /// The 64-bit seed a CPU backend's fast noise generator draws next (four uniforms).
+    fn noise_seed(&mut self) -> u64 {
+        let u = self
+            .uniform([4])
+            .try_into_vec::<f32>()
+            .expect("f32 uniforms");
+        noise::seed_from_uniforms(&u)
+    }
+}
+
+/// The unit's noise for the logits `x` of a population in `mode`, member p's slice (along the
+/// leading dimension, `x.dims()[0]` = P = `rngs.len()`) drawn from `rngs[p]` exactly as
+/// [`Discretizer::sample_noise`] draws it for that slice on Flex or NdArray (f32); `None` where
+/// the unit draws no noise in `mode`.
+///
+/// # Shapes
+/// - `x`: `[P, ..]`; output: the same shape
+///
+/// # Panics
+/// If `x.dims()[0] != rngs.len()`.
+pub fn member_noise<const D: usize>(
+    unit: &Discretizer,
+    x: &Tensor<D>,
+    mode: Mode,
+    rngs: &mut [MemberRng],
+) -> Option<Tensor<D>> {
+    let dims = x.dims();
+    assert_eq!(
+        dims[0],
+        rngs.len(),
+        "a population of {} members, {} streams",
+        dims[0],
+        rngs.len()
+    );
+    let n = dims[1..].iter().product::<usize>();
+    let draw: Box<dyn Fn(u64) -> Vec<f32>> = match unit.noise_kind(mode) {
+        NoiseKind::None => return None,
+        // σ_G = 0 draws nothing from the device RNG: zeros, the stream untouched.
+        NoiseKind::Gaussian if unit.noise_std() == 0.0 => return Some(x.zeros_like()),
+        NoiseKind::Gaussian => {
+            let std = unit.noise_std() as f32;
+            Box::new(move |seed| noise::gaussian(n, std, seed))
+        }
+        NoiseKind::Logistic => Box::new(move |seed| noise::logistic(n, seed)),
+        NoiseKind::Gumbel => Box::new(move |seed| noise::gumbel(n, seed)),
+    };
+    let mut values = Vec::with_capacity(n * rngs.len());
+    for rng in rngs.iter_mut() {
+        values.extend(draw(rng.noise_seed()));
+    }
+    Some(Tensor::from_data(
+        TensorData::new(values, dims.to_vec()),
+        (&x.device(), x.dtype()),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DiscretizerConfig, Method};
+
+    fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().try_into_vec_as::<f32>().unwrap()
+    }
+
+    // The comparisons with the device RNG are in `tests/population.rs`: the RNG is one per
+    // process, and unit tests on other threads draw from it.
+
+    #[test]
+    fn zero_noise_draws_nothing() {
+        let unit = DiscretizerConfig::new(Method::Dru)
+            .with_noise_std(0.0)
+            .init();
+        let device = crate::device::default_cpu_device();
+        let x = Tensor::<3>::ones([2, 4, 1], &device);
+        let mut rngs = vec![MemberRng::seeded(1), MemberRng::seeded(2)];
+        let noise = member_noise(&unit, &x, Mode::Train, &mut rngs).unwrap();
+        assert_eq!(values(noise), vec![0.0; 8]);
+        let mut fresh = MemberRng::seeded(1);
+        assert_eq!(
+            rngs[0].uniform([3]).try_into_vec::<f32>().unwrap(),
+            fresh.uniform([3]).try_into_vec::<f32>().unwrap()
+        );
+    }
+
+    #[test]
+    fn members_draw_from_their_own_streams() {
+        let unit = DiscretizerConfig::new(Method::StDru).init();
+        let device = crate::device::default_cpu_device();
+        let x = Tensor::<3>::zeros([3, 8, 2], &device);
+        let mut rngs: Vec<_> = [4u64, 4, 5].iter().map(|&s| MemberRng::seeded(s)).collect();
+        let v = values(member_noise(&unit, &x, Mode::Train, &mut rngs).unwrap());
+        assert_eq!(v[..16], v[16..32], "the same seed, the same noise");
+        assert_ne!(v[..16], v[32..], "another seed, other noise");
+    }
+}

@@ -1,0 +1,172 @@
+//! A population's random draws are its members' single-run draws, bit for bit, on both CPU
+//! backends: the member streams (`MemberRng`) against the device RNG, the unit's noise
+//! (`member_noise`) and the channel's flips (`sample_member_flip_mask`, `route_members`).
+//!
+//! Here, not in the unit tests: the CPU backends' device RNG is one per process, and every test
+//! in this file holds `rng_lock` while it seeds and draws, so no other test draws in between.
+
+use burn::module::Module;
+use burn::tensor::{Device, Distribution, Int, Shape, Tensor, TensorData};
+use burn_comm::agents::MlpConfig;
+use burn_comm::device::{BackendKind, rng_lock};
+use burn_comm::population::{MemberRng, member_noise};
+use burn_comm::{BitFlipChannelConfig, DiscretizerConfig, Method, Mode};
+
+fn cpu_devices() -> Vec<Device> {
+    [BackendKind::Flex, BackendKind::NdArray]
+        .into_iter()
+        .filter(|b| b.is_compiled())
+        .map(|b| b.device().unwrap().autodiff())
+        .collect()
+}
+
+fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_into_vec_as::<f32>().unwrap()
+}
+
+#[test]
+fn a_member_stream_replays_the_device_rng_draw_for_draw() {
+    let _rng = rng_lock();
+    let shapes = [vec![4usize], vec![3, 5], vec![1]];
+    for device in cpu_devices() {
+        for seed in [0u64, 7, 0xdead_beef] {
+            device.seed(seed);
+            let on_device: Vec<Vec<f32>> = shapes
+                .iter()
+                .map(|s| {
+                    let n = Shape::from(s.clone()).num_elements();
+                    values(Tensor::<2>::random([n, 1], Distribution::Default, &device))
+                })
+                .collect();
+            let mut member = MemberRng::seeded(seed);
+            for (s, expected) in shapes.iter().zip(&on_device) {
+                let got = member.uniform(Shape::from(s.clone()));
+                assert_eq!(
+                    &got.try_into_vec::<f32>().unwrap(),
+                    expected,
+                    "seed {seed}, shape {s:?}, {device:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn skipping_a_networks_parameters_leaves_the_stream_where_its_initialization_leaves_the_device() {
+    let _rng = rng_lock();
+    for device in cpu_devices() {
+        device.seed(21);
+        // Materializing the parameters draws them (Burn draws them lazily, at first use).
+        let mlp = MlpConfig::new(5, vec![16, 8], 3).init(&device).valid();
+        let next = values(Tensor::<1>::random([6], Distribution::Default, &device));
+        let mut member = MemberRng::seeded(21);
+        member.skip(mlp.num_params());
+        let got = member.uniform([6]).try_into_vec::<f32>().unwrap();
+        assert_eq!(got, next, "{device:?}");
+        // Without the skip the stream would be elsewhere: the check can fail.
+        let fresh = MemberRng::seeded(21)
+            .uniform([6])
+            .try_into_vec::<f32>()
+            .unwrap();
+        assert_ne!(fresh, next);
+    }
+}
+
+#[test]
+fn member_noise_is_each_members_single_run_noise_bit_for_bit() {
+    let _rng = rng_lock();
+    let seeds = [3u64, 11, 12];
+    for device in cpu_devices() {
+        for method in Method::ALL {
+            for mode in [Mode::Train, Mode::Eval] {
+                let unit = DiscretizerConfig::new(method).init();
+                let x = Tensor::<3>::zeros([3, 32, 2], &device);
+                let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
+                // Two draws in a row: the streams advance as the device RNG does.
+                let draws = [
+                    member_noise(&unit, &x, mode, &mut rngs),
+                    member_noise(&unit, &x, mode, &mut rngs),
+                ];
+                for (p, &seed) in seeds.iter().enumerate() {
+                    device.seed(seed);
+                    let xp = x.clone().slice(p..p + 1).squeeze_dim::<2>(0);
+                    for (draw, population) in draws.iter().enumerate() {
+                        let single = unit.sample_noise(&xp, mode);
+                        let member = population
+                            .clone()
+                            .map(|t| values(t.slice(p..p + 1).squeeze_dim::<2>(0)));
+                        assert_eq!(
+                            member,
+                            single.map(values),
+                            "{method} {mode:?} member {p} draw {draw} on {device:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_populations_flip_mask_is_each_members_single_run_mask_bit_for_bit() {
+    let _rng = rng_lock();
+    let seeds = [4u64, 9, 10];
+    for device in cpu_devices() {
+        for channel in [
+            BitFlipChannelConfig::new().with_error_prob(0.5).init(),
+            BitFlipChannelConfig::new()
+                .with_error_prob(0.3)
+                .with_per_bit(true)
+                .init(),
+        ] {
+            let like = Tensor::<3>::zeros([3, 64, 3], &device);
+            let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
+            let population = channel.sample_member_flip_mask(&like, &mut rngs);
+            let total: f32 = population.clone().sum().into_scalar();
+            assert!(total > 10.0, "some bits flip ({total})");
+            for (p, &seed) in seeds.iter().enumerate() {
+                device.seed(seed);
+                let single = channel.sample_flip_mask(&Tensor::<2>::zeros([64, 3], &device));
+                let member = population.clone().slice(p..p + 1).squeeze_dim::<2>(0);
+                assert_eq!(
+                    values(member),
+                    values(single),
+                    "member {p}, per bit: {}, {device:?}",
+                    channel.per_bit()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_populations_routed_messages_are_each_members_single_run_messages() {
+    let _rng = rng_lock();
+    let (seeds, batch) = ([5u64, 6], 16);
+    for device in cpu_devices() {
+        let senders = Tensor::<1, Int>::from_data(TensorData::new(vec![1i64, 0, 1], [3]), &device);
+        device.seed(1);
+        let sent = Tensor::<3>::random([2 * batch, 2, 4], Distribution::Default, &device)
+            .greater_elem(0.5)
+            .float();
+        for per_receiver in [true, false] {
+            let channel = BitFlipChannelConfig::new()
+                .with_error_prob(0.5)
+                .with_per_receiver(per_receiver)
+                .init();
+            let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
+            let population = channel.route_members(sent.clone(), senders.clone(), &mut rngs);
+            for (p, &seed) in seeds.iter().enumerate() {
+                device.seed(seed);
+                let block = sent.clone().slice(p * batch..(p + 1) * batch);
+                let single = channel.route(block, senders.clone());
+                let member = population.clone().slice(p * batch..(p + 1) * batch);
+                assert_eq!(
+                    values(member),
+                    values(single),
+                    "member {p}, per receiver: {per_receiver}, {device:?}"
+                );
+            }
+        }
+    }
+}
