@@ -14,8 +14,9 @@
 //! - step: θ_p ← θ_p − α_p · m · (√(1 − β₂ᵗ) / (1 − β₁ᵗ)) / (√v + ε √(1 − β₂ᵗ)),
 //!
 //! with α_p member p's learning rate — the operations in Burn's order, so that a population of
-//! one is bit for bit Burn's Adam (tested), and so is each member of a larger one without
-//! clipping (the update is elementwise). With clipping, the norm is a reduction over the member's
+//! one, or an ordinary module stepped with one learning rate, is bit for bit Burn's Adam
+//! (tested), and so is each member of a larger population without clipping (the update is
+//! elementwise). With clipping, the norm is a reduction over the member's
 //! slice, which may sum in another order than over a whole tensor: equal within f32 rounding.
 
 use std::collections::HashMap;
@@ -69,10 +70,12 @@ pub struct PopulationAdam {
 
 impl PopulationAdam {
     /// One step of every parameter of `module` that has a gradient in `grads`, member p at
-    /// learning rate `learning_rates[p]`.
+    /// learning rate `learning_rates[p]`. With one learning rate, any module is one member: an
+    /// ordinary (single-run) module steps exactly as with Burn's Adam.
     ///
     /// # Panics
-    /// If a parameter's leading dimension is not `learning_rates.len()`.
+    /// If there are several learning rates and a parameter's leading dimension is not their
+    /// number.
     pub fn step<M: Module>(
         &mut self,
         learning_rates: &[f64],
@@ -119,14 +122,15 @@ impl PopulationAdam {
     ) -> Tensor<D> {
         let c = &self.config;
         let dims = tensor.dims();
-        let n_members = dims[0];
-        assert_eq!(
-            n_members,
-            learning_rates.len(),
-            "a parameter of a population of {n_members} members, {} learning rates",
-            learning_rates.len()
+        // One learning rate: the whole tensor is one member's (an ordinary module, or a
+        // population of one); otherwise the leading dimension is the population's.
+        let n_members = learning_rates.len();
+        assert!(
+            n_members == 1 || dims[0] == n_members,
+            "a parameter of leading dimension {}, {n_members} learning rates",
+            dims[0]
         );
-        let n = dims[1..].iter().product::<usize>();
+        let n = dims.iter().product::<usize>() / n_members;
         let device = tensor.device();
         let per_member = |values: Vec<f32>| {
             Tensor::<2>::from_data(TensorData::new(values, [n_members, 1]), &device)
@@ -333,6 +337,31 @@ mod tests {
             }
             assert_ne!(single, &unclipped[k], "clipping engaged for member {k}");
         }
+    }
+
+    #[test]
+    fn an_ordinary_network_steps_as_with_burns_adam_bit_for_bit() {
+        use burn_comm::agents::MlpConfig;
+        let d = device();
+        d.seed(2);
+        let net = MlpConfig::new(6, vec![32, 16], 3).init(&d);
+        let x: Tensor<2> = Tensor::random([20, 6], Distribution::Normal(0.0, 1.0), &d);
+        let y: Tensor<2> = Tensor::random([20, 3], Distribution::Normal(0.0, 1.0), &d);
+        let start = values(net.forward(x.clone()));
+        let (mut burns, mut ours) = (net.clone(), net);
+        let mut burn_adam = AdamConfig::new().init();
+        let mut our_adam = PopulationAdamConfig::new().init();
+        for _ in 0..5 {
+            let loss = (burns.forward(x.clone()) - y.clone()).square().mean();
+            let grads = GradientsParams::from_grads(loss.backward(), &burns);
+            burns = burn_adam.step(1e-2, burns, grads);
+            let loss = (ours.forward(x.clone()) - y.clone()).square().mean();
+            let grads = GradientsParams::from_grads(loss.backward(), &ours);
+            ours = our_adam.step(&[1e-2], ours, grads);
+        }
+        let after = values(burns.forward(x.clone()));
+        assert_eq!(after, values(ours.forward(x)));
+        assert_ne!(after, start, "the steps moved the network");
     }
 
     #[test]
