@@ -9,7 +9,10 @@
 # 3. units: every unit's forward + backward on ELEMENTS values (default 10⁷), extension vs the
 #    composite reference, on wgpu and on this machine's CPU (flex);
 # 4. training: ms per iteration, episodes/s and env steps/s of complex matrix (DIAL) and
-#    speaker listener (DIAL) at E = 256, 4 096 and 65 536 parallel episodes, wgpu vs flex.
+#    speaker listener (DIAL) at E = 256, 4 096 and 65 536 parallel episodes, wgpu vs flex;
+# 5. population (issue #17, the networks alone — no population trainer exists yet): the
+#    networks' training step of P members one by one vs one batched population, E = 256,
+#    P = 1, 5, 25, wgpu vs flex (`cargo bench --bench population_step`, built here).
 #
 # Needs the Vulkan loader (libvulkan1) and the GPU's Vulkan driver; the machine record lists
 # the ICD files found, and the adapter line says whether wgpu got the GPU or fell back to
@@ -18,7 +21,8 @@
 # Knobs (environment): EPISODES (default 256,4096,65536), ELEMENTS (10000000), EXPERIMENTS
 # (complex-matrix,speaker-listener-dial), DEVICES (wgpu,flex), WORK (timed episodes per cell,
 # default 65536: 256 iterations at E = 256, 16 at 4 096, 3 at 65 536; at least 3), WARMUP
-# (untimed iterations, default 3), BURN_COMM (a built binary). Everything printed is also
+# (untimed iterations, default 3), BURN_COMM (a built binary), POP_EPISODES (256), POPULATIONS
+# (1,5,25; empty: skip step 5). Everything printed is also
 # written under OUT_DIR. After the build, the default plan takes a few minutes on a GPU machine
 # (most of it the flex cells at E = 65 536).
 set -euo pipefail
@@ -68,4 +72,11 @@ for e in "${sizes[@]}"; do
   "$BURN_COMM" bench --experiments "$EXPERIMENTS" --episodes "$e" --devices "$DEVICES" \
     --iterations "$iterations" --warmup "$WARMUP" | tee -a "$out/training.txt"
 done
+POPULATIONS=${POPULATIONS-1,5,25}
+if [ -n "$POPULATIONS" ]; then
+  step "population: the networks' step, one by one vs batched (E = ${POP_EPISODES:-256}; P = $POPULATIONS)"
+  cargo bench -p burn-comm-train --features wgpu --bench population_step -- \
+    --devices "$DEVICES" --episodes "${POP_EPISODES:-256}" --population "$POPULATIONS" \
+    | tee "$out/population.txt"
+fi
 step "done; results in $out/"

@@ -6,6 +6,7 @@
 //! cargo bench -p burn-comm-train --bench population_step            # P = 1, 5, 25; E = 32, 256
 //! cargo bench -p burn-comm-train --bench population_step -- --quick
 //! cargo bench -p burn-comm-train --bench population_step -- --episodes 32 --population 25
+//! cargo bench -p burn-comm-train --features wgpu --bench population_step -- --devices wgpu,flex --episodes 256
 //! ```
 //!
 //! One step, per member: a C-Net (obs → 64 → bits) → ST-DRU at fixed noise → an A-Net
@@ -21,6 +22,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Distribution, Tensor};
 use burn_comm::agents::{Mlp, MlpConfig};
 use burn_comm::bench::{median_seconds, settle_allocator};
+use burn_comm::device::BackendKind;
 use burn_comm::population::PopulationMlp;
 use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
 use burn_comm_train::population_adam::{PopulationAdam, PopulationAdamConfig};
@@ -87,76 +89,119 @@ fn population_step(
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
-    // `--episodes E` / `--population P`: one row (e.g. to profile it).
-    let only = |flag: &str| {
+    let value = |flag: &str| {
         args.iter()
             .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1)?.parse::<usize>().ok())
+            .and_then(|i| args.get(i + 1).cloned())
     };
-    let (only_e, only_p) = (only("--episodes"), only("--population"));
+    // `--episodes 32,256` / `--population 1,5,25`: the rows (e.g. one, to profile it).
+    let list = |flag: &str, default: &[usize]| -> Vec<usize> {
+        value(flag).map_or(default.to_vec(), |v| {
+            v.split(',')
+                .map(|x| {
+                    x.parse().ok().filter(|&n| n > 0).unwrap_or_else(|| {
+                        eprintln!("{flag} needs positive counts, not `{x}`");
+                        std::process::exit(2)
+                    })
+                })
+                .collect()
+        })
+    };
+    let (sizes, populations) = (
+        list("--episodes", &[32, 256]),
+        list("--population", &[1, 5, 25]),
+    );
+    // `--devices flex,wgpu` (wgpu: build with `--features wgpu`).
+    let devices: Vec<BackendKind> = value("--devices")
+        .unwrap_or_else(|| "flex".into())
+        .split(',')
+        .map(|d| {
+            d.parse().unwrap_or_else(|e| {
+                eprintln!("--devices: {e}");
+                std::process::exit(2)
+            })
+        })
+        .collect();
     settle_allocator();
-    let device = burn_comm::device::default_cpu_device().autodiff();
     let unit = DiscretizerConfig::new(Method::StDru).init();
     println!(
-        "| E | P | one by one, ms/step | population, ms/step | member-steps/s, one by one | member-steps/s, population | speed-up |"
+        "| device | E | P | one by one, ms/step | population, ms/step | member-steps/s, one by one | member-steps/s, population | speed-up |"
     );
-    println!("|---|---|---|---|---|---|---|");
-    for e in [32usize, 256]
-        .into_iter()
-        .filter(|&e| only_e.is_none_or(|o| o == e))
-    {
-        for p in [1usize, 5, 25]
-            .into_iter()
-            .filter(|&p| only_p.is_none_or(|o| o == p))
-        {
-            let reps = if quick { 5 } else { (400 / p).clamp(10, 100) };
-            device.seed(1);
-            let x: Tensor<3> = Tensor::random([p, e, OBS], Distribution::Normal(0.0, 1.0), &device);
-            let n: Tensor<3> =
-                Tensor::random([p, e, BITS], Distribution::Normal(0.0, 0.5), &device);
-            let y: Tensor<3> =
-                Tensor::random([p, e, ACTIONS], Distribution::Normal(0.0, 1.0), &device);
-            let member = |t: &Tensor<3>, k: usize| t.clone().slice(k..k + 1).squeeze_dim::<2>(0);
-            let xs: Vec<_> = (0..p).map(|k| member(&x, k)).collect();
-            let ns: Vec<_> = (0..p).map(|k| member(&n, k)).collect();
-            let ys: Vec<_> = (0..p).map(|k| member(&y, k)).collect();
-            let mut members: Vec<Member> = (0..p)
-                .map(|k| {
-                    let (cnet, anet) = nets(&device, k as u64);
-                    Member {
-                        cnet,
-                        anet,
-                        optim_c: AdamConfig::new().init(),
-                        optim_a: AdamConfig::new().init(),
-                    }
-                })
-                .collect();
-            let (cs, anets): (Vec<_>, Vec<_>) = (0..p).map(|k| nets(&device, k as u64)).unzip();
-            let mut pop = Population {
-                cnet: PopulationMlp::from_members(&cs),
-                anet: PopulationMlp::from_members(&anets),
-                optim_c: PopulationAdamConfig::new().init(),
-                optim_a: PopulationAdamConfig::new().init(),
-                lrs: vec![1e-3; p],
-            };
-            let one_by_one = median_seconds(reps, || {
-                for (k, m) in members.iter_mut().enumerate() {
-                    single_step(m, &unit, &xs[k], &ns[k], &ys[k]);
-                }
-                black_box(&members);
-            });
-            let population = median_seconds(reps, || {
-                population_step(&mut pop, &unit, &x, &n, &y);
-                black_box(&pop.cnet);
-            });
-            println!(
-                "| {e} | {p} | {:.3} | {:.3} | {:.0} | {:.0} | {:.2}× |",
-                one_by_one * 1e3,
-                population * 1e3,
-                p as f64 / one_by_one,
-                p as f64 / population,
-                one_by_one / population
-            );
+    println!("|---|---|---|---|---|---|---|---|");
+    for backend in devices {
+        let device = backend
+            .device()
+            .unwrap_or_else(|e| {
+                eprintln!("--devices: {e}");
+                std::process::exit(2)
+            })
+            .autodiff();
+        for &e in &sizes {
+            for &p in &populations {
+                bench_row(backend, &device, &unit, e, p, quick);
+            }
         }
     }
+}
+
+fn bench_row(
+    backend: BackendKind,
+    device: &Device,
+    unit: &Discretizer,
+    e: usize,
+    p: usize,
+    quick: bool,
+) {
+    let reps = if quick { 5 } else { (400 / p).clamp(10, 100) };
+    device.seed(1);
+    let x: Tensor<3> = Tensor::random([p, e, OBS], Distribution::Normal(0.0, 1.0), device);
+    let n: Tensor<3> = Tensor::random([p, e, BITS], Distribution::Normal(0.0, 0.5), device);
+    let y: Tensor<3> = Tensor::random([p, e, ACTIONS], Distribution::Normal(0.0, 1.0), device);
+    let member = |t: &Tensor<3>, k: usize| t.clone().slice(k..k + 1).squeeze_dim::<2>(0);
+    let xs: Vec<_> = (0..p).map(|k| member(&x, k)).collect();
+    let ns: Vec<_> = (0..p).map(|k| member(&n, k)).collect();
+    let ys: Vec<_> = (0..p).map(|k| member(&y, k)).collect();
+    let mut members: Vec<Member> = (0..p)
+        .map(|k| {
+            let (cnet, anet) = nets(device, k as u64);
+            Member {
+                cnet,
+                anet,
+                optim_c: AdamConfig::new().init(),
+                optim_a: AdamConfig::new().init(),
+            }
+        })
+        .collect();
+    let (cs, anets): (Vec<_>, Vec<_>) = (0..p).map(|k| nets(device, k as u64)).unzip();
+    let mut pop = Population {
+        cnet: PopulationMlp::from_members(&cs),
+        anet: PopulationMlp::from_members(&anets),
+        optim_c: PopulationAdamConfig::new().init(),
+        optim_a: PopulationAdamConfig::new().init(),
+        lrs: vec![1e-3; p],
+    };
+    // Each timed call ends with `device.sync()`: an asynchronous backend (wgpu) is timed to the
+    // end of its work.
+    let sync = || device.sync().expect("the device runs");
+    let one_by_one = median_seconds(reps, || {
+        for (k, m) in members.iter_mut().enumerate() {
+            single_step(m, unit, &xs[k], &ns[k], &ys[k]);
+        }
+        black_box(&members);
+        sync();
+    });
+    let population = median_seconds(reps, || {
+        population_step(&mut pop, unit, &x, &n, &y);
+        black_box(&pop.cnet);
+        sync();
+    });
+    println!(
+        "| {} | {e} | {p} | {:.3} | {:.3} | {:.0} | {:.0} | {:.2}× |",
+        backend.name(),
+        one_by_one * 1e3,
+        population * 1e3,
+        p as f64 / one_by_one,
+        p as f64 / population,
+        one_by_one / population
+    );
 }
