@@ -74,17 +74,22 @@ impl PopulationAdam {
     /// ordinary (single-run) module steps exactly as with Burn's Adam.
     ///
     /// # Panics
-    /// If there are several learning rates and a parameter's leading dimension is not their
-    /// number.
+    /// If `learning_rates` is empty, or there are several and a parameter's leading dimension is
+    /// not their number.
     pub fn step<M: Module>(
         &mut self,
         learning_rates: &[f64],
         module: M,
         grads: GradientsParams,
     ) -> M {
+        assert!(
+            !learning_rates.is_empty(),
+            "PopulationAdam::step needs one learning rate per member"
+        );
         let mut stepper = Stepper {
             optim: self,
             learning_rates,
+            lr: None,
             grads,
         };
         module.map(&mut stepper)
@@ -113,28 +118,25 @@ impl PopulationAdam {
         Some((s.time as usize, row(&s.moment_1), row(&s.moment_2)))
     }
 
+    /// One parameter's step; `lr` is `[P, 1]`, the members' learning rates.
     fn update<const D: usize>(
         &mut self,
         id: ParamId,
         tensor: Tensor<D>,
         grad: Tensor<D>,
-        learning_rates: &[f64],
+        lr: &Tensor<2>,
     ) -> Tensor<D> {
         let c = &self.config;
         let dims = tensor.dims();
         // One learning rate: the whole tensor is one member's (an ordinary module, or a
         // population of one); otherwise the leading dimension is the population's.
-        let n_members = learning_rates.len();
+        let n_members = lr.dims()[0];
         assert!(
             n_members == 1 || dims[0] == n_members,
             "a parameter of leading dimension {}, {n_members} learning rates",
             dims[0]
         );
         let n = dims.iter().product::<usize>() / n_members;
-        let device = tensor.device();
-        let per_member = |values: Vec<f32>| {
-            Tensor::<2>::from_data(TensorData::new(values, [n_members, 1]), &device)
-        };
         let mut grad: Tensor<2> = grad.reshape([n_members, n]);
         if let Some(threshold) = c.grad_clip_norm {
             // Burn's clip_by_norm per member: threshold / (‖g‖ + min_positive), at most 1.
@@ -174,8 +176,7 @@ impl PopulationAdam {
                 .sqrt()
                 .add_scalar(c.epsilon * bias_correction2_sqrt),
         );
-        let lr = per_member(learning_rates.iter().map(|&a| a as f32).collect());
-        let delta = direction.mul(lr);
+        let delta = direction.mul(lr.clone());
         self.states.insert(id, moments);
         let flat: Tensor<2> = tensor.reshape([n_members, n]);
         (flat - delta).reshape(dims)
@@ -185,6 +186,8 @@ impl PopulationAdam {
 struct Stepper<'a> {
     optim: &'a mut PopulationAdam,
     learning_rates: &'a [f64],
+    /// The learning rates as a `[P, 1]` tensor, made once per step on the parameters' device.
+    lr: Option<Tensor<2>>,
     grads: GradientsParams,
 }
 
@@ -195,9 +198,16 @@ impl ModuleMapper for Stepper<'_> {
             return Param::from_mapped_value(id, tensor, mapper);
         };
         let require_grad = tensor.is_require_grad();
-        let updated = self
-            .optim
-            .update(id, tensor.inner(), grad, self.learning_rates);
+        let tensor = tensor.inner();
+        let learning_rates = self.learning_rates;
+        let lr = self.lr.get_or_insert_with(|| {
+            let values = learning_rates.iter().map(|&a| a as f32).collect();
+            Tensor::from_data(
+                TensorData::new(values, [learning_rates.len(), 1]),
+                &tensor.device(),
+            )
+        });
+        let updated = self.optim.update(id, tensor, grad, lr);
         let mut updated = Tensor::from_inner(updated);
         if require_grad {
             updated = updated.require_grad();
