@@ -180,7 +180,8 @@ impl ComaDial {
             TrainError::Unsupported("a COMA-DIAL run needs a [coma_dial] table".to_string())
         })?;
         // ---- seeding: as in `Dial::new` (the device RNG seeded with the run's seed, parameters
-        // drawn lazily from it, everything else from streams of (seed, iteration)) ----
+        // drawn lazily at their first use, see crate::seeding; everything else from streams of
+        // (seed, iteration)) ----
         device.seed(config.seed);
         let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;

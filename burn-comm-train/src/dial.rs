@@ -90,9 +90,9 @@ impl Dial {
         let hp = config.dial.clone().ok_or_else(|| {
             TrainError::Unsupported("a DIAL run needs a [dial] table".to_string())
         })?;
-        // ---- seeding: the device RNG seeded with the run's seed (the networks are drawn from
-        // it lazily); everything drawn while training or evaluating comes from streams of
-        // (seed, iteration), see crate::seeding ----
+        // ---- seeding: the device RNG seeded with the run's seed (the networks are drawn
+        // lazily, at their first use: see crate::seeding for where that is); everything drawn
+        // while training or evaluating comes from streams of (seed, iteration) ----
         device.seed(config.seed);
         let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;

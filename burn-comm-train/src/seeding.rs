@@ -9,9 +9,15 @@
 //! iteration count: resuming replays exactly what an uninterrupted run does.
 //!
 //! Burn draws a network's parameters lazily, at their first use, from the device RNG as it is
-//! then; the trainers seed it with the run's seed at construction, so the initial networks are
-//! fixed by the seed and the backend too (a GPU's RNG is not the CPU's: a wgpu run starts from
-//! other networks than a flex run).
+//! then, so the initial networks are fixed by the seed and the backend too (a GPU's RNG is not
+//! the CPU's: a wgpu run starts from other networks than a flex run). In a run directory's loop
+//! the first use is the evaluation before iteration 0: the agents are drawn by its `valid()`,
+//! right after it seeds `stream(seed, EVAL_DEVICE, 0)`; COMA-DIAL's critic (with its target,
+//! which shares the clone's lazy state) by the first iteration's `target_critics.valid()`, after
+//! that iteration's play has drawn from `stream(seed, TRAIN_DEVICE, 0)`. The trainers also seed
+//! the device with the run's seed at construction; that decides the networks only when a caller
+//! reads them before any iteration or evaluation (DIAL's case checked by experiment, COMA-DIAL's
+//! read from the code; see issue #17's notes).
 
 use burn_comm_envs::splitmix64;
 
