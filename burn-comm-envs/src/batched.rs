@@ -90,9 +90,8 @@ impl<E: Environment> VecEnv<E> {
 
     /// Re-seeds every episode's RNG from `seed` without starting an episode.
     pub fn seed(&mut self, seed: u64) {
-        for (e, rng) in self.rngs.iter_mut().enumerate() {
-            *rng = EnvRng::new(episode_seed(seed, e));
-        }
+        // A population of one.
+        self.seed_members(&[seed]);
     }
 
     /// Re-seeds the episodes of a population: the E episodes are `seeds.len()` equal blocks of

@@ -104,20 +104,6 @@ impl PopulationAdam {
             .unwrap_or(0)
     }
 
-    /// Member `p`'s state of the parameter `id`: (t, m, v) as flat vectors, e.g. to compare
-    /// with or convert to a single run's Burn Adam state.
-    pub fn member_state(&self, id: ParamId, p: usize) -> Option<(usize, Vec<f32>, Vec<f32>)> {
-        let s = self.states.get(&id)?;
-        let row = |t: &Tensor<2>| {
-            t.clone()
-                .slice(p..p + 1)
-                .into_data()
-                .try_into_vec_as::<f32>()
-                .expect("f32 moments")
-        };
-        Some((s.time as usize, row(&s.moment_1), row(&s.moment_2)))
-    }
-
     /// One parameter's step; `lr` is `[P, 1]`, the members' learning rates.
     fn update<const D: usize>(
         &mut self,
