@@ -30,11 +30,11 @@ use crate::roles::{Agents, Input, Roles};
 pub(crate) struct Comm {
     /// Per role: its members' links in `links` as (start, length, links per member), for the
     /// acting roles that read messages.
-    ranges: Vec<Option<(usize, usize, usize)>>,
+    pub(crate) ranges: Vec<Option<(usize, usize, usize)>>,
     /// Every link's sender slot, all acting roles in order (None: nobody reads).
-    links: Option<Tensor<1, Int>>,
+    pub(crate) links: Option<Tensor<1, Int>>,
     /// Members per role.
-    role_sizes: Vec<usize>,
+    pub(crate) role_sizes: Vec<usize>,
     /// Sender slots.
     pub(crate) n_slots: usize,
     /// The message vector's width: bits, or symbols · K.
@@ -178,10 +178,7 @@ impl Comm {
         heard: Tensor<3>,
         mode: Mode,
     ) -> Vec<Option<Tensor<2>>> {
-        let channel = self
-            .channel
-            .as_ref()
-            .filter(|_| !(self.channel_eval_only && mode == Mode::Train));
+        let channel = self.channel_in(mode);
         let delivered = self.links.as_ref().map(|links| match channel {
             Some(c) => match self.vocab {
                 Some(k) => c.route_symbols(heard, links.clone(), k),
@@ -212,6 +209,16 @@ impl Comm {
                 Some(x.anet(anet, received))
             })
             .collect()
+    }
+}
+
+impl Comm {
+    /// The channel messages pass through in `mode`'s plays (none in training ones where the
+    /// channel is for evaluation only).
+    pub(crate) fn channel_in(&self, mode: Mode) -> Option<&BitFlipChannel> {
+        self.channel
+            .as_ref()
+            .filter(|_| !(self.channel_eval_only && mode == Mode::Train))
     }
 }
 

@@ -277,41 +277,13 @@ impl Trainer for Dial {
     /// messages and what the receivers get after the channel (the paper's Figure
     /// confusion_matrices), as counts per message code.
     fn protocol(&mut self, samples: usize) -> Option<Protocol> {
-        let m = self.config.matrix()?.n_values;
-        // Message codes are bit patterns; symbol messages (which have no channel) have none.
-        if self.comm.vocab.is_some() {
-            return None;
-        }
-        self.device
-            .seed(stream(self.config.seed, EVAL_DEVICE, usize::MAX));
-        let agents = self.agents.valid();
-        let cnet = agents.roles[0].cnet.as_ref()?;
-        let bits = self.comm.bits;
-        let mut sent = vec![vec![0usize; 1 << bits]; m];
-        let mut received = sent.clone();
-        for (v, (sent_v, recv_v)) in sent.iter_mut().zip(&mut received).enumerate() {
-            let mut x = vec![0f32; samples * m];
-            for s in 0..samples {
-                x[s * m + v] = 1.0;
-            }
-            let x = Tensor::<2>::from_data(TensorData::new(x, [samples, m]), &self.device);
-            let msg = agents.disc.forward(cnet.forward(x), Mode::Eval);
-            let recv = match &self.comm.channel {
-                Some(c) => c.forward(msg.clone()),
-                None => msg.clone(),
-            };
-            for (t, counts) in [(msg, sent_v), (recv, recv_v)] {
-                for row in read_host(t).chunks(bits) {
-                    let code: usize = (0..bits).map(|i| usize::from(row[i] > 0.5) << i).sum();
-                    counts[code] += 1;
-                }
-            }
-        }
-        Some(Protocol {
-            bits,
-            sent,
-            received,
-        })
+        learned_protocol(
+            &self.config,
+            &self.comm,
+            &self.agents,
+            samples,
+            &self.device,
+        )
     }
 
     /// Writes the networks, the target networks and the optimizer state into `dir`.
@@ -333,6 +305,52 @@ impl Trainer for Dial {
         self.iteration = iteration;
         Ok(())
     }
+}
+
+/// A matrix game's learned protocol (see [`Trainer::protocol`]) of `agents`: for each input
+/// value, `samples` eval-mode messages of the first role's C-Net and what the receivers get
+/// after `comm`'s channel, from the device RNG seeded with the run's protocol stream.
+pub(crate) fn learned_protocol(
+    config: &RunConfig,
+    comm: &Comm,
+    agents: &Agents,
+    samples: usize,
+    device: &Device,
+) -> Option<Protocol> {
+    let m = config.matrix()?.n_values;
+    // Message codes are bit patterns; symbol messages (which have no channel) have none.
+    if comm.vocab.is_some() {
+        return None;
+    }
+    device.seed(stream(config.seed, EVAL_DEVICE, usize::MAX));
+    let agents = agents.valid();
+    let cnet = agents.roles[0].cnet.as_ref()?;
+    let bits = comm.bits;
+    let mut sent = vec![vec![0usize; 1 << bits]; m];
+    let mut received = sent.clone();
+    for (v, (sent_v, recv_v)) in sent.iter_mut().zip(&mut received).enumerate() {
+        let mut x = vec![0f32; samples * m];
+        for s in 0..samples {
+            x[s * m + v] = 1.0;
+        }
+        let x = Tensor::<2>::from_data(TensorData::new(x, [samples, m]), device);
+        let msg = agents.disc.forward(cnet.forward(x), Mode::Eval);
+        let recv = match &comm.channel {
+            Some(c) => c.forward(msg.clone()),
+            None => msg.clone(),
+        };
+        for (t, counts) in [(msg, sent_v), (recv, recv_v)] {
+            for row in read_host(t).chunks(bits) {
+                let code: usize = (0..bits).map(|i| usize::from(row[i] > 0.5) << i).sum();
+                counts[code] += 1;
+            }
+        }
+    }
+    Some(Protocol {
+        bits,
+        sent,
+        received,
+    })
 }
 
 /// ε and the iteration's exploration stream, while training (None: greedy).

@@ -31,6 +31,7 @@ pub mod dial;
 pub mod error;
 pub mod experiment;
 pub mod host;
+pub mod population;
 pub mod population_adam;
 #[cfg(feature = "burn-rl")]
 pub mod rl;

@@ -104,6 +104,34 @@ impl PopulationAdam {
             .unwrap_or(0)
     }
 
+    /// Parameter `id`'s state: the steps taken t and the moments m, v flattened to `[P, n]`
+    /// (member p's row is its single run's moment tensor, row-major); None before its first
+    /// step.
+    pub fn moments(&self, id: ParamId) -> Option<(usize, Tensor<2>, Tensor<2>)> {
+        let s = self.states.get(&id)?;
+        Some((s.time as usize, s.moment_1.clone(), s.moment_2.clone()))
+    }
+
+    /// Sets parameter `id`'s state (as [`PopulationAdam::moments`] gives it: `[P, n]` moments
+    /// on the device of the parameters' inner, non-autodiff tensors), e.g. from a checkpoint.
+    pub fn set_moments(
+        &mut self,
+        id: ParamId,
+        time: usize,
+        moment_1: Tensor<2>,
+        moment_2: Tensor<2>,
+    ) {
+        let time = i32::try_from(time).expect("fewer than 2³¹ steps");
+        self.states.insert(
+            id,
+            Moments {
+                time,
+                moment_1,
+                moment_2,
+            },
+        );
+    }
+
     /// One parameter's step; `lr` is `[P, 1]`, the members' learning rates.
     fn update<const D: usize>(
         &mut self,

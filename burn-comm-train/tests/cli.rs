@@ -124,6 +124,9 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
     let mut args = vec!["train", "--out", run.to_str().unwrap(), "--quiet"];
     args.extend(FAST);
     assert!(burn_comm(&args).status.success());
+    let empty = tmp.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let empty_s = empty.to_str().unwrap();
     let before = snapshot(&tmp);
     let run_s = run.to_str().unwrap();
     let fresh = tmp.join("fresh");
@@ -188,6 +191,46 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
             "already exists and is not empty; pass --resume",
         ),
         (vec!["train", "--resume", fresh_s], "not a run directory"),
+        (
+            vec!["train", "--resume", empty_s],
+            "nor a --seeds directory (no seed-S/config.toml)",
+        ),
+        (
+            vec!["train", "--seeds", "3-1", "--out", fresh_s],
+            "--seeds must be seeds and ranges such as 0-4 or 0,3,7 (a range from high to low), got 3-1",
+        ),
+        (
+            vec!["train", "--seeds", "0,1,1", "--out", fresh_s],
+            "(a seed twice), got 0,1,1",
+        ),
+        (
+            vec!["train", "--seeds", "0-x", "--out", fresh_s],
+            "(not a seed), got 0-x",
+        ),
+        (
+            vec![
+                "train",
+                "--experiment",
+                "speaker-listener-coma",
+                "--seeds",
+                "0-1",
+                "--out",
+                fresh_s,
+            ],
+            "COMA-DIAL has no population trainer yet",
+        ),
+        (
+            vec![
+                "train",
+                "--seeds",
+                "0-1",
+                "--set",
+                "dial.recurrent_anet=true",
+                "--out",
+                fresh_s,
+            ],
+            "a population has no recurrent A-Net",
+        ),
         (vec!["eval", fresh_s], "not a run directory"),
         (
             vec!["train", "--device", "tpu", "--out", fresh_s],
@@ -303,5 +346,76 @@ fn logs_appear_with_rust_log_and_not_without() {
     }
     let quiet = run("without", None);
     assert!(quiet.trim().is_empty(), "quiet by default: {quiet}");
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+/// `metrics.csv` without its wall-time column.
+fn metrics_without_wall(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(2);
+            f.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn seeds_train_as_one_population_writing_each_seeds_run_and_resume_together() {
+    let tmp = tempdir("cli-seeds");
+    let (pop, single) = (tmp.join("pop"), tmp.join("single"));
+    let small = [
+        "--set",
+        "eval_every=2",
+        "--set",
+        "eval_episodes=4",
+        "--set",
+        "checkpoint_every=2",
+        "--set",
+        "dial.episodes_per_iteration=4",
+        "--iterations",
+        "6",
+        "--quiet",
+    ];
+    let train = |extra: &[&str]| {
+        let mut args = vec!["train", "--experiment", "simple-matrix"];
+        args.extend(extra);
+        args.extend(small);
+        let o = burn_comm(&args);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    train(&["--seeds", "0-1", "--out", pop.to_str().unwrap()]);
+    train(&["--seed", "1", "--out", single.to_str().unwrap()]);
+    let member = pop.join("seed-1");
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "summary.json",
+        "checkpoints/latest",
+    ] {
+        assert!(member.join(f).is_file(), "{f}");
+    }
+    assert_eq!(metrics_without_wall(&member), metrics_without_wall(&single));
+    // Stopped as a crash would, then resumed as one population: the same rows.
+    let resumed = tmp.join("resumed");
+    let resumed_s = resumed.to_str().unwrap();
+    train(&["--seeds", "0-1", "--out", resumed_s, "--stop-after", "3"]);
+    let o = burn_comm(&["train", "--resume", resumed_s, "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for s in ["seed-0", "seed-1"] {
+        assert_eq!(
+            metrics_without_wall(&resumed.join(s)),
+            metrics_without_wall(&pop.join(s)),
+            "{s}"
+        );
+    }
+    // `eval` reads a member's directory as any run's.
+    let o = burn_comm(&["eval", member.to_str().unwrap(), "--episodes", "4"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::remove_dir_all(tmp).unwrap();
 }

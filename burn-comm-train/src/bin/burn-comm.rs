@@ -9,7 +9,8 @@ use burn::tensor::Device;
 use burn_comm::Method;
 use burn_comm::device::{BackendKind, default_cpu_device};
 use burn_comm_train::experiment::config::PRESETS;
-use burn_comm_train::experiment::run::{Event, Run};
+use burn_comm_train::experiment::run::{Event, Run, Summary};
+use burn_comm_train::population::PopulationRun;
 use burn_comm_train::{RunConfig, TrainError};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -21,7 +22,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[command(
     name = "burn-comm",
     version,
-    after_help = "Examples:\n  burn-comm list\n  burn-comm train --experiment simple-matrix --method st-dru --seed 0\n  burn-comm train --experiment error-correction --method ste --set dial.learning_rate=0.0005\n  burn-comm train --resume runs/simple-matrix-st-dru-s0\n  burn-comm eval runs/simple-matrix-st-dru-s0 --episodes 1000\n\nExit codes:\n  0  success\n  1  a failure while running (a file that cannot be written, a run of a grid that failed)\n  2  bad input: a value out of range, an unknown name or key, a malformed or unreadable file, a missing checkpoint, a non-empty --out; nothing was written\n\nLogs: RUST_LOG=burn_comm_train=debug shows the resolved configuration, checkpoint writes and evaluations on stderr."
+    after_help = "Examples:\n  burn-comm list\n  burn-comm train --experiment simple-matrix --method st-dru --seed 0\n  burn-comm train --experiment error-correction --method ste --set dial.learning_rate=0.0005\n  burn-comm train --resume runs/simple-matrix-st-dru-s0\n  burn-comm train --experiment complex-matrix --method st-dru --seeds 0-4 --out runs/complex-st-dru\n  burn-comm eval runs/simple-matrix-st-dru-s0 --episodes 1000\n\nExit codes:\n  0  success\n  1  a failure while running (a file that cannot be written, a run of a grid that failed)\n  2  bad input: a value out of range, an unknown name or key, a malformed or unreadable file, a missing checkpoint, a non-empty --out; nothing was written\n\nLogs: RUST_LOG=burn_comm_train=debug shows the resolved configuration, checkpoint writes and evaluations on stderr."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -159,6 +160,11 @@ enum Command {
         /// Skip the training benchmark (with --units: only the units).
         #[arg(long)]
         no_training: bool,
+        /// Time populations of these sizes instead (P seeds trained as one, `train --seeds`),
+        /// each against a single run of the same cell: member-iterations per second, both ways
+        /// (DIAL experiments), e.g. --population 1,5,25.
+        #[arg(long, value_delimiter = ',')]
+        population: Vec<usize>,
     },
 }
 
@@ -174,12 +180,18 @@ struct TrainArgs {
     #[arg(long, conflicts_with = "resume", value_parser = method_parser())]
     method: Option<Method>,
     /// The run's seed (default: the preset's).
-    #[arg(long, conflicts_with = "resume")]
+    #[arg(long, conflicts_with_all = ["resume", "seeds"])]
     seed: Option<u64>,
+    /// Train several seeds as one population (one batched computation, each seed exactly its
+    /// single run): a range and/or a list, e.g. 0-4 or 0,3,7. Writes OUT/seed-S for each, as
+    /// --seed S would (default OUT: runs/EXPERIMENT-METHOD); --resume OUT resumes them all.
+    #[arg(long, value_name = "SEEDS", conflicts_with = "resume")]
+    seeds: Option<String>,
     /// Training iterations (default: the preset's).
     #[arg(long, conflicts_with = "resume")]
     iterations: Option<usize>,
-    /// The run directory (default: runs/EXPERIMENT-METHOD-sSEED).
+    /// The run directory (default: runs/EXPERIMENT-METHOD-sSEED); with --seeds, the directory
+    /// of the seeds' run directories.
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
     /// Override any configuration key, e.g. --set dial.learning_rate=0.0005 (repeatable).
@@ -189,7 +201,8 @@ struct TrainArgs {
     /// (experiment, method, label) as its own cell).
     #[arg(long, conflicts_with = "resume")]
     label: Option<String>,
-    /// Continue the run in DIR from its latest checkpoint.
+    /// Continue the run in DIR from its latest checkpoint (a --seeds directory: every seed's
+    /// run, as one population).
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
     /// Start over in a non-empty --out directory (deletes what is there).
@@ -240,35 +253,181 @@ fn device(name: &str) -> Result<Device, TrainError> {
     Ok(plain.autodiff())
 }
 
+/// The configuration `args` name (a preset or a file, with the flags and --set applied).
+fn train_config(args: &TrainArgs) -> Result<RunConfig, TrainError> {
+    let mut sets = args.sets.clone();
+    if let Some(m) = args.method {
+        sets.push(format!("method=\"{m}\""));
+    }
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    if let Some(n) = args.iterations {
+        sets.push(format!("iterations={n}"));
+    }
+    let mut config = match &args.config {
+        Some(path) => RunConfig::load(path, &sets)?,
+        None => {
+            let preset = PRESETS
+                .iter()
+                .find(|(n, _, _)| *n == args.experiment)
+                .ok_or_else(|| TrainError::UnknownExperiment(args.experiment.clone()))?;
+            RunConfig::from_toml(preset.2, &sets, &format!("preset {}", preset.0))?
+        }
+    };
+    if args.label.is_some() {
+        config.label = args.label.clone();
+        config.validate()?;
+    }
+    Ok(config)
+}
+
+/// `--seeds`: ranges `A-B` and single seeds, comma-separated, each seed once.
+fn parse_seeds(text: &str) -> Result<Vec<u64>, TrainError> {
+    let bad = |why: &str| TrainError::Value {
+        field: "--seeds".into(),
+        expected: format!("seeds and ranges such as 0-4 or 0,3,7 ({why})"),
+        value: text.to_string(),
+    };
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim) {
+        let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad("not a seed"));
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b)?);
+                if a > b {
+                    return Err(bad("a range from high to low"));
+                }
+                seeds.extend(a..=b);
+            }
+            None => seeds.push(number(part)?),
+        }
+    }
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != seeds.len() {
+        return Err(bad("a seed twice"));
+    }
+    Ok(seeds)
+}
+
+/// The run directories of a population's directory `dir` (`seed-S`), in seed order.
+fn member_dirs(dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| TrainError::Read(dir.display().to_string(), e.to_string()))?;
+    let mut members: Vec<(u64, PathBuf)> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let seed = name.strip_prefix("seed-")?.parse().ok()?;
+            e.path()
+                .join("config.toml")
+                .is_file()
+                .then(|| (seed, e.path()))
+        })
+        .collect();
+    members.sort();
+    if members.is_empty() {
+        return Err(TrainError::Checkpoint(
+            dir.display().to_string(),
+            "not a run directory (no config.toml) nor a --seeds directory (no seed-S/config.toml)"
+                .into(),
+        ));
+    }
+    Ok(members.into_iter().map(|(_, d)| d).collect())
+}
+
+/// The progress bar of a run (hidden off a terminal or with --quiet).
+fn progress_bar(quiet: bool, len: usize, prefix: String) -> ProgressBar {
+    if quiet || !std::io::stdout().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} it ({per_sec}, eta {eta}) {msg}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_prefix(prefix);
+    bar
+}
+
+/// Off a terminal (a cluster's log), one line per evaluation on stderr instead of the bar.
+struct EvalLines {
+    name: String,
+    iterations: usize,
+    last: (usize, std::time::Instant),
+}
+
+impl EvalLines {
+    fn print(&mut self, it: usize, team_return: f32) {
+        let done = it - self.last.0;
+        let rate = done as f64 / self.last.1.elapsed().as_secs_f64().max(1e-9);
+        self.last = (it, std::time::Instant::now());
+        let rate = if done > 0 {
+            format!(" ({rate:.1} it/s)")
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "{}: iteration {it}/{}: eval return {team_return:.3}{rate}",
+            self.name, self.iterations
+        );
+    }
+}
+
+fn print_summary(s: &Summary, dir: &Path) {
+    println!(
+        "{} {} seed {}: final-10% eval return {:.3} ± {:.3} ({} evaluations), best {:.3}, {:.1} s → {}",
+        s.experiment,
+        s.method,
+        s.seed,
+        s.final_return_mean,
+        s.final_return_std,
+        s.final_evaluations,
+        s.best_return,
+        s.wall_time_s,
+        dir.display()
+    );
+}
+
 fn train(args: TrainArgs) -> Result<(), TrainError> {
     let dev = device(&args.device)?;
+    let population = match (&args.resume, &args.seeds) {
+        (Some(dir), _) if !dir.join("config.toml").is_file() && dir.is_dir() => {
+            Some(PopulationRun::resume(&member_dirs(dir)?, &dev)?)
+        }
+        (None, Some(seeds)) => {
+            let seeds = parse_seeds(seeds)?;
+            let config = train_config(&args)?;
+            let out = args.out.clone().unwrap_or_else(|| {
+                Path::new("runs").join(format!("{}-{}", config.experiment, config.method))
+            });
+            let configs: Vec<RunConfig> = seeds
+                .iter()
+                .map(|&s| {
+                    let mut c = config.clone();
+                    c.seed = s;
+                    c
+                })
+                .collect();
+            let dirs: Vec<PathBuf> = seeds
+                .iter()
+                .map(|s| out.join(format!("seed-{s}")))
+                .collect();
+            Some(PopulationRun::create(configs, &dirs, args.force, &dev)?)
+        }
+        _ => None,
+    };
+    if let Some(run) = population {
+        return train_population(run, &args);
+    }
     let mut run = if let Some(dir) = &args.resume {
         Run::resume(dir, &dev)?
     } else {
-        let mut sets = args.sets.clone();
-        if let Some(m) = args.method {
-            sets.push(format!("method=\"{m}\""));
-        }
-        if let Some(s) = args.seed {
-            sets.push(format!("seed={s}"));
-        }
-        if let Some(n) = args.iterations {
-            sets.push(format!("iterations={n}"));
-        }
-        let mut config = match &args.config {
-            Some(path) => RunConfig::load(path, &sets)?,
-            None => {
-                let preset = PRESETS
-                    .iter()
-                    .find(|(n, _, _)| *n == args.experiment)
-                    .ok_or_else(|| TrainError::UnknownExperiment(args.experiment.clone()))?;
-                RunConfig::from_toml(preset.2, &sets, &format!("preset {}", preset.0))?
-            }
-        };
-        if args.label.is_some() {
-            config.label = args.label.clone();
-            config.validate()?;
-        }
+        let config = train_config(&args)?;
         let out = args.out.clone().unwrap_or_else(|| {
             Path::new("runs").join(format!(
                 "{}-{}-s{}",
@@ -278,41 +437,20 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
         Run::create(config, &out, args.force, &dev)?
     };
     let cfg = run.trainer().config().clone();
-    let bar = if args.quiet || !std::io::stdout().is_terminal() {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(cfg.iterations as u64);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{spinner} {prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} it ({per_sec}, eta {eta}) {msg}",
-            )
-            .expect("valid template"),
-        );
-        bar.set_prefix(format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed));
-        bar
-    };
+    let prefix = format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed);
+    let bar = progress_bar(args.quiet, cfg.iterations, prefix);
     bar.set_position(run.trainer().iteration() as u64);
-    // Off a terminal (a cluster's log), one line per evaluation on stderr instead of the bar.
-    let lines = !args.quiet && bar.is_hidden();
-    let name = format!("{} {} seed {}", cfg.experiment, cfg.method, cfg.seed);
-    let mut last = (run.trainer().iteration(), std::time::Instant::now());
+    let mut lines = (!args.quiet && bar.is_hidden()).then(|| EvalLines {
+        name: format!("{} {} seed {}", cfg.experiment, cfg.method, cfg.seed),
+        iterations: cfg.iterations,
+        last: (run.trainer().iteration(), std::time::Instant::now()),
+    });
     let summary = run.train(args.stop_after, |event| match event {
         Event::Iteration(it) => bar.set_position(it as u64),
         Event::Eval(it, r) => {
             bar.set_message(format!("eval return {:.3}", r.team_mean));
-            if lines {
-                let done = it - last.0;
-                let rate = done as f64 / last.1.elapsed().as_secs_f64().max(1e-9);
-                last = (it, std::time::Instant::now());
-                let rate = if done > 0 {
-                    format!(" ({rate:.1} it/s)")
-                } else {
-                    String::new()
-                };
-                eprintln!(
-                    "{name}: iteration {it}/{}: eval return {:.3}{rate}",
-                    cfg.iterations, r.team_mean
-                );
+            if let Some(lines) = &mut lines {
+                lines.print(it, r.team_mean);
             }
         }
     })?;
@@ -320,18 +458,55 @@ fn train(args: TrainArgs) -> Result<(), TrainError> {
     if let Some(s) = summary
         && !args.quiet
     {
-        println!(
-            "{} {} seed {}: final-10% eval return {:.3} ± {:.3} ({} evaluations), best {:.3}, {:.1} s → {}",
-            s.experiment,
-            s.method,
-            s.seed,
-            s.final_return_mean,
-            s.final_return_std,
-            s.final_evaluations,
-            s.best_return,
-            s.wall_time_s,
-            run.dir().display()
-        );
+        print_summary(&s, run.dir());
+    }
+    Ok(())
+}
+
+/// `train --seeds`: the population's members in lock step, one bar for all.
+fn train_population(mut run: PopulationRun, args: &TrainArgs) -> Result<(), TrainError> {
+    let configs: Vec<RunConfig> = (0..run.dirs().len())
+        .map(|p| run.member(p).config().clone())
+        .collect();
+    let cfg = &configs[0];
+    let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
+    let prefix = format!(
+        "{} {} seeds {}",
+        cfg.experiment,
+        cfg.method,
+        seeds.join(",")
+    );
+    let bar = progress_bar(args.quiet, cfg.iterations, prefix);
+    let start = run.member(0).iteration();
+    bar.set_position(start as u64);
+    let mut lines: Vec<EvalLines> = configs
+        .iter()
+        .filter(|_| !args.quiet && bar.is_hidden())
+        .map(|c| EvalLines {
+            name: format!("{} {} seed {}", c.experiment, c.method, c.seed),
+            iterations: c.iterations,
+            last: (start, std::time::Instant::now()),
+        })
+        .collect();
+    let summaries = run.train(args.stop_after, |member, event| match event {
+        Event::Iteration(it) if member == 0 => bar.set_position(it as u64),
+        Event::Iteration(_) => {}
+        Event::Eval(it, r) => {
+            if member == 0 {
+                bar.set_message(format!("seed {} eval return {:.3}", cfg.seed, r.team_mean));
+            }
+            if let Some(lines) = lines.get_mut(member) {
+                lines.print(it, r.team_mean);
+            }
+        }
+    })?;
+    bar.finish_and_clear();
+    if let Some(summaries) = summaries
+        && !args.quiet
+    {
+        for (s, dir) in summaries.iter().zip(run.dirs()) {
+            print_summary(s, dir);
+        }
     }
     Ok(())
 }
@@ -370,6 +545,64 @@ fn list() {
     println!("devices (--device NAME): cpu, {}", compiled.join(", "));
 }
 
+/// `bench --population`: every (backend, experiment, E, P) cell, single run vs population.
+fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
+    if let Some(&p) = plan.population.iter().find(|&&p| p == 0) {
+        return Err(TrainError::Value {
+            field: "--population".into(),
+            expected: "at least 1".into(),
+            value: p.to_string(),
+        });
+    }
+    println!(
+        "training iterations, a single run vs a population of P seeds (train --seeds): ms per \
+         iteration and member-iterations/s"
+    );
+    println!(
+        "{:<24} {:<8} {:>5} {:>4} {:>10} {:>10} {:>12} {:>12} {:>9}",
+        "experiment",
+        "backend",
+        "E",
+        "P",
+        "single ms",
+        "pop. ms",
+        "single m-it/s",
+        "pop. m-it/s",
+        "speed-up"
+    );
+    for name in plan.devices {
+        let dev = device(name)?;
+        for exp in plan.experiments {
+            for &e in plan.episodes {
+                for &p in plan.population {
+                    let r = burn_comm_train::tools::bench::bench_population(
+                        exp,
+                        name,
+                        &dev,
+                        e,
+                        p,
+                        plan.warmup,
+                        plan.iterations,
+                    )?;
+                    println!(
+                        "{:<24} {:<8} {:>5} {:>4} {:>10.3} {:>10.3} {:>12.0} {:>12.0} {:>8.2}×",
+                        r.experiment,
+                        r.backend,
+                        r.episodes,
+                        r.members,
+                        r.ms_single,
+                        r.ms_population,
+                        r.single_member_iterations_per_s(),
+                        r.population_member_iterations_per_s(),
+                        r.speed_up()
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// What `burn-comm bench` measures.
 struct BenchPlan<'a> {
     experiments: &'a [String],
@@ -380,6 +613,7 @@ struct BenchPlan<'a> {
     units: usize,
     vocab: Option<usize>,
     training: bool,
+    population: &'a [usize],
 }
 
 fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
@@ -443,6 +677,9 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
     }
     if !plan.training {
         return Ok(());
+    }
+    if !plan.population.is_empty() {
+        return bench_populations(&plan);
     }
     println!(
         "{:<32} {:<8} {:>6} {:>10} {:>12} {:>12} {:>12}",
@@ -741,6 +978,7 @@ fn main() -> ExitCode {
             units,
             vocab,
             no_training,
+            population,
         } => bench(BenchPlan {
             experiments: &experiments,
             episodes: &episodes,
@@ -750,6 +988,7 @@ fn main() -> ExitCode {
             units,
             vocab,
             training: !no_training,
+            population: &population,
         }),
     };
     match result {

@@ -80,6 +80,15 @@ impl TrainEnv {
         each!(self, v => v.reset(Some(seed)))
     }
 
+    /// Starts the episodes of a population, `seeds.len()` blocks of E / P, member p's block
+    /// from `seeds[p]` as its single run's E / P episodes ([`VecEnv::seed_members`]).
+    pub fn reset_members(&mut self, seeds: &[u64]) -> &[f32] {
+        each!(self, v => {
+            v.seed_members(seeds);
+            v.reset(None)
+        })
+    }
+
     /// One step of every episode with `[E, N]` actions.
     pub fn step(&mut self, actions: &[usize]) -> BatchStep<'_> {
         each!(self, v => v.step(actions))

@@ -148,6 +148,25 @@ pub fn build_trainer_with(
     })
 }
 
+/// Refuses a non-empty `dir` unless `force`.
+pub(crate) fn refuse_non_empty(dir: &Path, force: bool) -> Result<(), TrainError> {
+    let non_empty = fs::read_dir(dir)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false);
+    if non_empty && !force {
+        return Err(TrainError::OutExists(dir.display().to_string()));
+    }
+    Ok(())
+}
+
+/// An open training loop of a [`Run`]: the metrics file, the training statistics since the
+/// last evaluation, the start time.
+pub(crate) struct Progress {
+    metrics: File,
+    acc: Accumulator,
+    start: Instant,
+}
+
 /// A run directory with its training state.
 pub struct Run {
     dir: PathBuf,
@@ -178,14 +197,22 @@ impl Run {
         unit: Option<Arc<dyn Unit>>,
     ) -> Result<Self, TrainError> {
         config.validate()?;
+        refuse_non_empty(dir, force)?;
+        log_config(&config, dir);
+        let trainer = build_trainer_with(config, device, unit)?;
+        Self::create_with_trainer(trainer, dir, device)
+    }
+
+    /// Starts a new run in `dir` with a built `trainer` (at iteration 0), emptying `dir` first
+    /// (the caller has refused a non-empty one unless forced: [`refuse_non_empty`]).
+    pub(crate) fn create_with_trainer(
+        trainer: Box<dyn Trainer>,
+        dir: &Path,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
         let non_empty = fs::read_dir(dir)
             .map(|mut d| d.next().is_some())
             .unwrap_or(false);
-        if non_empty && !force {
-            return Err(TrainError::OutExists(dir.display().to_string()));
-        }
-        log_config(&config, dir);
-        let trainer = build_trainer_with(config, device, unit)?;
         if non_empty {
             fs::remove_dir_all(dir).map_err(|e| io_err(dir, e))?;
         }
@@ -218,6 +245,23 @@ impl Run {
         unit: Option<Arc<dyn Unit>>,
     ) -> Result<Self, TrainError> {
         let run = Self::open_with_unit(dir, device, None, unit)?;
+        run.keep_rows_to_checkpoint()
+    }
+
+    /// [`Run::resume`] with a built `trainer` of `dir`'s configuration ([`Run::config_of`]).
+    pub(crate) fn resume_with_trainer(
+        dir: &Path,
+        device: &Device,
+        trainer: Box<dyn Trainer>,
+    ) -> Result<Self, TrainError> {
+        Self::open_trainer(dir, device, trainer)?.keep_rows_to_checkpoint()
+    }
+
+    /// Drops the metrics rows after the checkpoint the trainer was loaded from (migrating a
+    /// file of an older schema first; one with other columns is refused, untouched).
+    fn keep_rows_to_checkpoint(self) -> Result<Self, TrainError> {
+        let run = self;
+        let dir = run.dir.clone();
         let path = run.metrics_path();
         let today: Vec<String> = metrics_header(run.trainer.n_agents())
             .trim_end()
@@ -270,6 +314,17 @@ impl Run {
         eval_episodes: Option<usize>,
         unit: Option<Arc<dyn Unit>>,
     ) -> Result<Self, TrainError> {
+        let config = Self::config_of(dir, eval_episodes)?;
+        let trainer = build_trainer_with(config, device, unit)?;
+        Self::open_trainer(dir, device, trainer)
+    }
+
+    /// The configuration of run directory `dir` (with `eval_episodes` in place of its own,
+    /// where given).
+    pub(crate) fn config_of(
+        dir: &Path,
+        eval_episodes: Option<usize>,
+    ) -> Result<RunConfig, TrainError> {
         let config_path = dir.join("config.toml");
         if !config_path.is_file() {
             return Err(TrainError::Checkpoint(
@@ -283,8 +338,16 @@ impl Run {
             config.validate()?;
         }
         log_config(&config, dir);
+        Ok(config)
+    }
+
+    /// `dir` at its newest checkpoint, loaded into `trainer` (built from `dir`'s configuration).
+    fn open_trainer(
+        dir: &Path,
+        device: &Device,
+        mut trainer: Box<dyn Trainer>,
+    ) -> Result<Self, TrainError> {
         let (ckpt, state) = latest_checkpoint(dir)?;
-        let mut trainer = build_trainer_with(config, device, unit)?;
         trainer.load(&ckpt, state.iteration)?;
         // A run resumed on a CPU of another SIMD level records both (`x86-64-v3+x86-64-v4`).
         let before = Summary::read(dir).and_then(|s| s.cpu_simd);
@@ -321,59 +384,95 @@ impl Run {
         stop_after: Option<usize>,
         mut report: impl FnMut(Event<'_>),
     ) -> Result<Option<Summary>, TrainError> {
-        let cfg = self.trainer.config().clone();
+        let mut progress = self.begin(&mut report)?;
+        while !self.done() {
+            if stop_after.is_some_and(|s| self.trainer.iteration() >= s) {
+                return Ok(None);
+            }
+            self.advance(&mut progress, &mut report)?;
+        }
+        self.finish(progress).map(Some)
+    }
+
+    /// Whether the configured iterations are done.
+    pub(crate) fn done(&self) -> bool {
+        self.trainer.iteration() >= self.trainer.config().iterations
+    }
+
+    /// Opens the metrics file for appending; a run at iteration 0 evaluates first.
+    pub(crate) fn begin(
+        &mut self,
+        report: &mut impl FnMut(Event<'_>),
+    ) -> Result<Progress, TrainError> {
         let start = Instant::now();
         let metrics_path = self.metrics_path();
         let mut metrics = OpenOptions::new()
             .append(true)
             .open(&metrics_path)
             .map_err(|e| io_err(&metrics_path, e))?;
-        let mut acc = Accumulator::default();
         if self.trainer.iteration() == 0 {
             let r = self.trainer.evaluate();
             self.write_row(&mut metrics, &r, None, start)?;
             report(Event::Eval(0, &r));
         }
-        while self.trainer.iteration() < cfg.iterations {
-            if stop_after.is_some_and(|s| self.trainer.iteration() >= s) {
-                return Ok(None);
-            }
-            let s = self.trainer.train_iteration();
-            acc.add(&s);
-            let it = self.trainer.iteration();
-            report(Event::Iteration(it));
-            if it.is_multiple_of(cfg.eval_every) || it == cfg.iterations {
-                let r = self.trainer.evaluate();
-                tracing::debug!(
-                    iteration = it,
-                    team_return = r.team_mean,
-                    team_std = r.team_std,
-                    comm_amplitude = r.comm_amplitude,
-                    train_loss = acc.mean_loss(),
-                    "evaluation"
-                );
-                self.write_row(&mut metrics, &r, Some(&acc), start)?;
-                acc = Accumulator::default();
-                report(Event::Eval(it, &r));
-                let due = cfg.checkpoint_every > 0 && it.is_multiple_of(cfg.checkpoint_every);
-                if due || it == cfg.iterations {
-                    self.checkpoint(start)?;
-                }
+        Ok(Progress {
+            metrics,
+            acc: Accumulator::default(),
+            start,
+        })
+    }
+
+    /// One training iteration, then the evaluation, metrics row and checkpoint where due.
+    pub(crate) fn advance(
+        &mut self,
+        progress: &mut Progress,
+        report: &mut impl FnMut(Event<'_>),
+    ) -> Result<(), TrainError> {
+        let cfg = self.trainer.config();
+        let (eval_every, checkpoint_every, iterations) =
+            (cfg.eval_every, cfg.checkpoint_every, cfg.iterations);
+        let s = self.trainer.train_iteration();
+        progress.acc.add(&s);
+        let it = self.trainer.iteration();
+        report(Event::Iteration(it));
+        if it.is_multiple_of(eval_every) || it == iterations {
+            let r = self.trainer.evaluate();
+            tracing::debug!(
+                iteration = it,
+                team_return = r.team_mean,
+                team_std = r.team_std,
+                comm_amplitude = r.comm_amplitude,
+                train_loss = progress.acc.mean_loss(),
+                "evaluation"
+            );
+            let start = progress.start;
+            self.write_row(&mut progress.metrics, &r, Some(&progress.acc), start)?;
+            progress.acc = Accumulator::default();
+            report(Event::Eval(it, &r));
+            let due = checkpoint_every > 0 && it.is_multiple_of(checkpoint_every);
+            if due || it == iterations {
+                self.checkpoint(start)?;
             }
         }
+        Ok(())
+    }
+
+    /// After the last iteration: the learned protocol (error correction) and `summary.json`.
+    pub(crate) fn finish(&mut self, progress: Progress) -> Result<Summary, TrainError> {
+        let start = progress.start;
         // The learned protocol of the error-correction experiment (a matrix game with the
         // bit-flip channel); other matrix games would write M × 2^bits rows (complex: 131 072).
-        let protocol = cfg
-            .channel
-            .as_ref()
-            .and_then(|_| self.trainer.protocol(PROTOCOL_SAMPLES));
+        let has_channel = self.trainer.config().channel.is_some();
+        let protocol = has_channel
+            .then(|| self.trainer.protocol(PROTOCOL_SAMPLES))
+            .flatten();
         if let Some(p) = protocol {
             write_atomic(&self.dir.join("protocol.csv"), p.to_csv().as_bytes())?;
         }
         let summary = self.summary(start)?;
         let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
         write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
-        Ok(Some(summary))
+        Ok(summary)
     }
 
     fn wall(&self, start: Instant) -> f64 {

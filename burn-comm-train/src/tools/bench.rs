@@ -145,3 +145,87 @@ pub fn bench_units(
         })
         .collect()
 }
+
+/// One population cell: P members trained as one computation against a single run of the
+/// same configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PopulationBench {
+    /// The preset.
+    pub experiment: String,
+    /// The backend's name.
+    pub backend: String,
+    /// E, per member.
+    pub episodes: usize,
+    /// P.
+    pub members: usize,
+    /// Mean ms per training iteration of one single run.
+    pub ms_single: f64,
+    /// Mean ms per training iteration of the population (all P members).
+    pub ms_population: f64,
+}
+
+impl PopulationBench {
+    /// Member-iterations per second trained one run at a time.
+    pub fn single_member_iterations_per_s(&self) -> f64 {
+        1e3 / self.ms_single
+    }
+
+    /// Member-iterations per second in the population.
+    pub fn population_member_iterations_per_s(&self) -> f64 {
+        self.members as f64 * 1e3 / self.ms_population
+    }
+
+    /// The population's member-throughput over the single run's.
+    pub fn speed_up(&self) -> f64 {
+        self.population_member_iterations_per_s() / self.single_member_iterations_per_s()
+    }
+}
+
+/// Times `iterations` training iterations (after `warmup`) of a single run of `experiment` at
+/// E = `episodes`, then of a population of `members` seeds (0..P) of it.
+pub fn bench_population(
+    experiment: &str,
+    backend: &str,
+    device: &Device,
+    episodes: usize,
+    members: usize,
+    warmup: usize,
+    iterations: usize,
+) -> Result<PopulationBench, TrainError> {
+    burn_comm::bench::settle_allocator();
+    let mut config = RunConfig::preset(experiment)?;
+    config.set_episodes_per_iteration(episodes);
+    let configs: Vec<RunConfig> = (0..members as u64)
+        .map(|s| {
+            let mut c = config.clone();
+            c.seed = s;
+            c
+        })
+        .collect();
+    let mut population = crate::population::run::build_population(configs, device)?;
+    let mut single = build_trainer(config, device)?;
+    let time = |step: &mut dyn FnMut()| {
+        for _ in 0..warmup {
+            step();
+        }
+        let start = Instant::now();
+        for _ in 0..iterations {
+            step();
+        }
+        start.elapsed().as_secs_f64() * 1e3 / iterations as f64
+    };
+    let ms_single = time(&mut || {
+        single.train_iteration();
+    });
+    let ms_population = time(&mut || {
+        population.train_iteration();
+    });
+    Ok(PopulationBench {
+        experiment: experiment.to_string(),
+        backend: backend.to_string(),
+        episodes,
+        members,
+        ms_single,
+        ms_population,
+    })
+}

@@ -7,7 +7,7 @@ use burn::nn::{LinearConfig, Relu};
 use burn::tensor::{Device, Int, Tensor};
 
 use super::mlp::{Mlp, MlpConfig};
-use super::with_agent_index;
+use super::{assert_same_layers, with_agent_index};
 
 /// Configuration of an [`ANet`].
 #[derive(Config, Debug)]
@@ -94,6 +94,23 @@ impl ANet {
     /// - output: `[batch, n_actions]`
     pub fn forward(&self, obs: Tensor<2>, messages: Tensor<2>) -> Tensor<2> {
         self.after_first(self.mlp.first(concat_messages(obs, messages)))
+    }
+
+    /// The network's MLP: all of it for the MLP A-Net; the embedding and output layers of the
+    /// recurrent one (e.g. to stack into a [`crate::population::PopulationMlp`], which has no
+    /// recurrent form).
+    pub fn mlp(&self) -> &Mlp {
+        &self.mlp
+    }
+
+    /// This A-Net with `mlp` in place of its own (e.g. a population member's, given back by
+    /// [`crate::population::PopulationMlp::member`]), its configuration and any GRU layers kept.
+    ///
+    /// # Panics
+    /// If `mlp`'s layer shapes are not this network's.
+    pub fn with_mlp(self, mlp: Mlp) -> Self {
+        assert_same_layers(&self.mlp, &mlp);
+        Self { mlp, ..self }
     }
 
     /// Whether this is the recurrent (GRU) A-Net.

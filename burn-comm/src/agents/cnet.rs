@@ -5,7 +5,7 @@ use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor};
 
 use super::mlp::{Mlp, MlpConfig};
-use super::with_agent_index;
+use super::{assert_same_layers, with_agent_index};
 
 /// Configuration of a [`CNet`].
 #[derive(Config, Debug)]
@@ -47,6 +47,21 @@ pub struct CNet {
 }
 
 impl CNet {
+    /// The network's MLP (e.g. to stack into a [`crate::population::PopulationMlp`]).
+    pub fn mlp(&self) -> &Mlp {
+        &self.mlp
+    }
+
+    /// This C-Net with `mlp` in place of its own (e.g. a population member's, given back by
+    /// [`crate::population::PopulationMlp::member`]), its configuration kept.
+    ///
+    /// # Panics
+    /// If `mlp`'s layer shapes are not this network's.
+    pub fn with_mlp(self, mlp: Mlp) -> Self {
+        assert_same_layers(&self.mlp, &mlp);
+        Self { mlp, ..self }
+    }
+
     /// # Shapes
     /// - `obs`: `[batch, obs_size (+ n_agent_ids if the caller appended the index)]`
     /// - output: `[batch, bits]`

@@ -39,6 +39,22 @@ pub fn with_agent_index(input: Tensor<2>, index: usize, n_agents: usize) -> Tens
     Tensor::cat(vec![input, ids], 1)
 }
 
+/// Panics unless `b` has `a`'s layers: the same number, each of the same weight shape and
+/// with a bias where `a` has one.
+fn assert_same_layers(a: &Mlp, b: &Mlp) {
+    let shapes = |m: &Mlp| -> Vec<_> {
+        m.layers
+            .iter()
+            .map(|l| (l.weight.dims(), l.bias.is_some()))
+            .collect()
+    };
+    assert_eq!(
+        shapes(a),
+        shapes(b),
+        "an MLP with other layers (shape, bias) than the network's"
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,292 @@
+//! A population's networks and its message path: [`crate::comm`] for P members at once.
+//!
+//! The rows of a population's batch are member-major: P blocks of E episodes, member p's
+//! episodes `p · E .. (p + 1) · E`, each block laid out as a single run's (episode-major, then
+//! the role's agents; [`crate::roles`]). A role's rows are therefore `[P · E · k, ..]` in the
+//! single-run code and `[P, E · k, ..]` here, the same memory: a reshape, never a copy. Member
+//! p's networks read member p's rows only; its unit noise and channel flips come from its own
+//! stream ([`MemberRng`]), drawn in its single run's order.
+
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::tensor::{Int, Tensor};
+use burn_comm::population::{MemberRng, PopulationMlp, member_noise};
+use burn_comm::{Discretizer, Mode};
+
+use crate::comm::Comm;
+use crate::error::TrainError;
+use crate::roles::{Agents, Input, RoleNets};
+
+/// The networks of one role, every member's stacked.
+#[derive(Module, Debug)]
+pub struct PopulationRoleNets {
+    /// The C-Nets' MLPs (senders only).
+    pub cnet: Option<PopulationMlp>,
+    /// The A-Nets' MLPs (actors only).
+    pub anet: Option<PopulationMlp>,
+}
+
+/// Every role's networks, for P members: [`Agents`] with a population dimension.
+#[derive(Module, Debug)]
+pub struct PopulationAgents {
+    /// One entry per role, in the order of [`crate::roles::Roles::all`].
+    pub roles: Vec<PopulationRoleNets>,
+}
+
+impl PopulationAgents {
+    /// Stacks the members' networks (copies). Recurrent A-Nets have no population form.
+    pub fn from_members(members: &[Agents]) -> Result<Self, TrainError> {
+        let recurrent = members
+            .iter()
+            .flat_map(|m| &m.roles)
+            .any(|r| r.anet.as_ref().is_some_and(|a| a.is_recurrent()));
+        if recurrent {
+            return Err(TrainError::Unsupported(
+                "a population has no recurrent A-Net (dial.recurrent_anet = true): train the \
+                 seeds one by one (--seed)"
+                    .into(),
+            ));
+        }
+        let n_roles = members[0].roles.len();
+        let roles = (0..n_roles)
+            .map(|r| {
+                let cnets: Option<Vec<_>> = members
+                    .iter()
+                    .map(|m| m.roles[r].cnet.as_ref().map(|c| c.mlp().clone()))
+                    .collect();
+                let anets: Option<Vec<_>> = members
+                    .iter()
+                    .map(|m| m.roles[r].anet.as_ref().map(|a| a.mlp().clone()))
+                    .collect();
+                PopulationRoleNets {
+                    cnet: cnets.map(|m| PopulationMlp::from_members(&m)),
+                    anet: anets.map(|m| PopulationMlp::from_members(&m)),
+                }
+            })
+            .collect();
+        Ok(Self { roles })
+    }
+
+    /// P, the number of members.
+    pub fn n_members(&self) -> usize {
+        let nets = self.roles.iter().flat_map(|r| [&r.cnet, &r.anet]);
+        nets.flatten().map(|m| m.n_members()).next().unwrap_or(0)
+    }
+
+    /// Member `p`'s networks as a single run's [`Agents`]: `template` (a single run's
+    /// networks of the same configuration, e.g. the member's own at the start) with member
+    /// p's parameters in place (copies).
+    pub fn member(&self, p: usize, template: &Agents) -> Agents {
+        let roles = self
+            .roles
+            .iter()
+            .zip(&template.roles)
+            .map(|(pop, single)| RoleNets {
+                cnet: single
+                    .cnet
+                    .clone()
+                    .zip(pop.cnet.as_ref())
+                    .map(|(c, m)| c.with_mlp(m.member(p))),
+                anet: single
+                    .anet
+                    .clone()
+                    .zip(pop.anet.as_ref())
+                    .map(|(a, m)| a.with_mlp(m.member(p))),
+            })
+            .collect();
+        Agents {
+            roles,
+            disc: template.disc.clone(),
+        }
+    }
+}
+
+/// A role's observations for one step, per member: [`Input`] with the rows split `[P, E · k]`.
+#[allow(clippy::large_enum_variant)] // a handful per step, as `Input`
+pub(crate) enum MemberInput {
+    Dense(Tensor<3>),
+    OneHot {
+        index: Tensor<2, Int>,
+        width: usize,
+        rest: Option<Tensor<3>>,
+    },
+}
+
+impl MemberInput {
+    /// `input`'s `P · R` rows as P members' R rows each.
+    pub(crate) fn split(input: Input, n_members: usize) -> Self {
+        match input {
+            Input::Dense(x) => {
+                let [rows, cols] = x.dims();
+                MemberInput::Dense(x.reshape([n_members, rows / n_members, cols]))
+            }
+            Input::OneHot {
+                index,
+                width,
+                rest,
+                rows,
+            } => MemberInput::OneHot {
+                index: index.reshape([n_members, rows / n_members]),
+                width,
+                rest: rest.map(|r| {
+                    let cols = r.dims()[1];
+                    r.reshape([n_members, rows / n_members, cols])
+                }),
+            },
+        }
+    }
+
+    /// Rows per member.
+    fn rows(&self) -> usize {
+        match self {
+            MemberInput::Dense(x) => x.dims()[1],
+            MemberInput::OneHot { index, .. } => index.dims()[1],
+        }
+    }
+
+    /// The C-Nets' message logits, `[P, rows, bits]`.
+    fn cnet(&self, mlp: &PopulationMlp) -> Tensor<3> {
+        match self {
+            MemberInput::Dense(x) => mlp.forward(x.clone()),
+            MemberInput::OneHot { index, width, rest } => {
+                mlp.forward_one_hot(index.clone(), *width, rest.clone())
+            }
+        }
+    }
+
+    /// The A-Nets' outputs given what each row `received`, `[P, rows, n_in · bits]`, as
+    /// [`burn_comm::ANet`]: the messages read after the observation's columns.
+    fn anet(&self, mlp: &PopulationMlp, received: Tensor<3>) -> Tensor<3> {
+        let after = |x: Tensor<3>| {
+            if received.dims()[2] == 0 {
+                x
+            } else {
+                Tensor::cat(vec![x, received.clone()], 2)
+            }
+        };
+        match self {
+            MemberInput::Dense(x) => mlp.forward(after(x.clone())),
+            MemberInput::OneHot { index, width, rest } => {
+                let rest = match rest {
+                    Some(r) => after(r.clone()),
+                    None => received.clone(),
+                };
+                mlp.forward_one_hot(index.clone(), *width, Some(rest))
+            }
+        }
+    }
+}
+
+/// The unit on every member's logits, member p's noise from `rngs[p]`.
+fn discretize_members(
+    disc: &Discretizer,
+    logits: Tensor<3>,
+    mode: Mode,
+    rngs: &mut [MemberRng],
+) -> Tensor<3> {
+    match member_noise(disc, &logits, mode, rngs) {
+        Some(noise) => disc.forward_with_noise(logits, noise, mode),
+        None => disc.forward(logits, mode),
+    }
+}
+
+/// [`Comm::send`] for a population: every sender's message, `[P · E, slots, bits]`, and each
+/// sending role's unit inputs `[P, E · k, bits]`.
+pub(crate) fn send_members(
+    comm: &Comm,
+    agents: &PopulationAgents,
+    disc: &Discretizer,
+    inputs: &[MemberInput],
+    mode: Mode,
+    rngs: &mut [MemberRng],
+) -> (Tensor<3>, Vec<Tensor<3>>) {
+    let p = rngs.len();
+    let e = inputs[0].rows() / comm.role_sizes[0];
+    let mut messages = Vec::new();
+    let mut logits = Vec::new();
+    for ((&k, net), x) in comm.role_sizes.iter().zip(&agents.roles).zip(inputs) {
+        if let Some(cnet) = &net.cnet {
+            let l = x.cnet(cnet);
+            let m = discretize_members(disc, l.clone(), mode, rngs);
+            messages.push(m.reshape([p * e, k, comm.bits]));
+            logits.push(l);
+        }
+    }
+    let sent = if messages.is_empty() {
+        Tensor::zeros([p * e, 1, comm.bits], comm.device())
+    } else {
+        Tensor::cat(messages, 1)
+    };
+    (sent, logits)
+}
+
+/// [`Comm::act`] for a population: every acting role's A-Net outputs, `[P, E · k, actions]`,
+/// from the messages `heard` (`[P · E, slots, bits]`), member p's channel flips from
+/// `rngs[p]`.
+pub(crate) fn act_members(
+    comm: &Comm,
+    agents: &PopulationAgents,
+    inputs: &[MemberInput],
+    heard: Tensor<3>,
+    mode: Mode,
+    rngs: &mut [MemberRng],
+) -> Vec<Option<Tensor<3>>> {
+    let p = rngs.len();
+    let delivered = comm
+        .links
+        .as_ref()
+        .map(|links| match comm.channel_in(mode) {
+            Some(c) => c.route_members(heard, links.clone(), rngs),
+            None => heard.select(1, links.clone()),
+        });
+    agents
+        .roles
+        .iter()
+        .zip(inputs)
+        .zip(&comm.ranges)
+        .map(|((net, x), range)| {
+            let anet = net.anet.as_ref()?;
+            let rows = x.rows();
+            let received = match (range, &delivered) {
+                (Some((start, len, n_in)), Some(all)) => {
+                    let mine = if *len == all.dims()[1] {
+                        all.clone()
+                    } else {
+                        all.clone().narrow(1, *start, *len)
+                    };
+                    mine.reshape([p, rows, n_in * comm.bits])
+                }
+                _ => Tensor::zeros([p, rows, 0], comm.device()),
+            };
+            Some(x.anet(anet, received))
+        })
+        .collect()
+}
+
+/// `ids`'s module with the parameter values of `values` (matched in visiting order; the same
+/// structure): a target network loaded or given back apart from its online network keeps
+/// sharing the online network's parameter ids, as a clone does (the soft update matches by id).
+pub(crate) fn with_values_of<M: Module>(ids: M, values: &M) -> M {
+    struct Collect(Vec<Tensor<1>>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let t = param.val().detach();
+            let len = t.shape().num_elements();
+            self.0.push(t.reshape([len]));
+        }
+    }
+    struct Put(std::vec::IntoIter<Tensor<1>>);
+    impl ModuleMapper for Put {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let value = self.0.next().expect("the same structure");
+            param.map(|t| {
+                let dims = t.dims();
+                let require_grad = t.is_require_grad();
+                let v = value.reshape(dims).detach();
+                if require_grad { v.require_grad() } else { v }
+            })
+        }
+    }
+    let mut collect = Collect(Vec::new());
+    values.visit(&mut collect);
+    ids.map(&mut Put(collect.0.into_iter()))
+}

@@ -1,0 +1,107 @@
+//! The run directories of a population, trained in lock step: member p's directory is exactly
+//! what the single run of its seed writes (`config.toml`, `metrics.csv`, `checkpoints/`,
+//! `summary.json`, `protocol.csv`), so `eval`, `report`, `plot` read it as any run.
+
+use std::path::{Path, PathBuf};
+
+use burn::tensor::Device;
+
+use super::{MemberTrainer, PopulationDial};
+use crate::error::TrainError;
+use crate::experiment::config::{Algorithm, RunConfig};
+use crate::experiment::run::{Event, Run, Summary, refuse_non_empty};
+use crate::trainer::{PopulationTrainer, Trainer};
+
+/// The population trainer `configs` name (members equal but for their seeds).
+pub fn build_population(
+    configs: Vec<RunConfig>,
+    device: &Device,
+) -> Result<Box<dyn PopulationTrainer>, TrainError> {
+    match configs.first().map(RunConfig::algorithm) {
+        Some(Algorithm::ComaDial) => Err(TrainError::Unsupported(
+            "COMA-DIAL has no population trainer yet: train the seeds one by one (--seed)".into(),
+        )),
+        _ => Ok(Box::new(PopulationDial::new(configs, device)?)),
+    }
+}
+
+/// The members' run directories of one population.
+pub struct PopulationRun {
+    runs: Vec<Run>,
+}
+
+impl PopulationRun {
+    /// Starts one run per config in `dirs` (one each): refuses a non-empty directory unless
+    /// `force`, before anything is written.
+    pub fn create(
+        configs: Vec<RunConfig>,
+        dirs: &[PathBuf],
+        force: bool,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        assert_eq!(configs.len(), dirs.len(), "one directory per member");
+        for dir in dirs {
+            refuse_non_empty(dir, force)?;
+        }
+        let members = MemberTrainer::split(build_population(configs, device)?);
+        let runs = members
+            .into_iter()
+            .zip(dirs)
+            .map(|(m, dir)| Run::create_with_trainer(Box::new(m), dir, device))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { runs })
+    }
+
+    /// Opens every member's run directory at its newest checkpoint (all at one iteration),
+    /// keeping each metrics file's rows up to it.
+    pub fn resume(dirs: &[PathBuf], device: &Device) -> Result<Self, TrainError> {
+        let configs = dirs
+            .iter()
+            .map(|d| Run::config_of(d, None))
+            .collect::<Result<Vec<_>, _>>()?;
+        let members = MemberTrainer::split(build_population(configs, device)?);
+        let runs = members
+            .into_iter()
+            .zip(dirs)
+            .map(|(m, dir)| Run::resume_with_trainer(dir, device, Box::new(m)))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { runs })
+    }
+
+    /// The members' run directories.
+    pub fn dirs(&self) -> Vec<&Path> {
+        self.runs.iter().map(Run::dir).collect()
+    }
+
+    /// Member `member`'s trainer.
+    pub fn member(&mut self, member: usize) -> &mut dyn Trainer {
+        self.runs[member].trainer()
+    }
+
+    /// Trains every member to the configured iterations (or stops after `stop_after`, as a
+    /// crash would), as [`Run::train`] trains one: `report(member, event)` hears each member's
+    /// events. Returns the members' summaries.
+    pub fn train(
+        &mut self,
+        stop_after: Option<usize>,
+        mut report: impl FnMut(usize, Event<'_>),
+    ) -> Result<Option<Vec<Summary>>, TrainError> {
+        let mut progress = Vec::with_capacity(self.runs.len());
+        for (p, run) in self.runs.iter_mut().enumerate() {
+            progress.push(run.begin(&mut |e| report(p, e))?);
+        }
+        while !self.runs[0].done() {
+            if stop_after.is_some_and(|s| self.runs[0].trainer().iteration() >= s) {
+                return Ok(None);
+            }
+            for (p, (run, progress)) in self.runs.iter_mut().zip(&mut progress).enumerate() {
+                run.advance(progress, &mut |e| report(p, e))?;
+            }
+        }
+        let mut summaries = Vec::with_capacity(self.runs.len());
+        for (run, progress) in self.runs.iter_mut().zip(progress) {
+            summaries.push(run.finish(progress)?);
+        }
+        Ok(Some(summaries))
+    }
+}

@@ -1,0 +1,187 @@
+//! Population training: member k of a population writes the run directory of the single run of
+//! its seed, row for row.
+
+mod common;
+use common::tempdir;
+
+use std::path::{Path, PathBuf};
+
+use burn::tensor::Device;
+use burn_comm::device::{BackendKind, rng_lock};
+use burn_comm_train::RunConfig;
+use burn_comm_train::experiment::run::Run;
+use burn_comm_train::population::PopulationRun;
+
+fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
+    let mut c = RunConfig::preset(experiment).unwrap();
+    c.seed = seed;
+    c.iterations = iterations;
+    c.eval_every = 10;
+    c.eval_episodes = 8;
+    c.checkpoint_every = 20;
+    c.set_episodes_per_iteration(8);
+    c
+}
+
+/// `metrics.csv`'s rows without the wall-time column (the only one that may differ).
+fn metrics(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(2);
+            f.join(",")
+        })
+        .collect()
+}
+
+fn single(c: RunConfig, dir: &Path, device: &Device) -> Vec<String> {
+    let mut run = Run::create(c, dir, true, device).unwrap();
+    run.train(None, |_| {}).unwrap().unwrap();
+    metrics(dir)
+}
+
+fn population(configs: Vec<RunConfig>, root: &Path, device: &Device) -> Vec<Vec<String>> {
+    let dirs: Vec<PathBuf> = configs
+        .iter()
+        .map(|c| root.join(format!("seed-{}", c.seed)))
+        .collect();
+    let mut run = PopulationRun::create(configs, &dirs, true, device).unwrap();
+    run.train(None, |_, _| {}).unwrap().unwrap();
+    dirs.iter().map(|d| metrics(d)).collect()
+}
+
+/// The columns (wall time removed) that are means over a member's rows of the batch: a
+/// population reduces a row of `[P, n]` where the single run reduces a whole `[n]` tensor, so
+/// they may round differently (eval_comm_amplitude, train_loss, train_comm_amplitude).
+const REDUCED: [usize; 3] = [5, 6, 8];
+
+/// Row for row, every field equal — bit for bit (as printed: the shortest string that reads
+/// back as the same f32), except the reduced columns, within 1e-6 relative.
+fn assert_same_rows(got: &[String], want: &[String], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: rows");
+    assert!(want.len() > 2, "{what}: evaluated rows");
+    for (g, w) in got.iter().zip(want) {
+        for (i, (a, b)) in g.split(',').zip(w.split(',')).enumerate() {
+            if a == b {
+                continue;
+            }
+            let (x, y): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+            assert!(
+                REDUCED.contains(&i) && (x - y).abs() <= 1e-6 * y.abs().max(1.0),
+                "{what}: column {i} differs: {g} vs {w}"
+            );
+        }
+    }
+}
+
+fn devices() -> Vec<(BackendKind, Device)> {
+    BackendKind::compiled()
+        .into_iter()
+        .filter(|b| *b != BackendKind::Wgpu)
+        .map(|b| (b, b.device().unwrap().autodiff()))
+        .collect()
+}
+
+#[test]
+fn a_population_of_one_and_member_k_of_three_write_the_metrics_of_the_single_run_of_seed_k() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-members");
+    for (kind, device) in devices() {
+        let cases = [
+            ("simple-matrix", vec![3u64]),
+            ("simple-matrix", vec![3, 4, 5]),
+            ("error-correction", vec![3, 4, 5]),
+            ("speaker-listener-dial", vec![3, 4, 5]),
+        ];
+        for (experiment, seeds) in cases {
+            let configs: Vec<_> = seeds.iter().map(|&s| config(experiment, s, 50)).collect();
+            let members = population(configs.clone(), &tmp.join("pop"), &device);
+            for (c, got) in configs.into_iter().zip(&members) {
+                let want = single(c, &tmp.join("single"), &device);
+                assert_same_rows(got, &want, &format!("{kind:?} {experiment}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn members_never_influence_each_other() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-apart");
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let configs = |seeds: [u64; 3]| -> Vec<RunConfig> {
+        seeds
+            .iter()
+            .map(|&s| config("speaker-listener-dial", s, 30))
+            .collect()
+    };
+    let a = population(configs([3, 4, 5]), &tmp.join("a"), &device);
+    let b = population(configs([3, 9, 5]), &tmp.join("b"), &device);
+    assert_eq!(a[0], b[0], "member 0, bit for bit");
+    assert_eq!(a[2], b[2], "member 2, bit for bit");
+    assert_ne!(a[1], b[1], "member 1 changed its seed");
+}
+
+/// Trains `dirs` as one population to the end, from their checkpoints where `resume`.
+fn train_population(configs: Vec<RunConfig>, dirs: &[PathBuf], resume: bool, stop: Option<usize>) {
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let mut run = if resume {
+        PopulationRun::resume(dirs, &device).unwrap()
+    } else {
+        PopulationRun::create(configs, dirs, true, &device).unwrap()
+    };
+    run.train(stop, |_, _| {}).unwrap();
+}
+
+#[test]
+fn checkpoints_resume_a_population_as_its_single_runs_and_single_runs_as_a_population() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-resume");
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let experiment = "speaker-listener-dial";
+    let configs: Vec<_> = [3u64, 4]
+        .iter()
+        .map(|&s| config(experiment, s, 40))
+        .collect();
+    let dirs = |name: &str| -> Vec<PathBuf> {
+        [3, 4]
+            .iter()
+            .map(|s| tmp.join(name).join(format!("seed-{s}")))
+            .collect()
+    };
+    // Uninterrupted: the population and each single run.
+    let whole = dirs("whole");
+    train_population(configs.clone(), &whole, false, None);
+    let singles: Vec<Vec<String>> = configs
+        .iter()
+        .zip(dirs("single"))
+        .map(|(c, d)| single(c.clone(), &d, &device))
+        .collect();
+    // A population stopped at its checkpoint (iteration 20) and resumed: the same rows.
+    let resumed = dirs("resumed");
+    train_population(configs.clone(), &resumed, false, Some(20));
+    assert_eq!(metrics(&resumed[0]).len(), 4, "the header, rows 0, 10, 20");
+    train_population(configs.clone(), &resumed, true, None);
+    for (r, w) in resumed.iter().zip(&whole) {
+        assert_eq!(metrics(r), metrics(w), "{}", r.display());
+    }
+    // A member's checkpoint, resumed as a single run (Burn's own optimizer file reader).
+    let as_single = dirs("as-single");
+    train_population(configs.clone(), &as_single, false, Some(20));
+    for (d, want) in as_single.iter().zip(&singles) {
+        let mut run = Run::resume(d, &device).unwrap();
+        run.train(None, |_| {}).unwrap().unwrap();
+        assert_same_rows(&metrics(d), want, "member resumed as a single run");
+    }
+    // Single runs' checkpoints (Burn's optimizer files), resumed as one population.
+    let as_population = dirs("as-population");
+    for (c, d) in configs.iter().zip(&as_population) {
+        let mut run = Run::create(c.clone(), d, true, &device).unwrap();
+        assert!(run.train(Some(20), |_| {}).unwrap().is_none());
+    }
+    train_population(Vec::new(), &as_population, true, None);
+    for (d, want) in as_population.iter().zip(&singles) {
+        assert_same_rows(&metrics(d), want, "single runs resumed as a population");
+    }
+}
