@@ -584,3 +584,57 @@ fn resume_refuses_a_metrics_file_of_other_columns_and_migrates_an_older_one() {
     );
     std::fs::remove_dir_all(out).unwrap();
 }
+
+#[test]
+fn a_grid_trained_as_populations_writes_the_run_directories_of_one_by_one() {
+    let out = tempdir("repro-population");
+    let grid = |dir: &Path, population: &str| {
+        let d = dir.display().to_string();
+        ok(&burn_comm(&[
+            "reproduce",
+            "--experiments",
+            "simple-matrix,error-correction",
+            "--methods",
+            "st-dru",
+            "--seeds",
+            "3",
+            "--budget",
+            "quick",
+            "--set",
+            "iterations=60",
+            "--set",
+            "eval_every=20",
+            "--set",
+            "eval_episodes=8",
+            "--set",
+            "dial.episodes_per_iteration=8",
+            "--population",
+            population,
+            "--jobs",
+            "2",
+            "--out",
+            &d,
+        ]));
+    };
+    let (pooled, single) = (out.join("pooled"), out.join("single"));
+    grid(&pooled, "2");
+    grid(&single, "1");
+    let rows = |run: &Path| -> Vec<String> {
+        let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+        text.lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(2); // wall time
+                f.join(",")
+            })
+            .collect()
+    };
+    for exp in ["simple-matrix", "error-correction"] {
+        for seed in 0..3 {
+            let run = format!("runs/{exp}/st-dru/seed-{seed}");
+            assert_eq!(rows(&pooled.join(&run)), rows(&single.join(&run)), "{run}");
+            assert!(pooled.join(&run).join("summary.json").is_file());
+        }
+    }
+    std::fs::remove_dir_all(out).unwrap();
+}

@@ -51,7 +51,7 @@ enum Command {
     /// configuration are skipped, interrupted ones resumed, runs of another configuration
     /// refused (or, with --force, retrained).
     #[command(
-        after_help = "Examples:\n  burn-comm reproduce --seeds 5 --jobs 2 --out my-results\n  burn-comm reproduce --experiments simple-matrix --methods st-dru,dru --seeds 3 \\\n      --sweep unit.noise_std=0.5,1,2 --out sweeps\n  burn-comm reproduce --seeds 5 --out my-results --emit-jobs jobs.txt"
+        after_help = "Examples:\n  burn-comm reproduce --seeds 5 --jobs 2 --out my-results\n  burn-comm reproduce --seeds 5 --population 5 --jobs 2 --out my-results\n  burn-comm reproduce --experiments simple-matrix --methods st-dru,dru --seeds 3 \\\n      --sweep unit.noise_std=0.5,1,2 --out sweeps\n  burn-comm reproduce --seeds 5 --out my-results --emit-jobs jobs.txt"
     )]
     Reproduce {
         /// Experiments: all, or a comma-separated list of presets.
@@ -63,9 +63,14 @@ enum Command {
         /// Seeds per cell (0..N).
         #[arg(long, default_value_t = 5)]
         seeds: usize,
-        /// Runs at a time (each single-threaded).
+        /// Processes at a time (each single-threaded).
         #[arg(long, default_value_t = 1)]
         jobs: usize,
+        /// Train each cell's seeds as populations of up to P (one process each, `train --seeds`;
+        /// every seed's run directory exactly its single run's): DIAL cells; COMA-DIAL cells and
+        /// resumed runs go one by one.
+        #[arg(long, default_value_t = 1, value_name = "P")]
+        population: usize,
         /// full: the presets' iterations (the paper's curves); quick: a tenth of them.
         #[arg(long, default_value = "full", value_parser = ["full", "quick"])]
         budget: String,
@@ -735,6 +740,7 @@ struct ReproduceArgs<'a> {
     methods: &'a str,
     seeds: usize,
     jobs: usize,
+    population: usize,
     budget: &'a str,
     out: &'a Path,
     emit_jobs: Option<&'a Path>,
@@ -748,12 +754,14 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         Grid, JobState, Outcome, check_plan, job_lines, parse_experiments, parse_methods,
         parse_sweeps, plan, run_jobs,
     };
-    if args.jobs == 0 {
-        return Err(TrainError::Value {
-            field: "--jobs".into(),
-            expected: "at least 1".into(),
-            value: "0".into(),
-        });
+    for (field, value) in [("--jobs", args.jobs), ("--population", args.population)] {
+        if value == 0 {
+            return Err(TrainError::Value {
+                field: field.into(),
+                expected: "at least 1".into(),
+                value: "0".into(),
+            });
+        }
     }
     let (experiments, methods) = (
         parse_experiments(args.experiments)?,
@@ -780,7 +788,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         .filter(|j| j.state() == JobState::Finished)
         .count();
     if let Some(file) = args.emit_jobs {
-        let lines = job_lines(&grid, &exe);
+        let lines = job_lines(&grid, &exe, args.population);
         let mut text = lines.join("\n");
         text.push('\n');
         burn_comm_train::checkpoint::write_atomic(file, text.as_bytes())?;
@@ -802,8 +810,10 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         );
         return Ok(());
     }
+    let processes = burn_comm_train::tools::reproduce::batches(&grid, args.population).len();
     println!(
-        "{} runs planned in {}: {finished} already finished, {} to run, {} at a time",
+        "{} runs planned in {}: {finished} already finished, {} to run in {processes} \
+         processes, {} at a time",
         grid.len(),
         args.out.display(),
         grid.len() - finished,
@@ -825,6 +835,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         &grid,
         &exe,
         args.jobs,
+        args.population,
         |job, outcome, took| {
             let name = job.name();
             let line = match outcome {
@@ -936,6 +947,7 @@ fn main() -> ExitCode {
             methods,
             seeds,
             jobs,
+            population,
             budget,
             out,
             emit_jobs,
@@ -947,6 +959,7 @@ fn main() -> ExitCode {
             methods: &methods,
             seeds,
             jobs,
+            population,
             budget: &budget,
             out: &out,
             emit_jobs: emit_jobs.as_deref(),

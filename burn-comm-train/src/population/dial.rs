@@ -91,23 +91,8 @@ impl PopulationDial {
                 )));
             }
         }
-        let hp = first.dial.clone().ok_or_else(|| {
-            TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
-        })?;
-        if hp.optimizer != OptimizerKind::Adam {
-            return Err(TrainError::Unsupported(
-                "a population trains with Adam only (dial.optimizer = \"rmsprop\" here): train \
-                 the seeds one by one (--seed)"
-                    .into(),
-            ));
-        }
-        if first.message().vocab().is_some() {
-            return Err(TrainError::Unsupported(
-                "a population sends bits only (env.vocab_size asks for symbols): train the \
-                 seeds one by one (--seed)"
-                    .into(),
-            ));
-        }
+        Self::check(first)?;
+        let hp = first.dial.clone().expect("checked");
         let n = configs.len();
         let train_env = TrainEnv::new(&first.env, n * hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&first.env, n * first.eval_episodes)?;
@@ -148,6 +133,32 @@ impl PopulationDial {
             iteration: 0,
             fresh: true,
         })
+    }
+
+    /// Whether a population can train `config`'s runs (else the reason): DIAL with Adam, bit
+    /// messages, MLP A-Nets, a built-in unit.
+    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        let one_by_one = "train the seeds one by one (--seed)";
+        let hp = config.dial.as_ref().ok_or_else(|| {
+            TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
+        })?;
+        no_custom_unit(config)?;
+        if hp.optimizer != OptimizerKind::Adam {
+            return Err(TrainError::Unsupported(format!(
+                "a population trains with Adam only (dial.optimizer = \"rmsprop\" here): {one_by_one}"
+            )));
+        }
+        if hp.recurrent_anet {
+            return Err(TrainError::Unsupported(format!(
+                "a population has no recurrent A-Net (dial.recurrent_anet = true): {one_by_one}"
+            )));
+        }
+        if config.message().vocab().is_some() {
+            return Err(TrainError::Unsupported(format!(
+                "a population sends bits only (env.vocab_size asks for symbols): {one_by_one}"
+            )));
+        }
+        Ok(())
     }
 
     /// The members' seeds.

@@ -25,6 +25,12 @@ pub fn build_population(
     }
 }
 
+/// Whether `config`'s seeds can train as a population (`train --seeds`); see
+/// [`build_population`] for the reason where not.
+pub fn supports(config: &RunConfig) -> bool {
+    config.algorithm() == Algorithm::Dial && PopulationDial::check(config).is_ok()
+}
+
 /// The members' run directories of one population.
 pub struct PopulationRun {
     runs: Vec<Run>,

@@ -108,32 +108,34 @@ impl Job {
                 dir,
                 "--quiet".into(),
             ]),
-            JobState::New => {
-                let mut args: Vec<String> = vec![
-                    "train".into(),
-                    "--experiment".into(),
-                    self.experiment.clone(),
-                    "--method".into(),
-                    self.method.to_string(),
-                    "--seed".into(),
-                    self.seed.to_string(),
-                    "--iterations".into(),
-                    self.iterations.to_string(),
-                ];
-                for set in self
-                    .sets
-                    .iter()
-                    .chain(self.sweep.iter().flat_map(|c| &c.sets))
-                {
-                    args.extend(["--set".into(), set.clone()]);
-                }
-                if let Some(c) = &self.sweep {
-                    args.extend(["--label".into(), c.label.clone()]);
-                }
-                args.extend(["--out".into(), dir, "--force".into(), "--quiet".into()]);
-                Some(args)
-            }
+            JobState::New => Some(self.new_args(&["--seed".into(), self.seed.to_string()], dir)),
         }
+    }
+
+    /// The `burn-comm train` arguments of a new run of this job's cell: `seeds` (`--seed S`
+    /// or `--seeds LIST`), `out` (the run's directory, or the cell's for `--seeds`).
+    fn new_args(&self, seeds: &[String], out: String) -> Vec<String> {
+        let mut args: Vec<String> = vec![
+            "train".into(),
+            "--experiment".into(),
+            self.experiment.clone(),
+            "--method".into(),
+            self.method.to_string(),
+        ];
+        args.extend(seeds.iter().cloned());
+        args.extend(["--iterations".into(), self.iterations.to_string()]);
+        for set in self
+            .sets
+            .iter()
+            .chain(self.sweep.iter().flat_map(|c| &c.sets))
+        {
+            args.extend(["--set".into(), set.clone()]);
+        }
+        if let Some(c) = &self.sweep {
+            args.extend(["--label".into(), c.label.clone()]);
+        }
+        args.extend(["--out".into(), out, "--force".into(), "--quiet".into()]);
+        args
     }
 
     /// `experiment method [label] seed S`, for messages.
@@ -332,10 +334,78 @@ pub fn check_plan(jobs: &[Job]) -> Result<(), TrainError> {
     )))
 }
 
-/// One shell command per unfinished job (`exe` = the burn-comm binary).
-pub fn job_lines(jobs: &[Job], exe: &Path) -> Vec<String> {
-    jobs.iter()
-        .filter_map(|j| j.args())
+/// One process of the grid: the jobs (indices into the plan) it brings to their end and its
+/// `burn-comm` arguments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Batch {
+    /// The jobs, in seed order.
+    pub jobs: Vec<usize>,
+    /// The arguments.
+    pub args: Vec<String>,
+}
+
+/// The unfinished jobs as processes: one per job or, with `population` > 1, the new runs of
+/// each cell (experiment, method, sweep value) in populations of up to `population` seeds
+/// (`train --seeds`, each seed's run directory exactly its single run's) where a population can
+/// train the cell (DIAL, see [`crate::population::run::supports`]). Interrupted runs resume one
+/// by one (a member's checkpoint resumes as a single run).
+pub fn batches(jobs: &[Job], population: usize) -> Vec<Batch> {
+    let mut out: Vec<Batch> = Vec::new();
+    // Open populations by cell directory: the index into `out`.
+    let mut open: Vec<(PathBuf, usize)> = Vec::new();
+    for (i, job) in jobs.iter().enumerate() {
+        let Some(args) = job.args() else { continue };
+        let pooled = population > 1
+            && job.state() == JobState::New
+            && job
+                .planned_config()
+                .is_ok_and(|c| crate::population::run::supports(&c));
+        let cell = job.dir.parent().map(Path::to_path_buf);
+        let (true, Some(cell)) = (pooled, cell) else {
+            out.push(Batch {
+                jobs: vec![i],
+                args,
+            });
+            continue;
+        };
+        match open
+            .iter()
+            .find(|(c, b)| *c == cell && out[*b].jobs.len() < population)
+        {
+            Some(&(_, b)) => out[b].jobs.push(i),
+            None => {
+                open.push((cell, out.len()));
+                out.push(Batch {
+                    jobs: vec![i],
+                    args: Vec::new(),
+                });
+            }
+        }
+    }
+    for (cell, b) in open {
+        let batch = &mut out[b];
+        let seeds: Vec<String> = batch
+            .jobs
+            .iter()
+            .map(|&i| jobs[i].seed.to_string())
+            .collect();
+        let first = &jobs[batch.jobs[0]];
+        batch.args = if batch.jobs.len() == 1 {
+            first.args().expect("unfinished")
+        } else {
+            let flag = ["--seeds".to_string(), seeds.join(",")];
+            first.new_args(&flag, cell.display().to_string())
+        };
+    }
+    out
+}
+
+/// One shell command per process of the unfinished jobs (`exe` = the burn-comm binary; see
+/// [`batches`]).
+pub fn job_lines(jobs: &[Job], exe: &Path, population: usize) -> Vec<String> {
+    batches(jobs, population)
+        .into_iter()
+        .map(|b| b.args)
         .map(|args| {
             let mut line = shell_quote(&exe.display().to_string());
             for a in args {
@@ -407,64 +477,75 @@ fn new_rows(dir: &Path, seen: usize) -> Vec<Progress> {
         .collect()
 }
 
-/// Runs the unfinished jobs with `exe`, `parallel` at a time (each single-threaded), calling
-/// `report` as each ends and `progress` for each evaluation row a running job writes.
+/// Runs the unfinished jobs with `exe`, `parallel` processes at a time (each single-threaded;
+/// `population` > 1: a cell's new runs as populations, see [`batches`]), calling `report` as
+/// each job ends and `progress` for each evaluation row a running job writes.
 pub fn run_jobs(
     jobs: &[Job],
     exe: &Path,
     parallel: usize,
+    population: usize,
     mut report: impl FnMut(&Job, &Outcome, Duration),
     mut progress: impl FnMut(&Job, Progress),
 ) -> Vec<Outcome> {
     let mut outcomes: Vec<Option<Outcome>> = jobs.iter().map(|_| None).collect();
-    let mut queue: Vec<usize> = Vec::new();
     for (i, j) in jobs.iter().enumerate() {
         if j.state() == JobState::Finished {
             report(j, &Outcome::Skipped, Duration::ZERO);
             outcomes[i] = Some(Outcome::Skipped);
-        } else {
-            queue.push(i);
         }
     }
+    let mut queue = batches(jobs, population);
     queue.reverse();
-    let mut running: Vec<(usize, Child, Instant, usize)> = Vec::new();
+    // A running process: its batch, the child, its start, and the rows seen per job
+    // (usize::MAX: not looked at yet).
+    let mut running: Vec<(Batch, Child, Instant, Vec<usize>)> = Vec::new();
     let mut polled = Instant::now();
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < parallel.max(1) {
-            let Some(i) = queue.pop() else { break };
-            let args = jobs[i].args().unwrap_or_default();
-            if let Some(parent) = jobs[i].dir.parent() {
-                let _ = std::fs::create_dir_all(parent);
+            let Some(batch) = queue.pop() else { break };
+            for &i in &batch.jobs {
+                if let Some(parent) = jobs[i].dir.parent() {
+                    let _ = std::fs::create_dir_all(parent);
+                }
             }
             match Command::new(exe)
-                .args(&args)
+                .args(&batch.args)
                 .env("RAYON_NUM_THREADS", "1")
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
                 .spawn()
             {
                 // Resumed runs keep their rows up to the checkpoint: report only new ones.
-                Ok(child) => running.push((i, child, Instant::now(), usize::MAX)),
+                Ok(child) => {
+                    let seen = vec![usize::MAX; batch.jobs.len()];
+                    running.push((batch, child, Instant::now(), seen));
+                }
                 Err(e) => {
-                    let o = Outcome::Failed(format!("cannot start {}: {e}", exe.display()));
-                    report(&jobs[i], &o, Duration::ZERO);
-                    outcomes[i] = Some(o);
+                    let o = format!("cannot start {}: {e}", exe.display());
+                    for &i in &batch.jobs {
+                        let o = Outcome::Failed(o.clone());
+                        report(&jobs[i], &o, Duration::ZERO);
+                        outcomes[i] = Some(o);
+                    }
                 }
             }
         }
         std::thread::sleep(Duration::from_millis(100));
         if polled.elapsed() >= Duration::from_secs(1) {
             polled = Instant::now();
-            for (i, _, _, seen) in running.iter_mut() {
-                if *seen == usize::MAX {
-                    // The first look: what the run had before this call is not news.
-                    *seen = new_rows(&jobs[*i].dir, 0).len();
-                    continue;
-                }
-                let rows = new_rows(&jobs[*i].dir, *seen);
-                *seen += rows.len();
-                for p in rows {
-                    progress(&jobs[*i], p);
+            for (batch, _, _, seen) in running.iter_mut() {
+                for (&i, seen) in batch.jobs.iter().zip(seen.iter_mut()) {
+                    if *seen == usize::MAX {
+                        // The first look: what the run had before this call is not news.
+                        *seen = new_rows(&jobs[i].dir, 0).len();
+                        continue;
+                    }
+                    let rows = new_rows(&jobs[i].dir, *seen);
+                    *seen += rows.len();
+                    for p in rows {
+                        progress(&jobs[i], p);
+                    }
                 }
             }
         }
@@ -473,26 +554,30 @@ pub fn run_jobs(
             let finished = running[k].1.try_wait().ok().flatten();
             match finished {
                 Some(status) => {
-                    let (i, child, started, seen) = running.swap_remove(k);
-                    if seen != usize::MAX {
-                        for p in new_rows(&jobs[i].dir, seen) {
-                            progress(&jobs[i], p);
+                    let (batch, child, started, seen) = running.swap_remove(k);
+                    for (&i, &seen) in batch.jobs.iter().zip(&seen) {
+                        if seen != usize::MAX {
+                            for p in new_rows(&jobs[i].dir, seen) {
+                                progress(&jobs[i], p);
+                            }
                         }
                     }
                     let out = child.wait_with_output().ok();
-                    let o = if status.success() {
-                        match Summary::read(&jobs[i].dir) {
-                            Some(s) => Outcome::Done(Box::new(s)),
-                            None => Outcome::Failed("finished without summary.json".into()),
-                        }
-                    } else {
-                        let err = out
-                            .map(|o| String::from_utf8_lossy(&o.stderr).trim().to_string())
-                            .unwrap_or_default();
-                        Outcome::Failed(err)
-                    };
-                    report(&jobs[i], &o, started.elapsed());
-                    outcomes[i] = Some(o);
+                    let err = out
+                        .map(|o| String::from_utf8_lossy(&o.stderr).trim().to_string())
+                        .unwrap_or_default();
+                    for &i in &batch.jobs {
+                        let o = if status.success() {
+                            match Summary::read(&jobs[i].dir) {
+                                Some(s) => Outcome::Done(Box::new(s)),
+                                None => Outcome::Failed("finished without summary.json".into()),
+                            }
+                        } else {
+                            Outcome::Failed(err.clone())
+                        };
+                        report(&jobs[i], &o, started.elapsed());
+                        outcomes[i] = Some(o);
+                    }
                 }
                 None => k += 1,
             }
@@ -547,6 +632,43 @@ mod tests {
                 .contains("xx")
         );
         assert_eq!(shell_quote("a b"), "'a b'");
+    }
+
+    #[test]
+    fn populations_take_a_dial_cells_new_seeds_and_coma_cells_go_one_by_one() {
+        let out = Path::new("/nonexistent/grid");
+        let exps = parse_experiments("simple-matrix,speaker-listener-coma").unwrap();
+        let methods = parse_methods("ste").unwrap();
+        let mut g = grid(&exps, &methods, &[]);
+        g.seeds = 5;
+        let jobs = plan(&g, out).unwrap();
+        let b = batches(&jobs, 2);
+        // simple-matrix: seeds {0, 1}, {2, 3}, {4}; COMA: one process per seed.
+        let groups: Vec<Vec<usize>> = b.iter().map(|b| b.jobs.clone()).collect();
+        assert_eq!(
+            groups,
+            vec![
+                vec![0, 1],
+                vec![2, 3],
+                vec![4],
+                vec![5],
+                vec![6],
+                vec![7],
+                vec![8],
+                vec![9]
+            ]
+        );
+        let cell = out.join("runs/simple-matrix/ste").display().to_string();
+        let at = |args: &[String], flag: &str| {
+            let i = args.iter().position(|a| a == flag).unwrap();
+            args[i + 1].clone()
+        };
+        assert_eq!(at(&b[0].args, "--seeds"), "0,1");
+        assert_eq!(at(&b[0].args, "--out"), cell);
+        // A population of one is the single run's command.
+        assert_eq!(b[2].args, jobs[4].args().unwrap());
+        assert_eq!(b[3].args, jobs[5].args().unwrap());
+        assert_eq!(batches(&jobs, 1).len(), jobs.len());
     }
 
     #[test]
