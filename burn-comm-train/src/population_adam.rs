@@ -49,14 +49,15 @@ impl PopulationAdamConfig {
         PopulationAdam {
             config: self.clone(),
             states: HashMap::new(),
+            stepping: Vec::new(),
         }
     }
 }
 
-/// One parameter's moments, flattened to `[P, n]`.
+/// One parameter's moments, flattened to `[P, n]`, and each member's steps taken.
 #[derive(Clone, Debug)]
 struct Moments {
-    time: i32,
+    time: Vec<i32>,
     moment_1: Tensor<2>,
     moment_2: Tensor<2>,
 }
@@ -66,6 +67,8 @@ struct Moments {
 pub struct PopulationAdam {
     config: PopulationAdamConfig,
     states: HashMap<ParamId, Moments>,
+    /// The members stepping in the current step.
+    stepping: Vec<bool>,
 }
 
 impl PopulationAdam {
@@ -82,10 +85,30 @@ impl PopulationAdam {
         module: M,
         grads: GradientsParams,
     ) -> M {
+        let all: Vec<Option<f64>> = learning_rates.iter().copied().map(Some).collect();
+        self.step_members(&all, module, grads)
+    }
+
+    /// [`PopulationAdam::step`] where only some members step: member p at `learning_rates[p]`
+    /// where it is `Some`, and where it is `None` the member is left exactly as it is — its
+    /// parameters, its moments and its step count t (as a single run that skips its optimizer
+    /// step: COMA-DIAL's actor at α = 0).
+    ///
+    /// # Panics
+    /// As [`PopulationAdam::step`].
+    pub fn step_members<M: Module>(
+        &mut self,
+        learning_rates: &[Option<f64>],
+        module: M,
+        grads: GradientsParams,
+    ) -> M {
         assert!(
             !learning_rates.is_empty(),
             "PopulationAdam::step needs one learning rate per member"
         );
+        if learning_rates.iter().all(Option::is_none) {
+            return module;
+        }
         let mut stepper = Stepper {
             optim: self,
             learning_rates,
@@ -95,21 +118,22 @@ impl PopulationAdam {
         module.map(&mut stepper)
     }
 
-    /// The number of steps taken so far (0 before the first).
+    /// The most steps any member has taken so far (0 before the first).
     pub fn time(&self) -> usize {
         self.states
             .values()
-            .map(|s| s.time as usize)
+            .flat_map(|s| s.time.iter().map(|&t| t as usize))
             .max()
             .unwrap_or(0)
     }
 
-    /// Parameter `id`'s state: the steps taken t and the moments m, v flattened to `[P, n]`
-    /// (member p's row is its single run's moment tensor, row-major); None before its first
-    /// step.
-    pub fn moments(&self, id: ParamId) -> Option<(usize, Tensor<2>, Tensor<2>)> {
+    /// Parameter `id`'s state: each member's steps taken t_p and the moments m, v flattened to
+    /// `[P, n]` (member p's row is its single run's moment tensor, row-major; a member that has
+    /// not stepped yet has t_p = 0 and zero moments); None before any member's first step.
+    pub fn moments(&self, id: ParamId) -> Option<(Vec<usize>, Tensor<2>, Tensor<2>)> {
         let s = self.states.get(&id)?;
-        Some((s.time as usize, s.moment_1.clone(), s.moment_2.clone()))
+        let time = s.time.iter().map(|&t| t as usize).collect();
+        Some((time, s.moment_1.clone(), s.moment_2.clone()))
     }
 
     /// Sets parameter `id`'s state (as [`PopulationAdam::moments`] gives it: `[P, n]` moments
@@ -117,11 +141,14 @@ impl PopulationAdam {
     pub fn set_moments(
         &mut self,
         id: ParamId,
-        time: usize,
+        time: &[usize],
         moment_1: Tensor<2>,
         moment_2: Tensor<2>,
     ) {
-        let time = i32::try_from(time).expect("fewer than 2³¹ steps");
+        let time = time
+            .iter()
+            .map(|&t| i32::try_from(t).expect("fewer than 2³¹ steps"))
+            .collect();
         self.states.insert(
             id,
             Moments {
@@ -162,44 +189,92 @@ impl PopulationAdam {
                 .clamp_max(1.0);
             grad = grad.mul(coef);
         }
-        let moments = match self.states.remove(&id) {
-            Some(mut s) => {
-                s.moment_1 = s
-                    .moment_1
-                    .mul_scalar(c.beta_1)
-                    .add(grad.clone().mul_scalar(1.0 - c.beta_1));
-                s.moment_2 = s
-                    .moment_2
-                    .mul_scalar(c.beta_2)
-                    .add(grad.square().mul_scalar(1.0 - c.beta_2));
-                s.time += 1;
-                s
-            }
-            None => Moments {
-                time: 1,
-                moment_1: grad.clone().mul_scalar(1.0 - c.beta_1),
-                moment_2: grad.square().mul_scalar(1.0 - c.beta_2),
-            },
+        // Which members step (all, or those with a learning rate: the others are kept).
+        let stepping: Vec<bool> = self.stepping.clone();
+        let all = stepping.iter().all(|&b| b);
+        let old = self.states.remove(&id);
+        let (mut time, m_old, v_old) = match old {
+            Some(s) => (s.time, Some(s.moment_1), Some(s.moment_2)),
+            None => (vec![0; n_members], None, None),
         };
-        let bias_correction2_sqrt = (1.0 - c.beta_2.powi(moments.time)).sqrt();
-        let combined_factor = bias_correction2_sqrt / (1.0 - c.beta_1.powi(moments.time));
-        let direction = moments.moment_1.clone().mul_scalar(combined_factor).div(
-            moments
-                .moment_2
+        for (t, &step) in time.iter_mut().zip(&stepping) {
+            if step {
+                *t += 1;
+            }
+        }
+        let (moment_1, moment_2) = match (&m_old, &v_old) {
+            (Some(m), Some(v)) => (
+                m.clone()
+                    .mul_scalar(c.beta_1)
+                    .add(grad.clone().mul_scalar(1.0 - c.beta_1)),
+                v.clone()
+                    .mul_scalar(c.beta_2)
+                    .add(grad.square().mul_scalar(1.0 - c.beta_2)),
+            ),
+            _ => (
+                grad.clone().mul_scalar(1.0 - c.beta_1),
+                grad.square().mul_scalar(1.0 - c.beta_2),
+            ),
+        };
+        // Burn's bias corrections of step t, in its f32 arithmetic: one scalar when every
+        // member is at the same step (always, but for COMA-DIAL actors that skipped steps),
+        // else a [P, 1] column of the same f32 values.
+        let corrections = |t: i32| {
+            let bias_correction2_sqrt = (1.0 - c.beta_2.powi(t)).sqrt();
+            let combined_factor = bias_correction2_sqrt / (1.0 - c.beta_1.powi(t));
+            (combined_factor, c.epsilon * bias_correction2_sqrt)
+        };
+        let device = moment_1.device();
+        let direction = if time.iter().all(|&t| t == time[0]) {
+            let (factor, eps) = corrections(time[0]);
+            moment_1
                 .clone()
-                .sqrt()
-                .add_scalar(c.epsilon * bias_correction2_sqrt),
-        );
+                .mul_scalar(factor)
+                .div(moment_2.clone().sqrt().add_scalar(eps))
+        } else {
+            let (factors, eps): (Vec<f32>, Vec<f32>) =
+                time.iter().map(|&t| corrections(t.max(1))).unzip();
+            let column = |v: Vec<f32>| -> Tensor<2> {
+                Tensor::from_data(TensorData::new(v, [n_members, 1]), &device)
+            };
+            moment_1
+                .clone()
+                .mul(column(factors))
+                .div(moment_2.clone().sqrt().add(column(eps)))
+        };
         let delta = direction.mul(lr.clone());
-        self.states.insert(id, moments);
         let flat: Tensor<2> = tensor.reshape([n_members, n]);
-        (flat - delta).reshape(dims)
+        let stepped = flat.clone() - delta;
+        let (moment_1, moment_2, updated) = if all {
+            (moment_1, moment_2, stepped)
+        } else {
+            // Keep the members that do not step: x · 1 + y · 0 is x exactly (finite values).
+            let mask: Vec<f32> = stepping.iter().map(|&b| f32::from(u8::from(b))).collect();
+            let keep = Tensor::<2>::from_data(TensorData::new(mask, [n_members, 1]), &device);
+            let skip = keep.clone().neg().add_scalar(1.0);
+            let blend = |new: Tensor<2>, old: Tensor<2>| new * keep.clone() + old * skip.clone();
+            let zeros = || moment_1.zeros_like();
+            (
+                blend(moment_1.clone(), m_old.unwrap_or_else(zeros)),
+                blend(moment_2.clone(), v_old.unwrap_or_else(zeros)),
+                blend(stepped, flat),
+            )
+        };
+        self.states.insert(
+            id,
+            Moments {
+                time,
+                moment_1,
+                moment_2,
+            },
+        );
+        updated.reshape(dims)
     }
 }
 
 struct Stepper<'a> {
     optim: &'a mut PopulationAdam,
-    learning_rates: &'a [f64],
+    learning_rates: &'a [Option<f64>],
     /// The learning rates as a `[P, 1]` tensor, made once per step on the parameters' device.
     lr: Option<Tensor<2>>,
     grads: GradientsParams,
@@ -214,8 +289,12 @@ impl ModuleMapper for Stepper<'_> {
         let require_grad = tensor.is_require_grad();
         let tensor = tensor.inner();
         let learning_rates = self.learning_rates;
+        self.optim.stepping = learning_rates.iter().map(Option::is_some).collect();
         let lr = self.lr.get_or_insert_with(|| {
-            let values = learning_rates.iter().map(|&a| a as f32).collect();
+            let values = learning_rates
+                .iter()
+                .map(|a| a.unwrap_or(0.0) as f32)
+                .collect();
             Tensor::from_data(
                 TensorData::new(values, [learning_rates.len(), 1]),
                 &tensor.device(),
@@ -328,6 +407,57 @@ mod tests {
         }
         assert_eq!(optim.time(), 6);
         (singles, values(m.w.val()))
+    }
+
+    #[test]
+    fn a_member_that_skips_steps_is_a_single_run_that_skips_them_bit_for_bit() {
+        // Member 1 skips steps 0 and 3, member 2 steps 2 to 4 (COMA-DIAL's actor at α = 0).
+        let skips =
+            |k: usize, s: usize| (k == 1 && (s == 0 || s == 3)) || (k == 2 && (2..5).contains(&s));
+        let d = device();
+        let (shape, p, lr) = ([3, 5], 3, 2e-3);
+        d.seed(9);
+        let starts: Vec<Tensor<2>> = (0..p)
+            .map(|_| Tensor::random(shape, Distribution::Normal(0.0, 1.0), &d))
+            .collect();
+        let grads = gradients(&d, 7, shape);
+        let singles: Vec<Vec<f32>> = (0..p)
+            .map(|k| {
+                let mut optim = AdamConfig::new().init();
+                let mut m = Single {
+                    w: Param::from_tensor(starts[k].clone()),
+                };
+                for (s, c) in grads.iter().enumerate() {
+                    if !skips(k, s) {
+                        m = single_step(&mut optim, lr, m, &c.clone().mul_scalar(1.0 + k as f32));
+                    }
+                }
+                values(m.w.val())
+            })
+            .collect();
+        let mut optim = PopulationAdamConfig::new().init();
+        let mut m = Population {
+            w: Param::from_tensor(Tensor::stack(starts, 0)),
+        };
+        for (s, g) in grads.iter().enumerate() {
+            let c = Tensor::stack(
+                (0..p)
+                    .map(|k| g.clone().mul_scalar(1.0 + k as f32))
+                    .collect(),
+                0,
+            );
+            let lrs: Vec<Option<f64>> = (0..p).map(|k| (!skips(k, s)).then_some(lr)).collect();
+            let loss = (m.w.val() * c).sum();
+            let grads = GradientsParams::from_grads(loss.backward(), &m);
+            m = optim.step_members(&lrs, m, grads);
+        }
+        let population = values(m.w.val());
+        let n = shape[0] * shape[1];
+        for (k, single) in singles.iter().enumerate() {
+            assert_eq!(&population[k * n..(k + 1) * n], &single[..], "member {k}");
+        }
+        let (times, _, _) = optim.moments(m.w.id).unwrap();
+        assert_eq!(times, vec![7, 5, 4]);
     }
 
     #[test]

@@ -361,7 +361,7 @@ impl PopulationTrainer for PopulationDial {
         }
         self.agents = PopulationAgents::from_members(&online)?;
         self.optim = fresh_optim(&self.hp);
-        set_population_optim(&mut self.optim, &self.agents, &moments, dirs)?;
+        set_population_optim(&mut self.optim, &self.agents, &moments);
         if self.target.is_some() {
             let target = PopulationAgents::from_members(&targets)?;
             self.target = Some(with_values_of(self.agents.clone(), &target));
@@ -534,8 +534,17 @@ fn td_loss_members(
         .collect();
     let q = Tensor::cat(q_taken, 1);
     let y = Tensor::cat(targets, 1);
-    let p = q.dims()[0];
-    (q - y).powi_scalar(2).mean_dim(1).reshape([p])
+    member_means((q - y).powi_scalar(2))
+}
+
+/// Each member's mean over its row of `x` (`[P, n]` → `[P]`), each reduced as the single run
+/// reduces its whole `[n]` tensor (a `mean` of member p's slice), so that it rounds the same.
+pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
+    let [p, n] = x.dims();
+    let means = (0..p)
+        .map(|m| x.clone().slice(m..m + 1).reshape([n, 1]).mean())
+        .collect();
+    Tensor::cat(means, 0)
 }
 
 /// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages).
@@ -550,5 +559,5 @@ fn amplitude_members(logits: Vec<Tensor<3>>, p: usize, device: &Device) -> Tenso
             l.detach().reshape([p, len / p])
         })
         .collect();
-    Tensor::cat(flat, 1).abs().mean_dim(1).reshape([p])
+    member_means(Tensor::cat(flat, 1).abs())
 }

@@ -73,9 +73,14 @@ pub(crate) fn save_member_optim<P: Module, M: Module>(
     let mut scalars = Vec::new();
     let mut metadata = Vec::new();
     for ((pop_id, _, _), (id, dims, _)) in pop.iter().zip(&mine) {
-        let Some((time, m1, m2)) = optim.moments(*pop_id) else {
+        let Some((times, m1, m2)) = optim.moments(*pop_id) else {
             continue;
         };
+        // A member that has not stepped yet has no state, as in Burn's record.
+        let time = times[p.min(times.len() - 1)];
+        if time == 0 {
+            continue;
+        }
         let key = id.val().to_string();
         for (leaf, m) in [("moment_1", m1), ("moment_2", m2)] {
             let n = m.dims()[1];
@@ -161,37 +166,32 @@ pub(crate) fn load_member_optim<M: Module>(
 }
 
 /// Sets `optim`'s state for `population` from its members' states (`members[p]` as
-/// [`load_member_optim`] reads member p's file). Every member must have a state for the same
-/// parameters, at the same step.
+/// [`load_member_optim`] reads member p's file; a member without a state for a parameter has not
+/// stepped it yet: t = 0, zero moments).
 pub(crate) fn set_population_optim<P: Module>(
     optim: &mut PopulationAdam,
     population: &P,
     members: &[MemberMoments],
-    dirs: &[&Path],
-) -> Result<(), TrainError> {
-    for (i, (id, _, device)) in params(population).into_iter().enumerate() {
-        let states: Vec<_> = members.iter().map(|m| m[i].as_ref()).collect();
+) {
+    for (i, (id, dims, device)) in params(population).into_iter().enumerate() {
+        let states: Vec<Option<&AdamState>> = members.iter().map(|m| m[i].as_ref()).collect();
         if states.iter().all(Option::is_none) {
             continue;
         }
-        let time = states[0].map(|s| s.0);
-        if let Some(q) = states.iter().position(|s| s.map(|s| s.0) != time) {
-            return Err(TrainError::Checkpoint(
-                dirs[q].display().to_string(),
-                "its optimizer state is at another step than the first member's: a population \
-                 resumes members trained together"
-                    .into(),
-            ));
-        }
-        let states: Vec<_> = states.into_iter().flatten().collect();
-        let (time, n) = (states[0].0, states[0].1.len());
+        let n = dims.iter().product::<usize>() / members.len();
+        let times: Vec<usize> = states.iter().map(|s| s.map_or(0, |s| s.0)).collect();
         let stack = |pick: fn(&AdamState) -> &Vec<f32>| {
-            let values: Vec<f32> = states.iter().flat_map(|s| pick(s).clone()).collect();
+            let mut values = Vec::with_capacity(n * states.len());
+            for s in &states {
+                match s {
+                    Some(s) => values.extend_from_slice(pick(s)),
+                    None => values.extend(std::iter::repeat_n(0.0, n)),
+                }
+            }
             Tensor::<2>::from_data(TensorData::new(values, [states.len(), n]), &device)
         };
-        optim.set_moments(id, time, stack(|s| &s.1), stack(|s| &s.2));
+        optim.set_moments(id, &times, stack(|s| &s.1), stack(|s| &s.2));
     }
-    Ok(())
 }
 
 fn corrupt(path: &Path, e: &dyn std::fmt::Display) -> TrainError {
