@@ -132,8 +132,8 @@ pub fn td_targets(
 
 /// Learned state beyond the modules and optimizers (`coma_state.json` in a checkpoint).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-struct ComaState {
-    smoothed_critic_loss: Option<f64>,
+pub(crate) struct ComaState {
+    pub(crate) smoothed_critic_loss: Option<f64>,
 }
 
 /// A COMA-DIAL run.
@@ -254,19 +254,23 @@ impl ComaDial {
         let trace = &played.roles[slot];
         let rewards = critic_rewards(
             &played.rewards,
-            trace,
+            &trace.rewards,
             role,
             self.roles.n_agents,
             self.hp.team_reward,
         );
-        let x = critic_inputs(
+        let e = played.returns.len() / self.roles.n_agents;
+        let (x, cols) = critic_rows(
             self.train_env.spec(),
             role,
-            played,
+            &played.obs,
+            &played.joint,
+            e,
             self.train_env.obs_width(),
             self.hp.critic_time_feature,
-            &self.device,
         );
+        let n_rows = x.len() / cols;
+        let x = Tensor::<2>::from_data(TensorData::new(x, [n_rows, cols]), &self.device);
         let rows = x.dims()[0];
         let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
         let taken = Tensor::<2, Int>::from_data(TensorData::new(taken, [rows, 1]), &self.device);
@@ -510,7 +514,7 @@ impl Trainer for ComaDial {
 /// The critic of acting role `r`: input = the global state (every agent's physical
 /// observation), a one-hot index among the role's members (when shared) and the other acting
 /// agents' actions (one-hot); output = one Q-value per action of `r`.
-fn critic_config(spec: &EnvSpec, r: &Role, hp: &ComaDialConfig) -> MlpConfig {
+pub(crate) fn critic_config(spec: &EnvSpec, r: &Role, hp: &ComaDialConfig) -> MlpConfig {
     let state_size: usize = spec.obs_sizes.iter().sum();
     let others: usize = (0..spec.n_agents())
         .filter(|&b| spec.action_counts[b] > 1 && b != r.members[0])
@@ -683,16 +687,17 @@ fn sample_actions(
 }
 
 /// What the critic of role `r` learns per step and row: with `team_reward`, its episode's team
-/// reward (the mean over agents of the `[E, N]` `rewards`), otherwise each row's own reward.
-fn critic_rewards(
+/// reward (the mean over agents of the `[E, N]` `rewards`), otherwise each row's own reward
+/// (`own`, per step in the role's row order).
+pub(crate) fn critic_rewards(
     rewards: &[Vec<f32>],
-    trace: &RoleTrace,
+    own: &[Vec<f32>],
     r: &Role,
     n: usize,
     team_reward: bool,
 ) -> Vec<Vec<f32>> {
     if !team_reward {
-        return trace.rewards.clone();
+        return own.to_vec();
     }
     let k = r.members.len();
     rewards
@@ -706,24 +711,26 @@ fn critic_rewards(
         .collect()
 }
 
-/// The critic inputs of acting role `r` for every step of `played`, `[T·E·k, C]` (step-major,
-/// then episode, then member): global state, member index, the other acting agents' actions.
-fn critic_inputs(
+/// The critic inputs of acting role `r` for every step of `e` episodes with observations `obs`
+/// (per step `[E, N, W]`) and joint actions `joint` (per step `[E, N]`): `[T·E·k, C]` rows
+/// (step-major, then episode, then member; returned flat with C) of the global state, the
+/// member index and the other acting agents' actions.
+pub(crate) fn critic_rows(
     spec: &EnvSpec,
     r: &Role,
-    played: &Played,
+    obs: &[Vec<f32>],
+    joint: &[Vec<usize>],
+    e: usize,
     width: usize,
     time_feature: bool,
-    device: &Device,
-) -> Tensor<2> {
+) -> (Vec<f32>, usize) {
     let n = spec.n_agents();
     let horizon = spec.episode_length as f32;
     let k = r.members.len();
-    let e = played.returns.len() / n;
     let one_hot = |i: usize, len: usize| (0..len).map(move |j| if i == j { 1.0 } else { 0.0 });
     let mut rows = Vec::new();
     let mut cols = 0;
-    for (t, (obs, joint)) in played.obs.iter().zip(&played.joint).enumerate() {
+    for (t, (obs, joint)) in obs.iter().zip(joint).enumerate() {
         for ep in 0..e {
             for (j, &a) in r.members.iter().enumerate() {
                 let start = rows.len();
@@ -744,12 +751,11 @@ fn critic_inputs(
             }
         }
     }
-    let len = rows.len() / cols.max(1);
-    Tensor::from_data(TensorData::new(rows, [len, cols]), device)
+    (rows, cols.max(1))
 }
 
 /// The index of `u` ∈ [0, 1) in the cumulative distribution `p`.
-fn sample(p: &[f32], u: f64) -> usize {
+pub(crate) fn sample(p: &[f32], u: f64) -> usize {
     let mut acc = 0.0f64;
     for (i, &pi) in p.iter().enumerate() {
         acc += pi as f64;

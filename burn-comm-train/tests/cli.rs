@@ -210,18 +210,6 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
         (
             vec![
                 "train",
-                "--experiment",
-                "speaker-listener-coma",
-                "--seeds",
-                "0-1",
-                "--out",
-                fresh_s,
-            ],
-            "COMA-DIAL has no population trainer yet",
-        ),
-        (
-            vec![
-                "train",
                 "--seeds",
                 "0-1",
                 "--set",

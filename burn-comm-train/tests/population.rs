@@ -93,6 +93,8 @@ fn a_population_of_one_and_member_k_of_three_write_the_metrics_of_the_single_run
             ("simple-matrix", vec![3, 4, 5]),
             ("error-correction", vec![3, 4, 5]),
             ("speaker-listener-dial", vec![3, 4, 5]),
+            ("speaker-listener-coma", vec![3]),
+            ("speaker-listener-coma", vec![3, 4, 5]),
         ];
         for (experiment, seeds) in cases {
             let configs: Vec<_> = seeds.iter().map(|&s| config(experiment, s, 50)).collect();
@@ -110,17 +112,16 @@ fn members_never_influence_each_other() {
     let _turn = rng_lock();
     let tmp = tempdir("population-apart");
     let device = burn_comm::device::default_cpu_device().autodiff();
-    let configs = |seeds: [u64; 3]| -> Vec<RunConfig> {
-        seeds
-            .iter()
-            .map(|&s| config("speaker-listener-dial", s, 30))
-            .collect()
-    };
-    let a = population(configs([3, 4, 5]), &tmp.join("a"), &device);
-    let b = population(configs([3, 9, 5]), &tmp.join("b"), &device);
-    assert_eq!(a[0], b[0], "member 0, bit for bit");
-    assert_eq!(a[2], b[2], "member 2, bit for bit");
-    assert_ne!(a[1], b[1], "member 1 changed its seed");
+    for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
+        let configs = |seeds: [u64; 3]| -> Vec<RunConfig> {
+            seeds.iter().map(|&s| config(experiment, s, 30)).collect()
+        };
+        let a = population(configs([3, 4, 5]), &tmp.join("a"), &device);
+        let b = population(configs([3, 9, 5]), &tmp.join("b"), &device);
+        assert_eq!(a[0], b[0], "{experiment}: member 0, bit for bit");
+        assert_eq!(a[2], b[2], "{experiment}: member 2, bit for bit");
+        assert_ne!(a[1], b[1], "{experiment}: member 1 changed its seed");
+    }
 }
 
 /// Trains `dirs` as one population to the end, from their checkpoints where `resume`.
@@ -137,9 +138,14 @@ fn train_population(configs: Vec<RunConfig>, dirs: &[PathBuf], resume: bool, sto
 #[test]
 fn checkpoints_resume_a_population_as_its_single_runs_and_single_runs_as_a_population() {
     let _turn = rng_lock();
-    let tmp = tempdir("population-resume");
+    for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
+        resume_both_ways(experiment);
+    }
+}
+
+fn resume_both_ways(experiment: &str) {
+    let tmp = tempdir(&format!("population-resume-{experiment}"));
     let device = burn_comm::device::default_cpu_device().autodiff();
-    let experiment = "speaker-listener-dial";
     let configs: Vec<_> = [3u64, 4]
         .iter()
         .map(|&s| config(experiment, s, 40))

@@ -75,22 +75,7 @@ impl PopulationDial {
     /// Builds a population of `configs.len()` members on an autodiff `device`. The configs must
     /// be equal but for their seeds.
     pub fn new(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
-        let first = configs.first().ok_or_else(|| {
-            TrainError::Unsupported("a population needs at least one member".into())
-        })?;
-        for c in &configs {
-            no_custom_unit(c)?;
-            c.validate()?;
-            let mut same = c.clone();
-            same.seed = first.seed;
-            if same.to_toml() != first.to_toml() {
-                return Err(TrainError::Unsupported(format!(
-                    "the members of a population differ only in their seeds; seed {} differs \
-                     from seed {} in more",
-                    c.seed, first.seed
-                )));
-            }
-        }
+        let first = same_but_seeds(&configs)?;
         Self::check(first)?;
         let hp = first.dial.clone().expect("checked");
         let n = configs.len();
@@ -372,6 +357,26 @@ impl PopulationTrainer for PopulationDial {
     }
 }
 
+/// The first of `configs`, once checked that they are equal but for their seeds (and valid).
+pub(crate) fn same_but_seeds(configs: &[RunConfig]) -> Result<&RunConfig, TrainError> {
+    let first = configs
+        .first()
+        .ok_or_else(|| TrainError::Unsupported("a population needs at least one member".into()))?;
+    for c in configs {
+        c.validate()?;
+        let mut same = c.clone();
+        same.seed = first.seed;
+        if same.to_toml() != first.to_toml() {
+            return Err(TrainError::Unsupported(format!(
+                "the members of a population differ only in their seeds; seed {} differs from \
+                 seed {} in more",
+                c.seed, first.seed
+            )));
+        }
+    }
+    Ok(first)
+}
+
 /// Adam with the run's clipping, no state yet.
 fn fresh_optim(hp: &DialConfig) -> PopulationAdam {
     let clip = (hp.grad_clip_norm > 0.0).then_some(hp.grad_clip_norm as f32);
@@ -548,7 +553,7 @@ pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
 }
 
 /// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages).
-fn amplitude_members(logits: Vec<Tensor<3>>, p: usize, device: &Device) -> Tensor<1> {
+pub(crate) fn amplitude_members(logits: Vec<Tensor<3>>, p: usize, device: &Device) -> Tensor<1> {
     if logits.is_empty() {
         return Tensor::zeros([p], device);
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
 
-use super::{MemberTrainer, PopulationDial};
+use super::{MemberTrainer, PopulationComaDial, PopulationDial};
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
 use crate::experiment::run::{Event, Run, Summary, refuse_non_empty};
@@ -18,9 +18,7 @@ pub fn build_population(
     device: &Device,
 ) -> Result<Box<dyn PopulationTrainer>, TrainError> {
     match configs.first().map(RunConfig::algorithm) {
-        Some(Algorithm::ComaDial) => Err(TrainError::Unsupported(
-            "COMA-DIAL has no population trainer yet: train the seeds one by one (--seed)".into(),
-        )),
+        Some(Algorithm::ComaDial) => Ok(Box::new(PopulationComaDial::new(configs, device)?)),
         _ => Ok(Box::new(PopulationDial::new(configs, device)?)),
     }
 }
@@ -28,7 +26,10 @@ pub fn build_population(
 /// Whether `config`'s seeds can train as a population (`train --seeds`); see
 /// [`build_population`] for the reason where not.
 pub fn supports(config: &RunConfig) -> bool {
-    config.algorithm() == Algorithm::Dial && PopulationDial::check(config).is_ok()
+    match config.algorithm() {
+        Algorithm::Dial => PopulationDial::check(config).is_ok(),
+        Algorithm::ComaDial => PopulationComaDial::check(config).is_ok(),
+    }
 }
 
 /// The members' run directories of one population.

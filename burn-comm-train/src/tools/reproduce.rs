@@ -635,15 +635,15 @@ mod tests {
     }
 
     #[test]
-    fn populations_take_a_dial_cells_new_seeds_and_coma_cells_go_one_by_one() {
+    fn populations_take_a_cells_new_seeds_and_symbol_cells_go_one_by_one() {
         let out = Path::new("/nonexistent/grid");
-        let exps = parse_experiments("simple-matrix,speaker-listener-coma").unwrap();
+        let exps = parse_experiments("simple-matrix,complex-matrix-symbols").unwrap();
         let methods = parse_methods("ste").unwrap();
         let mut g = grid(&exps, &methods, &[]);
         g.seeds = 5;
         let jobs = plan(&g, out).unwrap();
         let b = batches(&jobs, 2);
-        // simple-matrix: seeds {0, 1}, {2, 3}, {4}; COMA: one process per seed.
+        // simple-matrix: seeds {0, 1}, {2, 3}, {4}; symbol messages: one process per seed.
         let groups: Vec<Vec<usize>> = b.iter().map(|b| b.jobs.clone()).collect();
         assert_eq!(
             groups,

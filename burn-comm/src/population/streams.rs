@@ -24,26 +24,44 @@ use crate::{Discretizer, Mode, NoiseKind};
 
 /// One member's replica of the CPU backends' device RNG.
 #[derive(Debug)]
-pub struct MemberRng(StdRng);
+pub struct MemberRng {
+    rng: StdRng,
+    /// 32-bit words drawn since seeding.
+    drawn: usize,
+}
 
 impl MemberRng {
     /// The stream `device.seed(seed)` starts on Flex and NdArray.
     pub fn seeded(seed: u64) -> Self {
-        Self(StdRng::seed_from_u64(seed))
+        Self {
+            rng: StdRng::seed_from_u64(seed),
+            drawn: 0,
+        }
     }
 
     /// What `Tensor::random(shape, Distribution::Default, ..)` (f32) draws next from the device
-    /// RNG: uniforms in [0, 1).
+    /// RNG: uniforms in [0, 1), one 32-bit word each.
     pub fn uniform(&mut self, shape: impl Into<Shape>) -> TensorData {
-        TensorData::random::<f32, _, _>(shape, Distribution::Default, &mut self.0)
+        let shape = shape.into();
+        self.drawn += shape.num_elements();
+        TensorData::random::<f32, _, _>(shape, Distribution::Default, &mut self.rng)
+    }
+
+    /// The 32-bit words drawn since seeding: a single run's device RNG is at this point of the
+    /// stream after the same draws, so `device.seed(seed)` followed by a `Tensor::random` of
+    /// this many elements (`Distribution::Default`, f32) puts the device where this member is —
+    /// e.g. to draw a network lazily initialized mid-stream exactly as its single run draws it.
+    pub fn drawn(&self) -> usize {
+        self.drawn
     }
 
     /// Advances the stream past `n` draws of one 32-bit word each — a `Tensor::random` of `n`
     /// elements with `Distribution::Default` or `Distribution::Uniform` (f32), e.g. the
     /// initialization of `n` network parameters (Burn's Kaiming-uniform default).
     pub fn skip(&mut self, n: usize) {
+        self.drawn += n;
         for _ in 0..n {
-            rand::Rng::next_u32(&mut self.0);
+            rand::Rng::next_u32(&mut self.rng);
         }
     }
 
