@@ -10,9 +10,13 @@
 #    composite reference, on wgpu and on this machine's CPU (flex);
 # 4. training: ms per iteration, episodes/s and env steps/s of complex matrix (DIAL) and
 #    speaker listener (DIAL) at E = 256, 4 096 and 65 536 parallel episodes, wgpu vs flex;
-# 5. population (issue #17, the networks alone — no population trainer exists yet): the
-#    networks' training step of P members one by one vs one batched population, E = 256,
-#    P = 1, 5, 25, wgpu vs flex (`cargo bench --bench population_step`, built here).
+# 5. population (issue #17), the networks alone: the networks' training step of P members one
+#    by one vs one batched population, E = 256, P = 1, 5, 25, wgpu vs flex
+#    (`cargo bench --bench population_step`, built here);
+# 6. population training, whole iterations (`burn-comm bench --population`): speaker listener
+#    COMA-DIAL and DIAL at E = POP_EPISODES (256), P = 1 and 25 (POP_TRAIN), a single run vs
+#    the population, wgpu vs flex — the issue's GPU target is P = 25 on wgpu at ≥ 20× flex's
+#    member-iterations/s.
 #
 # Needs the Vulkan loader (libvulkan1) and the GPU's Vulkan driver; the machine record lists
 # the ICD files found, and the adapter line says whether wgpu got the GPU or fell back to
@@ -22,7 +26,7 @@
 # (complex-matrix,speaker-listener-dial), DEVICES (wgpu,flex), WORK (timed episodes per cell,
 # default 65536: 256 iterations at E = 256, 16 at 4 096, 3 at 65 536; at least 3), WARMUP
 # (untimed iterations, default 3), BURN_COMM (a built binary), POP_EPISODES (256), POPULATIONS
-# (1,5,25; empty: skip step 5). Everything printed is also
+# (1,5,25; empty: skip step 5), POP_TRAIN (1,25; empty: skip step 6). Everything printed is also
 # written under OUT_DIR. After the build, the default plan takes a few minutes on a GPU machine
 # (most of it the flex cells at E = 65 536).
 set -euo pipefail
@@ -78,5 +82,12 @@ if [ -n "$POPULATIONS" ]; then
   cargo bench -p burn-comm-train --features wgpu --bench population_step -- \
     --devices "$DEVICES" --episodes "${POP_EPISODES:-256}" --population "$POPULATIONS" \
     | tee "$out/population.txt"
+fi
+POP_TRAIN=${POP_TRAIN-1,25}
+if [ -n "$POP_TRAIN" ]; then
+  step "population training: whole iterations (E = ${POP_EPISODES:-256}; P = $POP_TRAIN)"
+  "$BURN_COMM" bench --experiments speaker-listener-coma,speaker-listener-dial \
+    --episodes "${POP_EPISODES:-256}" --devices "$DEVICES" --population "$POP_TRAIN" \
+    --iterations 10 --warmup "$WARMUP" | tee "$out/population-training.txt"
 fi
 step "done; results in $out/"

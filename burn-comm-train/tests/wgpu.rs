@@ -17,6 +17,7 @@ use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
 use burn_comm_train::experiment::run::build_trainer;
+use burn_comm_train::population::run::build_population;
 use burn_comm_train::trainer::Trainer;
 
 fn wgpu() -> Device {
@@ -117,6 +118,39 @@ fn wgpu_coma_dial_trains_on_speaker_listener() {
         assert!(s.loss.is_finite() && s.critic_loss.is_some_and(f32::is_finite));
     }
     assert!(trainer.evaluate().team_mean.is_finite());
+}
+
+#[test]
+fn wgpu_populations_of_dial_and_coma_dial_train() {
+    // Functional: the members' noise and flips come from host streams (the CPU backends'),
+    // uploaded; on a GPU the members are not bit for bit their wgpu single runs.
+    let _turn = rng_lock();
+    for preset in ["speaker-listener-dial", "speaker-listener-coma"] {
+        let configs: Vec<RunConfig> = (0..2)
+            .map(|s| {
+                let mut c = RunConfig::preset(preset).unwrap();
+                c.seed = s;
+                c.eval_episodes = 4;
+                c.set_episodes_per_iteration(4);
+                c
+            })
+            .collect();
+        let mut population = build_population(configs, &wgpu()).unwrap();
+        assert_eq!(population.evaluate().len(), 2);
+        for _ in 0..3 {
+            let stats = population.train_iteration();
+            assert!(
+                stats.iter().all(|s| s.loss.is_finite()),
+                "{preset}: {stats:?}"
+            );
+        }
+        assert!(
+            population
+                .evaluate()
+                .iter()
+                .all(|r| r.team_mean.is_finite())
+        );
+    }
 }
 
 #[test]
