@@ -29,7 +29,9 @@ use burn_comm::population::{MemberRng, PopulationMlp};
 use burn_comm_envs::{Delivery, EnvRng};
 
 use super::comm::{MemberInput, PopulationAgents, act_members, send_members, with_values_of};
-use super::dial::{amplitude_members, member_means, same_but_seeds};
+use super::dial::{
+    amplitude_members, eval_streams, member_means, member_streams, same_but_seeds, train_streams,
+};
 use super::optim_file::{load_member_optim, save_member_optim, set_population_optim};
 use crate::checkpoint::{load_json, load_module, save_json, save_module};
 use crate::coma_dial::{
@@ -43,9 +45,7 @@ use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::population_adam::{PopulationAdam, PopulationAdamConfig};
 use crate::roles::{Agents, Role, Roles, argmax};
-use crate::seeding::{
-    EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, stream,
-};
+use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, stream};
 use crate::stats::{EvalResult, IterationStats, team_mean};
 use crate::target::soft_update;
 use crate::trainer::PopulationTrainer;
@@ -167,13 +167,6 @@ impl PopulationComaDial {
         })
     }
 
-    fn streams(&self, purpose: u64, it: usize) -> Vec<u64> {
-        self.configs
-            .iter()
-            .map(|c| stream(c.seed, purpose, it))
-            .collect()
-    }
-
     /// Fresh (lazy) critics of one member, as its single run builds them.
     fn fresh_critics(&self) -> Critics {
         let spec = self.train_env.spec();
@@ -190,7 +183,7 @@ impl PopulationComaDial {
     /// with the member's `stream(seed, TRAIN_DEVICE, it)` and advanced past the `rngs[p]`'s
     /// draws of this iteration's play.
     fn draw_critics(&mut self, rngs: &[MemberRng], it: usize) {
-        let seeds = self.streams(TRAIN_DEVICE, it);
+        let seeds = member_streams(&self.configs, TRAIN_DEVICE, it);
         let members: Vec<Critics> = seeds
             .iter()
             .zip(rngs)
@@ -376,20 +369,11 @@ impl PopulationTrainer for PopulationComaDial {
     fn train_iteration(&mut self) -> Vec<IterationStats> {
         // ---- seeding: each member's streams of this iteration ----
         let it = self.iteration;
-        let mut rngs: Vec<MemberRng> = self
-            .streams(TRAIN_DEVICE, it)
-            .into_iter()
-            .map(MemberRng::seeded)
-            .collect();
-        let mut explore: Vec<EnvRng> = self
-            .streams(TRAIN_EXPLORE, it)
-            .into_iter()
-            .map(EnvRng::new)
-            .collect();
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
         self.fresh = false;
         self.disc = unit_at(&self.configs[0], &self.disc, it);
         // ---- play ----
-        let episode_seeds = self.streams(TRAIN_EPISODES, it);
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
         let entropy = self.hp.entropy_coefficient > 0.0;
         let played = play_members(
             &self.roles,
@@ -473,18 +457,10 @@ impl PopulationTrainer for PopulationComaDial {
 
     fn evaluate(&mut self) -> Vec<EvalResult> {
         let it = self.iteration;
-        let mut rngs: Vec<MemberRng> = self
-            .streams(EVAL_DEVICE, it)
-            .into_iter()
-            .map(MemberRng::seeded)
-            .collect();
-        if std::mem::take(&mut self.fresh) {
-            for (rng, t) in rngs.iter_mut().zip(&self.templates) {
-                rng.skip(t.num_params());
-            }
-        }
+        let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
+        let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();
-        let episode_seeds = self.streams(EVAL_EPISODES, it);
+        let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
         let played = play_members(
             &self.roles,
             &self.comm,

@@ -146,19 +146,6 @@ impl PopulationDial {
         Ok(())
     }
 
-    /// The members' seeds.
-    fn seeds(&self) -> Vec<u64> {
-        self.configs.iter().map(|c| c.seed).collect()
-    }
-
-    /// Each member's stream `purpose` of iteration `it`.
-    fn streams(&self, purpose: u64, it: usize) -> Vec<u64> {
-        self.seeds()
-            .into_iter()
-            .map(|s| stream(s, purpose, it))
-            .collect()
-    }
-
     /// Member `p`'s networks now, as its single run holds them.
     pub fn member_agents(&self, p: usize) -> Agents {
         self.agents.member(p, &self.templates[p])
@@ -186,22 +173,13 @@ impl PopulationTrainer for PopulationDial {
     fn train_iteration(&mut self) -> Vec<IterationStats> {
         // ---- seeding: each member's streams of this iteration ----
         let it = self.iteration;
-        let mut rngs: Vec<MemberRng> = self
-            .streams(TRAIN_DEVICE, it)
-            .into_iter()
-            .map(MemberRng::seeded)
-            .collect();
-        let mut explore: Vec<EnvRng> = self
-            .streams(TRAIN_EXPLORE, it)
-            .into_iter()
-            .map(EnvRng::new)
-            .collect();
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
         self.fresh = false;
         // ---- the unit at this iteration ----
         self.disc = unit_at(&self.configs[0], &self.disc, it);
         // ---- play ----
         let target = self.target.as_ref().map(Module::valid);
-        let episode_seeds = self.streams(TRAIN_EPISODES, it);
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
         let played = play_members(
             Nets {
                 roles: &self.roles,
@@ -260,19 +238,10 @@ impl PopulationTrainer for PopulationDial {
     /// Every member's evaluation: [`crate::dial::Dial`]'s, member p's from its own streams.
     fn evaluate(&mut self) -> Vec<EvalResult> {
         let it = self.iteration;
-        let mut rngs: Vec<MemberRng> = self
-            .streams(EVAL_DEVICE, it)
-            .into_iter()
-            .map(MemberRng::seeded)
-            .collect();
-        if std::mem::take(&mut self.fresh) {
-            // The single run drew its networks from this stream just before.
-            for (rng, t) in rngs.iter_mut().zip(&self.templates) {
-                rng.skip(t.num_params());
-            }
-        }
+        let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
+        let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();
-        let episode_seeds = self.streams(EVAL_EPISODES, it);
+        let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
         let played = play_members(
             Nets {
                 roles: &self.roles,
@@ -355,6 +324,42 @@ impl PopulationTrainer for PopulationDial {
         self.fresh = false;
         Ok(())
     }
+}
+
+/// Each member's stream `purpose` of iteration `it` ([`crate::seeding`]).
+pub(crate) fn member_streams(configs: &[RunConfig], purpose: u64, it: usize) -> Vec<u64> {
+    configs
+        .iter()
+        .map(|c| stream(c.seed, purpose, it))
+        .collect()
+}
+
+/// Each member's device RNG replica and exploration stream of training iteration `it`.
+pub(crate) fn train_streams(configs: &[RunConfig], it: usize) -> (Vec<MemberRng>, Vec<EnvRng>) {
+    let rngs = member_streams(configs, TRAIN_DEVICE, it);
+    let explore = member_streams(configs, TRAIN_EXPLORE, it);
+    (
+        rngs.into_iter().map(MemberRng::seeded).collect(),
+        explore.into_iter().map(EnvRng::new).collect(),
+    )
+}
+
+/// Each member's device RNG replica of the evaluation at `it`; with `fresh` (the members'
+/// networks, drawn from this stream just before, as a single run draws them at its first
+/// evaluation), past their draws.
+pub(crate) fn eval_streams(
+    configs: &[RunConfig],
+    it: usize,
+    fresh: Option<&[Agents]>,
+) -> Vec<MemberRng> {
+    let mut rngs: Vec<MemberRng> = member_streams(configs, EVAL_DEVICE, it)
+        .into_iter()
+        .map(MemberRng::seeded)
+        .collect();
+    for (rng, nets) in rngs.iter_mut().zip(fresh.unwrap_or_default()) {
+        rng.skip(nets.num_params());
+    }
+    rngs
 }
 
 /// The first of `configs`, once checked that they are equal but for their seeds (and valid).
