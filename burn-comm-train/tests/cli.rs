@@ -117,6 +117,22 @@ fn list_names_every_experiment_and_method() {
 }
 
 #[test]
+fn list_into_a_closed_pipe_ends_quietly_instead_of_panicking() {
+    // As in `burn-comm list | head -1`: the reader has gone before the binary writes.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_burn-comm"))
+        .arg("list")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{:?}: {stderr}", o.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
 fn bad_input_exits_2_with_a_message_and_touches_nothing() {
     let tmp = tempdir("cli-bad");
     // A finished run to protect, and an empty directory.

@@ -15,6 +15,22 @@ use burn_comm_train::{RunConfig, TrainError};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
+/// `println!` that ends the process quietly (exit 0) when stdout has been closed, as in
+/// `burn-comm list | head`, instead of panicking on the broken pipe. Everything the command
+/// writes to files is flushed as it goes, so nothing is lost by stopping here.
+macro_rules! say {
+    () => { say!("") };
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            panic!("failed printing to stdout: {e}");
+        }
+    }};
+}
+
 /// Learn discrete communication between agents with backpropagation (DIAL, COMA-DIAL), as in Vanneste
 /// et al., "An In-Depth Analysis of Discretization Methods for Communication Learning using
 /// Backpropagation with Multi-Agent Reinforcement Learning".
@@ -384,7 +400,7 @@ impl EvalLines {
 }
 
 fn print_summary(s: &Summary, dir: &Path) {
-    println!(
+    say!(
         "{} {} seed {}: final-10% eval return {:.3} ± {:.3} ({} evaluations), best {:.3}, {:.1} s → {}",
         s.experiment,
         s.method,
@@ -521,7 +537,7 @@ fn eval(dir: &Path, episodes: Option<usize>, device_name: &str) -> Result<(), Tr
     let mut run = Run::open_with(dir, &dev, episodes)?;
     let it = run.trainer().iteration();
     let r = run.trainer().evaluate();
-    println!(
+    say!(
         "{} at iteration {it}: team return {:.4} ± {:.4} (std over {} episodes), per agent {:?}, \
          communication amplitude {:.4}",
         dir.display(),
@@ -535,19 +551,19 @@ fn eval(dir: &Path, episodes: Option<usize>, device_name: &str) -> Result<(), Tr
 }
 
 fn list() {
-    println!("experiments (presets; burn-comm train --experiment NAME):");
+    say!("experiments (presets; burn-comm train --experiment NAME):");
     for (name, what, _) in PRESETS {
-        println!("  {name:<24} {what}");
+        say!("  {name:<24} {what}");
     }
-    println!("methods (--method NAME):");
+    say!("methods (--method NAME):");
     for m in Method::ALL {
-        println!("  {m}");
+        say!("  {m}");
     }
     let compiled: Vec<String> = BackendKind::compiled()
         .iter()
         .map(|b| b.to_string())
         .collect();
-    println!("devices (--device NAME): cpu, {}", compiled.join(", "));
+    say!("devices (--device NAME): cpu, {}", compiled.join(", "));
 }
 
 /// `bench --population`: every (backend, experiment, E, P) cell, single run vs population.
@@ -559,11 +575,11 @@ fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
             value: p.to_string(),
         });
     }
-    println!(
+    say!(
         "training iterations, a single run vs a population of P seeds (train --seeds): ms per \
          iteration and member-iterations/s"
     );
-    println!(
+    say!(
         "{:<24} {:<8} {:>5} {:>4} {:>10} {:>10} {:>12} {:>12} {:>9}",
         "experiment",
         "backend",
@@ -589,7 +605,7 @@ fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
                         plan.warmup,
                         plan.iterations,
                     )?;
-                    println!(
+                    say!(
                         "{:<24} {:<8} {:>5} {:>4} {:>10.3} {:>10.3} {:>12.0} {:>12.0} {:>8.2}×",
                         r.experiment,
                         r.backend,
@@ -640,7 +656,7 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
     for name in devices {
         let dev = device(name)?;
         if let Some(id) = adapter(&dev) {
-            println!("{name}: {id}");
+            say!("{name}: {id}");
         }
     }
     if let Some(k) = plan.vocab.filter(|&k| k < 2 || units < k) {
@@ -655,19 +671,24 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
             Some(k) => format!("[{}, {k}] categorical logits", units / k),
             None => format!("[{units}, 1]"),
         };
-        println!(
+        say!(
             "\nunits: forward + backward on {shape}, median ms (extension vs composite \
              reference at fixed noise; and the extension drawing its own noise)"
         );
-        println!(
+        say!(
             "{:<8} {:<7} {:>12} {:>12} {:>9} {:>14}",
-            "backend", "unit", "extension", "reference", "speed-up", "with sampling"
+            "backend",
+            "unit",
+            "extension",
+            "reference",
+            "speed-up",
+            "with sampling"
         );
         for name in devices {
             let dev = device(name)?;
             let reps = (100_000_000 / units).clamp(5, 200);
             for u in burn_comm_train::tools::bench::bench_units(&dev, units, plan.vocab, reps) {
-                println!(
+                say!(
                     "{:<8} {:<7} {:>12.3} {:>12.3} {:>8.1}× {:>14.3}",
                     name,
                     u.method.to_string(),
@@ -678,7 +699,7 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
                 );
             }
         }
-        println!();
+        say!();
     }
     if !plan.training {
         return Ok(());
@@ -686,9 +707,15 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
     if !plan.population.is_empty() {
         return bench_populations(&plan);
     }
-    println!(
+    say!(
         "{:<32} {:<8} {:>6} {:>10} {:>12} {:>12} {:>12}",
-        "experiment", "backend", "E", "ms/iter", "fwd-only ms", "episodes/s", "env-steps/s"
+        "experiment",
+        "backend",
+        "E",
+        "ms/iter",
+        "fwd-only ms",
+        "episodes/s",
+        "env-steps/s"
     );
     for name in devices {
         let dev = device(name)?;
@@ -707,7 +734,7 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
                 } else {
                     format!("{:.3}", r.ms_forward)
                 };
-                println!(
+                say!(
                     "{:<32} {:<8} {:>6} {:>10.3} {:>12} {:>12.0} {:>12.0}",
                     r.experiment,
                     r.backend,
@@ -792,7 +819,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         let mut text = lines.join("\n");
         text.push('\n');
         burn_comm_train::checkpoint::write_atomic(file, text.as_bytes())?;
-        println!(
+        say!(
             "{} of {} runs unfinished: one command per line in {}",
             lines.len(),
             grid.len(),
@@ -801,7 +828,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         return Ok(());
     }
     if finished == grid.len() {
-        println!(
+        say!(
             "{finished} of {} runs already finished in {}: nothing to run (`burn-comm report {}` \
              writes the table and figures; --force retrains)",
             grid.len(),
@@ -811,7 +838,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         return Ok(());
     }
     let processes = burn_comm_train::tools::reproduce::batches(&grid, args.population).len();
-    println!(
+    say!(
         "{} runs planned in {}: {finished} already finished, {} to run in {processes} \
          processes, {} at a time",
         grid.len(),
@@ -849,7 +876,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
                 Outcome::Failed(e) => format!("FAILED  {name}: {e}"),
             };
             if bar.is_hidden() {
-                println!("{line}");
+                say!("{line}");
             } else {
                 bar.println(line);
             }
@@ -883,7 +910,7 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
             grid.len()
         )));
     }
-    println!(
+    say!(
         "{} runs complete in {}; `burn-comm report {}` writes the table and figures",
         grid.len(),
         args.out.display(),
@@ -895,10 +922,10 @@ fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
 fn report(dir: &Path, out: &Path, resamples: usize) -> Result<(), TrainError> {
     let files = burn_comm_train::tools::report::write_report(dir, out, resamples)?;
     for f in files.written {
-        println!("wrote {}", f.display());
+        say!("wrote {}", f.display());
     }
     for s in files.skipped {
-        println!("skipped {}: {}", s.dir.display(), s.reason);
+        say!("skipped {}: {}", s.dir.display(), s.reason);
     }
     Ok(())
 }
@@ -917,14 +944,14 @@ fn migrate(dir: &Path) -> Result<(), TrainError> {
         let path = d.join("metrics.csv");
         if path.is_file() {
             if burn_comm_train::experiment::metrics::migrate_file(&path)? {
-                println!("migrated {}", path.display());
+                say!("migrated {}", path.display());
                 changed += 1;
             } else {
                 same += 1;
             }
         }
     }
-    println!("{changed} metrics files migrated, {same} already in today's columns");
+    say!("{changed} metrics files migrated, {same} already in today's columns");
     Ok(())
 }
 
@@ -974,7 +1001,7 @@ fn main() -> ExitCode {
         } => report(&dir, out.as_deref().unwrap_or(&dir), resamples),
         Command::Plot { dirs, out, metric } => {
             burn_comm_train::tools::plot::plot_runs(&dirs, &out, &metric)
-                .map(|()| println!("wrote {}", out.display()))
+                .map(|()| say!("wrote {}", out.display()))
         }
         Command::Migrate { dir } => migrate(&dir),
         Command::Completions { shell } => {
