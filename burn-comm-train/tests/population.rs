@@ -13,7 +13,14 @@ use burn_comm_train::experiment::run::Run;
 use burn_comm_train::population::PopulationRun;
 
 fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
-    let mut c = RunConfig::preset(experiment).unwrap();
+    config_with(experiment, &[], seed, iterations)
+}
+
+/// The preset of `experiment` with `sets` (`key=value`) applied.
+fn config_with(experiment: &str, sets: &[&str], seed: u64, iterations: usize) -> RunConfig {
+    let text = RunConfig::preset(experiment).unwrap().to_toml();
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let mut c = RunConfig::from_toml(&text, &sets, experiment).unwrap();
     c.seed = seed;
     c.iterations = iterations;
     c.eval_every = 10;
@@ -102,6 +109,44 @@ fn a_population_of_one_and_member_k_of_three_write_the_metrics_of_the_single_run
             for (c, got) in configs.into_iter().zip(&members) {
                 let want = single(c, &tmp.join("single"), &device);
                 assert_same_rows(got, &want, &format!("{kind:?} {experiment}"));
+            }
+        }
+    }
+}
+
+/// Symbol messages: the categorical units' noise and the symbol channel's replacements per
+/// member (error correction: 2 symbols of K = 4 through the channel; K = 256 on the complex
+/// matrix; speaker listener COMA-DIAL with 2 symbols of K = 3).
+#[test]
+fn members_with_symbol_messages_write_the_metrics_of_their_single_runs() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-symbols");
+    let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
+    let sl_symbols = ["env.bits=0", "env.vocab_size=3", "env.message_length=2"];
+    for (kind, device) in devices() {
+        let cases: [(&str, &[&str]); 3] = [
+            ("error-correction", &symbols),
+            ("complex-matrix-symbols", &[]),
+            ("speaker-listener-coma", &sl_symbols),
+        ];
+        for (experiment, sets) in cases {
+            for method in ["st-gs", "dru"] {
+                let mut with_method = sets.to_vec();
+                let m = format!("method=\"{method}\"");
+                with_method.push(&m);
+                let configs: Vec<_> = [3u64, 4, 5]
+                    .iter()
+                    .map(|&s| config_with(experiment, &with_method, s, 30))
+                    .collect();
+                assert!(
+                    configs[0].message().vocab().is_some(),
+                    "{experiment}: symbols"
+                );
+                let members = population(configs.clone(), &tmp.join("pop"), &device);
+                for (c, got) in configs.into_iter().zip(&members) {
+                    let want = single(c, &tmp.join("single"), &device);
+                    assert_same_rows(got, &want, &format!("{kind:?} {experiment} {method}"));
+                }
             }
         }
     }

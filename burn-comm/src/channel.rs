@@ -272,6 +272,54 @@ impl BitFlipChannel {
     /// # Panics
     /// If k exceeds L or K < 2.
     pub fn forward_symbols(&self, message: Tensor<3>) -> Tensor<3> {
+        let options = TensorCreationOptions::new(message.device()).with_dtype(message.dtype());
+        self.symbols_from(
+            message,
+            |like| self.sample_flip_mask(like),
+            |shape| Tensor::random(shape, Distribution::Default, options.clone()),
+        )
+    }
+
+    /// [`BitFlipChannel::forward_symbols`] for a population: `message` holds P = `rngs.len()`
+    /// equal blocks of rows, member-major, and member p's replacements come from `rngs[p]` as
+    /// its single run's come from the device RNG of a CPU backend.
+    ///
+    /// # Shapes
+    /// - `message`, output: `[P · rows, L, K]`
+    ///
+    /// # Panics
+    /// As [`BitFlipChannel::forward_symbols`], and if P does not divide the rows.
+    pub fn forward_symbols_members(
+        &self,
+        message: Tensor<3>,
+        rngs: &mut [crate::population::MemberRng],
+    ) -> Tensor<3> {
+        let options = TensorCreationOptions::new(message.device()).with_dtype(message.dtype());
+        let rngs = std::cell::RefCell::new(rngs);
+        self.symbols_from(
+            message,
+            |like| self.sample_member_flip_mask(like, &mut rngs.borrow_mut()),
+            |shape| {
+                let mut rngs = rngs.borrow_mut();
+                let per_member = shape.num_elements() / rngs.len();
+                let mut values = Vec::with_capacity(shape.num_elements());
+                for rng in rngs.iter_mut() {
+                    let u = rng.uniform([per_member]);
+                    values.extend(u.try_into_vec::<f32>().expect("f32 uniforms"));
+                }
+                Tensor::from_data(TensorData::new(values, shape), options.clone())
+            },
+        )
+    }
+
+    /// The symbol channel with its draws from `flip_mask` (which symbols) and `uniform` (by
+    /// which), in that order — the order a single run draws them from the device RNG.
+    fn symbols_from(
+        &self,
+        message: Tensor<3>,
+        flip_mask: impl FnOnce(&Tensor<2>) -> Tensor<2>,
+        uniform: impl FnOnce(Shape) -> Tensor<3>,
+    ) -> Tensor<3> {
         let [rows, length, vocab] = message.dims();
         assert!(
             vocab >= 2,
@@ -280,11 +328,11 @@ impl BitFlipChannel {
         let device = message.device();
         let options = TensorCreationOptions::new(device.clone()).with_dtype(message.dtype());
         // Which symbols are replaced: the bit-flip mask over the L symbols of each message.
-        let like: Tensor<2> = Tensor::zeros([rows, length], options.clone());
-        let replaced = self.sample_flip_mask(&like).reshape([rows, length, 1]);
+        let like: Tensor<2> = Tensor::zeros([rows, length], options);
+        let replaced = flip_mask(&like).reshape([rows, length, 1]);
         // By which: (current + 1 + ⌊u (K − 1)⌋) mod K, never the current one.
         let current = message.clone().detach().argmax(2);
-        let u: Tensor<3> = Tensor::random([rows, length, 1], Distribution::Default, options);
+        let u = uniform(Shape::new([rows, length, 1]));
         let offset = u
             .mul_scalar((vocab - 1) as f64)
             .floor()
@@ -321,6 +369,32 @@ impl BitFlipChannel {
             corrupt(sent.select(1, senders))
         } else {
             corrupt(sent).select(1, senders)
+        }
+    }
+
+    /// [`BitFlipChannel::route_symbols`] for a population: `sent` holds P = `rngs.len()` blocks
+    /// of episodes, member-major, member p's corruption drawn from `rngs[p]`
+    /// ([`BitFlipChannel::forward_symbols_members`]).
+    ///
+    /// # Shapes
+    /// - `sent`: `[P · batch, senders, L·K]`; `senders`: `[links]`; output: `[P · batch, links,
+    ///   L·K]`
+    pub fn route_symbols_members(
+        &self,
+        sent: Tensor<3>,
+        senders: Tensor<1, Int>,
+        vocab: usize,
+        rngs: &mut [crate::population::MemberRng],
+    ) -> Tensor<3> {
+        let corrupt = |m: Tensor<3>, rngs: &mut [crate::population::MemberRng]| {
+            let [b, s, width] = m.dims();
+            self.forward_symbols_members(m.reshape([b * s, width / vocab, vocab]), rngs)
+                .reshape([b, s, width])
+        };
+        if self.per_receiver {
+            corrupt(sent.select(1, senders), rngs)
+        } else {
+            corrupt(sent, rngs).select(1, senders)
         }
     }
 }

@@ -1,6 +1,7 @@
 //! A population's random draws are its members' single-run draws, bit for bit, on both CPU
 //! backends: the member streams (`MemberRng`) against the device RNG, the unit's noise
-//! (`member_noise`) and the channel's flips (`sample_member_flip_mask`, `route_members`).
+//! (`member_noise`, `member_categorical_noise`) and the channel's flips and replaced symbols
+//! (`sample_member_flip_mask`, `route_members`, `route_symbols_members`).
 //!
 //! Here, not in the unit tests: the CPU backends' device RNG is one per process, and every test
 //! in this file holds `rng_lock` while it seeds and draws, so no other test draws in between.
@@ -9,7 +10,7 @@ use burn::module::Module;
 use burn::tensor::{Device, Distribution, Int, Shape, Tensor, TensorData};
 use burn_comm::agents::MlpConfig;
 use burn_comm::device::{BackendKind, rng_lock};
-use burn_comm::population::{MemberRng, member_noise};
+use burn_comm::population::{MemberRng, member_categorical_noise, member_noise};
 use burn_comm::{BitFlipChannelConfig, DiscretizerConfig, Method, Mode};
 
 fn cpu_devices() -> Vec<Device> {
@@ -160,6 +161,87 @@ fn a_populations_routed_messages_are_each_members_single_run_messages() {
                 device.seed(seed);
                 let block = sent.clone().slice(p * batch..(p + 1) * batch);
                 let single = channel.route(block, senders.clone());
+                let member = population.clone().slice(p * batch..(p + 1) * batch);
+                assert_eq!(
+                    values(member),
+                    values(single),
+                    "member {p}, per receiver: {per_receiver}, {device:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn member_categorical_noise_is_each_members_single_run_noise_bit_for_bit() {
+    let _rng = rng_lock();
+    let seeds = [3u64, 11, 12];
+    for device in cpu_devices() {
+        for method in Method::ALL {
+            for mode in [Mode::Train, Mode::Eval] {
+                let unit = DiscretizerConfig::new(method)
+                    .with_gs_eval_noise(true)
+                    .init();
+                let logits = Tensor::<3>::zeros([3, 16, 5], &device);
+                let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
+                let draws = [
+                    member_categorical_noise(&unit, &logits, mode, &mut rngs),
+                    member_categorical_noise(&unit, &logits, mode, &mut rngs),
+                ];
+                for (p, &seed) in seeds.iter().enumerate() {
+                    device.seed(seed);
+                    let lp = logits.clone().slice(p..p + 1).squeeze_dim::<2>(0);
+                    for (draw, population) in draws.iter().enumerate() {
+                        let single = unit.sample_categorical_noise(&lp, mode);
+                        let member = population
+                            .clone()
+                            .map(|t| values(t.slice(p..p + 1).squeeze_dim::<2>(0)));
+                        assert_eq!(
+                            member,
+                            single.map(values),
+                            "{method} {mode:?} member {p} draw {draw} on {device:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_populations_routed_symbols_are_each_members_single_run_symbols() {
+    let _rng = rng_lock();
+    let (seeds, batch, vocab) = ([5u64, 6], 16, 4);
+    for device in cpu_devices() {
+        let senders = Tensor::<1, Int>::from_data(TensorData::new(vec![1i64, 0, 1], [3]), &device);
+        device.seed(1);
+        // Two senders, messages of 2 one-hot symbols from K = 4 side by side.
+        let symbols = Tensor::<3, Int>::random(
+            [2 * batch * 2, 2, 1],
+            Distribution::Uniform(0.0, 4.0),
+            &device,
+        );
+        let ones = Tensor::<3>::ones([2 * batch * 2, 2, 1], &device);
+        let sent = Tensor::<3>::zeros([2 * batch * 2, 2, vocab], &device)
+            .scatter(2, symbols, ones, burn::tensor::IndexingUpdateOp::Assign)
+            .reshape([2 * batch, 2, 2 * vocab]);
+        for per_receiver in [true, false] {
+            let channel = BitFlipChannelConfig::new()
+                .with_error_prob(0.5)
+                .with_per_receiver(per_receiver)
+                .init();
+            let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
+            let population =
+                channel.route_symbols_members(sent.clone(), senders.clone(), vocab, &mut rngs);
+            let changed: f32 = (population.clone().slice([0..2 * batch, 0..2]) - sent.clone())
+                .abs()
+                .sum()
+                .into_scalar();
+            assert!(changed > 4.0, "some symbols are replaced ({changed})");
+            for (p, &seed) in seeds.iter().enumerate() {
+                device.seed(seed);
+                let block = sent.clone().slice(p * batch..(p + 1) * batch);
+                let single = channel.route_symbols(block, senders.clone(), vocab);
                 let member = population.clone().slice(p * batch..(p + 1) * batch);
                 assert_eq!(
                     values(member),

@@ -99,16 +99,10 @@ pub struct PopulationComaDial {
 impl PopulationComaDial {
     /// Whether a population can train `config`'s runs (else the reason).
     pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        let one_by_one = "train the seeds one by one (--seed)";
         config.coma_dial.as_ref().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL population needs a [coma_dial] table".into())
         })?;
         no_custom_unit(config)?;
-        if config.message().vocab().is_some() {
-            return Err(TrainError::Unsupported(format!(
-                "a population sends bits only (env.vocab_size asks for symbols): {one_by_one}"
-            )));
-        }
         Ok(())
     }
 

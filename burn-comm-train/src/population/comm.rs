@@ -9,7 +9,7 @@
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::{Int, Tensor};
-use burn_comm::population::{MemberRng, PopulationMlp, member_noise};
+use burn_comm::population::{MemberRng, PopulationMlp, member_categorical_noise, member_noise};
 use burn_comm::{Discretizer, Mode};
 
 use crate::comm::Comm;
@@ -176,16 +176,30 @@ impl MemberInput {
     }
 }
 
-/// The unit on every member's logits, member p's noise from `rngs[p]`.
+/// The unit on every member's logits `[P, rows, width]`, member p's noise from `rngs[p]`:
+/// elementwise for bits, over each symbol's K logits for symbols (as [`Comm::discretize`]).
 fn discretize_members(
+    comm: &Comm,
     disc: &Discretizer,
     logits: Tensor<3>,
     mode: Mode,
     rngs: &mut [MemberRng],
 ) -> Tensor<3> {
-    match member_noise(disc, &logits, mode, rngs) {
-        Some(noise) => disc.forward_with_noise(logits, noise, mode),
-        None => disc.forward(logits, mode),
+    match comm.vocab {
+        None => match member_noise(disc, &logits, mode, rngs) {
+            Some(noise) => disc.forward_with_noise(logits, noise, mode),
+            None => disc.forward(logits, mode),
+        },
+        Some(k) => {
+            let [p, rows, width] = logits.dims();
+            // Member p's rows, symbol by symbol: the single run's `[rows, width / K, K]`.
+            let symbols = logits.reshape([p, rows * width / k, k]);
+            let out = match member_categorical_noise(disc, &symbols, mode, rngs) {
+                Some(noise) => disc.forward_categorical_with_noise(symbols, noise, mode),
+                None => disc.forward_categorical(symbols, mode),
+            };
+            out.reshape([p, rows, width])
+        }
     }
 }
 
@@ -206,7 +220,7 @@ pub(crate) fn send_members(
     for ((&k, net), x) in comm.role_sizes.iter().zip(&agents.roles).zip(inputs) {
         if let Some(cnet) = &net.cnet {
             let l = x.cnet(cnet);
-            let m = discretize_members(disc, l.clone(), mode, rngs);
+            let m = discretize_members(comm, disc, l.clone(), mode, rngs);
             messages.push(m.reshape([p * e, k, comm.bits]));
             logits.push(l);
         }
@@ -235,7 +249,10 @@ pub(crate) fn act_members(
         .links
         .as_ref()
         .map(|links| match comm.channel_in(mode) {
-            Some(c) => c.route_members(heard, links.clone(), rngs),
+            Some(c) => match comm.vocab {
+                Some(k) => c.route_symbols_members(heard, links.clone(), k, rngs),
+                None => c.route_members(heard, links.clone(), rngs),
+            },
             None => heard.select(1, links.clone()),
         });
     agents

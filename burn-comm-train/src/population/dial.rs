@@ -120,8 +120,8 @@ impl PopulationDial {
         })
     }
 
-    /// Whether a population can train `config`'s runs (else the reason): DIAL with Adam, bit
-    /// messages, MLP A-Nets, a built-in unit.
+    /// Whether a population can train `config`'s runs (else the reason): DIAL with Adam, MLP
+    /// A-Nets, a built-in unit (bit or symbol messages).
     pub fn check(config: &RunConfig) -> Result<(), TrainError> {
         let one_by_one = "train the seeds one by one (--seed)";
         let hp = config.dial.as_ref().ok_or_else(|| {
@@ -136,11 +136,6 @@ impl PopulationDial {
         if hp.recurrent_anet {
             return Err(TrainError::Unsupported(format!(
                 "a population has no recurrent A-Net (dial.recurrent_anet = true): {one_by_one}"
-            )));
-        }
-        if config.message().vocab().is_some() {
-            return Err(TrainError::Unsupported(format!(
-                "a population sends bits only (env.vocab_size asks for symbols): {one_by_one}"
             )));
         }
         Ok(())

@@ -347,7 +347,7 @@ pub struct Batch {
 /// The unfinished jobs as processes: one per job or, with `population` > 1, the new runs of
 /// each cell (experiment, method, sweep value) in populations of up to `population` seeds
 /// (`train --seeds`, each seed's run directory exactly its single run's) where a population can
-/// train the cell (DIAL, see [`crate::population::run::supports`]). Interrupted runs resume one
+/// train the cell (see [`crate::population::run::supports`]). Interrupted runs resume one
 /// by one (a member's checkpoint resumes as a single run).
 pub fn batches(jobs: &[Job], population: usize) -> Vec<Batch> {
     let mut out: Vec<Batch> = Vec::new();
@@ -635,7 +635,7 @@ mod tests {
     }
 
     #[test]
-    fn populations_take_a_cells_new_seeds_and_symbol_cells_go_one_by_one() {
+    fn populations_take_a_cells_new_seeds_and_unsupported_cells_go_one_by_one() {
         let out = Path::new("/nonexistent/grid");
         let exps = parse_experiments("simple-matrix,complex-matrix-symbols").unwrap();
         let methods = parse_methods("ste").unwrap();
@@ -643,7 +643,7 @@ mod tests {
         g.seeds = 5;
         let jobs = plan(&g, out).unwrap();
         let b = batches(&jobs, 2);
-        // simple-matrix: seeds {0, 1}, {2, 3}, {4}; symbol messages: one process per seed.
+        // Seeds {0, 1}, {2, 3}, {4} of each cell, bits and symbols alike.
         let groups: Vec<Vec<usize>> = b.iter().map(|b| b.jobs.clone()).collect();
         assert_eq!(
             groups,
@@ -651,10 +651,8 @@ mod tests {
                 vec![0, 1],
                 vec![2, 3],
                 vec![4],
-                vec![5],
-                vec![6],
-                vec![7],
-                vec![8],
+                vec![5, 6],
+                vec![7, 8],
                 vec![9]
             ]
         );
@@ -667,8 +665,14 @@ mod tests {
         assert_eq!(at(&b[0].args, "--out"), cell);
         // A population of one is the single run's command.
         assert_eq!(b[2].args, jobs[4].args().unwrap());
-        assert_eq!(b[3].args, jobs[5].args().unwrap());
         assert_eq!(batches(&jobs, 1).len(), jobs.len());
+        // A configuration no population trains (RMSprop): one process per seed.
+        let sets = ["dial.optimizer=rmsprop".to_string()];
+        g.sets = &sets;
+        let jobs = plan(&g, out).unwrap();
+        let b = batches(&jobs, 2);
+        assert_eq!(b.len(), jobs.len());
+        assert_eq!(b[5].args, jobs[5].args().unwrap());
     }
 
     #[test]

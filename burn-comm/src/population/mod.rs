@@ -14,7 +14,8 @@
 //!
 //! Each member keeps its own random streams: a [`MemberRng`] replays, on the host, the CPU
 //! backends' device RNG as the member's single run would have seeded it, and [`member_noise`]
-//! draws the unit's noise for all members from them.
+//! ([`member_categorical_noise`] for symbol messages) draws the unit's noise for all members
+//! from them.
 //!
 //! # Shapes
 //! Inputs and outputs are `[P, batch, features]`: member p's rows are `[p, .., ..]`.
@@ -25,4 +26,4 @@ mod streams;
 
 pub use linear::PopulationLinear;
 pub use mlp::PopulationMlp;
-pub use streams::{MemberRng, member_noise};
+pub use streams::{MemberRng, member_categorical_noise, member_noise};

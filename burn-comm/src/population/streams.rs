@@ -91,6 +91,40 @@ pub fn member_noise<const D: usize>(
     mode: Mode,
     rngs: &mut [MemberRng],
 ) -> Option<Tensor<D>> {
+    noise_of(unit.noise_kind(mode), unit.noise_std() as f32, x, rngs)
+}
+
+/// [`member_noise`] for categorical messages: member p's slice of `logits` gets what
+/// [`Discretizer::sample_categorical_noise`] draws for it on Flex or NdArray after
+/// `device.seed(..)` with member p's seed (n ~ N(0, σ_G²) or g ~ Gumbel(0, 1) per category;
+/// `None` for STE and where the mode draws none).
+///
+/// # Shapes
+/// - `logits`: `[P, .., K]`; output: the same shape
+///
+/// # Panics
+/// If `logits.dims()[0] != rngs.len()`.
+pub fn member_categorical_noise<const D: usize>(
+    unit: &Discretizer,
+    logits: &Tensor<D>,
+    mode: Mode,
+    rngs: &mut [MemberRng],
+) -> Option<Tensor<D>> {
+    noise_of(
+        unit.categorical_noise_kind(mode),
+        unit.noise_std() as f32,
+        logits,
+        rngs,
+    )
+}
+
+/// Noise of `kind` for `x`, member p's slice from `rngs[p]` as the CPU backends draw it.
+fn noise_of<const D: usize>(
+    kind: NoiseKind,
+    std: f32,
+    x: &Tensor<D>,
+    rngs: &mut [MemberRng],
+) -> Option<Tensor<D>> {
     let dims = x.dims();
     assert_eq!(
         dims[0],
@@ -100,14 +134,11 @@ pub fn member_noise<const D: usize>(
         rngs.len()
     );
     let n = dims[1..].iter().product::<usize>();
-    let draw: Box<dyn Fn(u64) -> Vec<f32>> = match unit.noise_kind(mode) {
+    let draw: Box<dyn Fn(u64) -> Vec<f32>> = match kind {
         NoiseKind::None => return None,
         // σ_G = 0 draws nothing from the device RNG: zeros, the stream untouched.
-        NoiseKind::Gaussian if unit.noise_std() == 0.0 => return Some(x.zeros_like()),
-        NoiseKind::Gaussian => {
-            let std = unit.noise_std() as f32;
-            Box::new(move |seed| noise::gaussian(n, std, seed))
-        }
+        NoiseKind::Gaussian if std == 0.0 => return Some(x.zeros_like()),
+        NoiseKind::Gaussian => Box::new(move |seed| noise::gaussian(n, std, seed)),
         NoiseKind::Logistic => Box::new(move |seed| noise::logistic(n, seed)),
         NoiseKind::Gumbel => Box::new(move |seed| noise::gumbel(n, seed)),
     };
