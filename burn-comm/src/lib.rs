@@ -37,6 +37,7 @@ mod channel;
 pub mod device;
 mod discretizer;
 mod error;
+pub mod flops;
 mod method;
 mod metrics;
 mod mode;

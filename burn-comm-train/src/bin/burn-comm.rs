@@ -580,7 +580,7 @@ fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
          iteration and member-iterations/s"
     );
     say!(
-        "{:<24} {:<8} {:>5} {:>4} {:>10} {:>10} {:>12} {:>12} {:>9}",
+        "{:<24} {:<8} {:>5} {:>4} {:>10} {:>10} {:>12} {:>12} {:>9} {:>12}",
         "experiment",
         "backend",
         "E",
@@ -589,7 +589,8 @@ fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
         "pop. ms",
         "single m-it/s",
         "pop. m-it/s",
-        "speed-up"
+        "speed-up",
+        "pop. GFLOP/s"
     );
     for name in plan.devices {
         let dev = device(name)?;
@@ -606,7 +607,7 @@ fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
                         plan.iterations,
                     )?;
                     say!(
-                        "{:<24} {:<8} {:>5} {:>4} {:>10.3} {:>10.3} {:>12.0} {:>12.0} {:>8.2}×",
+                        "{:<24} {:<8} {:>5} {:>4} {:>10.3} {:>10.3} {:>12.0} {:>12.0} {:>8.2}× {:>12.2}",
                         r.experiment,
                         r.backend,
                         r.episodes,
@@ -615,7 +616,8 @@ fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
                         r.ms_population,
                         r.single_member_iterations_per_s(),
                         r.population_member_iterations_per_s(),
-                        r.speed_up()
+                        r.speed_up(),
+                        r.gflops_population()
                     );
                 }
             }
@@ -708,14 +710,16 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
         return bench_populations(&plan);
     }
     say!(
-        "{:<32} {:<8} {:>6} {:>10} {:>12} {:>12} {:>12}",
+        "{:<32} {:<8} {:>6} {:>10} {:>12} {:>12} {:>12} {:>10} {:>8}",
         "experiment",
         "backend",
         "E",
         "ms/iter",
         "fwd-only ms",
         "episodes/s",
-        "env-steps/s"
+        "env-steps/s",
+        "MFLOP/it",
+        "GFLOP/s"
     );
     for name in devices {
         let dev = device(name)?;
@@ -735,14 +739,16 @@ fn bench(plan: BenchPlan<'_>) -> Result<(), TrainError> {
                     format!("{:.3}", r.ms_forward)
                 };
                 say!(
-                    "{:<32} {:<8} {:>6} {:>10.3} {:>12} {:>12.0} {:>12.0}",
+                    "{:<32} {:<8} {:>6} {:>10.3} {:>12} {:>12.0} {:>12.0} {:>10.1} {:>8.2}",
                     r.experiment,
                     r.backend,
                     r.episodes,
                     r.ms_per_iteration,
                     fwd,
                     r.episodes_per_s,
-                    r.env_steps_per_s
+                    r.env_steps_per_s,
+                    r.flops_per_iteration / 1e6,
+                    r.gflops()
                 );
             }
         }

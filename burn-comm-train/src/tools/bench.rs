@@ -30,6 +30,17 @@ pub struct BenchResult {
     pub episodes_per_s: f64,
     /// Environment steps per second (E · T per iteration).
     pub env_steps_per_s: f64,
+    /// The networks' matrix-product FLOPs per iteration, forward and backward, counted as they
+    /// ran ([`burn_comm::flops`]).
+    pub flops_per_iteration: f64,
+}
+
+impl BenchResult {
+    /// The matrix products' GFLOP/s over the whole iteration (everything else included in the
+    /// time).
+    pub fn gflops(&self) -> f64 {
+        self.flops_per_iteration / (self.ms_per_iteration * 1e6)
+    }
 }
 
 /// Times `iterations` training iterations (after `warmup`) of `experiment` with E = `episodes`.
@@ -48,11 +59,13 @@ pub fn bench_training(
     for _ in 0..warmup {
         trainer.train_iteration();
     }
+    burn_comm::flops::reset_matmul_flops();
     let start = Instant::now();
     for _ in 0..iterations {
         trainer.train_iteration();
     }
     let total = start.elapsed().as_secs_f64();
+    let flops = burn_comm::flops::matmul_flops() as f64 / iterations as f64;
     let forward = if config.algorithm() == Algorithm::Dial {
         let mut dial = Dial::new(config, device)?;
         dial.train_iteration();
@@ -74,6 +87,7 @@ pub fn bench_training(
         ms_forward: forward * 1e3 / iterations as f64,
         episodes_per_s: episodes as f64 * 1e3 / ms,
         env_steps_per_s: env_steps as f64 * 1e3 / ms,
+        flops_per_iteration: flops,
     })
 }
 
@@ -162,6 +176,9 @@ pub struct PopulationBench {
     pub ms_single: f64,
     /// Mean ms per training iteration of the population (all P members).
     pub ms_population: f64,
+    /// The population's matrix-product FLOPs per iteration (all members), counted as they ran
+    /// ([`burn_comm::flops`]): P times the single run's.
+    pub flops_population: f64,
 }
 
 impl PopulationBench {
@@ -178,6 +195,11 @@ impl PopulationBench {
     /// The population's member-throughput over the single run's.
     pub fn speed_up(&self) -> f64 {
         self.population_member_iterations_per_s() / self.single_member_iterations_per_s()
+    }
+
+    /// The population's matrix-product GFLOP/s over its whole iteration.
+    pub fn gflops_population(&self) -> f64 {
+        self.flops_population / (self.ms_population * 1e6)
     }
 }
 
@@ -217,9 +239,12 @@ pub fn bench_population(
     let ms_single = time(&mut || {
         single.train_iteration();
     });
+    burn_comm::flops::reset_matmul_flops();
     let ms_population = time(&mut || {
         population.train_iteration();
     });
+    let flops_population =
+        burn_comm::flops::matmul_flops() as f64 / (warmup + iterations).max(1) as f64;
     Ok(PopulationBench {
         experiment: experiment.to_string(),
         backend: backend.to_string(),
@@ -227,5 +252,6 @@ pub fn bench_population(
         members,
         ms_single,
         ms_population,
+        flops_population,
     })
 }

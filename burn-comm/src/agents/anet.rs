@@ -126,6 +126,7 @@ impl ANet {
         let h = gru.iter().fold(h, |h, layer| {
             layer.forward(h.unsqueeze_dim(1), None).squeeze_dim(1)
         });
+        crate::flops::count(&h, &self.mlp.layers[1].weight.val());
         self.mlp.layers[1].forward(h)
     }
 

@@ -49,6 +49,7 @@ impl Mlp {
 
     /// The first layer's pre-activation output, W_1 x + b_1.
     pub(crate) fn first(&self, x: Tensor<2>) -> Tensor<2> {
+        crate::flops::count(&x, &self.layers[0].weight.val());
         self.layers[0].forward(x)
     }
 
@@ -85,7 +86,9 @@ impl Mlp {
         let [d_in, d_out] = w.dims();
         let mut h = w.clone().slice([0..n_one_hot, 0..d_out]).select(0, index);
         if let Some(rest) = rest.filter(|r| r.dims()[1] > 0) {
-            h = h + rest.matmul(w.slice([n_one_hot..d_in, 0..d_out]));
+            let w = w.slice([n_one_hot..d_in, 0..d_out]);
+            crate::flops::count(&rest, &w);
+            h = h + rest.matmul(w);
         }
         if let Some(b) = &first.bias {
             h = h + b.val().unsqueeze_dim(0);
@@ -95,8 +98,10 @@ impl Mlp {
 
     /// The layers after the first, given the first layer's pre-activation output.
     pub(crate) fn forward_after_first(&self, h: Tensor<2>) -> Tensor<2> {
-        self.layers[1..]
-            .iter()
-            .fold(h, |h, layer| layer.forward(self.activation.forward(h)))
+        self.layers[1..].iter().fold(h, |h, layer| {
+            let x = self.activation.forward(h);
+            crate::flops::count(&x, &layer.weight.val());
+            layer.forward(x)
+        })
     }
 }

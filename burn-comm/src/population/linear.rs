@@ -83,7 +83,9 @@ impl PopulationLinear {
     /// # Shapes
     /// - `x`: `[P, batch, d_input]`; output: `[P, batch, d_output]`
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        let y = x.matmul(self.weight.val());
+        let w = self.weight.val();
+        crate::flops::count(&x, &w);
+        let y = x.matmul(w);
         match &self.bias {
             Some(b) => y + b.val(),
             None => y,

@@ -98,7 +98,9 @@ impl PopulationMlp {
             .reshape([n_members * n_one_hot, d_out]);
         let mut h = table.select(0, rows).reshape([n_members, batch, d_out]);
         if let Some(rest) = rest.filter(|r| r.dims()[2] > 0) {
-            h = h + rest.matmul(w.slice([0..n_members, n_one_hot..d_in, 0..d_out]));
+            let w = w.slice([0..n_members, n_one_hot..d_in, 0..d_out]);
+            crate::flops::count(&rest, &w);
+            h = h + rest.matmul(w);
         }
         if let Some(b) = &first.bias {
             h = h + b.val();
