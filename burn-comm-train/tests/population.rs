@@ -123,7 +123,13 @@ fn members_with_symbol_messages_write_the_metrics_of_their_single_runs() {
     let tmp = tempdir("population-symbols");
     let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
     let sl_symbols = ["env.bits=0", "env.vocab_size=3", "env.message_length=2"];
-    for (kind, device) in devices() {
+    // Flex only: the member streams are the same on ndarray (its categorical draws are tested
+    // against its device RNG in burn-comm's tests/population.rs, its population path by the
+    // tests above), and CI's time is better spent elsewhere.
+    for (kind, device) in devices()
+        .into_iter()
+        .filter(|(k, _)| *k == BackendKind::Flex)
+    {
         let cases: [(&str, &[&str]); 3] = [
             ("error-correction", &symbols),
             ("complex-matrix-symbols", &[]),
