@@ -11,7 +11,7 @@ use burn::tensor::{Device, Distribution, Int, Shape, Tensor, TensorData};
 use burn_comm::agents::MlpConfig;
 use burn_comm::device::{BackendKind, rng_lock};
 use burn_comm::population::{MemberRng, member_categorical_noise, member_noise};
-use burn_comm::{BitFlipChannelConfig, DiscretizerConfig, Method, Mode};
+use burn_comm::{BitFlipChannelConfig, Discretizer, DiscretizerConfig, Method, Mode};
 
 fn cpu_devices() -> Vec<Device> {
     [BackendKind::Flex, BackendKind::NdArray]
@@ -73,32 +73,39 @@ fn skipping_a_networks_parameters_leaves_the_stream_where_its_initialization_lea
     }
 }
 
-#[test]
-fn member_noise_is_each_members_single_run_noise_bit_for_bit() {
+/// A population's noise draw, and the single run's on one member's slice.
+type MemberDraw = fn(&Discretizer, &Tensor<3>, Mode, &mut [MemberRng]) -> Option<Tensor<3>>;
+type SingleDraw = fn(&Discretizer, &Tensor<2>, Mode) -> Option<Tensor<2>>;
+
+/// For every method and mode: two draws in a row of `member` on `[P, ..]` zeros give, in member
+/// p's slice, what `single` draws from the device RNG seeded with member p's seed (the streams
+/// advance as the device RNG does).
+fn members_draw_their_single_runs_noise(shape: [usize; 3], member: MemberDraw, single: SingleDraw) {
     let _rng = rng_lock();
     let seeds = [3u64, 11, 12];
+    assert_eq!(shape[0], seeds.len());
     for device in cpu_devices() {
         for method in Method::ALL {
             for mode in [Mode::Train, Mode::Eval] {
+                // GS / ST-GS keep their noise in evaluation (the default): both modes draw.
                 let unit = DiscretizerConfig::new(method).init();
-                let x = Tensor::<3>::zeros([3, 32, 2], &device);
+                let x = Tensor::<3>::zeros(shape, &device);
                 let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
-                // Two draws in a row: the streams advance as the device RNG does.
                 let draws = [
-                    member_noise(&unit, &x, mode, &mut rngs),
-                    member_noise(&unit, &x, mode, &mut rngs),
+                    member(&unit, &x, mode, &mut rngs),
+                    member(&unit, &x, mode, &mut rngs),
                 ];
                 for (p, &seed) in seeds.iter().enumerate() {
                     device.seed(seed);
                     let xp = x.clone().slice(p..p + 1).squeeze_dim::<2>(0);
                     for (draw, population) in draws.iter().enumerate() {
-                        let single = unit.sample_noise(&xp, mode);
-                        let member = population
+                        let want = single(&unit, &xp, mode);
+                        let got = population
                             .clone()
                             .map(|t| values(t.slice(p..p + 1).squeeze_dim::<2>(0)));
                         assert_eq!(
-                            member,
-                            single.map(values),
+                            got,
+                            want.map(values),
                             "{method} {mode:?} member {p} draw {draw} on {device:?}"
                         );
                     }
@@ -106,6 +113,15 @@ fn member_noise_is_each_members_single_run_noise_bit_for_bit() {
             }
         }
     }
+}
+
+#[test]
+fn member_noise_is_each_members_single_run_noise_bit_for_bit() {
+    members_draw_their_single_runs_noise(
+        [3, 32, 2],
+        member_noise::<3>,
+        Discretizer::sample_noise::<2>,
+    );
 }
 
 #[test]
@@ -174,38 +190,11 @@ fn a_populations_routed_messages_are_each_members_single_run_messages() {
 
 #[test]
 fn member_categorical_noise_is_each_members_single_run_noise_bit_for_bit() {
-    let _rng = rng_lock();
-    let seeds = [3u64, 11, 12];
-    for device in cpu_devices() {
-        for method in Method::ALL {
-            for mode in [Mode::Train, Mode::Eval] {
-                let unit = DiscretizerConfig::new(method)
-                    .with_gs_eval_noise(true)
-                    .init();
-                let logits = Tensor::<3>::zeros([3, 16, 5], &device);
-                let mut rngs: Vec<_> = seeds.iter().map(|&s| MemberRng::seeded(s)).collect();
-                let draws = [
-                    member_categorical_noise(&unit, &logits, mode, &mut rngs),
-                    member_categorical_noise(&unit, &logits, mode, &mut rngs),
-                ];
-                for (p, &seed) in seeds.iter().enumerate() {
-                    device.seed(seed);
-                    let lp = logits.clone().slice(p..p + 1).squeeze_dim::<2>(0);
-                    for (draw, population) in draws.iter().enumerate() {
-                        let single = unit.sample_categorical_noise(&lp, mode);
-                        let member = population
-                            .clone()
-                            .map(|t| values(t.slice(p..p + 1).squeeze_dim::<2>(0)));
-                        assert_eq!(
-                            member,
-                            single.map(values),
-                            "{method} {mode:?} member {p} draw {draw} on {device:?}"
-                        );
-                    }
-                }
-            }
-        }
-    }
+    members_draw_their_single_runs_noise(
+        [3, 16, 5],
+        member_categorical_noise::<3>,
+        Discretizer::sample_categorical_noise::<2>,
+    );
 }
 
 #[test]
