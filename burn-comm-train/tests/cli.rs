@@ -229,11 +229,11 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
                 "--seeds",
                 "0-1",
                 "--set",
-                "dial.recurrent_anet=true",
+                "dial.optimizer=rmsprop",
                 "--out",
                 fresh_s,
             ],
-            "a population has no recurrent A-Net",
+            "a population trains with Adam only (dial.optimizer = \"rmsprop\" here)",
         ),
         (vec!["eval", fresh_s], "not a run directory"),
         (

@@ -112,6 +112,7 @@ fn a_population_of_one_and_member_k_of_three_write_the_metrics_of_the_single_run
             }
         }
     }
+    std::fs::remove_dir_all(tmp).unwrap();
 }
 
 /// Symbol messages: the categorical units' noise and the symbol channel's replacements per
@@ -156,6 +157,32 @@ fn members_with_symbol_messages_write_the_metrics_of_their_single_runs() {
             }
         }
     }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+/// The original DIAL's recurrent A-Net (embedding, GRU, output): each member's GRU layers
+/// step as its single run's Burn `Gru`, and its evaluation streams start past its GRU's
+/// Xavier-normal draws (error correction: the channel's flips draw right after them).
+#[test]
+fn members_with_recurrent_anets_write_the_metrics_of_their_single_runs() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-recurrent");
+    let recurrent = ["dial.recurrent_anet=true"];
+    for (kind, device) in devices() {
+        for experiment in ["error-correction"] {
+            let configs: Vec<_> = [3u64, 4, 5]
+                .iter()
+                .map(|&s| config_with(experiment, &recurrent, s, 50))
+                .collect();
+            assert!(configs[0].dial.as_ref().unwrap().recurrent_anet);
+            let members = population(configs.clone(), &tmp.join("pop"), &device);
+            for (c, got) in configs.into_iter().zip(&members) {
+                let want = single(c, &tmp.join("single"), &device);
+                assert_same_rows(got, &want, &format!("{kind:?} {experiment} recurrent"));
+            }
+        }
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
 }
 
 #[test]
@@ -173,6 +200,7 @@ fn members_never_influence_each_other() {
         assert_eq!(a[2], b[2], "{experiment}: member 2, bit for bit");
         assert_ne!(a[1], b[1], "{experiment}: member 1 changed its seed");
     }
+    std::fs::remove_dir_all(tmp).unwrap();
 }
 
 /// Trains `dirs` as one population to the end, from their checkpoints where `resume`.
@@ -190,16 +218,18 @@ fn train_population(configs: Vec<RunConfig>, dirs: &[PathBuf], resume: bool, sto
 fn checkpoints_resume_a_population_as_its_single_runs_and_single_runs_as_a_population() {
     let _turn = rng_lock();
     for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
-        resume_both_ways(experiment);
+        resume_both_ways(experiment, &[]);
     }
+    // The recurrent A-Net's GRU parameters in the optimizer files, both ways.
+    resume_both_ways("error-correction", &["dial.recurrent_anet=true"]);
 }
 
-fn resume_both_ways(experiment: &str) {
+fn resume_both_ways(experiment: &str, sets: &[&str]) {
     let tmp = tempdir(&format!("population-resume-{experiment}"));
     let device = burn_comm::device::default_cpu_device().autodiff();
     let configs: Vec<_> = [3u64, 4]
         .iter()
-        .map(|&s| config(experiment, s, 40))
+        .map(|&s| config_with(experiment, sets, s, 40))
         .collect();
     let dirs = |name: &str| -> Vec<PathBuf> {
         [3, 4]
@@ -241,4 +271,5 @@ fn resume_both_ways(experiment: &str) {
     for (d, want) in as_population.iter().zip(&singles) {
         assert_same_rows(&metrics(d), want, "single runs resumed as a population");
     }
+    std::fs::remove_dir_all(tmp).unwrap();
 }

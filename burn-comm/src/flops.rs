@@ -1,8 +1,10 @@
 //! The networks' matrix-product FLOPs, counted as they run: what a benchmark divides by its time
 //! for GFLOP/s (`burn-comm bench`).
 //!
-//! Every product x W of an [`Mlp`](crate::agents::Mlp), a [`PopulationMlp`](crate::population::PopulationMlp)
-//! or a [`PopulationLinear`](crate::population::PopulationLinear), for x of R rows (all members'
+//! Every product x W of an [`Mlp`](crate::agents::Mlp), a [`PopulationMlp`](crate::population::PopulationMlp),
+//! a [`PopulationLinear`](crate::population::PopulationLinear) or a recurrent A-Net's GRU gates
+//! (six per layer: each gate's input and hidden transform; [`crate::population::PopulationGru`]
+//! alike), for x of R rows (all members'
 //! rows in a population) and W of `d_in × d_out`, adds
 //!
 //! - 2 R d_in d_out for the forward pass, and, where the autodiff graph tracks it, the products
@@ -14,7 +16,7 @@
 //!
 //! So a tracked hidden layer counts 6 R d_in d_out, the usual "forward + 2× backward". Not
 //! counted: bias additions, activations, the one-hot rows looked up in place of a product
-//! (`forward_one_hot`), a recurrent A-Net's GRU, and the backward pass of a tracked product
+//! (`forward_one_hot`), the GRU's gate arithmetic, and the backward pass of a tracked product
 //! whose output never reaches the loss that is backpropagated. One counter per process, for all
 //! threads (relaxed atomics: it orders nothing). Tested in `tests/flops.rs`, a process of its own.
 

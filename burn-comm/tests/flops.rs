@@ -3,9 +3,10 @@
 
 use burn::module::Module;
 use burn::tensor::{Distribution, Tensor};
+use burn_comm::ANetConfig;
 use burn_comm::agents::MlpConfig;
 use burn_comm::flops::{matmul_flops, reset_matmul_flops};
-use burn_comm::population::PopulationMlp;
+use burn_comm::population::{PopulationGru, PopulationMlp};
 
 #[test]
 fn products_count_forward_and_the_backward_the_graph_tracks() {
@@ -49,4 +50,30 @@ fn products_count_forward_and_the_backward_the_graph_tracks() {
     reset_matmul_flops();
     let _ = mlp.forward_one_hot(index, 256, Some(rest));
     assert_eq!(matmul_flops(), 2 * (2 * rows * 6 * 64) + 3 * second);
+
+    // A recurrent A-Net: embedding (input not in the graph), each GRU gate's x W_x (x in the
+    // graph) and h₀ W_h (h₀ = 0 a constant: forward + ∂W), output layer; its population alike.
+    let anet = ANetConfig::new(11, 0, 3)
+        .with_hidden(vec![16])
+        .with_recurrent(true)
+        .init(&device);
+    let (embed, gate, out) = (2 * rows * 11 * 16, 2 * rows * 16 * 16, 2 * rows * 16 * 3);
+    let single = 2 * embed + 3 * (3 * gate) + 3 * (2 * gate) + 3 * out;
+    let none = Tensor::<2>::zeros([32, 0], &device);
+    reset_matmul_flops();
+    let _ = anet.forward(x.clone(), none);
+    assert_eq!(matmul_flops(), single);
+    let mlp = PopulationMlp::from_members(&[anet.mlp().clone(), anet.mlp().clone()]);
+    let gru = PopulationGru::from_members(&[
+        anet.gru().unwrap()[0].clone(),
+        anet.gru().unwrap()[0].clone(),
+    ]);
+    reset_matmul_flops();
+    let h = mlp.first(Tensor::<3>::random(
+        [2, 32, 11],
+        Distribution::Default,
+        &device,
+    ));
+    let _ = mlp.layers[1].forward(gru.step(h, None));
+    assert_eq!(matmul_flops(), 2 * single);
 }

@@ -11,7 +11,7 @@ use burn::tensor::{Device, Distribution, Int, Shape, Tensor, TensorData};
 use burn_comm::agents::MlpConfig;
 use burn_comm::device::{BackendKind, rng_lock};
 use burn_comm::population::{MemberRng, member_categorical_noise, member_noise};
-use burn_comm::{BitFlipChannelConfig, Discretizer, DiscretizerConfig, Method, Mode};
+use burn_comm::{ANetConfig, BitFlipChannelConfig, Discretizer, DiscretizerConfig, Method, Mode};
 
 fn cpu_devices() -> Vec<Device> {
     [BackendKind::Flex, BackendKind::NdArray]
@@ -70,6 +70,48 @@ fn skipping_a_networks_parameters_leaves_the_stream_where_its_initialization_lea
             .try_into_vec::<f32>()
             .unwrap();
         assert_ne!(fresh, next);
+    }
+}
+
+/// A recurrent A-Net: its linear layers draw one word per parameter, its GRU layers (Burn's
+/// Xavier-normal) a variable number; `skip` + `skip_normal` in visiting order land where its
+/// initialization leaves the device, and `drawn` counts the words, so that replaying that many
+/// uniforms from the seed lands there too.
+#[test]
+fn skipping_a_recurrent_anets_normal_draws_leaves_the_stream_where_its_initialization_leaves_the_device()
+ {
+    let _rng = rng_lock();
+    for device in cpu_devices() {
+        device.seed(22);
+        let anet = ANetConfig::new(4, 3, 2)
+            .with_hidden(vec![16, 16])
+            .with_recurrent(true)
+            .init(&device)
+            .valid();
+        let next = values(Tensor::<1>::random([6], Distribution::Default, &device));
+        let mut member = MemberRng::seeded(22);
+        member.skip(anet.mlp().num_params());
+        let gru = anet.gru().expect("recurrent");
+        for layer in gru {
+            member.skip_normal(layer.num_params());
+        }
+        let words = member.drawn();
+        let got = member.uniform([6]).try_into_vec::<f32>().unwrap();
+        assert_eq!(got, next, "{device:?}");
+        // Normal draws take more than a word each (two per attempt, some rejected).
+        let n_gru: usize = gru.iter().map(|l| l.num_params()).sum();
+        assert!(
+            words >= anet.mlp().num_params() + 2 * n_gru,
+            "{words} words"
+        );
+        device.seed(22);
+        let _ = Tensor::<1>::random([words], Distribution::Default, &device);
+        let replayed = values(Tensor::<1>::random([6], Distribution::Default, &device));
+        assert_eq!(replayed, next, "{device:?}: {words} words replayed");
+        // Skipping the GRU's parameters as uniforms would land elsewhere: the check can fail.
+        let mut uniform = MemberRng::seeded(22);
+        uniform.skip(anet.num_params());
+        assert_ne!(uniform.uniform([6]).try_into_vec::<f32>().unwrap(), next);
     }
 }
 

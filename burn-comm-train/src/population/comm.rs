@@ -8,8 +8,11 @@
 //! stream ([`MemberRng`]), drawn in its single run's order.
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::nn::gru::Gru;
 use burn::tensor::{Int, Tensor};
-use burn_comm::population::{MemberRng, PopulationMlp, member_categorical_noise, member_noise};
+use burn_comm::population::{
+    MemberRng, PopulationGru, PopulationMlp, member_categorical_noise, member_noise,
+};
 use burn_comm::{Discretizer, Mode};
 
 use crate::comm::Comm;
@@ -21,8 +24,11 @@ use crate::roles::{Agents, Input, RoleNets};
 pub struct PopulationRoleNets {
     /// The C-Nets' MLPs (senders only).
     pub cnet: Option<PopulationMlp>,
-    /// The A-Nets' MLPs (actors only).
+    /// The A-Nets' MLPs (actors only; a recurrent A-Net's embedding and output layers).
     pub anet: Option<PopulationMlp>,
+    /// A recurrent A-Net's GRU layers (after `anet`: the order a member's parameters are
+    /// visited in, which its optimizer file follows).
+    pub anet_gru: Option<Vec<PopulationGru>>,
 }
 
 /// Every role's networks, for P members: [`Agents`] with a population dimension.
@@ -33,17 +39,18 @@ pub struct PopulationAgents {
 }
 
 impl PopulationAgents {
-    /// Stacks the members' networks (copies). Recurrent A-Nets have no population form.
+    /// Stacks the members' networks (copies).
     pub fn from_members(members: &[Agents]) -> Result<Self, TrainError> {
-        let recurrent = members
+        let recurrent = |m: &Agents| -> Vec<bool> {
+            let anets = m.roles.iter().map(|r| r.anet.as_ref());
+            anets.map(|a| a.is_some_and(|a| a.is_recurrent())).collect()
+        };
+        if members
             .iter()
-            .flat_map(|m| &m.roles)
-            .any(|r| r.anet.as_ref().is_some_and(|a| a.is_recurrent()));
-        if recurrent {
+            .any(|m| recurrent(m) != recurrent(&members[0]))
+        {
             return Err(TrainError::Unsupported(
-                "a population has no recurrent A-Net (dial.recurrent_anet = true): train the \
-                 seeds one by one (--seed)"
-                    .into(),
+                "a population's members have the same A-Nets (recurrent or not)".into(),
             ));
         }
         let n_roles = members[0].roles.len();
@@ -57,9 +64,23 @@ impl PopulationAgents {
                     .iter()
                     .map(|m| m.roles[r].anet.as_ref().map(|a| a.mlp().clone()))
                     .collect();
+                // Layer by layer: each GRU layer of every member's recurrent A-Net.
+                let grus: Option<Vec<&[Gru]>> = members
+                    .iter()
+                    .map(|m| m.roles[r].anet.as_ref()?.gru())
+                    .collect();
+                let anet_gru = grus.map(|grus| {
+                    (0..grus[0].len())
+                        .map(|l| {
+                            let layer: Vec<Gru> = grus.iter().map(|g| g[l].clone()).collect();
+                            PopulationGru::from_members(&layer)
+                        })
+                        .collect()
+                });
                 PopulationRoleNets {
                     cnet: cnets.map(|m| PopulationMlp::from_members(&m)),
                     anet: anets.map(|m| PopulationMlp::from_members(&m)),
+                    anet_gru,
                 }
             })
             .collect();
@@ -86,11 +107,13 @@ impl PopulationAgents {
                     .clone()
                     .zip(pop.cnet.as_ref())
                     .map(|(c, m)| c.with_mlp(m.member(p))),
-                anet: single
-                    .anet
-                    .clone()
-                    .zip(pop.anet.as_ref())
-                    .map(|(a, m)| a.with_mlp(m.member(p))),
+                anet: single.anet.clone().zip(pop.anet.as_ref()).map(|(a, m)| {
+                    let a = a.with_mlp(m.member(p));
+                    match &pop.anet_gru {
+                        Some(layers) => a.with_gru(layers.iter().map(|g| g.member(p)).collect()),
+                        None => a,
+                    }
+                }),
             })
             .collect();
         Agents {
@@ -154,8 +177,22 @@ impl MemberInput {
     }
 
     /// The A-Nets' outputs given what each row `received`, `[P, rows, n_in · bits]`, as
-    /// [`burn_comm::ANet`]: the messages read after the observation's columns.
-    fn anet(&self, mlp: &PopulationMlp, received: Tensor<3>) -> Tensor<3> {
+    /// [`burn_comm::ANet`]: the messages read after the observation's columns; a recurrent
+    /// A-Net's embedding through its GRU layers (one step from h₀ = 0) before the output layer.
+    fn anet(&self, nets: &PopulationRoleNets, received: Tensor<3>) -> Option<Tensor<3>> {
+        let mlp = nets.anet.as_ref()?;
+        let h = self.anet_first(mlp, received);
+        Some(match &nets.anet_gru {
+            None => mlp.forward_after_first(h),
+            Some(layers) => {
+                let h = layers.iter().fold(h, |h, layer| layer.step(h, None));
+                mlp.layers[1].forward(h)
+            }
+        })
+    }
+
+    /// The A-Nets' first-layer pre-activation outputs (see [`MemberInput::anet`]).
+    fn anet_first(&self, mlp: &PopulationMlp, received: Tensor<3>) -> Tensor<3> {
         let after = |x: Tensor<3>| {
             if received.dims()[2] == 0 {
                 x
@@ -164,13 +201,13 @@ impl MemberInput {
             }
         };
         match self {
-            MemberInput::Dense(x) => mlp.forward(after(x.clone())),
+            MemberInput::Dense(x) => mlp.first(after(x.clone())),
             MemberInput::OneHot { index, width, rest } => {
                 let rest = match rest {
                     Some(r) => after(r.clone()),
                     None => received.clone(),
                 };
-                mlp.forward_one_hot(index.clone(), *width, Some(rest))
+                mlp.first_one_hot(index.clone(), *width, Some(rest))
             }
         }
     }
@@ -261,7 +298,7 @@ pub(crate) fn act_members(
         .zip(inputs)
         .zip(&comm.ranges)
         .map(|((net, x), range)| {
-            let anet = net.anet.as_ref()?;
+            net.anet.as_ref()?;
             let rows = x.rows();
             let received = match (range, &delivered) {
                 (Some((start, len, n_in)), Some(all)) => {
@@ -274,7 +311,7 @@ pub(crate) fn act_members(
                 }
                 _ => Tensor::zeros([p, rows, 0], comm.device()),
             };
-            Some(x.anet(anet, received))
+            x.anet(net, received)
         })
         .collect()
 }

@@ -120,8 +120,8 @@ impl PopulationDial {
         })
     }
 
-    /// Whether a population can train `config`'s runs (else the reason): DIAL with Adam, MLP
-    /// A-Nets, a built-in unit (bit or symbol messages).
+    /// Whether a population can train `config`'s runs (else the reason): DIAL with Adam, MLP or
+    /// recurrent A-Nets, a built-in unit (bit or symbol messages).
     pub fn check(config: &RunConfig) -> Result<(), TrainError> {
         let one_by_one = "train the seeds one by one (--seed)";
         let hp = config.dial.as_ref().ok_or_else(|| {
@@ -131,11 +131,6 @@ impl PopulationDial {
         if hp.optimizer != OptimizerKind::Adam {
             return Err(TrainError::Unsupported(format!(
                 "a population trains with Adam only (dial.optimizer = \"rmsprop\" here): {one_by_one}"
-            )));
-        }
-        if hp.recurrent_anet {
-            return Err(TrainError::Unsupported(format!(
-                "a population has no recurrent A-Net (dial.recurrent_anet = true): {one_by_one}"
             )));
         }
         Ok(())
@@ -352,9 +347,27 @@ pub(crate) fn eval_streams(
         .map(MemberRng::seeded)
         .collect();
     for (rng, nets) in rngs.iter_mut().zip(fresh.unwrap_or_default()) {
-        rng.skip(nets.num_params());
+        skip_network_draws(rng, nets);
     }
     rngs
+}
+
+/// Advances `rng` past the draws of `agents`' lazy initialization, in the order a single run's
+/// `valid()` visits (and so draws) them: per role the C-Net, then the A-Net — its linear
+/// layers Kaiming-uniform (one word per parameter), a recurrent A-Net's GRU layers after them
+/// Xavier-normal (Burn's GRU default: a variable number of words each).
+fn skip_network_draws(rng: &mut MemberRng, agents: &Agents) {
+    for role in &agents.roles {
+        if let Some(cnet) = &role.cnet {
+            rng.skip(cnet.num_params());
+        }
+        if let Some(anet) = &role.anet {
+            rng.skip(anet.mlp().num_params());
+            for layer in anet.gru().unwrap_or_default() {
+                rng.skip_normal(layer.num_params());
+            }
+        }
+    }
 }
 
 /// The first of `configs`, once checked that they are equal but for their seeds (and valid).

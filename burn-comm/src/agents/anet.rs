@@ -97,10 +97,39 @@ impl ANet {
     }
 
     /// The network's MLP: all of it for the MLP A-Net; the embedding and output layers of the
-    /// recurrent one (e.g. to stack into a [`crate::population::PopulationMlp`], which has no
-    /// recurrent form).
+    /// recurrent one (e.g. to stack into a [`crate::population::PopulationMlp`]).
     pub fn mlp(&self) -> &Mlp {
         &self.mlp
+    }
+
+    /// The recurrent A-Net's GRU layers (e.g. to stack into
+    /// [`crate::population::PopulationGru`]s); None for the MLP A-Net.
+    pub fn gru(&self) -> Option<&[Gru]> {
+        self.gru.as_deref()
+    }
+
+    /// This recurrent A-Net with `gru` in place of its GRU layers (e.g. a population member's,
+    /// given back by [`crate::population::PopulationGru::member`]).
+    ///
+    /// # Panics
+    /// If this A-Net is not recurrent, or `gru`'s layers are not its layers' shapes.
+    pub fn with_gru(self, gru: Vec<Gru>) -> Self {
+        let shapes = |layers: &[Gru]| -> Vec<_> {
+            layers
+                .iter()
+                .map(|g| (g.update_gate.input_transform.weight.dims(), g.d_hidden))
+                .collect()
+        };
+        let own = self.gru.as_deref().expect("with_gru on a recurrent A-Net");
+        assert_eq!(
+            shapes(own),
+            shapes(&gru),
+            "GRU layers of other shapes than the network's"
+        );
+        Self {
+            gru: Some(gru),
+            ..self
+        }
     }
 
     /// This A-Net with `mlp` in place of its own (e.g. a population member's, given back by
@@ -124,6 +153,7 @@ impl ANet {
             return self.mlp.forward_after_first(h);
         };
         let h = gru.iter().fold(h, |h, layer| {
+            count_gru_step(&h, layer);
             layer.forward(h.unsqueeze_dim(1), None).squeeze_dim(1)
         });
         crate::flops::count(&h, &self.mlp.layers[1].weight.val());
@@ -166,6 +196,18 @@ impl ANet {
             input
         };
         self.after_first(self.mlp.first(input))
+    }
+}
+
+/// The matrix products of one step of Burn's `Gru` from h₀ = 0 on input `x`: each gate's
+/// x W_x and h₀ W_h (h₀ a constant, so only ∂W_h's product is in the graph).
+fn count_gru_step(x: &Tensor<2>, layer: &Gru) {
+    let rows = x.dims()[0];
+    for gate in [&layer.update_gate, &layer.reset_gate, &layer.new_gate] {
+        crate::flops::count(x, &gate.input_transform.weight.val());
+        let w = gate.hidden_transform.weight.val();
+        let [d_in, d_out] = w.dims();
+        crate::flops::count_product(rows, d_in, d_out, false, w.is_tracked());
     }
 }
 

@@ -65,7 +65,16 @@ impl PopulationMlp {
     /// # Shapes
     /// - `x`: `[P, batch, d_input]`; output: `[P, batch, d_output]`
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        self.forward_after_first(self.layers[0].forward(x))
+        self.forward_after_first(self.first(x))
+    }
+
+    /// The first layer's pre-activation output, x W_{p,1} + b_{p,1} (a recurrent A-Net's
+    /// embedding).
+    ///
+    /// # Shapes
+    /// - `x`: `[P, batch, d_input]`; output: `[P, batch, d_hidden_1]`
+    pub fn first(&self, x: Tensor<3>) -> Tensor<3> {
+        self.layers[0].forward(x)
     }
 
     /// [`Mlp::forward_one_hot`] for every member: `forward([one_hot(index, n_one_hot), rest])`
@@ -77,6 +86,20 @@ impl PopulationMlp {
     /// - `rest`: `[P, batch, d_input − n_one_hot]`, or `None` when there are no other columns
     /// - output: `[P, batch, d_output]`
     pub fn forward_one_hot(
+        &self,
+        index: Tensor<2, Int>,
+        n_one_hot: usize,
+        rest: Option<Tensor<3>>,
+    ) -> Tensor<3> {
+        self.forward_after_first(self.first_one_hot(index, n_one_hot, rest))
+    }
+
+    /// [`PopulationMlp::first`] of `[one_hot(index, n_one_hot), rest]`, the one-hot block's
+    /// product looked up (see [`PopulationMlp::forward_one_hot`]).
+    ///
+    /// # Shapes
+    /// As [`PopulationMlp::forward_one_hot`], output `[P, batch, d_hidden_1]`.
+    pub fn first_one_hot(
         &self,
         index: Tensor<2, Int>,
         n_one_hot: usize,
@@ -105,11 +128,12 @@ impl PopulationMlp {
         if let Some(b) = &first.bias {
             h = h + b.val();
         }
-        self.forward_after_first(h)
+        h
     }
 
-    /// The layers after the first, given the first layer's pre-activation output.
-    fn forward_after_first(&self, h: Tensor<3>) -> Tensor<3> {
+    /// The layers after the first, given the first layer's pre-activation output `h`:
+    /// W_{p,L} · ReLU(… ReLU(h) …) + b_{p,L}.
+    pub fn forward_after_first(&self, h: Tensor<3>) -> Tensor<3> {
         self.layers[1..]
             .iter()
             .fold(h, |h, layer| layer.forward(self.activation.forward(h)))

@@ -7,6 +7,9 @@
 //! parameters only, so the gradient of a sum of per-member losses, Σ_p L_p, with respect to
 //! member p's slice is ∂L_p/∂θ_p — the single run's gradient (tested).
 //!
+//! The recurrent A-Net's GRU layers have their population form too ([`PopulationGru`], one
+//! time step of Burn's `Gru` per call).
+//!
 //! A population is built from its members ([`PopulationMlp::from_members`]) — so that each
 //! member starts from exactly the initialization its single run would draw — and gives them
 //! back ([`PopulationMlp::member`]), e.g. to write each member's checkpoint as its single run
@@ -20,10 +23,12 @@
 //! # Shapes
 //! Inputs and outputs are `[P, batch, features]`: member p's rows are `[p, .., ..]`.
 
+mod gru;
 mod linear;
 mod mlp;
 mod streams;
 
+pub use gru::{PopulationGate, PopulationGru};
 pub use linear::PopulationLinear;
 pub use mlp::PopulationMlp;
 pub use streams::{MemberRng, member_categorical_noise, member_noise};

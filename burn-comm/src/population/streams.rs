@@ -15,36 +15,64 @@
 //! `device.seed(..)` with member p's seed — a 64-bit seed from four uniforms of the member's
 //! stream, then the fast generator (`backend::noise`).
 
+use core::convert::Infallible;
+
 use burn::tensor::{Distribution, Shape, Tensor, TensorData};
-use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng, TryRng};
 
 use crate::backend::noise;
 use crate::{Discretizer, Mode, NoiseKind};
 
+/// The device's generator, counting the 32-bit words drawn from it (ChaCha's output is a
+/// stream of words: a `u64` is the next two).
+#[derive(Debug)]
+struct Counted {
+    rng: StdRng,
+    words: usize,
+}
+
+impl TryRng for Counted {
+    type Error = Infallible;
+
+    fn try_next_u32(&mut self) -> Result<u32, Infallible> {
+        self.words += 1;
+        Ok(self.rng.next_u32())
+    }
+
+    fn try_next_u64(&mut self) -> Result<u64, Infallible> {
+        self.words += 2;
+        Ok(self.rng.next_u64())
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Infallible> {
+        self.words += dst.len().div_ceil(4);
+        self.rng.fill_bytes(dst);
+        Ok(())
+    }
+}
+
 /// One member's replica of the CPU backends' device RNG.
 #[derive(Debug)]
 pub struct MemberRng {
-    rng: StdRng,
-    /// 32-bit words drawn since seeding.
-    drawn: usize,
+    rng: Counted,
 }
 
 impl MemberRng {
     /// The stream `device.seed(seed)` starts on Flex and NdArray.
     pub fn seeded(seed: u64) -> Self {
         Self {
-            rng: StdRng::seed_from_u64(seed),
-            drawn: 0,
+            rng: Counted {
+                rng: StdRng::seed_from_u64(seed),
+                words: 0,
+            },
         }
     }
 
     /// What `Tensor::random(shape, Distribution::Default, ..)` (f32) draws next from the device
     /// RNG: uniforms in [0, 1), one 32-bit word each.
     pub fn uniform(&mut self, shape: impl Into<Shape>) -> TensorData {
-        let shape = shape.into();
-        self.drawn += shape.num_elements();
-        TensorData::random::<f32, _, _>(shape, Distribution::Default, &mut self.rng)
+        TensorData::random::<f32, _, _>(shape.into(), Distribution::Default, &mut self.rng)
     }
 
     /// The 32-bit words drawn since seeding: a single run's device RNG is at this point of the
@@ -52,17 +80,24 @@ impl MemberRng {
     /// this many elements (`Distribution::Default`, f32) puts the device where this member is —
     /// e.g. to draw a network lazily initialized mid-stream exactly as its single run draws it.
     pub fn drawn(&self) -> usize {
-        self.drawn
+        self.rng.words
     }
 
     /// Advances the stream past `n` draws of one 32-bit word each — a `Tensor::random` of `n`
     /// elements with `Distribution::Default` or `Distribution::Uniform` (f32), e.g. the
     /// initialization of `n` network parameters (Burn's Kaiming-uniform default).
     pub fn skip(&mut self, n: usize) {
-        self.drawn += n;
         for _ in 0..n {
-            rand::Rng::next_u32(&mut self.rng);
+            self.rng.next_u32();
         }
+    }
+
+    /// Advances the stream past `n` draws of a `Tensor::random` of `n` elements with
+    /// `Distribution::Normal(μ, σ)` (f32; any μ, σ: each value is μ + σ z of one standard
+    /// normal z, whose ziggurat draw takes a variable number of words), e.g. the
+    /// initialization of `n` parameters drawn normally (Burn's GRU: Xavier-normal).
+    pub fn skip_normal(&mut self, n: usize) {
+        let _ = TensorData::random::<f32, _, _>([n], Distribution::Normal(0.0, 1.0), &mut self.rng);
     }
 
     /// The 64-bit seed a CPU backend's fast noise generator draws next (four uniforms).
