@@ -12,7 +12,7 @@
 //! One step, per member: a C-Net (obs → 64 → bits) → ST-DRU at fixed noise → an A-Net
 //! (obs + bits → 128 → 128 → actions) → mean squared error to fixed targets → backward → Adam.
 //! "one by one": P separate `Mlp`s, each with Burn's Adam, stepped in a loop; "population": one
-//! `PopulationMlp` pair with `PopulationAdam`, every member in the same batched ops. Shapes are
+//! `PopulationMlp` pair with `PopulationOptimizer`, every member in the same batched ops. Shapes are
 //! speaker listener's listener (11 observation values, 3 bits, 5 actions). Inputs and noise are
 //! drawn once: the step, not the sampling, is timed.
 
@@ -25,7 +25,7 @@ use burn_comm::bench::{median_seconds, settle_allocator};
 use burn_comm::device::BackendKind;
 use burn_comm::population::PopulationMlp;
 use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
-use burn_comm_train::population_adam::{PopulationAdam, PopulationAdamConfig};
+use burn_comm_train::population_optim::{PopulationAdamConfig, PopulationOptimizer};
 
 const OBS: usize = 11;
 const BITS: usize = 3;
@@ -59,8 +59,8 @@ fn single_step(m: &mut Member, unit: &Discretizer, x: &Tensor<2>, n: &Tensor<2>,
 struct Population {
     cnet: PopulationMlp,
     anet: PopulationMlp,
-    optim_c: PopulationAdam,
-    optim_a: PopulationAdam,
+    optim_c: PopulationOptimizer,
+    optim_a: PopulationOptimizer,
     lrs: Vec<f64>,
 }
 

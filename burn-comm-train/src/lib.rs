@@ -32,7 +32,7 @@ pub mod error;
 pub mod experiment;
 pub mod host;
 pub mod population;
-pub mod population_adam;
+pub mod population_optim;
 #[cfg(feature = "burn-rl")]
 pub mod rl;
 pub mod roles;

@@ -223,18 +223,6 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
             vec!["train", "--seeds", "0-x", "--out", fresh_s],
             "(not a seed), got 0-x",
         ),
-        (
-            vec![
-                "train",
-                "--seeds",
-                "0-1",
-                "--set",
-                "dial.optimizer=rmsprop",
-                "--out",
-                fresh_s,
-            ],
-            "a population trains with Adam only (dial.optimizer = \"rmsprop\" here)",
-        ),
         (vec!["eval", fresh_s], "not a run directory"),
         (
             vec!["train", "--device", "tpu", "--out", fresh_s],

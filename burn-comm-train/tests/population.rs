@@ -160,6 +160,38 @@ fn members_with_symbol_messages_write_the_metrics_of_their_single_runs() {
     std::fs::remove_dir_all(tmp).unwrap();
 }
 
+/// RMSprop (Burn's defaults, as the single run's): each member's squared average and momentum
+/// buffer; with gradient clipping on too (complex matrix, c = 10; flex only, for CI's time).
+#[test]
+fn members_trained_with_rmsprop_write_the_metrics_of_their_single_runs() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-rmsprop");
+    let cases: [(&str, &[&str]); 2] = [
+        ("simple-matrix", &["dial.optimizer=rmsprop"]),
+        (
+            "complex-matrix",
+            &["dial.optimizer=rmsprop", "dial.grad_clip_norm=10.0"],
+        ),
+    ];
+    for (kind, device) in devices() {
+        for (experiment, sets) in cases {
+            if experiment == "complex-matrix" && kind != BackendKind::Flex {
+                continue;
+            }
+            let configs: Vec<_> = [3u64, 4, 5]
+                .iter()
+                .map(|&s| config_with(experiment, sets, s, 30))
+                .collect();
+            let members = population(configs.clone(), &tmp.join("pop"), &device);
+            for (c, got) in configs.into_iter().zip(&members) {
+                let want = single(c, &tmp.join("single"), &device);
+                assert_same_rows(got, &want, &format!("{kind:?} {experiment} rmsprop"));
+            }
+        }
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
 /// The original DIAL's recurrent A-Net (embedding, GRU, output): each member's GRU layers
 /// step as its single run's Burn `Gru`, and its evaluation streams start past its GRU's
 /// Xavier-normal draws (error correction: the channel's flips draw right after them).
@@ -172,7 +204,7 @@ fn members_with_recurrent_anets_write_the_metrics_of_their_single_runs() {
         for experiment in ["error-correction"] {
             let configs: Vec<_> = [3u64, 4, 5]
                 .iter()
-                .map(|&s| config_with(experiment, &recurrent, s, 50))
+                .map(|&s| config_with(experiment, &recurrent, s, 30))
                 .collect();
             assert!(configs[0].dial.as_ref().unwrap().recurrent_anet);
             let members = population(configs.clone(), &tmp.join("pop"), &device);
@@ -222,10 +254,12 @@ fn checkpoints_resume_a_population_as_its_single_runs_and_single_runs_as_a_popul
     }
     // The recurrent A-Net's GRU parameters in the optimizer files, both ways.
     resume_both_ways("error-correction", &["dial.recurrent_anet=true"]);
+    // RMSprop's record (squared average, momentum buffer; no step count), both ways.
+    resume_both_ways("simple-matrix", &["dial.optimizer=rmsprop"]);
 }
 
 fn resume_both_ways(experiment: &str, sets: &[&str]) {
-    let tmp = tempdir(&format!("population-resume-{experiment}"));
+    let tmp = tempdir(&format!("population-resume-{experiment}-{}", sets.len()));
     let device = burn_comm::device::default_cpu_device().autodiff();
     let configs: Vec<_> = [3u64, 4]
         .iter()

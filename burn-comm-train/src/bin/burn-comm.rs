@@ -84,8 +84,8 @@ enum Command {
         jobs: usize,
         /// Train each cell's seeds as populations of up to P (one process each, `train --seeds`;
         /// every seed's run directory exactly its single run's): DIAL and COMA-DIAL cells, bit or
-        /// symbol messages, MLP or recurrent A-Nets; cells a population cannot train (RMSprop, a
-        /// user's unit) and resumed runs go one by one.
+        /// symbol messages, MLP or recurrent A-Nets, Adam or RMSprop; resumed runs go one by
+        /// one.
         #[arg(long, default_value_t = 1, value_name = "P")]
         population: usize,
         /// full: the presets' iterations (the paper's curves); quick: a tenth of them.

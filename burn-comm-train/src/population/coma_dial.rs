@@ -8,7 +8,7 @@
 //! critic step, then each member's actor steps at its own scaled learning rate α_p (from its own
 //! smoothed critic loss L̄_p), and a member at α_p = 0 does not step at all — its networks, its
 //! Adam moments and its step count stay, as its single run skips the step
-//! ([`PopulationAdam::step_members`]).
+//! ([`PopulationOptimizer::step_members`]).
 //!
 //! Where the networks start: a single run's agents are drawn lazily at the evaluation before
 //! iteration 0, as DIAL's; its critic (and the target critic, a clone sharing its lazy state) at
@@ -43,7 +43,7 @@ use crate::error::TrainError;
 use crate::experiment::config::{ComaDialConfig, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
-use crate::population_adam::{PopulationAdam, PopulationAdamConfig};
+use crate::population_optim::{PopulationAdamConfig, PopulationOptimizer};
 use crate::roles::{Agents, Role, Roles, argmax};
 use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, stream};
 use crate::stats::{EvalResult, IterationStats, team_mean};
@@ -86,8 +86,8 @@ pub struct PopulationComaDial {
     disc: burn_comm::Discretizer,
     /// The critics and target critics, once drawn (iteration 0) or loaded.
     critics: Option<(PopulationCritics, PopulationCritics)>,
-    actor_optim: PopulationAdam,
-    critic_optim: PopulationAdam,
+    actor_optim: PopulationOptimizer,
+    critic_optim: PopulationOptimizer,
     train_env: TrainEnv,
     eval_env: TrainEnv,
     smoothed_critic_loss: Vec<Option<f64>>,
@@ -543,8 +543,9 @@ impl PopulationTrainer for PopulationComaDial {
             let a = load_module(self.templates[p].clone(), dir, "agents.bpk")?;
             let c = load_module(self.fresh_critics(), dir, "critic.bpk")?;
             targets.push(load_module(self.fresh_critics(), dir, "target_critic.bpk")?);
-            actor_moments.push(load_member_optim(&a, dir, "actor_optimizer.bpk")?);
-            critic_moments.push(load_member_optim(&c, dir, "critic_optimizer.bpk")?);
+            let rule = self.actor_optim.rule();
+            actor_moments.push(load_member_optim(&a, rule, dir, "actor_optimizer.bpk")?);
+            critic_moments.push(load_member_optim(&c, rule, dir, "critic_optimizer.bpk")?);
             let state: ComaState = load_json(dir, "coma_state.json")?;
             self.smoothed_critic_loss[p] = state.smoothed_critic_loss;
             agents.push(a);
@@ -564,7 +565,7 @@ impl PopulationTrainer for PopulationComaDial {
     }
 }
 
-fn fresh_optim(hp: &ComaDialConfig) -> PopulationAdam {
+fn fresh_optim(hp: &ComaDialConfig) -> PopulationOptimizer {
     let clip = (hp.grad_clip_norm > 0.0).then_some(hp.grad_clip_norm as f32);
     PopulationAdamConfig::new().with_grad_clip_norm(clip).init()
 }

@@ -6,7 +6,7 @@
 //! noise and channel flips from its own [`MemberRng`] (in its single run's order: online send,
 //! online act, target send, target act, step by step), and its loss is its single run's mean
 //! (y − Q)² over its own rows. The optimizer minimizes Σ_p L_p: member p's parameters get
-//! ∂L_p/∂θ_p, its single run's gradient, and [`PopulationAdam`] steps each member as Burn's Adam
+//! ∂L_p/∂θ_p, its single run's gradient, and [`PopulationOptimizer`] steps each member as Burn's Adam
 //! steps the single run (per-member clipping), then each member's target follows by the soft
 //! update.
 //!
@@ -38,7 +38,7 @@ use crate::error::TrainError;
 use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
-use crate::population_adam::{PopulationAdam, PopulationAdamConfig};
+use crate::population_optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::roles::{Agents, Roles, argmax};
 use crate::seeding::{
     EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, stream,
@@ -61,7 +61,7 @@ pub struct PopulationDial {
     disc: Discretizer,
     /// θ⁻ of every member (multi-step episodes only).
     target: Option<PopulationAgents>,
-    optim: PopulationAdam,
+    optim: PopulationOptimizer,
     train_env: TrainEnv,
     eval_env: TrainEnv,
     device: Device,
@@ -120,19 +120,13 @@ impl PopulationDial {
         })
     }
 
-    /// Whether a population can train `config`'s runs (else the reason): DIAL with Adam, MLP or
-    /// recurrent A-Nets, a built-in unit (bit or symbol messages).
+    /// Whether a population can train `config`'s runs (else the reason): DIAL (Adam or RMSprop,
+    /// MLP or recurrent A-Nets) with a built-in unit (bit or symbol messages).
     pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        let one_by_one = "train the seeds one by one (--seed)";
-        let hp = config.dial.as_ref().ok_or_else(|| {
+        config.dial.as_ref().ok_or_else(|| {
             TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
         })?;
         no_custom_unit(config)?;
-        if hp.optimizer != OptimizerKind::Adam {
-            return Err(TrainError::Unsupported(format!(
-                "a population trains with Adam only (dial.optimizer = \"rmsprop\" here): {one_by_one}"
-            )));
-        }
         Ok(())
     }
 
@@ -297,7 +291,8 @@ impl PopulationTrainer for PopulationDial {
         let mut moments = Vec::with_capacity(dirs.len());
         for (t, dir) in self.templates.iter().zip(dirs) {
             let agents = load_module(t.clone(), dir, "agents.bpk")?;
-            moments.push(load_member_optim(&agents, dir, "optimizer.bpk")?);
+            let rule = self.optim.rule();
+            moments.push(load_member_optim(&agents, rule, dir, "optimizer.bpk")?);
             online.push(agents);
             if self.target.is_some() {
                 targets.push(load_module(t.clone(), dir, "target.bpk")?);
@@ -391,9 +386,15 @@ pub(crate) fn same_but_seeds(configs: &[RunConfig]) -> Result<&RunConfig, TrainE
 }
 
 /// Adam with the run's clipping, no state yet.
-fn fresh_optim(hp: &DialConfig) -> PopulationAdam {
+fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
     let clip = (hp.grad_clip_norm > 0.0).then_some(hp.grad_clip_norm as f32);
-    PopulationAdamConfig::new().with_grad_clip_norm(clip).init()
+    // The single run's `AdamConfig::new()` / `RmsPropConfig::new()` defaults (dial.rs).
+    match hp.optimizer {
+        OptimizerKind::Adam => PopulationAdamConfig::new().with_grad_clip_norm(clip).init(),
+        OptimizerKind::Rmsprop => PopulationRmsPropConfig::new()
+            .with_grad_clip_norm(clip)
+            .init(),
+    }
 }
 
 /// ε and each member's exploration stream, while training (None: greedy).

@@ -9,7 +9,7 @@
 //! - [`run`]: the members' run directories trained in lock step ([`PopulationRun`]).
 //!
 //! The building blocks are in `burn_comm::population` (`PopulationMlp`, `MemberRng`) and
-//! [`crate::population_adam`].
+//! [`crate::population_optim`].
 
 pub mod coma_dial;
 pub mod comm;

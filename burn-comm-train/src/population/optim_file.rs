@@ -1,10 +1,13 @@
-//! A population member's Adam state in the file its single run writes: Burn's optimizer record
-//! (`optimizer.bpk`, burnpack), so that a member's checkpoint resumes as a single run and a
-//! single run's checkpoint resumes as a member.
+//! A population member's optimizer state in the file its single run writes: Burn's optimizer
+//! record (`optimizer.bpk`, burnpack), so that a member's checkpoint resumes as a single run and
+//! a single run's checkpoint resumes as a member.
 //!
 //! Burn keys the record by parameter id (the ids the module file holds): per parameter `ID`, the
-//! tensors `ID.momentum.moment_1` and `ID.momentum.moment_2` in the parameter's shape, the
-//! scalars `ID.__rank` and `ID.momentum.time`, and metadata `ID` → the parameter's path. Burn's
+//! scalar `ID.__rank`, metadata `ID` → the parameter's path, and, in the parameter's shape,
+//! Adam's tensors `ID.momentum.moment_1` and `ID.momentum.moment_2` (and the scalar
+//! `ID.momentum.time`), or RMSprop's `ID.square_avg.square_avg`, `ID.centered.avg` (the same
+//! values when not centered) and, with momentum, `ID.momentum.buf` (no step count: a state
+//! read from it counts as one step taken, which RMSprop never reads). Burn's
 //! `OptimizerRecord` cannot be built through its API (its fields are crate-private), so this
 //! writes and reads the burnpack file itself; a test checks both directions against Burn's own
 //! `ModuleOptimizer::save` / `load`, so a change of Burn's layout fails there.
@@ -17,7 +20,7 @@ use burn::tensor::{DType, Device, Tensor, TensorData};
 use burn_pack::{Reader, Scalar, Writer};
 
 use crate::error::{TrainError, io_err};
-use crate::population_adam::PopulationAdam;
+use crate::population_optim::{PopulationOptimizer, Rule};
 
 /// Every float parameter of `module`: its id, its dims and its (inner) device, in visiting order.
 fn params<M: Module>(module: &M) -> Vec<(ParamId, Vec<usize>, Device)> {
@@ -54,7 +57,7 @@ fn paths_of(module_file: &Path) -> Result<HashMap<u64, String>, TrainError> {
 /// file `dir/name`, keyed by the ids of `member` — member p's networks as written to
 /// `module_file` (the paths are read from there).
 pub(crate) fn save_member_optim<P: Module, M: Module>(
-    optim: &PopulationAdam,
+    optim: &PopulationOptimizer,
     population: &P,
     member: &M,
     p: usize,
@@ -82,13 +85,23 @@ pub(crate) fn save_member_optim<P: Module, M: Module>(
             continue;
         }
         let key = id.val().to_string();
-        for (leaf, m) in [("moment_1", m1), ("moment_2", m2)] {
+        let leaves: Vec<(&str, &Tensor<2>)> = match optim.rule() {
+            Rule::Adam { .. } => vec![("momentum.moment_1", &m1), ("momentum.moment_2", &m2)],
+            Rule::RmsProp { momentum, .. } => {
+                let mut leaves = vec![("square_avg.square_avg", &m2), ("centered.avg", &m2)];
+                if momentum > 0.0 {
+                    leaves.push(("momentum.buf", &m1));
+                }
+                leaves
+            }
+        };
+        for (leaf, m) in leaves {
             let n = m.dims()[1];
-            let row = m.slice(p..p + 1).reshape([n]).into_data();
+            let row = m.clone().slice(p..p + 1).reshape([n]).into_data();
             let row = row.convert::<f32>();
             let (bytes, _, _) = row.into_parts();
             tensors.push(burn_pack::Tensor::new(
-                format!("{key}.momentum.{leaf}"),
+                format!("{key}.{leaf}"),
                 DType::F32,
                 dims.clone(),
                 Some(id.val()),
@@ -96,7 +109,9 @@ pub(crate) fn save_member_optim<P: Module, M: Module>(
             ));
         }
         scalars.push((format!("{key}.__rank"), Scalar::from(dims.len())));
-        scalars.push((format!("{key}.momentum.time"), Scalar::from(time)));
+        if let Rule::Adam { .. } = optim.rule() {
+            scalars.push((format!("{key}.momentum.time"), Scalar::from(time)));
+        }
         if let Some(path) = paths.get(&id.val()) {
             metadata.push((key, path.clone()));
         }
@@ -112,7 +127,7 @@ pub(crate) fn save_member_optim<P: Module, M: Module>(
     writer.write_to_file(&path).map_err(|e| io_err(&path, e))
 }
 
-/// One parameter's Adam state: t, and the moments m, v flattened.
+/// One parameter's state: t, and the two state tensors flattened (Adam: m, v; RMSprop: b, s).
 pub(crate) type AdamState = (usize, Vec<f32>, Vec<f32>);
 
 /// One member's Adam state read from its optimizer file, per parameter in visiting order (None
@@ -120,9 +135,10 @@ pub(crate) type AdamState = (usize, Vec<f32>, Vec<f32>);
 pub(crate) type MemberMoments = Vec<Option<AdamState>>;
 
 /// Reads the optimizer file `dir/name` of a single run (or a member) whose networks are
-/// `member` (loaded from that checkpoint, so with the file's parameter ids).
+/// `member` (loaded from that checkpoint, so with the file's parameter ids), stepped by `rule`.
 pub(crate) fn load_member_optim<M: Module>(
     member: &M,
+    rule: Rule,
     dir: &Path,
     name: &str,
 ) -> Result<MemberMoments, TrainError> {
@@ -144,22 +160,46 @@ pub(crate) fn load_member_optim<M: Module>(
         .into_iter()
         .map(|(id, dims, _)| {
             let key = id.val().to_string();
-            let Some(m1) = moments.remove(&format!("{key}.momentum.moment_1")) else {
-                return Ok(None);
-            };
-            let m2 = moments.remove(&format!("{key}.momentum.moment_2"));
-            let time = scalars
-                .get(&format!("{key}.momentum.time"))
-                .and_then(|s| usize::try_from(*s).ok());
             let n: usize = dims.iter().product();
-            match (m2, time) {
-                (Some(m2), Some(time)) if m1.len() == n && m2.len() == n => {
-                    Ok(Some((time, m1, m2)))
-                }
-                _ => Err(corrupt(
+            let incomplete = || {
+                corrupt(
                     &path,
-                    &format!("the Adam state of parameter {key} is incomplete or of another shape"),
-                )),
+                    &format!(
+                        "the optimizer state of parameter {key} is incomplete or of another shape"
+                    ),
+                )
+            };
+            let mut take = |leaf: &str| moments.remove(&format!("{key}.{leaf}"));
+            match rule {
+                Rule::Adam { .. } => {
+                    let Some(m1) = take("momentum.moment_1") else {
+                        return Ok(None);
+                    };
+                    let m2 = take("momentum.moment_2");
+                    let time = scalars
+                        .get(&format!("{key}.momentum.time"))
+                        .and_then(|s| usize::try_from(*s).ok());
+                    match (m2, time) {
+                        (Some(m2), Some(time)) if m1.len() == n && m2.len() == n => {
+                            Ok(Some((time, m1, m2)))
+                        }
+                        _ => Err(incomplete()),
+                    }
+                }
+                Rule::RmsProp { momentum, .. } => {
+                    let Some(s) = take("square_avg.square_avg") else {
+                        return Ok(None);
+                    };
+                    let b = if momentum > 0.0 {
+                        take("momentum.buf")
+                    } else {
+                        Some(vec![0.0; n])
+                    };
+                    match b {
+                        Some(b) if b.len() == n && s.len() == n => Ok(Some((1, b, s))),
+                        _ => Err(incomplete()),
+                    }
+                }
             }
         })
         .collect()
@@ -169,7 +209,7 @@ pub(crate) fn load_member_optim<M: Module>(
 /// [`load_member_optim`] reads member p's file; a member without a state for a parameter has not
 /// stepped it yet: t = 0, zero moments).
 pub(crate) fn set_population_optim<P: Module>(
-    optim: &mut PopulationAdam,
+    optim: &mut PopulationOptimizer,
     population: &P,
     members: &[MemberMoments],
 ) {

@@ -635,7 +635,7 @@ mod tests {
     }
 
     #[test]
-    fn populations_take_a_cells_new_seeds_and_unsupported_cells_go_one_by_one() {
+    fn populations_take_a_cells_new_seeds_in_groups_of_up_to_p() {
         let out = Path::new("/nonexistent/grid");
         let exps = parse_experiments("simple-matrix,complex-matrix-symbols").unwrap();
         let methods = parse_methods("ste").unwrap();
@@ -666,13 +666,21 @@ mod tests {
         // A population of one is the single run's command.
         assert_eq!(b[2].args, jobs[4].args().unwrap());
         assert_eq!(batches(&jobs, 1).len(), jobs.len());
-        // A configuration no population trains (RMSprop): one process per seed.
-        let sets = ["dial.optimizer=rmsprop".to_string()];
+        // RMSprop and the recurrent A-Net pool too (a user's own unit, the one configuration
+        // no population trains, cannot be planned: `unit.custom` is not a `--set` key).
+        let sets = [
+            "dial.optimizer=rmsprop".to_string(),
+            "dial.recurrent_anet=true".to_string(),
+        ];
+        let exps = parse_experiments("simple-matrix").unwrap();
+        let mut g = grid(&exps, &methods, &[]);
+        g.seeds = 5;
         g.sets = &sets;
         let jobs = plan(&g, out).unwrap();
-        let b = batches(&jobs, 2);
-        assert_eq!(b.len(), jobs.len());
-        assert_eq!(b[5].args, jobs[5].args().unwrap());
+        let c = jobs[0].planned_config().unwrap();
+        assert!(c.dial.as_ref().is_some_and(|d| d.recurrent_anet));
+        let groups: Vec<Vec<usize>> = batches(&jobs, 5).iter().map(|b| b.jobs.clone()).collect();
+        assert_eq!(groups, vec![vec![0, 1, 2, 3, 4]]);
     }
 
     #[test]

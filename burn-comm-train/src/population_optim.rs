@@ -1,20 +1,24 @@
-//! Adam for a population: one optimizer over modules whose every parameter has a leading
-//! population dimension (`burn_comm::population`), with each member's own learning rate and
-//! its own gradient-norm clipping.
+//! Adam and RMSprop for a population: one optimizer over modules whose every parameter has a
+//! leading population dimension (`burn_comm::population`), with each member's own learning rate
+//! and its own gradient-norm clipping.
 //!
 //! Burn's optimizers take one learning rate for the whole module and clip a parameter's
 //! gradient by the norm of the whole tensor — across all members. Here, for every parameter
 //! tensor θ of shape `[P, …]` and its gradient g, member p's slice is updated exactly as
-//! `burn::optim::Adam` (with `GradientClippingConfig::Norm(c)` where given) updates a single
-//! run's tensor:
+//! `burn::optim::Adam` or `burn::optim::RmsProp` (with `GradientClippingConfig::Norm(c)` where
+//! given) updates a single run's tensor:
 //!
 //! - clipping (optional, per member and per tensor, as Burn's): g_p ← g_p · min(1, c / (‖g_p‖₂ + ε_min)),
 //!   ε_min the smallest positive f32;
-//! - moments: m ← β₁ m + (1 − β₁) g, v ← β₂ v + (1 − β₂) g² (from m = v = 0), t ← t + 1;
-//! - step: θ_p ← θ_p − α_p · m · (√(1 − β₂ᵗ) / (1 − β₁ᵗ)) / (√v + ε √(1 − β₂ᵗ)),
+//! - Adam ([`PopulationAdamConfig`]): moments m ← β₁ m + (1 − β₁) g, v ← β₂ v + (1 − β₂) g²
+//!   (from m = v = 0), t ← t + 1; step θ_p ← θ_p − α_p · m · (√(1 − β₂ᵗ) / (1 − β₁ᵗ)) /
+//!   (√v + ε √(1 − β₂ᵗ));
+//! - RMSprop ([`PopulationRmsPropConfig`], Burn's: not centered, no weight decay): s ← ρ s +
+//!   (1 − ρ) g² (from s = 0), d = g / (√s + ε), momentum buffer b ← μ b + d (from b = d; b = d
+//!   where μ = 0); step θ_p ← θ_p − α_p · b;
 //!
 //! with α_p member p's learning rate — the operations in Burn's order, so that a population of
-//! one, or an ordinary module stepped with one learning rate, is bit for bit Burn's Adam
+//! one, or an ordinary module stepped with one learning rate, is bit for bit Burn's optimizer
 //! (tested), and so is each member of a larger population without clipping (the update is
 //! elementwise). With clipping, the norm is a reduction over the member's
 //! slice, which may sum in another order than over a whole tensor: equal within f32 rounding.
@@ -26,7 +30,7 @@ use burn::module::{Module, ModuleMapper, Param, ParamId};
 use burn::optim::GradientsParams;
 use burn::tensor::{Tensor, TensorData};
 
-/// Configuration of a [`PopulationAdam`]: Burn's `AdamConfig` defaults.
+/// Configuration of a [`PopulationOptimizer`] stepping as Adam: Burn's `AdamConfig` defaults.
 #[derive(Config, Debug)]
 pub struct PopulationAdamConfig {
     /// β₁, the first moment's decay.
@@ -45,16 +49,76 @@ pub struct PopulationAdamConfig {
 
 impl PopulationAdamConfig {
     /// The optimizer, with no state yet.
-    pub fn init(&self) -> PopulationAdam {
-        PopulationAdam {
-            config: self.clone(),
-            states: HashMap::new(),
-            stepping: Vec::new(),
-        }
+    pub fn init(&self) -> PopulationOptimizer {
+        PopulationOptimizer::new(
+            Rule::Adam {
+                beta_1: self.beta_1,
+                beta_2: self.beta_2,
+                epsilon: self.epsilon,
+            },
+            self.grad_clip_norm,
+        )
     }
 }
 
-/// One parameter's moments, flattened to `[P, n]`, and each member's steps taken.
+/// Configuration of a [`PopulationOptimizer`] stepping as RMSprop: Burn's `RmsPropConfig`
+/// defaults (not centered, no weight decay: the forms burn-comm's runs use).
+#[derive(Config, Debug)]
+pub struct PopulationRmsPropConfig {
+    /// ρ, the squared gradients' smoothing (Burn's `alpha`).
+    #[config(default = 0.99)]
+    pub alpha: f32,
+    /// μ, the momentum of the step (0: none).
+    #[config(default = 0.9)]
+    pub momentum: f32,
+    /// ε, added to √s.
+    #[config(default = 1e-5)]
+    pub epsilon: f32,
+    /// c: each member's gradient of each parameter tensor is clipped to this L2 norm (`None`:
+    /// no clipping).
+    pub grad_clip_norm: Option<f32>,
+}
+
+impl PopulationRmsPropConfig {
+    /// The optimizer, with no state yet.
+    pub fn init(&self) -> PopulationOptimizer {
+        PopulationOptimizer::new(
+            Rule::RmsProp {
+                alpha: self.alpha,
+                momentum: self.momentum,
+                epsilon: self.epsilon,
+            },
+            self.grad_clip_norm,
+        )
+    }
+}
+
+/// The update rule of a [`PopulationOptimizer`] (see the module's documentation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rule {
+    /// Adam: β₁, β₂, ε.
+    Adam {
+        /// β₁.
+        beta_1: f32,
+        /// β₂.
+        beta_2: f32,
+        /// ε.
+        epsilon: f32,
+    },
+    /// RMSprop: ρ, μ, ε.
+    RmsProp {
+        /// ρ.
+        alpha: f32,
+        /// μ.
+        momentum: f32,
+        /// ε.
+        epsilon: f32,
+    },
+}
+
+/// One parameter's state, flattened to `[P, n]`, and each member's steps taken: Adam's moments
+/// m (`moment_1`) and v (`moment_2`); RMSprop's momentum buffer b (`moment_1`) and squared
+/// average s (`moment_2`).
 #[derive(Clone, Debug)]
 struct Moments {
     time: Vec<i32>,
@@ -62,19 +126,34 @@ struct Moments {
     moment_2: Tensor<2>,
 }
 
-/// Adam over a population; see the module's documentation for the formula.
+/// Adam or RMSprop over a population; see the module's documentation for the formulas.
 #[derive(Clone, Debug)]
-pub struct PopulationAdam {
-    config: PopulationAdamConfig,
+pub struct PopulationOptimizer {
+    rule: Rule,
+    grad_clip_norm: Option<f32>,
     states: HashMap<ParamId, Moments>,
     /// The members stepping in the current step.
     stepping: Vec<bool>,
 }
 
-impl PopulationAdam {
+impl PopulationOptimizer {
+    fn new(rule: Rule, grad_clip_norm: Option<f32>) -> Self {
+        Self {
+            rule,
+            grad_clip_norm,
+            states: HashMap::new(),
+            stepping: Vec::new(),
+        }
+    }
+
+    /// The update rule.
+    pub fn rule(&self) -> Rule {
+        self.rule
+    }
+
     /// One step of every parameter of `module` that has a gradient in `grads`, member p at
     /// learning rate `learning_rates[p]`. With one learning rate, any module is one member: an
-    /// ordinary (single-run) module steps exactly as with Burn's Adam.
+    /// ordinary (single-run) module steps exactly as with Burn's optimizer.
     ///
     /// # Panics
     /// If `learning_rates` is empty, or there are several and a parameter's leading dimension is
@@ -89,13 +168,13 @@ impl PopulationAdam {
         self.step_members(&all, module, grads)
     }
 
-    /// [`PopulationAdam::step`] where only some members step: member p at `learning_rates[p]`
-    /// where it is `Some`, and where it is `None` the member is left exactly as it is — its
-    /// parameters, its moments and its step count t (as a single run that skips its optimizer
-    /// step: COMA-DIAL's actor at α = 0).
+    /// [`PopulationOptimizer::step`] where only some members step: member p at
+    /// `learning_rates[p]` where it is `Some`, and where it is `None` the member is left exactly
+    /// as it is — its parameters, its state and its step count t (as a single run that skips
+    /// its optimizer step: COMA-DIAL's actor at α = 0).
     ///
     /// # Panics
-    /// As [`PopulationAdam::step`].
+    /// As [`PopulationOptimizer::step`].
     pub fn step_members<M: Module>(
         &mut self,
         learning_rates: &[Option<f64>],
@@ -104,7 +183,7 @@ impl PopulationAdam {
     ) -> M {
         assert!(
             !learning_rates.is_empty(),
-            "PopulationAdam::step needs one learning rate per member"
+            "PopulationOptimizer::step needs one learning rate per member"
         );
         if learning_rates.iter().all(Option::is_none) {
             return module;
@@ -127,17 +206,19 @@ impl PopulationAdam {
             .unwrap_or(0)
     }
 
-    /// Parameter `id`'s state: each member's steps taken t_p and the moments m, v flattened to
-    /// `[P, n]` (member p's row is its single run's moment tensor, row-major; a member that has
-    /// not stepped yet has t_p = 0 and zero moments); None before any member's first step.
+    /// Parameter `id`'s state: each member's steps taken t_p and the two state tensors
+    /// flattened to `[P, n]` (Adam: m, v; RMSprop: b, s — member p's row is its single run's
+    /// state tensor, row-major; a member that has not stepped yet has t_p = 0 and zeros); None
+    /// before any member's first step.
     pub fn moments(&self, id: ParamId) -> Option<(Vec<usize>, Tensor<2>, Tensor<2>)> {
         let s = self.states.get(&id)?;
         let time = s.time.iter().map(|&t| t as usize).collect();
         Some((time, s.moment_1.clone(), s.moment_2.clone()))
     }
 
-    /// Sets parameter `id`'s state (as [`PopulationAdam::moments`] gives it: `[P, n]` moments
-    /// on the device of the parameters' inner, non-autodiff tensors), e.g. from a checkpoint.
+    /// Sets parameter `id`'s state (as [`PopulationOptimizer::moments`] gives it: `[P, n]`
+    /// tensors on the device of the parameters' inner, non-autodiff tensors), e.g. from a
+    /// checkpoint.
     pub fn set_moments(
         &mut self,
         id: ParamId,
@@ -167,7 +248,6 @@ impl PopulationAdam {
         grad: Tensor<D>,
         lr: &Tensor<2>,
     ) -> Tensor<D> {
-        let c = &self.config;
         let dims = tensor.dims();
         // One learning rate: the whole tensor is one member's (an ordinary module, or a
         // population of one); otherwise the leading dimension is the population's.
@@ -179,7 +259,7 @@ impl PopulationAdam {
         );
         let n = dims.iter().product::<usize>() / n_members;
         let mut grad: Tensor<2> = grad.reshape([n_members, n]);
-        if let Some(threshold) = c.grad_clip_norm {
+        if let Some(threshold) = self.grad_clip_norm {
             // Burn's clip_by_norm per member: threshold / (‖g‖ + min_positive), at most 1.
             let norm = grad.clone().square().sum_dim(1).sqrt();
             let coef = norm
@@ -202,45 +282,29 @@ impl PopulationAdam {
                 *t += 1;
             }
         }
-        let (moment_1, moment_2) = match (&m_old, &v_old) {
-            (Some(m), Some(v)) => (
-                m.clone()
-                    .mul_scalar(c.beta_1)
-                    .add(grad.clone().mul_scalar(1.0 - c.beta_1)),
-                v.clone()
-                    .mul_scalar(c.beta_2)
-                    .add(grad.square().mul_scalar(1.0 - c.beta_2)),
+        let device = grad.device();
+        let (moment_1, moment_2, direction) = match self.rule {
+            Rule::Adam {
+                beta_1,
+                beta_2,
+                epsilon,
+            } => adam(
+                (beta_1, beta_2, epsilon),
+                grad,
+                m_old.clone(),
+                v_old.clone(),
+                &time,
             ),
-            _ => (
-                grad.clone().mul_scalar(1.0 - c.beta_1),
-                grad.square().mul_scalar(1.0 - c.beta_2),
+            Rule::RmsProp {
+                alpha,
+                momentum,
+                epsilon,
+            } => rmsprop(
+                (alpha, momentum, epsilon),
+                grad,
+                m_old.clone(),
+                v_old.clone(),
             ),
-        };
-        // Burn's bias corrections of step t, in its f32 arithmetic: one scalar when every
-        // member is at the same step (always, but for COMA-DIAL actors that skipped steps),
-        // else a [P, 1] column of the same f32 values.
-        let corrections = |t: i32| {
-            let bias_correction2_sqrt = (1.0 - c.beta_2.powi(t)).sqrt();
-            let combined_factor = bias_correction2_sqrt / (1.0 - c.beta_1.powi(t));
-            (combined_factor, c.epsilon * bias_correction2_sqrt)
-        };
-        let device = moment_1.device();
-        let direction = if time.iter().all(|&t| t == time[0]) {
-            let (factor, eps) = corrections(time[0]);
-            moment_1
-                .clone()
-                .mul_scalar(factor)
-                .div(moment_2.clone().sqrt().add_scalar(eps))
-        } else {
-            let (factors, eps): (Vec<f32>, Vec<f32>) =
-                time.iter().map(|&t| corrections(t.max(1))).unzip();
-            let column = |v: Vec<f32>| -> Tensor<2> {
-                Tensor::from_data(TensorData::new(v, [n_members, 1]), &device)
-            };
-            moment_1
-                .clone()
-                .mul(column(factors))
-                .div(moment_2.clone().sqrt().add(column(eps)))
         };
         let delta = direction.mul(lr.clone());
         let flat: Tensor<2> = tensor.reshape([n_members, n]);
@@ -272,8 +336,81 @@ impl PopulationAdam {
     }
 }
 
+/// Adam's new moments and its step direction (before the learning rate) for `[P, n]` gradients.
+fn adam(
+    (beta_1, beta_2, epsilon): (f32, f32, f32),
+    grad: Tensor<2>,
+    m_old: Option<Tensor<2>>,
+    v_old: Option<Tensor<2>>,
+    time: &[i32],
+) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+    let n_members = grad.dims()[0];
+    let (moment_1, moment_2) = match (m_old, v_old) {
+        (Some(m), Some(v)) => (
+            m.mul_scalar(beta_1)
+                .add(grad.clone().mul_scalar(1.0 - beta_1)),
+            v.mul_scalar(beta_2)
+                .add(grad.square().mul_scalar(1.0 - beta_2)),
+        ),
+        _ => (
+            grad.clone().mul_scalar(1.0 - beta_1),
+            grad.square().mul_scalar(1.0 - beta_2),
+        ),
+    };
+    // Burn's bias corrections of step t, in its f32 arithmetic: one scalar when every member
+    // is at the same step (always, but for COMA-DIAL actors that skipped steps), else a [P, 1]
+    // column of the same f32 values.
+    let corrections = |t: i32| {
+        let bias_correction2_sqrt = (1.0 - beta_2.powi(t)).sqrt();
+        let combined_factor = bias_correction2_sqrt / (1.0 - beta_1.powi(t));
+        (combined_factor, epsilon * bias_correction2_sqrt)
+    };
+    let device = moment_1.device();
+    let direction = if time.iter().all(|&t| t == time[0]) {
+        let (factor, eps) = corrections(time[0]);
+        moment_1
+            .clone()
+            .mul_scalar(factor)
+            .div(moment_2.clone().sqrt().add_scalar(eps))
+    } else {
+        let (factors, eps): (Vec<f32>, Vec<f32>) =
+            time.iter().map(|&t| corrections(t.max(1))).unzip();
+        let column = |v: Vec<f32>| -> Tensor<2> {
+            Tensor::from_data(TensorData::new(v, [n_members, 1]), &device)
+        };
+        moment_1
+            .clone()
+            .mul(column(factors))
+            .div(moment_2.clone().sqrt().add(column(eps)))
+    };
+    (moment_1, moment_2, direction)
+}
+
+/// RMSprop's new momentum buffer and squared average and its step direction (before the
+/// learning rate), in Burn's operations: `SquareAvgState`, `CenteredState` (not centered: the
+/// average is s), `RmsPropMomentum`.
+fn rmsprop(
+    (alpha, momentum, epsilon): (f32, f32, f32),
+    grad: Tensor<2>,
+    b_old: Option<Tensor<2>>,
+    s_old: Option<Tensor<2>>,
+) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+    let square_avg = match s_old {
+        Some(s) => s
+            .mul_scalar(alpha)
+            .add(grad.clone().square().mul_scalar(1.0 - alpha)),
+        None => grad.clone().square().mul_scalar(1.0 - alpha),
+    };
+    let scaled = grad.div(square_avg.clone().sqrt().add_scalar(epsilon));
+    let buf = match b_old {
+        Some(b) if momentum > 0.0 => b.mul_scalar(momentum).add(scaled),
+        _ => scaled,
+    };
+    (buf.clone(), square_avg, buf)
+}
+
 struct Stepper<'a> {
-    optim: &'a mut PopulationAdam,
+    optim: &'a mut PopulationOptimizer,
     learning_rates: &'a [Option<f64>],
     /// The learning rates as a `[P, 1]` tensor, made once per step on the parameters' device.
     lr: Option<Tensor<2>>,
@@ -313,7 +450,7 @@ impl ModuleMapper for Stepper<'_> {
 mod tests {
     use super::*;
     use burn::optim::grad_clipping::GradientClippingConfig;
-    use burn::optim::{AdamConfig, ModuleOptimizer};
+    use burn::optim::{AdamConfig, ModuleOptimizer, RmsPropConfig};
     use burn::tensor::{Device, Distribution};
 
     /// One parameter tensor, for a single run.
@@ -344,7 +481,7 @@ mod tests {
     }
 
     fn population_step(
-        optim: &mut PopulationAdam,
+        optim: &mut PopulationOptimizer,
         lrs: &[f64],
         m: Population,
         c: &Tensor<3>,
@@ -365,7 +502,32 @@ mod tests {
             .collect()
     }
 
-    fn run_both(clip: Option<f32>, lrs: &[f64]) -> (Vec<Vec<f32>>, Vec<f32>) {
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    enum Kind {
+        Adam,
+        RmsProp,
+    }
+
+    /// Burn's optimizer of `kind` (its defaults), clipping at `clip`.
+    fn burns(kind: Kind, clip: Option<f32>) -> ModuleOptimizer {
+        let clip = clip.map(GradientClippingConfig::Norm);
+        match kind {
+            Kind::Adam => AdamConfig::new().with_grad_clipping(clip).init(),
+            Kind::RmsProp => RmsPropConfig::new().with_grad_clipping(clip).init(),
+        }
+    }
+
+    /// Ours, of the same rule.
+    fn ours(kind: Kind, clip: Option<f32>) -> PopulationOptimizer {
+        match kind {
+            Kind::Adam => PopulationAdamConfig::new().with_grad_clip_norm(clip).init(),
+            Kind::RmsProp => PopulationRmsPropConfig::new()
+                .with_grad_clip_norm(clip)
+                .init(),
+        }
+    }
+
+    fn run_both(kind: Kind, clip: Option<f32>, lrs: &[f64]) -> (Vec<Vec<f32>>, Vec<f32>) {
         let d = device();
         let shape = [4, 7];
         let p = lrs.len();
@@ -381,12 +543,10 @@ mod tests {
                     .collect()
             })
             .collect();
-        // P single runs with Burn's Adam.
+        // P single runs with Burn's optimizer.
         let singles = (0..p)
             .map(|k| {
-                let mut optim = AdamConfig::new()
-                    .with_grad_clipping(clip.map(GradientClippingConfig::Norm))
-                    .init();
+                let mut optim = burns(kind, clip);
                 let mut m = Single {
                     w: Param::from_tensor(starts[k].clone()),
                 };
@@ -397,7 +557,7 @@ mod tests {
             })
             .collect();
         // One population.
-        let mut optim = PopulationAdamConfig::new().with_grad_clip_norm(clip).init();
+        let mut optim = ours(kind, clip);
         let mut m = Population {
             w: Param::from_tensor(Tensor::stack(starts, 0)),
         };
@@ -461,36 +621,72 @@ mod tests {
     }
 
     #[test]
-    fn a_population_of_one_is_burns_adam_bit_for_bit() {
-        let (singles, population) = run_both(None, &[1e-3]);
-        assert_eq!(singles[0], population);
+    fn a_population_of_one_is_burns_adam_or_rmsprop_bit_for_bit() {
+        for kind in [Kind::Adam, Kind::RmsProp] {
+            let (singles, population) = run_both(kind, None, &[1e-3]);
+            assert_eq!(singles[0], population, "{kind:?}");
+        }
     }
 
     #[test]
-    fn each_member_steps_as_its_own_adam_at_its_own_learning_rate() {
+    fn each_member_steps_as_its_own_optimizer_at_its_own_learning_rate() {
         let lrs = [1e-3, 3e-3, 5e-4];
-        let (singles, population) = run_both(None, &lrs);
-        for (k, single) in singles.iter().enumerate() {
-            assert_eq!(single[..], population[k * 28..(k + 1) * 28], "member {k}");
+        for kind in [Kind::Adam, Kind::RmsProp] {
+            let (singles, population) = run_both(kind, None, &lrs);
+            for (k, single) in singles.iter().enumerate() {
+                let member = &population[k * 28..(k + 1) * 28];
+                assert_eq!(single[..], member[..], "{kind:?} member {k}");
+            }
         }
+        // The two rules step differently: the check above can tell them apart.
+        let (adam, _) = run_both(Kind::Adam, None, &lrs);
+        let (_, rmsprop) = run_both(Kind::RmsProp, None, &lrs);
+        assert_ne!(adam[0][..], rmsprop[..28]);
     }
 
     #[test]
     fn clipping_is_per_member_and_matches_burns_within_rounding() {
         // c = 2 engages on the larger gradients (norms ≈ 1.6–6.4 × the member's scale).
         let lrs = [1e-2, 1e-2, 2e-2];
-        let (singles, population) = run_both(Some(2.0), &lrs);
-        let (unclipped, _) = run_both(None, &lrs);
-        for (k, single) in singles.iter().enumerate() {
-            let member = &population[k * 28..(k + 1) * 28];
-            for (a, b) in member.iter().zip(single) {
-                assert!(
-                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
-                    "member {k}: {a} vs {b}"
+        for kind in [Kind::Adam, Kind::RmsProp] {
+            let (singles, population) = run_both(kind, Some(2.0), &lrs);
+            let (unclipped, _) = run_both(kind, None, &lrs);
+            for (k, single) in singles.iter().enumerate() {
+                let member = &population[k * 28..(k + 1) * 28];
+                for (a, b) in member.iter().zip(single) {
+                    assert!(
+                        (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                        "{kind:?} member {k}: {a} vs {b}"
+                    );
+                }
+                assert_ne!(
+                    single, &unclipped[k],
+                    "{kind:?}: clipping engaged for member {k}"
                 );
             }
-            assert_ne!(single, &unclipped[k], "clipping engaged for member {k}");
         }
+    }
+
+    #[test]
+    fn an_ordinary_network_steps_as_with_burns_rmsprop_bit_for_bit() {
+        use burn_comm::agents::MlpConfig;
+        let d = device();
+        d.seed(3);
+        let net = MlpConfig::new(6, vec![32, 16], 3).init(&d);
+        let x: Tensor<2> = Tensor::random([20, 6], Distribution::Normal(0.0, 1.0), &d);
+        let y: Tensor<2> = Tensor::random([20, 3], Distribution::Normal(0.0, 1.0), &d);
+        let (mut a, mut b) = (net.clone(), net);
+        let (mut burn_rmsprop, mut our_rmsprop) =
+            (burns(Kind::RmsProp, None), ours(Kind::RmsProp, None));
+        for _ in 0..5 {
+            let loss = (a.forward(x.clone()) - y.clone()).square().mean();
+            let grads = GradientsParams::from_grads(loss.backward(), &a);
+            a = burn_rmsprop.step(1e-2, a, grads);
+            let loss = (b.forward(x.clone()) - y.clone()).square().mean();
+            let grads = GradientsParams::from_grads(loss.backward(), &b);
+            b = our_rmsprop.step(&[1e-2], b, grads);
+        }
+        assert_eq!(values(a.forward(x.clone())), values(b.forward(x)));
     }
 
     #[test]
