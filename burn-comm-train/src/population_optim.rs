@@ -668,50 +668,29 @@ mod tests {
     }
 
     #[test]
-    fn an_ordinary_network_steps_as_with_burns_rmsprop_bit_for_bit() {
+    fn an_ordinary_network_steps_as_with_burns_adam_or_rmsprop_bit_for_bit() {
         use burn_comm::agents::MlpConfig;
-        let d = device();
-        d.seed(3);
-        let net = MlpConfig::new(6, vec![32, 16], 3).init(&d);
-        let x: Tensor<2> = Tensor::random([20, 6], Distribution::Normal(0.0, 1.0), &d);
-        let y: Tensor<2> = Tensor::random([20, 3], Distribution::Normal(0.0, 1.0), &d);
-        let (mut a, mut b) = (net.clone(), net);
-        let (mut burn_rmsprop, mut our_rmsprop) =
-            (burns(Kind::RmsProp, None), ours(Kind::RmsProp, None));
-        for _ in 0..5 {
-            let loss = (a.forward(x.clone()) - y.clone()).square().mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &a);
-            a = burn_rmsprop.step(1e-2, a, grads);
-            let loss = (b.forward(x.clone()) - y.clone()).square().mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &b);
-            b = our_rmsprop.step(&[1e-2], b, grads);
+        for kind in [Kind::Adam, Kind::RmsProp] {
+            let d = device();
+            d.seed(2);
+            let net = MlpConfig::new(6, vec![32, 16], 3).init(&d);
+            let x: Tensor<2> = Tensor::random([20, 6], Distribution::Normal(0.0, 1.0), &d);
+            let y: Tensor<2> = Tensor::random([20, 3], Distribution::Normal(0.0, 1.0), &d);
+            let start = values(net.forward(x.clone()));
+            let (mut a, mut b) = (net.clone(), net);
+            let (mut burn_optim, mut our_optim) = (burns(kind, None), ours(kind, None));
+            for _ in 0..5 {
+                let loss = (a.forward(x.clone()) - y.clone()).square().mean();
+                let grads = GradientsParams::from_grads(loss.backward(), &a);
+                a = burn_optim.step(1e-2, a, grads);
+                let loss = (b.forward(x.clone()) - y.clone()).square().mean();
+                let grads = GradientsParams::from_grads(loss.backward(), &b);
+                b = our_optim.step(&[1e-2], b, grads);
+            }
+            let after = values(a.forward(x.clone()));
+            assert_eq!(after, values(b.forward(x)), "{kind:?}");
+            assert_ne!(after, start, "{kind:?}: the steps moved the network");
         }
-        assert_eq!(values(a.forward(x.clone())), values(b.forward(x)));
-    }
-
-    #[test]
-    fn an_ordinary_network_steps_as_with_burns_adam_bit_for_bit() {
-        use burn_comm::agents::MlpConfig;
-        let d = device();
-        d.seed(2);
-        let net = MlpConfig::new(6, vec![32, 16], 3).init(&d);
-        let x: Tensor<2> = Tensor::random([20, 6], Distribution::Normal(0.0, 1.0), &d);
-        let y: Tensor<2> = Tensor::random([20, 3], Distribution::Normal(0.0, 1.0), &d);
-        let start = values(net.forward(x.clone()));
-        let (mut burns, mut ours) = (net.clone(), net);
-        let mut burn_adam = AdamConfig::new().init();
-        let mut our_adam = PopulationAdamConfig::new().init();
-        for _ in 0..5 {
-            let loss = (burns.forward(x.clone()) - y.clone()).square().mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &burns);
-            burns = burn_adam.step(1e-2, burns, grads);
-            let loss = (ours.forward(x.clone()) - y.clone()).square().mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &ours);
-            ours = our_adam.step(&[1e-2], ours, grads);
-        }
-        let after = values(burns.forward(x.clone()));
-        assert_eq!(after, values(ours.forward(x)));
-        assert_ne!(after, start, "the steps moved the network");
     }
 
     #[test]

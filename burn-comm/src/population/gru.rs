@@ -161,16 +161,9 @@ impl PopulationGru {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::population::test_util::{assert_close, device, values};
     use burn::nn::gru::GruConfig;
     use burn::tensor::{Device, Distribution};
-
-    fn device() -> Device {
-        crate::device::default_cpu_device().autodiff()
-    }
-
-    fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-        t.into_data().try_into_vec_as::<f32>().unwrap()
-    }
 
     fn members(d: &Device, n: usize, reset_after: bool) -> Vec<Gru> {
         (0..n)
@@ -181,16 +174,6 @@ mod tests {
                     .init(d)
             })
             .collect()
-    }
-
-    fn assert_close(a: &[f32], b: &[f32], what: &str) {
-        assert_eq!(a.len(), b.len(), "{what}: lengths");
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!(
-                (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
-                "{what}[{i}]: {x} vs {y}"
-            );
-        }
     }
 
     /// Every float parameter's gradient of `m`, in visiting order.

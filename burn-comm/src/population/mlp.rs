@@ -144,15 +144,8 @@ impl PopulationMlp {
 mod tests {
     use super::*;
     use crate::agents::MlpConfig;
+    use crate::population::test_util::{assert_close, device, values};
     use burn::tensor::{Device, Distribution};
-
-    fn device() -> Device {
-        crate::device::default_cpu_device().autodiff()
-    }
-
-    fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-        t.into_data().try_into_vec_as::<f32>().unwrap()
-    }
 
     fn members(d: &Device, n: usize) -> Vec<Mlp> {
         (0..n)
@@ -161,16 +154,6 @@ mod tests {
                 MlpConfig::new(6, vec![16, 8], 3).init(d)
             })
             .collect()
-    }
-
-    fn assert_close(a: &[f32], b: &[f32], what: &str) {
-        assert_eq!(a.len(), b.len(), "{what}: lengths");
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!(
-                (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
-                "{what}[{i}]: {x} vs {y}"
-            );
-        }
     }
 
     #[test]

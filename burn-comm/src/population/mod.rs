@@ -32,3 +32,28 @@ pub use gru::{PopulationGate, PopulationGru};
 pub use linear::PopulationLinear;
 pub use mlp::PopulationMlp;
 pub use streams::{MemberRng, member_categorical_noise, member_noise};
+
+/// What the population modules' unit tests share.
+#[cfg(test)]
+pub(crate) mod test_util {
+    use burn::tensor::{Device, Tensor};
+
+    pub(crate) fn device() -> Device {
+        crate::device::default_cpu_device().autodiff()
+    }
+
+    pub(crate) fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().try_into_vec_as::<f32>().unwrap()
+    }
+
+    /// Equal within 1e-6 relative (f32 rounding of a batched product or a reordered sum).
+    pub(crate) fn assert_close(a: &[f32], b: &[f32], what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
+                "{what}[{i}]: {x} vs {y}"
+            );
+        }
+    }
+}
