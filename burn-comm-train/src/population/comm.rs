@@ -50,7 +50,7 @@ impl PopulationAgents {
             .any(|m| recurrent(m) != recurrent(&members[0]))
         {
             return Err(TrainError::Unsupported(
-                "a population's members have the same A-Nets (recurrent or not)".into(),
+                "a population's members need the same A-Nets (all recurrent or none)".into(),
             ));
         }
         let n_roles = members[0].roles.len();
