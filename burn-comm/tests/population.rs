@@ -7,6 +7,8 @@
 //! in this file holds `rng_lock` while it seeds and draws, so no other test draws in between.
 
 use burn::module::Module;
+use burn::nn::LinearConfig;
+use burn::nn::gru::GruConfig;
 use burn::tensor::{Device, Distribution, Int, Shape, Tensor, TensorData};
 use burn_comm::agents::MlpConfig;
 use burn_comm::device::{BackendKind, rng_lock};
@@ -112,6 +114,33 @@ fn skipping_a_recurrent_anets_normal_draws_leaves_the_stream_where_its_initializ
         let mut uniform = MemberRng::seeded(22);
         uniform.skip(anet.num_params());
         assert_ne!(uniform.uniform([6]).try_into_vec::<f32>().unwrap(), next);
+    }
+}
+
+/// A fresh recurrent A-Net's first forward draws its lazy parameters as the bare layers would
+/// (embedding, then Burn's `Gru` in its own order, then the output layer): the FLOP counter
+/// reads the GRU's weights only after the step. (Here, holding `rng_lock`: the draws are the
+/// point.)
+#[test]
+fn a_fresh_recurrent_anet_draws_its_parameters_in_the_layers_own_order() {
+    let _rng = rng_lock();
+    for device in cpu_devices() {
+        let config = ANetConfig::new(4, 2, 3)
+            .with_hidden(vec![8])
+            .with_recurrent(true);
+        let x = Tensor::<2>::ones([5, 4], &device);
+        let m = Tensor::<2>::ones([5, 2], &device);
+        device.seed(31);
+        let net = config.init(&device);
+        let got = values(net.forward(x.clone(), m.clone()));
+        // The same layers built bare (what `ANetConfig::init` builds), drawn at first use.
+        device.seed(31);
+        let embedding = LinearConfig::new(6, 8).init(&device);
+        let gru = GruConfig::new(8, 8, true).init(&device);
+        let output = LinearConfig::new(8, 3).init(&device);
+        let h: Tensor<2> = embedding.forward(Tensor::cat(vec![x, m], 1));
+        let h: Tensor<2> = gru.forward(h.unsqueeze_dim(1), None).squeeze_dim(1);
+        assert_eq!(got, values(output.forward(h)), "{device:?}");
     }
 }
 

@@ -153,8 +153,12 @@ impl ANet {
             return self.mlp.forward_after_first(h);
         };
         let h = gru.iter().fold(h, |h, layer| {
-            count_gru_step(&h, layer);
-            layer.forward(h.unsqueeze_dim(1), None).squeeze_dim(1)
+            let (rows, tracked) = (h.dims()[0], h.is_tracked());
+            let h = layer.forward(h.unsqueeze_dim(1), None).squeeze_dim(1);
+            // Counted after the step: reading a lazy parameter draws it, and Burn's Gru draws its
+            // own in its own order.
+            count_gru_step(rows, tracked, layer);
+            h
         });
         crate::flops::count(&h, &self.mlp.layers[1].weight.val());
         self.mlp.layers[1].forward(h)
@@ -199,15 +203,18 @@ impl ANet {
     }
 }
 
-/// The matrix products of one step of Burn's `Gru` from h₀ = 0 on input `x`: each gate's
-/// x W_x and h₀ W_h (h₀ a constant, so only ∂W_h's product is in the graph).
-fn count_gru_step(x: &Tensor<2>, layer: &Gru) {
-    let rows = x.dims()[0];
+/// The matrix products of one step of Burn's `Gru` from h₀ = 0 on an input of `rows` rows
+/// (`input_tracked`: in the autodiff graph): each gate's x W_x and h₀ W_h (h₀ a constant, so
+/// only ∂W_h's product is in the graph).
+fn count_gru_step(rows: usize, input_tracked: bool, layer: &Gru) {
     for gate in [&layer.update_gate, &layer.reset_gate, &layer.new_gate] {
-        crate::flops::count(x, &gate.input_transform.weight.val());
-        let w = gate.hidden_transform.weight.val();
-        let [d_in, d_out] = w.dims();
-        crate::flops::count_product(rows, d_in, d_out, false, w.is_tracked());
+        for (w, x_tracked) in [
+            (gate.input_transform.weight.val(), input_tracked),
+            (gate.hidden_transform.weight.val(), false),
+        ] {
+            let [d_in, d_out] = w.dims();
+            crate::flops::count_product(rows, d_in, d_out, x_tracked, w.is_tracked());
+        }
     }
 }
 
