@@ -1,16 +1,19 @@
 //! A sixth discretization unit, defined here and trained by DIAL without editing burn-comm:
-//! straight-through with a sigmoid-slope surrogate, forward H(x), backward σ'(x/τ)/τ.
+//! straight-through with a sigmoid-slope surrogate, forward H(x), backward σ'(x/τ)/τ. Its
+//! seeds 0–2 train as one population (each member exactly the single run of its seed:
+//! `Run::create_with_unit` trains one).
 //!
 //! ```text
 //! cargo run --release --example custom_unit [-- RUN_DIR]
 //! burn-comm report --runs RUN_DIR --out RUN_DIR/report   # shows the unit as SLOPE-STE
 //! ```
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use burn::tensor::{Tensor, activation::sigmoid};
-use burn_comm::{Mode, Unit, UnitParams, reference};
-use burn_comm_train::{RunConfig, experiment::run::Run};
+use burn_comm::{Mode, NoiseKind, Unit, UnitParams, reference};
+use burn_comm_train::{RunConfig, population::PopulationRun};
 
 #[derive(Debug)]
 struct SlopeSte;
@@ -18,6 +21,12 @@ struct SlopeSte;
 impl Unit for SlopeSte {
     fn name(&self) -> &str {
         "slope-ste"
+    }
+
+    // It takes no noise (a noisy unit names its kind here and reads it in forward_with_noise):
+    // so a population can train it, each member's draws from its own stream.
+    fn noise_kind(&self, _: Mode, _: &UnitParams) -> Option<NoiseKind> {
+        Some(NoiseKind::None)
     }
 
     fn forward(&self, x: Tensor<2>, mode: Mode, p: &UnitParams) -> Tensor<2> {
@@ -34,16 +43,29 @@ impl Unit for SlopeSte {
 }
 
 fn main() -> Result<(), burn_comm_train::TrainError> {
-    let dir = std::env::args().nth(1).unwrap_or("runs/custom-unit".into());
+    let root = PathBuf::from(std::env::args().nth(1).unwrap_or("runs/custom-unit".into()));
     let mut config = RunConfig::preset("simple-matrix")?; // N = 3, M = 4, 2 bits
     config.iterations = 2000;
+    let seeds = [0, 1, 2];
+    let configs: Vec<RunConfig> = seeds
+        .map(|seed| RunConfig {
+            seed,
+            ..config.clone()
+        })
+        .into();
+    let dirs: Vec<PathBuf> = seeds.map(|s| root.join(format!("seed-{s}"))).into();
     let device = burn_comm::device::default_cpu_device().autodiff();
     let unit: Arc<dyn Unit> = Arc::new(SlopeSte);
-    let mut run = Run::create_with_unit(config, dir.as_ref(), true, &device, Some(unit))?;
-    let summary = run.train(None, |_| {})?.expect("trained to the end");
-    println!(
-        "{} on simple-matrix: final return {:.3} ± {:.3} (optimum 3), in {dir}",
-        summary.method, summary.final_return_mean, summary.final_return_std
-    );
+    let mut run = PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit))?;
+    for (s, summary) in seeds
+        .iter()
+        .zip(run.train(None, |_, _| {})?.expect("to the end"))
+    {
+        println!(
+            "{} on simple-matrix, seed {s}: final return {:.3} ± {:.3} (optimum 3)",
+            summary.method, summary.final_return_mean, summary.final_return_std
+        );
+    }
+    println!("run directories in {}", root.display());
     Ok(())
 }

@@ -17,6 +17,8 @@
 //! [`BitFlipChannel::route`] (bits) or [`BitFlipChannel::route_symbols`] (symbols) once per
 //! step for all receivers.
 
+use std::sync::Arc;
+
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::{BitFlipChannel, Discretizer, Mode, Unit, comm_amplitude};
 use burn_comm_envs::{Delivery, EnvSpec};
@@ -288,13 +290,61 @@ pub(crate) fn adopt_unit(config: &mut RunConfig, unit: &dyn Unit) -> Result<(), 
     config.validate()
 }
 
+/// [`adopt_unit`] for every member of a population, checking first that the unit takes its
+/// noise (a population draws each member's from the member's own stream; a unit drawing its
+/// own from the device RNG cannot be given it). `None`: [`no_custom_unit`] for each.
+pub(crate) fn adopt_population_unit(
+    configs: &mut [RunConfig],
+    unit: Option<&Arc<dyn Unit>>,
+) -> Result<(), TrainError> {
+    let Some(unit) = unit else {
+        return configs.iter().try_for_each(no_custom_unit);
+    };
+    for config in configs.iter_mut() {
+        adopt_unit(config, unit.as_ref())?;
+    }
+    let Some(first) = configs.first() else {
+        return Ok(());
+    };
+    let symbols = first.message().vocab().is_some();
+    let disc = first.discretizer().try_init()?.with_unit(unit.clone());
+    if !disc.takes_noise(symbols) {
+        let (form, kind, forward) = match symbols {
+            false => ("", "noise_kind", "forward_with_noise"),
+            true => (
+                "categorical ",
+                "categorical_noise_kind",
+                "forward_categorical_with_noise",
+            ),
+        };
+        return Err(TrainError::Unsupported(format!(
+            "unit `{}` draws its own {form}noise (Unit::{kind} is None), which a population \
+             cannot give each member from its own stream; say which noise it takes in \
+             Unit::{kind} (Some(NoiseKind::None) for none) and use it in Unit::{forward}, or \
+             train its seeds as single runs",
+            unit.name()
+        )));
+    }
+    Ok(())
+}
+
+/// Puts the user's `unit` (where given) in each member's networks.
+pub(crate) fn put_unit(members: &mut [Agents], unit: Option<&Arc<dyn Unit>>) {
+    if let Some(unit) = unit {
+        for m in members {
+            m.disc = m.disc.clone().with_unit(unit.clone());
+        }
+    }
+}
+
 /// Refuses a config naming a user's unit when none is given (a binary cannot rebuild it).
 pub(crate) fn no_custom_unit(config: &RunConfig) -> Result<(), TrainError> {
     match &config.unit.custom {
         Some(name) => Err(TrainError::Unsupported(format!(
             "this run trained the user's own unit `{name}` (unit.custom), which is not built \
              in; build it through the library with `Dial::with_unit` / `ComaDial::with_unit` \
-             (or `Run::create_with_unit` / `Run::resume_with_unit`)"
+             (or `Run::create_with_unit` / `Run::resume_with_unit`; seeds as a population: \
+             `PopulationRun::create_with_unit` / `resume_with_unit`)"
         ))),
         None => Ok(()),
     }

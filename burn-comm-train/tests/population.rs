@@ -5,9 +5,12 @@ mod common;
 use common::tempdir;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 use burn_comm::device::{BackendKind, rng_lock};
+use burn_comm::reference::ReferenceUnit;
+use burn_comm::{Method, Mode, Unit, UnitParams};
 use burn_comm_train::RunConfig;
 use burn_comm_train::experiment::run::Run;
 use burn_comm_train::population::PopulationRun;
@@ -43,17 +46,43 @@ fn metrics(dir: &Path) -> Vec<String> {
 }
 
 fn single(c: RunConfig, dir: &Path, device: &Device) -> Vec<String> {
-    let mut run = Run::create(c, dir, true, device).unwrap();
+    single_with(c, dir, device, None)
+}
+
+/// A single run (with a user's own `unit` where given) trained to the end: its metrics.
+fn single_with(
+    c: RunConfig,
+    dir: &Path,
+    device: &Device,
+    unit: Option<Arc<dyn Unit>>,
+) -> Vec<String> {
+    let mut run = Run::create_with_unit(c, dir, true, device, unit).unwrap();
     run.train(None, |_| {}).unwrap().unwrap();
     metrics(dir)
 }
 
 fn population(configs: Vec<RunConfig>, root: &Path, device: &Device) -> Vec<Vec<String>> {
-    let dirs: Vec<PathBuf> = configs
+    population_with(configs, root, device, None)
+}
+
+/// The members' directories `root/seed-S`.
+fn member_dirs(configs: &[RunConfig], root: &Path) -> Vec<PathBuf> {
+    configs
         .iter()
         .map(|c| root.join(format!("seed-{}", c.seed)))
-        .collect();
-    let mut run = PopulationRun::create(configs, &dirs, true, device).unwrap();
+        .collect()
+}
+
+/// A population (with a user's own `unit` where given) trained to the end: each member's
+/// metrics.
+fn population_with(
+    configs: Vec<RunConfig>,
+    root: &Path,
+    device: &Device,
+    unit: Option<Arc<dyn Unit>>,
+) -> Vec<Vec<String>> {
+    let dirs = member_dirs(&configs, root);
+    let mut run = PopulationRun::create_with_unit(configs, &dirs, true, device, unit).unwrap();
     run.train(None, |_, _| {}).unwrap().unwrap();
     dirs.iter().map(|d| metrics(d)).collect()
 }
@@ -213,6 +242,121 @@ fn members_with_recurrent_anets_write_the_metrics_of_their_single_runs() {
                 assert_same_rows(got, &want, &format!("{kind:?} {experiment} recurrent"));
             }
         }
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+/// A user's own unit that takes its noise (`ReferenceUnit`: one of the five in plain tensor
+/// ops, in place of another method): each member's noise drawn from its own stream as its
+/// single run with the unit draws it from the device — bits through the channel (error
+/// correction), symbols (categorical noise), COMA-DIAL (speaker listener); and resumed.
+#[test]
+fn members_with_a_users_unit_write_the_metrics_of_their_single_runs_with_it() {
+    let _turn = rng_lock();
+    let tmp = tempdir("population-users-unit");
+    let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
+    let cases: [(&str, &[&str], Method); 3] = [
+        ("error-correction", &[], Method::StDru),
+        ("error-correction", &symbols, Method::StGs),
+        ("speaker-listener-coma", &[], Method::Gs),
+    ];
+    for (kind, device) in devices() {
+        for (experiment, sets, method) in cases {
+            // ndarray: the bits case (its streams are those of flex; see the symbols test).
+            if kind != BackendKind::Flex && experiment != "error-correction" {
+                continue;
+            }
+            let unit: Arc<dyn Unit> = Arc::new(ReferenceUnit::new(method));
+            let mut sets = sets.to_vec();
+            sets.push("method=\"ste\"");
+            let configs: Vec<_> = [3u64, 4, 5]
+                .iter()
+                .map(|&s| config_with(experiment, &sets, s, 30))
+                .collect();
+            let what = format!("{kind:?} {experiment} {}", unit.name());
+            let members = population_with(
+                configs.clone(),
+                &tmp.join("pop"),
+                &device,
+                Some(unit.clone()),
+            );
+            for (c, got) in configs.into_iter().zip(&members) {
+                let want = single_with(c, &tmp.join("single"), &device, Some(unit.clone()));
+                assert_same_rows(got, &want, &what);
+            }
+        }
+    }
+    // Stopped at its checkpoint and resumed with the unit: the rows of the whole run; without
+    // it, refused.
+    let unit: Arc<dyn Unit> = Arc::new(ReferenceUnit::new(Method::StDru));
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let configs: Vec<_> = [3u64, 4]
+        .iter()
+        .map(|&s| config_with("error-correction", &["method=\"ste\""], s, 40))
+        .collect();
+    let whole = population_with(
+        configs.clone(),
+        &tmp.join("whole"),
+        &device,
+        Some(unit.clone()),
+    );
+    let dirs = member_dirs(&configs, &tmp.join("resumed"));
+    let mut run =
+        PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit.clone())).unwrap();
+    assert!(run.train(Some(20), |_, _| {}).unwrap().is_none());
+    drop(run);
+    let err = PopulationRun::resume(&dirs, &device)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("`reference-st-dru`"), "{err}");
+    let mut run = PopulationRun::resume_with_unit(&dirs, &device, Some(unit)).unwrap();
+    run.train(None, |_, _| {}).unwrap().unwrap();
+    for (d, want) in dirs.iter().zip(&whole) {
+        assert_eq!(&metrics(d), want, "{}", d.display());
+    }
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+/// Straight-through with a sigmoid-slope surrogate that does not say which noise it takes.
+#[derive(Debug)]
+struct SlopeSte;
+
+impl Unit for SlopeSte {
+    fn name(&self) -> &str {
+        "slope-ste"
+    }
+    fn forward(&self, x: Tensor<2>, _: Mode, p: &UnitParams) -> Tensor<2> {
+        let soft = burn::tensor::activation::sigmoid(x.clone() / p.temperature);
+        burn_comm::reference::heaviside(x) + (soft.clone() - soft.detach())
+    }
+}
+
+#[test]
+fn a_unit_drawing_its_own_noise_is_refused_before_anything_is_written() {
+    let tmp = tempdir("population-own-noise");
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let configs: Vec<_> = [3u64, 4]
+        .iter()
+        .map(|&s| config("simple-matrix", s, 10))
+        .collect();
+    let dirs = member_dirs(&configs, &tmp);
+    for d in &dirs {
+        std::fs::create_dir_all(d).unwrap();
+        std::fs::write(d.join("notes.txt"), "mine").unwrap();
+    }
+    let unit: Arc<dyn Unit> = Arc::new(SlopeSte);
+    let err = PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("unit `slope-ste` draws its own noise (Unit::noise_kind is None)"),
+        "{err}"
+    );
+    for d in &dirs {
+        let kept = std::fs::read_dir(d).unwrap().count();
+        assert_eq!(kept, 1, "{}: only the file that was there", d.display());
     }
     std::fs::remove_dir_all(tmp).unwrap();
 }

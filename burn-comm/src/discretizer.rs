@@ -7,7 +7,7 @@ use burn::module::Module;
 use burn::tensor::Tensor;
 
 use crate::method::NoiseKind;
-use crate::{ConfigError, Method, Mode, Unit, UnitParams, backend};
+use crate::{ConfigError, Method, Mode, Unit, UnitParams, backend, unit};
 
 /// Configuration of a [`Discretizer`].
 ///
@@ -155,8 +155,36 @@ impl Discretizer {
     }
 
     /// Which noise the unit adds in `mode` (none for STE, and in evaluation except GS / ST-GS
-    /// with `gs_eval_noise`).
+    /// with `gs_eval_noise`); a user's own unit's [`Unit::noise_kind`] (none where it draws
+    /// its own).
     pub fn noise_kind(&self, mode: Mode) -> NoiseKind {
+        match &self.custom {
+            Some(unit) => unit
+                .noise_kind(mode, &self.params())
+                .unwrap_or(NoiseKind::None),
+            None => self.builtin_noise_kind(mode),
+        }
+    }
+
+    /// Whether the unit's noise is drawn for it ([`Discretizer::sample_noise`]) and can be
+    /// given ([`Discretizer::forward_with_noise`]): every built-in unit, and a user's own unit
+    /// that says which noise it takes ([`Unit::noise_kind`] and, for symbols,
+    /// [`Unit::categorical_noise_kind`]). A population trains only such units: it draws each
+    /// member's noise from the member's own stream.
+    pub fn takes_noise(&self, categorical: bool) -> bool {
+        let Some(unit) = &self.custom else {
+            return true;
+        };
+        let p = self.params();
+        [Mode::Train, Mode::Eval]
+            .into_iter()
+            .all(|mode| match categorical {
+                false => unit.noise_kind(mode, &p).is_some(),
+                true => unit.categorical_noise_kind(mode, &p).is_some(),
+            })
+    }
+
+    fn builtin_noise_kind(&self, mode: Mode) -> NoiseKind {
         match (mode, self.method.noise_kind()) {
             (Mode::Train, kind) => kind,
             (Mode::Eval, NoiseKind::Logistic) if self.gs_eval_noise => NoiseKind::Logistic,
@@ -173,24 +201,22 @@ impl Discretizer {
     /// makes the draws (Gaussian |n| ≤ 5.9σ_G, logistic |L| ≤ 16.6); see
     /// [`DiscretizeBackend`](crate::backend::DiscretizeBackend).
     pub fn sample_noise<const D: usize>(&self, x: &Tensor<D>, mode: Mode) -> Option<Tensor<D>> {
-        let like = x.clone().detach();
-        match self.noise_kind(mode) {
-            NoiseKind::None => None,
-            NoiseKind::Gaussian => Some(backend::gaussian_noise(like, self.noise_std as f32)),
-            NoiseKind::Logistic => Some(backend::logistic_noise(like)),
-            // The binary units never draw per-category Gumbel noise.
-            NoiseKind::Gumbel => Some(backend::gumbel_noise(like)),
-        }
+        // (The binary built-in units never draw per-category Gumbel noise.)
+        unit::sample_noise(self.noise_kind(mode), x, &self.params())
     }
 
-    /// Applies the unit, drawing its noise from the device RNG.
+    /// Applies the unit, drawing its noise from the device RNG (a user's own unit that draws
+    /// its own: its [`Unit::forward`]).
     ///
     /// # Shapes
     /// - `x`: any shape `[..]` (C-Net outputs, one element per bit)
     /// - output: the same shape
     pub fn forward<const D: usize>(&self, x: Tensor<D>, mode: Mode) -> Tensor<D> {
         if let Some(unit) = &self.custom {
-            return on_rows(x, |rows| unit.forward(rows, mode, &self.params()));
+            let p = self.params();
+            if unit.noise_kind(mode, &p).is_none() {
+                return on_rows(x, |rows| unit.forward(rows, mode, &p));
+            }
         }
         match self.sample_noise(&x, mode) {
             Some(noise) => self.forward_with_noise(x, noise, mode),
@@ -199,8 +225,9 @@ impl Discretizer {
     }
 
     /// Applies the unit with explicit noise: n ~ N(0, σ_G²) for DRU / ST-DRU, L ~ Logistic(0, 1)
-    /// for GS / ST-GS (ignored where the method or mode uses none, and by a user's own unit,
-    /// which draws its own). The noise gets no gradient.
+    /// for GS / ST-GS, a user's own unit's [`Unit::noise_kind`] (ignored where the method or
+    /// mode uses none, and by a user's own unit that draws its own). The noise gets no
+    /// gradient.
     ///
     /// # Shapes
     /// - `x`, `noise`, output: the same shape `[..]`
@@ -218,17 +245,27 @@ impl Discretizer {
             noise.shape(),
             "Discretizer::forward_with_noise: noise must have the shape of x"
         );
-        if self.custom.is_some() {
-            return self.forward(x, mode);
+        if let Some(unit) = &self.custom {
+            let p = self.params();
+            return match unit.noise_kind(mode, &p) {
+                None => self.forward(x, mode),
+                Some(NoiseKind::None) => self.apply(x, None, mode),
+                Some(_) => self.apply(x, Some(noise), mode),
+            };
         }
         self.apply(x, Some(noise), mode)
     }
 
     /// Which noise the categorical unit adds in `mode`: n ~ N(0, σ_G²) per category for DRU /
     /// ST-DRU, g ~ Gumbel(0, 1) per category for GS / ST-GS (in evaluation only with
-    /// `gs_eval_noise`), none for STE.
+    /// `gs_eval_noise`), none for STE; a user's own unit's [`Unit::categorical_noise_kind`]
+    /// (none where it draws its own).
     pub fn categorical_noise_kind(&self, mode: Mode) -> NoiseKind {
-        match self.noise_kind(mode) {
+        if let Some(unit) = &self.custom {
+            let kind = unit.categorical_noise_kind(mode, &self.params());
+            return kind.unwrap_or(NoiseKind::None);
+        }
+        match self.builtin_noise_kind(mode) {
             NoiseKind::Logistic => NoiseKind::Gumbel,
             kind => kind,
         }
@@ -242,12 +279,7 @@ impl Discretizer {
         logits: &Tensor<D>,
         mode: Mode,
     ) -> Option<Tensor<D>> {
-        let like = logits.clone().detach();
-        match self.categorical_noise_kind(mode) {
-            NoiseKind::None => None,
-            NoiseKind::Gumbel | NoiseKind::Logistic => Some(backend::gumbel_noise(like)),
-            NoiseKind::Gaussian => Some(backend::gaussian_noise(like, self.noise_std as f32)),
-        }
+        unit::sample_noise(self.categorical_noise_kind(mode), logits, &self.params())
     }
 
     /// Applies the unit to categorical messages, drawing its noise from the device RNG: one
@@ -276,9 +308,10 @@ impl Discretizer {
     pub fn forward_categorical<const D: usize>(&self, logits: Tensor<D>, mode: Mode) -> Tensor<D> {
         check_vocab(&logits);
         if let Some(unit) = &self.custom {
-            return on_rows(logits, |rows| {
-                unit.forward_categorical(rows, mode, &self.params())
-            });
+            let p = self.params();
+            if unit.categorical_noise_kind(mode, &p).is_none() {
+                return on_rows(logits, |rows| unit.forward_categorical(rows, mode, &p));
+            }
         }
         let noise = self.sample_categorical_noise(&logits, mode);
         self.apply_categorical(logits, noise, mode)
@@ -304,8 +337,13 @@ impl Discretizer {
             "Discretizer::forward_categorical_with_noise: noise must have the shape of logits"
         );
         check_vocab(&logits);
-        if self.custom.is_some() {
-            return self.forward_categorical(logits, mode);
+        if let Some(unit) = &self.custom {
+            let p = self.params();
+            return match unit.categorical_noise_kind(mode, &p) {
+                None => self.forward_categorical(logits, mode),
+                Some(NoiseKind::None) => self.apply_categorical(logits, None, mode),
+                Some(_) => self.apply_categorical(logits, Some(noise), mode),
+            };
         }
         self.apply_categorical(logits, Some(noise), mode)
     }
@@ -316,6 +354,12 @@ impl Discretizer {
         noise: Option<Tensor<D>>,
         mode: Mode,
     ) -> Tensor<D> {
+        if let Some(unit) = &self.custom {
+            let p = self.params();
+            return on_rows_with(x, noise, |x, n| {
+                unit.forward_categorical_with_noise(x, n, mode, &p)
+            });
+        }
         let tau = self.temperature as f32;
         let needs = |noise: Option<Tensor<D>>| {
             noise.expect("a noisy unit was called without noise; use forward_categorical")
@@ -341,11 +385,15 @@ impl Discretizer {
         noise: Option<Tensor<D>>,
         mode: Mode,
     ) -> Tensor<D> {
+        if let Some(unit) = &self.custom {
+            let p = self.params();
+            return on_rows_with(x, noise, |x, n| unit.forward_with_noise(x, n, mode, &p));
+        }
         let tau = self.temperature as f32;
         let needs = |noise: Option<Tensor<D>>| {
             noise.expect("a noisy unit was called without noise; use forward or forward_with_noise")
         };
-        match (self.method, mode, self.noise_kind(mode)) {
+        match (self.method, mode, self.builtin_noise_kind(mode)) {
             (Method::Ste, Mode::Train, _) => backend::ste(x),
             (Method::Dru, Mode::Train, _) => backend::relaxed(x, needs(noise), 1.0),
             (Method::StDru, Mode::Train, _) => backend::straight_through(x, needs(noise), 1.0),
@@ -371,6 +419,22 @@ fn on_rows<const D: usize>(x: Tensor<D>, f: impl FnOnce(Tensor<2>) -> Tensor<2>)
     let last = dims[D - 1];
     let rows = x.shape().num_elements() / last.max(1);
     f(x.reshape([rows, last])).reshape(dims)
+}
+
+/// [`on_rows`] of `x` with its noise (the same shape) beside it.
+fn on_rows_with<const D: usize>(
+    x: Tensor<D>,
+    noise: Option<Tensor<D>>,
+    f: impl FnOnce(Tensor<2>, Option<Tensor<2>>) -> Tensor<2>,
+) -> Tensor<D> {
+    let dims = x.dims();
+    let last = dims[D - 1];
+    let rows = x.shape().num_elements() / last.max(1);
+    f(
+        x.reshape([rows, last]),
+        noise.map(|n| n.reshape([rows, last])),
+    )
+    .reshape(dims)
 }
 
 #[cfg(test)]

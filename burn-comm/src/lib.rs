@@ -43,7 +43,7 @@ mod metrics;
 mod mode;
 pub mod population;
 pub mod reference;
-mod unit;
+pub mod unit;
 
 pub use agents::{ANet, ANetConfig, CNet, CNetConfig};
 pub use channel::{BitFlipChannel, BitFlipChannelConfig};

@@ -7,7 +7,7 @@
 
 use burn::tensor::{IndexingUpdateOp, Tensor};
 
-use crate::{Discretizer, Method, Mode};
+use crate::{Discretizer, DiscretizerConfig, Method, Mode, NoiseKind, Unit, UnitParams, unit};
 
 /// H(z) = 1 where z > 0, else 0 (no gradient).
 pub fn heaviside<const D: usize>(z: Tensor<D>) -> Tensor<D> {
@@ -136,5 +136,90 @@ pub fn forward_categorical_with_noise<const D: usize>(
             one_hot_argmax(x + noise)
         }
         (_, Mode::Eval) => one_hot_argmax(x),
+    }
+}
+
+// ---- the five as a user's own unit ----
+
+/// One of the five units written as a user's own [`Unit`] with these plain tensor ops: what a
+/// unit of your own looks like when it takes its noise ([`Unit::noise_kind`]), and the unit
+/// the tests train in place of the built-in method — the library draws it the same noise as
+/// the built-in unit, so it trains (single runs and populations alike) as the method does, up
+/// to the rounding of the composite ops. Named `reference-<method>` (`reference-st-dru`, …).
+#[derive(Clone, Debug)]
+pub struct ReferenceUnit {
+    method: Method,
+    name: String,
+}
+
+impl ReferenceUnit {
+    /// `method` in plain tensor ops.
+    pub fn new(method: Method) -> Self {
+        Self {
+            method,
+            name: format!("reference-{}", method.name()),
+        }
+    }
+
+    /// The built-in unit of the same method with `params`.
+    fn builtin(&self, params: &UnitParams) -> Discretizer {
+        DiscretizerConfig::new(self.method)
+            .with_noise_std(params.noise_std)
+            .with_temperature(params.temperature)
+            .with_gs_eval_noise(params.gs_eval_noise)
+            .init()
+    }
+}
+
+impl Unit for ReferenceUnit {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn noise_kind(&self, mode: Mode, params: &UnitParams) -> Option<NoiseKind> {
+        Some(self.builtin(params).noise_kind(mode))
+    }
+
+    fn forward_with_noise(
+        &self,
+        x: Tensor<2>,
+        noise: Option<Tensor<2>>,
+        mode: Mode,
+        params: &UnitParams,
+    ) -> Tensor<2> {
+        // STE and the deterministic evaluations read no noise.
+        let noise = noise.unwrap_or_else(|| x.zeros_like());
+        forward_with_noise(&self.builtin(params), x, noise, mode)
+    }
+
+    fn forward(&self, x: Tensor<2>, mode: Mode, params: &UnitParams) -> Tensor<2> {
+        let noise = self.noise_kind(mode, params);
+        let noise = noise.and_then(|kind| unit::sample_noise(kind, &x, params));
+        self.forward_with_noise(x, noise, mode, params)
+    }
+
+    fn categorical(&self) -> bool {
+        true
+    }
+
+    fn categorical_noise_kind(&self, mode: Mode, params: &UnitParams) -> Option<NoiseKind> {
+        Some(self.builtin(params).categorical_noise_kind(mode))
+    }
+
+    fn forward_categorical_with_noise(
+        &self,
+        logits: Tensor<2>,
+        noise: Option<Tensor<2>>,
+        mode: Mode,
+        params: &UnitParams,
+    ) -> Tensor<2> {
+        let noise = noise.unwrap_or_else(|| logits.zeros_like());
+        forward_categorical_with_noise(&self.builtin(params), logits, noise, mode)
+    }
+
+    fn forward_categorical(&self, logits: Tensor<2>, mode: Mode, params: &UnitParams) -> Tensor<2> {
+        let noise = self.categorical_noise_kind(mode, params);
+        let noise = noise.and_then(|kind| unit::sample_noise(kind, &logits, params));
+        self.forward_categorical_with_noise(logits, noise, mode, params)
     }
 }

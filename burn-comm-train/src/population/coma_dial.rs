@@ -18,14 +18,15 @@
 //! ([`MemberRng::drawn`]): the device is then where the single run's is.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::{Device, Distribution, Int, Tensor, TensorData};
-use burn_comm::Mode;
 use burn_comm::agents::Mlp;
 use burn_comm::population::{MemberRng, PopulationMlp};
+use burn_comm::{Mode, Unit};
 use burn_comm_envs::{Delivery, EnvRng};
 
 use super::comm::{MemberInput, PopulationAgents, act_members, send_members, with_values_of};
@@ -38,7 +39,7 @@ use crate::coma_dial::{
     ComaState, Critics, behaviour_policy, critic_config, critic_rewards, critic_rows, sample,
     scaled_actor_lr, td_targets,
 };
-use crate::comm::{Comm, no_custom_unit, unit_at, wire_agents};
+use crate::comm::{Comm, adopt_population_unit, no_custom_unit, put_unit, unit_at, wire_agents};
 use crate::error::TrainError;
 use crate::experiment::config::{ComaDialConfig, RunConfig};
 use crate::experiment::env::TrainEnv;
@@ -99,18 +100,42 @@ pub struct PopulationComaDial {
 impl PopulationComaDial {
     /// Whether a population can train `config`'s runs (else the reason).
     pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
+    }
+
+    fn check_tables(config: &RunConfig) -> Result<(), TrainError> {
         config.coma_dial.as_ref().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL population needs a [coma_dial] table".into())
         })?;
-        no_custom_unit(config)?;
         Ok(())
     }
 
     /// Builds a population of `configs.len()` members (equal but for their seeds) on an
     /// autodiff `device`.
     pub fn new(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
+        Self::build(configs, device, None)
+    }
+
+    /// [`PopulationComaDial::new`] with a user's own unit in place of the method, as
+    /// [`crate::coma_dial::ComaDial::with_unit`] trains one run; the unit must take its noise
+    /// ([`burn_comm::Unit::noise_kind`]).
+    pub fn with_unit(
+        configs: Vec<RunConfig>,
+        unit: Arc<dyn Unit>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        Self::build(configs, device, Some(unit))
+    }
+
+    fn build(
+        mut configs: Vec<RunConfig>,
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
+        adopt_population_unit(&mut configs, unit.as_ref())?;
         let first = same_but_seeds(&configs)?;
-        Self::check(first)?;
+        Self::check_tables(first)?;
         let hp = first.coma_dial.clone().expect("checked");
         let n = configs.len();
         let train_env = TrainEnv::new(&first.env, n * hp.episodes_per_iteration)?;
@@ -140,6 +165,7 @@ impl PopulationComaDial {
             wired.get_or_insert((roles, comm));
         }
         let (roles, comm) = wired.expect("at least one member");
+        put_unit(&mut templates, unit.as_ref());
         let agents = PopulationAgents::from_members(&templates)?;
         Ok(Self {
             disc: templates[0].disc.clone(),

@@ -21,18 +21,19 @@
 //! row of `[P, n]` instead of a whole `[n]` tensor and may round differently.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::population::MemberRng;
-use burn_comm::{Discretizer, Mode};
+use burn_comm::{Discretizer, Mode, Unit};
 use burn_comm_envs::EnvRng;
 
 use super::comm::{MemberInput, PopulationAgents, act_members, send_members, with_values_of};
 use super::optim_file::{load_member_optim, save_member_optim, set_population_optim};
 use crate::checkpoint::{load_module, save_module};
-use crate::comm::{Comm, no_custom_unit, unit_at, wire_agents};
+use crate::comm::{Comm, adopt_population_unit, no_custom_unit, put_unit, unit_at, wire_agents};
 use crate::dial::learned_protocol;
 use crate::error::TrainError;
 use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
@@ -75,8 +76,29 @@ impl PopulationDial {
     /// Builds a population of `configs.len()` members on an autodiff `device`. The configs must
     /// be equal but for their seeds.
     pub fn new(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
+        Self::build(configs, device, None)
+    }
+
+    /// [`PopulationDial::new`] with a user's own unit in place of the method (recorded as each
+    /// member's `unit.custom`), as [`crate::dial::Dial::with_unit`] trains one run. The unit
+    /// must take its noise ([`burn_comm::Unit::noise_kind`]): each member's is drawn from the
+    /// member's own stream.
+    pub fn with_unit(
+        configs: Vec<RunConfig>,
+        unit: Arc<dyn Unit>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        Self::build(configs, device, Some(unit))
+    }
+
+    fn build(
+        mut configs: Vec<RunConfig>,
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
+        adopt_population_unit(&mut configs, unit.as_ref())?;
         let first = same_but_seeds(&configs)?;
-        Self::check(first)?;
+        Self::check_tables(first)?;
         let hp = first.dial.clone().expect("checked");
         let n = configs.len();
         let train_env = TrainEnv::new(&first.env, n * hp.episodes_per_iteration)?;
@@ -100,6 +122,7 @@ impl PopulationDial {
             wired.get_or_insert((roles, comm));
         }
         let (roles, comm) = wired.expect("at least one member");
+        put_unit(&mut templates, unit.as_ref());
         let agents = PopulationAgents::from_members(&templates)?;
         let target = (train_env.spec().episode_length > 1).then(|| agents.clone());
         Ok(Self {
@@ -121,12 +144,17 @@ impl PopulationDial {
     }
 
     /// Whether a population can train `config`'s runs (else the reason): DIAL (Adam or RMSprop,
-    /// MLP or recurrent A-Nets) with a built-in unit (bit or symbol messages).
+    /// MLP or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own
+    /// unit through [`PopulationDial::with_unit`].
     pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
+    }
+
+    fn check_tables(config: &RunConfig) -> Result<(), TrainError> {
         config.dial.as_ref().ok_or_else(|| {
             TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
         })?;
-        no_custom_unit(config)?;
         Ok(())
     }
 

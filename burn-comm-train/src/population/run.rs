@@ -3,8 +3,10 @@
 //! `summary.json`, `protocol.csv`), so `eval`, `report`, `plot` read it as any run.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use burn::tensor::Device;
+use burn_comm::Unit;
 
 use super::{MemberTrainer, PopulationComaDial, PopulationDial};
 use crate::error::TrainError;
@@ -17,10 +19,24 @@ pub fn build_population(
     configs: Vec<RunConfig>,
     device: &Device,
 ) -> Result<Box<dyn PopulationTrainer>, TrainError> {
-    match configs.first().map(RunConfig::algorithm) {
-        Some(Algorithm::ComaDial) => Ok(Box::new(PopulationComaDial::new(configs, device)?)),
-        _ => Ok(Box::new(PopulationDial::new(configs, device)?)),
-    }
+    build_population_with(configs, device, None)
+}
+
+/// [`build_population`] with a user's own unit in place of the method (where `unit` is set).
+pub fn build_population_with(
+    configs: Vec<RunConfig>,
+    device: &Device,
+    unit: Option<Arc<dyn Unit>>,
+) -> Result<Box<dyn PopulationTrainer>, TrainError> {
+    let algorithm = configs.first().map(RunConfig::algorithm);
+    Ok(match (algorithm, unit) {
+        (Some(Algorithm::ComaDial), None) => Box::new(PopulationComaDial::new(configs, device)?),
+        (Some(Algorithm::ComaDial), Some(u)) => {
+            Box::new(PopulationComaDial::with_unit(configs, u, device)?)
+        }
+        (_, None) => Box::new(PopulationDial::new(configs, device)?),
+        (_, Some(u)) => Box::new(PopulationDial::with_unit(configs, u, device)?),
+    })
 }
 
 /// Whether `config`'s seeds can train as a population (`train --seeds`); see
@@ -46,11 +62,26 @@ impl PopulationRun {
         force: bool,
         device: &Device,
     ) -> Result<Self, TrainError> {
+        Self::create_with_unit(configs, dirs, force, device, None)
+    }
+
+    /// [`PopulationRun::create`] with a user's own unit in place of the method (where `unit`
+    /// is set), as [`Run::create_with_unit`] starts one run: each member's directory is the
+    /// single run's of its seed with that unit. The unit must take its noise
+    /// ([`burn_comm::Unit::noise_kind`]; one that draws its own is refused, before anything is
+    /// written).
+    pub fn create_with_unit(
+        configs: Vec<RunConfig>,
+        dirs: &[PathBuf],
+        force: bool,
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
         assert_eq!(configs.len(), dirs.len(), "one directory per member");
         for dir in dirs {
             refuse_non_empty(dir, force)?;
         }
-        let members = MemberTrainer::split(build_population(configs, device)?);
+        let members = MemberTrainer::split(build_population_with(configs, device, unit)?);
         let runs = members
             .into_iter()
             .zip(dirs)
@@ -62,11 +93,21 @@ impl PopulationRun {
     /// Opens every member's run directory at its newest checkpoint (all at one iteration),
     /// keeping each metrics file's rows up to it.
     pub fn resume(dirs: &[PathBuf], device: &Device) -> Result<Self, TrainError> {
+        Self::resume_with_unit(dirs, device, None)
+    }
+
+    /// [`PopulationRun::resume`] of members that trained a user's own unit, given again as
+    /// `unit` (as [`Run::resume_with_unit`]).
+    pub fn resume_with_unit(
+        dirs: &[PathBuf],
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
         let configs = dirs
             .iter()
             .map(|d| Run::config_of(d, None))
             .collect::<Result<Vec<_>, _>>()?;
-        let members = MemberTrainer::split(build_population(configs, device)?);
+        let members = MemberTrainer::split(build_population_with(configs, device, unit)?);
         let runs = members
             .into_iter()
             .zip(dirs)

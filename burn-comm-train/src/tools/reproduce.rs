@@ -666,8 +666,8 @@ mod tests {
         // A population of one is the single run's command.
         assert_eq!(b[2].args, jobs[4].args().unwrap());
         assert_eq!(batches(&jobs, 1).len(), jobs.len());
-        // RMSprop and the recurrent A-Net pool too (a user's own unit, the one configuration
-        // no population trains, cannot be planned: `unit.custom` is not a `--set` key).
+        // RMSprop and the recurrent A-Net pool too (a user's own unit cannot be planned:
+        // `unit.custom` is not a `--set` key; the library trains it).
         let sets = [
             "dial.optimizer=rmsprop".to_string(),
             "dial.recurrent_anet=true".to_string(),
