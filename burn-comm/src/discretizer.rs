@@ -415,10 +415,7 @@ fn check_vocab<const D: usize>(logits: &Tensor<D>) {
 
 /// Runs a `[rows, last]` function on a tensor of any rank (a user's unit sees rank 2).
 fn on_rows<const D: usize>(x: Tensor<D>, f: impl FnOnce(Tensor<2>) -> Tensor<2>) -> Tensor<D> {
-    let dims = x.dims();
-    let last = dims[D - 1];
-    let rows = x.shape().num_elements() / last.max(1);
-    f(x.reshape([rows, last])).reshape(dims)
+    on_rows_with(x, None, |x, _| f(x))
 }
 
 /// [`on_rows`] of `x` with its noise (the same shape) beside it.
