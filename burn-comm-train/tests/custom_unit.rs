@@ -3,38 +3,17 @@
 //! binary would have to rebuild it.
 
 mod common;
-use common::tempdir;
+use common::{SlopeSte, tempdir};
 
 use std::sync::Arc;
 
-use burn::tensor::Tensor;
+use burn_comm::Unit;
 use burn_comm::device::rng_lock;
-use burn_comm::{Mode, Unit, UnitParams, reference};
 use burn_comm_train::RunConfig;
 use burn_comm_train::coma_dial::ComaDial;
 use burn_comm_train::experiment::run::Run;
 use burn_comm_train::tools::report::write_report;
 use burn_comm_train::trainer::Trainer;
-
-/// Straight-through with a sigmoid-slope surrogate: forward H(x), backward σ'(x/τ)/τ.
-#[derive(Debug)]
-struct SlopeSte;
-
-impl Unit for SlopeSte {
-    fn name(&self) -> &str {
-        "slope-ste"
-    }
-    fn forward(&self, x: Tensor<2>, mode: Mode, p: &UnitParams) -> Tensor<2> {
-        let hard = reference::heaviside(x.clone());
-        match mode {
-            Mode::Eval => hard,
-            Mode::Train => {
-                let soft = burn::tensor::activation::sigmoid(x / p.temperature);
-                hard + (soft.clone() - soft.detach())
-            }
-        }
-    }
-}
 
 fn unit() -> Option<Arc<dyn Unit>> {
     Some(Arc::new(SlopeSte))

@@ -2,15 +2,15 @@
 //! its seed, row for row.
 
 mod common;
-use common::tempdir;
+use common::{SlopeSte, tempdir};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use burn_comm::device::{BackendKind, rng_lock};
 use burn_comm::reference::ReferenceUnit;
-use burn_comm::{Method, Mode, Unit, UnitParams};
+use burn_comm::{Method, Unit};
 use burn_comm_train::RunConfig;
 use burn_comm_train::experiment::run::Run;
 use burn_comm_train::population::PopulationRun;
@@ -316,20 +316,6 @@ fn members_with_a_users_unit_write_the_metrics_of_their_single_runs_with_it() {
         assert_eq!(&metrics(d), want, "{}", d.display());
     }
     std::fs::remove_dir_all(tmp).unwrap();
-}
-
-/// Straight-through with a sigmoid-slope surrogate that does not say which noise it takes.
-#[derive(Debug)]
-struct SlopeSte;
-
-impl Unit for SlopeSte {
-    fn name(&self) -> &str {
-        "slope-ste"
-    }
-    fn forward(&self, x: Tensor<2>, _: Mode, p: &UnitParams) -> Tensor<2> {
-        let soft = burn::tensor::activation::sigmoid(x.clone() / p.temperature);
-        burn_comm::reference::heaviside(x) + (soft.clone() - soft.detach())
-    }
 }
 
 #[test]
