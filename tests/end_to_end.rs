@@ -1,11 +1,17 @@
 //! The workspace end to end, through the public APIs of its three crates: an environment of
 //! burn-comm-envs, agents and a unit of burn-comm wired by hand as a user would, and a trainer of
 //! burn-comm-train driven through its run directory.
+//!
+//! Each test runs in a process of its own (`in_own_process!`), so that they go side by
+//! side instead of taking turns on the process's one CPU RNG (`rng_lock`).
+
+#[macro_use]
+#[path = "../burn-comm-train/tests/common/own_process.rs"]
+mod own_process;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn_comm::device::rng_lock;
 use burn_comm::{ANet, ANetConfig, CNet, CNetConfig, DiscretizerConfig, Method, Mode, reference};
 use burn_comm_envs::matrix::MatrixConfig;
 use burn_comm_envs::{Environment, VecEnv};
@@ -103,112 +109,116 @@ fn flat_grads(cnet: &CNet, grads: &GradientsParams) -> Vec<f32> {
 
 #[test]
 fn the_receivers_loss_reaches_the_senders_c_net_as_the_composite_unit_says() {
-    let _turn = rng_lock();
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    device.seed(7);
-    let nets = networks(&device);
-    let game = MatrixConfig::simple().build().unwrap();
-    let noise = Tensor::<2>::random(
-        [EPISODES * 3, 2],
-        burn::tensor::Distribution::Normal(0.0, 2.0),
-        burn::tensor::TensorCreationOptions::new(device.clone()),
-    );
-    let mut grads = Vec::new();
-    for composite in [false, true] {
-        let mut env = VecEnv::new(game.clone(), EPISODES).unwrap();
-        let (loss, _) = one_round(&mut env, 11, &nets, Some(&noise), composite, &device);
-        let g = GradientsParams::from_grads(loss.backward(), &nets.cnet);
-        grads.push(flat_grads(&nets.cnet, &g));
-    }
-    assert_eq!(
-        grads[0].len(),
-        4 * 64 + 64 + 64 * 2 + 2,
-        "every C-Net parameter has a gradient"
-    );
-    assert!(
-        grads[0].iter().any(|g| g.abs() > 1e-6),
-        "the gradient is not zero"
-    );
-    for (i, (a, b)) in grads[0].iter().zip(&grads[1]).enumerate() {
-        assert!(
-            (a - b).abs() <= 1e-6 + 1e-4 * b.abs(),
-            "parameter {i}: {a} vs {b}"
-        );
-    }
-}
-
-#[test]
-fn hand_wired_dial_learns_the_simple_matrix_game() {
-    // The same round as above, with fresh noise each iteration (the unit samples it) and Adam
-    // on both networks: the paper's simple game (maximum 3; without communication 1.5 at best, since
-    // an agent's own number says nothing about whether the others got the same). Measured:
-    // 2.85 over rounds 1 400–1 499.
-    let _turn = rng_lock();
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    device.seed(3);
-    let mut nets = networks(&device);
-    let mut optim = AdamConfig::new().init();
-    let game = MatrixConfig::simple().build().unwrap();
-    let mut env = VecEnv::new(game, EPISODES).unwrap();
-    let mut last = Vec::new();
-    for it in 0..1500u64 {
-        let logits_noise = Tensor::<2>::random(
+    in_own_process!({
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        device.seed(7);
+        let nets = networks(&device);
+        let game = MatrixConfig::simple().build().unwrap();
+        let noise = Tensor::<2>::random(
             [EPISODES * 3, 2],
             burn::tensor::Distribution::Normal(0.0, 2.0),
             burn::tensor::TensorCreationOptions::new(device.clone()),
         );
-        let (loss, correct) = one_round(&mut env, it, &nets, Some(&logits_noise), false, &device);
-        if it >= 1400 {
-            last.push(correct / EPISODES as f32);
+        let mut grads = Vec::new();
+        for composite in [false, true] {
+            let mut env = VecEnv::new(game.clone(), EPISODES).unwrap();
+            let (loss, _) = one_round(&mut env, 11, &nets, Some(&noise), composite, &device);
+            let g = GradientsParams::from_grads(loss.backward(), &nets.cnet);
+            grads.push(flat_grads(&nets.cnet, &g));
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &nets);
-        nets = optim.step(1e-3, nets, grads);
-    }
-    let mean = last.iter().sum::<f32>() / last.len() as f32;
-    assert!(
-        mean > 2.5,
-        "mean team reward per episode over the last 100 rounds: {mean}"
-    );
+        assert_eq!(
+            grads[0].len(),
+            4 * 64 + 64 + 64 * 2 + 2,
+            "every C-Net parameter has a gradient"
+        );
+        assert!(
+            grads[0].iter().any(|g| g.abs() > 1e-6),
+            "the gradient is not zero"
+        );
+        for (i, (a, b)) in grads[0].iter().zip(&grads[1]).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-6 + 1e-4 * b.abs(),
+                "parameter {i}: {a} vs {b}"
+            );
+        }
+    });
+}
+
+#[test]
+fn hand_wired_dial_learns_the_simple_matrix_game() {
+    in_own_process!({
+        // The same round as above, with fresh noise each iteration (the unit samples it) and Adam
+        // on both networks: the paper's simple game (maximum 3; without communication 1.5 at best,
+        // since an agent's own number says nothing about whether the others got the same).
+        // Measured: 2.85 over rounds 1 400–1 499.
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        device.seed(3);
+        let mut nets = networks(&device);
+        let mut optim = AdamConfig::new().init();
+        let game = MatrixConfig::simple().build().unwrap();
+        let mut env = VecEnv::new(game, EPISODES).unwrap();
+        let mut last = Vec::new();
+        for it in 0..1500u64 {
+            let logits_noise = Tensor::<2>::random(
+                [EPISODES * 3, 2],
+                burn::tensor::Distribution::Normal(0.0, 2.0),
+                burn::tensor::TensorCreationOptions::new(device.clone()),
+            );
+            let (loss, correct) =
+                one_round(&mut env, it, &nets, Some(&logits_noise), false, &device);
+            if it >= 1400 {
+                last.push(correct / EPISODES as f32);
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &nets);
+            nets = optim.step(1e-3, nets, grads);
+        }
+        let mean = last.iter().sum::<f32>() / last.len() as f32;
+        assert!(
+            mean > 2.5,
+            "mean team reward per episode over the last 100 rounds: {mean}"
+        );
+    });
 }
 
 #[test]
 fn a_trainer_run_from_a_users_own_config_is_logged_checkpointed_and_re_evaluated_exactly() {
-    let _turn = rng_lock();
-    let text = burn_comm_train::experiment::config::PRESETS
-        .iter()
-        .find(|p| p.0 == "simple-matrix")
-        .unwrap()
-        .2
-        .replace(
-            "experiment = \"simple-matrix\"",
-            "experiment = \"my-matrix\"",
+    in_own_process!({
+        let text = burn_comm_train::experiment::config::PRESETS
+            .iter()
+            .find(|p| p.0 == "simple-matrix")
+            .unwrap()
+            .2
+            .replace(
+                "experiment = \"simple-matrix\"",
+                "experiment = \"my-matrix\"",
+            );
+        let sets = [
+            "iterations=200".to_string(),
+            "method=\"ste\"".to_string(),
+            "eval_episodes=50".to_string(),
+        ];
+        let config = RunConfig::from_toml(&text, &sets, "my-matrix.toml").unwrap();
+        let dir = std::env::temp_dir().join(format!("burn-comm-e2e-{}", std::process::id()));
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let mut run = Run::create(config, &dir, true, &device).unwrap();
+        let summary = run.train(None, |_| {}).unwrap().unwrap();
+        let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
+        assert_eq!(
+            metrics.lines().count(),
+            1 + 3,
+            "header + iterations 0, 100, 200"
         );
-    let sets = [
-        "iterations=200".to_string(),
-        "method=\"ste\"".to_string(),
-        "eval_episodes=50".to_string(),
-    ];
-    let config = RunConfig::from_toml(&text, &sets, "my-matrix.toml").unwrap();
-    let dir = std::env::temp_dir().join(format!("burn-comm-e2e-{}", std::process::id()));
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    let mut run = Run::create(config, &dir, true, &device).unwrap();
-    let summary = run.train(None, |_| {}).unwrap().unwrap();
-    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
-    assert_eq!(
-        metrics.lines().count(),
-        1 + 3,
-        "header + iterations 0, 100, 200"
-    );
-    assert_eq!((last[0], summary.experiment.as_str()), ("200", "my-matrix"));
-    // The summary's final 10 % is the row at iteration 200 alone.
-    assert_eq!(summary.final_evaluations, 1);
-    assert_eq!(summary.final_return_mean, last[3].parse::<f64>().unwrap());
-    // Re-opened from its checkpoint, the run evaluates to the logged row: the evaluation's
-    // streams depend on (seed, iteration) only.
-    let mut reopened = Run::open(&dir, &device).unwrap();
-    let eval = reopened.trainer().evaluate();
-    assert_eq!(eval.team_mean.to_string(), last[3]);
-    assert_eq!(eval.comm_amplitude.to_string(), last[6]);
-    let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!((last[0], summary.experiment.as_str()), ("200", "my-matrix"));
+        // The summary's final 10 % is the row at iteration 200 alone.
+        assert_eq!(summary.final_evaluations, 1);
+        assert_eq!(summary.final_return_mean, last[3].parse::<f64>().unwrap());
+        // Re-opened from its checkpoint, the run evaluates to the logged row: the evaluation's
+        // streams depend on (seed, iteration) only.
+        let mut reopened = Run::open(&dir, &device).unwrap();
+        let eval = reopened.trainer().evaluate();
+        assert_eq!(eval.team_mean.to_string(), last[3]);
+        assert_eq!(eval.comm_amplitude.to_string(), last[6]);
+        let _ = std::fs::remove_dir_all(&dir);
+    });
 }

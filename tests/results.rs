@@ -18,13 +18,20 @@
 //! level compares some of them exactly. A change that alters results on purpose regenerates
 //! `results/` in the same submission (`burn-comm reproduce`, then `burn-comm report`), and this
 //! test with it.
+//!
+//! Each test runs in a process of its own (`in_own_process!`), so that they go side by
+//! side instead of taking turns on the process's one CPU RNG (`rng_lock`).
 #![cfg(feature = "flex")]
+
+#[macro_use]
+#[path = "../burn-comm-train/tests/common/own_process.rs"]
+mod own_process;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use burn_comm::device::{cpu_simd_level, rng_lock};
+use burn_comm::device::cpu_simd_level;
 use burn_comm_train::RunConfig;
 use burn_comm_train::experiment::run::{Run, Summary};
 
@@ -33,6 +40,7 @@ use burn_comm_train::experiment::run::{Run, Summary};
 /// listener, COMA-DIAL with two agents sharing networks and talking both ways, and COMA-DIAL
 /// with two speaker-listener pairs. The last one was trained on an
 /// x86-64-v4 CPU (its `summary.json` says so), the others on earlier machines (not recorded).
+/// The first three are DIAL's, the last three COMA-DIAL's: a test each.
 const CELLS: [(&str, &str, u64, usize); 6] = [
     ("simple-matrix", "ste", 0, 300),
     ("error-correction", "st-dru", 1, 200),
@@ -191,25 +199,37 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, i
 
 #[test]
 fn the_committed_table_is_what_report_writes_from_the_committed_runs() {
-    // The report draws the units' response histograms from the CPU device's RNG.
-    let _turn = rng_lock();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
-    let out = std::env::temp_dir().join(format!("burn-comm-results-report-{}", std::process::id()));
-    let files = burn_comm_train::tools::report::write_report(&root, &out, 25).unwrap();
-    assert!(files.skipped.is_empty(), "{:?}", files.skipped);
-    let table = |dir: &Path| std::fs::read_to_string(dir.join("TABLE.md")).unwrap();
-    let (committed, written) = (table(&root), table(&out));
-    let _ = std::fs::remove_dir_all(&out);
-    assert!(
-        committed == written,
-        "results/TABLE.md is not what `burn-comm report results` writes at HEAD; regenerate it"
-    );
+    in_own_process!({
+        // The report draws the units' response histograms from the CPU device's RNG.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
+        let out =
+            std::env::temp_dir().join(format!("burn-comm-results-report-{}", std::process::id()));
+        let files = burn_comm_train::tools::report::write_report(&root, &out, 25).unwrap();
+        assert!(files.skipped.is_empty(), "{:?}", files.skipped);
+        let table = |dir: &Path| std::fs::read_to_string(dir.join("TABLE.md")).unwrap();
+        let (committed, written) = (table(&root), table(&out));
+        let _ = std::fs::remove_dir_all(&out);
+        assert!(
+            committed == written,
+            "results/TABLE.md is not what `burn-comm report results` writes at HEAD; regenerate it"
+        );
+    });
 }
 
 #[test]
-fn the_committed_results_come_from_this_code() {
-    let _turn = rng_lock();
-    for (experiment, method, seed, iterations) in CELLS {
-        rerun_matches_the_committed_rows(experiment, method, seed, iterations);
-    }
+fn the_committed_dial_results_come_from_this_code() {
+    in_own_process!({
+        for (experiment, method, seed, iterations) in &CELLS[..3] {
+            rerun_matches_the_committed_rows(experiment, method, *seed, *iterations);
+        }
+    });
+}
+
+#[test]
+fn the_committed_coma_dial_results_come_from_this_code() {
+    in_own_process!({
+        for (experiment, method, seed, iterations) in &CELLS[3..] {
+            rerun_matches_the_committed_rows(experiment, method, *seed, *iterations);
+        }
+    });
 }

@@ -1,5 +1,13 @@
 //! Population training: member k of a population writes the run directory of the single run of
 //! its seed, row for row.
+//!
+//! The tests that train run each in a process of its own (`in_own_process!`): Burn's CPU
+//! RNG, which the single runs draw from, is one generator per process, so in one process they
+//! would take turns on `rng_lock`; in their own processes they run side by side.
+
+#[macro_use]
+#[path = "common/own_process.rs"]
+mod own_process;
 
 mod common;
 use common::{SlopeSte, tempdir};
@@ -8,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use burn::tensor::Device;
-use burn_comm::device::{BackendKind, rng_lock};
+use burn_comm::device::BackendKind;
 use burn_comm::reference::ReferenceUnit;
 use burn_comm::{Method, Unit};
 use burn_comm_train::RunConfig;
@@ -119,29 +127,44 @@ fn devices() -> Vec<(BackendKind, Device)> {
         .collect()
 }
 
-#[test]
-fn a_population_of_one_and_member_k_of_three_write_the_metrics_of_the_single_run_of_seed_k() {
-    let _turn = rng_lock();
-    let tmp = tempdir("population-members");
-    for (kind, device) in devices() {
-        let cases = [
-            ("simple-matrix", vec![3u64]),
-            ("simple-matrix", vec![3, 4, 5]),
-            ("error-correction", vec![3, 4, 5]),
-            ("speaker-listener-dial", vec![3, 4, 5]),
-            ("speaker-listener-coma", vec![3]),
-            ("speaker-listener-coma", vec![3, 4, 5]),
-        ];
-        for (experiment, seeds) in cases {
-            let configs: Vec<_> = seeds.iter().map(|&s| config(experiment, s, 50)).collect();
-            let members = population(configs.clone(), &tmp.join("pop"), &device);
-            for (c, got) in configs.into_iter().zip(&members) {
-                let want = single(c, &tmp.join("single"), &device);
-                assert_same_rows(got, &want, &format!("{kind:?} {experiment}"));
-            }
+/// The equivalence on `kind`: a population of 1 is the single run, and member k of a
+/// population of 3 writes the single run of seed k, row for row, for 50 iterations.
+fn members_write_the_metrics_of_their_single_runs_on(kind: BackendKind) {
+    let tmp = tempdir(&format!("population-members-{kind:?}"));
+    let device = kind.device().unwrap().autodiff();
+    let cases = [
+        ("simple-matrix", vec![3u64]),
+        ("simple-matrix", vec![3, 4, 5]),
+        ("error-correction", vec![3, 4, 5]),
+        ("speaker-listener-dial", vec![3, 4, 5]),
+        ("speaker-listener-coma", vec![3]),
+        ("speaker-listener-coma", vec![3, 4, 5]),
+    ];
+    for (experiment, seeds) in cases {
+        let configs: Vec<_> = seeds.iter().map(|&s| config(experiment, s, 50)).collect();
+        let members = population(configs.clone(), &tmp.join("pop"), &device);
+        for (c, got) in configs.into_iter().zip(&members) {
+            let want = single(c, &tmp.join("single"), &device);
+            assert_same_rows(got, &want, &format!("{kind:?} {experiment}"));
         }
     }
     std::fs::remove_dir_all(tmp).unwrap();
+}
+
+#[cfg(feature = "flex")]
+#[test]
+fn populations_of_one_and_three_write_the_metrics_of_their_single_runs_on_flex() {
+    in_own_process!({
+        members_write_the_metrics_of_their_single_runs_on(BackendKind::Flex);
+    });
+}
+
+#[cfg(feature = "ndarray")]
+#[test]
+fn populations_of_one_and_three_write_the_metrics_of_their_single_runs_on_ndarray() {
+    in_own_process!({
+        members_write_the_metrics_of_their_single_runs_on(BackendKind::NdArray);
+    });
 }
 
 /// Symbol messages: the categorical units' noise and the symbol channel's replacements per
@@ -149,76 +172,78 @@ fn a_population_of_one_and_member_k_of_three_write_the_metrics_of_the_single_run
 /// matrix; speaker listener COMA-DIAL with 2 symbols of K = 3).
 #[test]
 fn members_with_symbol_messages_write_the_metrics_of_their_single_runs() {
-    let _turn = rng_lock();
-    let tmp = tempdir("population-symbols");
-    let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
-    let sl_symbols = ["env.bits=0", "env.vocab_size=3", "env.message_length=2"];
-    // Flex only: the member streams are the same on ndarray (its categorical draws are tested
-    // against its device RNG in burn-comm's tests/population.rs, its population path by the
-    // tests above), and CI's time is better spent elsewhere.
-    for (kind, device) in devices()
-        .into_iter()
-        .filter(|(k, _)| *k == BackendKind::Flex)
-    {
-        let cases: [(&str, &[&str]); 3] = [
-            ("error-correction", &symbols),
-            ("complex-matrix-symbols", &[]),
-            ("speaker-listener-coma", &sl_symbols),
-        ];
-        for (experiment, sets) in cases {
-            for method in ["st-gs", "dru"] {
-                let mut with_method = sets.to_vec();
-                let m = format!("method=\"{method}\"");
-                with_method.push(&m);
-                let configs: Vec<_> = [3u64, 4, 5]
-                    .iter()
-                    .map(|&s| config_with(experiment, &with_method, s, 30))
-                    .collect();
-                assert!(
-                    configs[0].message().vocab().is_some(),
-                    "{experiment}: symbols"
-                );
-                let members = population(configs.clone(), &tmp.join("pop"), &device);
-                for (c, got) in configs.into_iter().zip(&members) {
-                    let want = single(c, &tmp.join("single"), &device);
-                    assert_same_rows(got, &want, &format!("{kind:?} {experiment} {method}"));
+    in_own_process!({
+        let tmp = tempdir("population-symbols");
+        let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
+        let sl_symbols = ["env.bits=0", "env.vocab_size=3", "env.message_length=2"];
+        // Flex only: the member streams are the same on ndarray (its categorical draws are tested
+        // against its device RNG in burn-comm's tests/population.rs, its population path by the
+        // tests above), and CI's time is better spent elsewhere.
+        for (kind, device) in devices()
+            .into_iter()
+            .filter(|(k, _)| *k == BackendKind::Flex)
+        {
+            let cases: [(&str, &[&str]); 3] = [
+                ("error-correction", &symbols),
+                ("complex-matrix-symbols", &[]),
+                ("speaker-listener-coma", &sl_symbols),
+            ];
+            for (experiment, sets) in cases {
+                for method in ["st-gs", "dru"] {
+                    let mut with_method = sets.to_vec();
+                    let m = format!("method=\"{method}\"");
+                    with_method.push(&m);
+                    let configs: Vec<_> = [3u64, 4, 5]
+                        .iter()
+                        .map(|&s| config_with(experiment, &with_method, s, 30))
+                        .collect();
+                    assert!(
+                        configs[0].message().vocab().is_some(),
+                        "{experiment}: symbols"
+                    );
+                    let members = population(configs.clone(), &tmp.join("pop"), &device);
+                    for (c, got) in configs.into_iter().zip(&members) {
+                        let want = single(c, &tmp.join("single"), &device);
+                        assert_same_rows(got, &want, &format!("{kind:?} {experiment} {method}"));
+                    }
                 }
             }
         }
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 /// RMSprop (Burn's defaults, as the single run's): each member's squared average and momentum
 /// buffer; with gradient clipping on too (complex matrix, c = 10; flex only, for CI's time).
 #[test]
 fn members_trained_with_rmsprop_write_the_metrics_of_their_single_runs() {
-    let _turn = rng_lock();
-    let tmp = tempdir("population-rmsprop");
-    let cases: [(&str, &[&str]); 2] = [
-        ("simple-matrix", &["dial.optimizer=rmsprop"]),
-        (
-            "complex-matrix",
-            &["dial.optimizer=rmsprop", "dial.grad_clip_norm=10.0"],
-        ),
-    ];
-    for (kind, device) in devices() {
-        for (experiment, sets) in cases {
-            if experiment == "complex-matrix" && kind != BackendKind::Flex {
-                continue;
-            }
-            let configs: Vec<_> = [3u64, 4, 5]
-                .iter()
-                .map(|&s| config_with(experiment, sets, s, 30))
-                .collect();
-            let members = population(configs.clone(), &tmp.join("pop"), &device);
-            for (c, got) in configs.into_iter().zip(&members) {
-                let want = single(c, &tmp.join("single"), &device);
-                assert_same_rows(got, &want, &format!("{kind:?} {experiment} rmsprop"));
+    in_own_process!({
+        let tmp = tempdir("population-rmsprop");
+        let cases: [(&str, &[&str]); 2] = [
+            ("simple-matrix", &["dial.optimizer=rmsprop"]),
+            (
+                "complex-matrix",
+                &["dial.optimizer=rmsprop", "dial.grad_clip_norm=10.0"],
+            ),
+        ];
+        for (kind, device) in devices() {
+            for (experiment, sets) in cases {
+                if experiment == "complex-matrix" && kind != BackendKind::Flex {
+                    continue;
+                }
+                let configs: Vec<_> = [3u64, 4, 5]
+                    .iter()
+                    .map(|&s| config_with(experiment, sets, s, 30))
+                    .collect();
+                let members = population(configs.clone(), &tmp.join("pop"), &device);
+                for (c, got) in configs.into_iter().zip(&members) {
+                    let want = single(c, &tmp.join("single"), &device);
+                    assert_same_rows(got, &want, &format!("{kind:?} {experiment} rmsprop"));
+                }
             }
         }
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 /// The original DIAL's recurrent A-Net (embedding, GRU, output): each member's GRU layers
@@ -226,24 +251,25 @@ fn members_trained_with_rmsprop_write_the_metrics_of_their_single_runs() {
 /// Xavier-normal draws (error correction: the channel's flips draw right after them).
 #[test]
 fn members_with_recurrent_anets_write_the_metrics_of_their_single_runs() {
-    let _turn = rng_lock();
-    let tmp = tempdir("population-recurrent");
-    let recurrent = ["dial.recurrent_anet=true"];
-    for (kind, device) in devices() {
-        for experiment in ["error-correction"] {
-            let configs: Vec<_> = [3u64, 4, 5]
-                .iter()
-                .map(|&s| config_with(experiment, &recurrent, s, 30))
-                .collect();
-            assert!(configs[0].dial.as_ref().unwrap().recurrent_anet);
-            let members = population(configs.clone(), &tmp.join("pop"), &device);
-            for (c, got) in configs.into_iter().zip(&members) {
-                let want = single(c, &tmp.join("single"), &device);
-                assert_same_rows(got, &want, &format!("{kind:?} {experiment} recurrent"));
+    in_own_process!({
+        let tmp = tempdir("population-recurrent");
+        let recurrent = ["dial.recurrent_anet=true"];
+        for (kind, device) in devices() {
+            for experiment in ["error-correction"] {
+                let configs: Vec<_> = [3u64, 4, 5]
+                    .iter()
+                    .map(|&s| config_with(experiment, &recurrent, s, 30))
+                    .collect();
+                assert!(configs[0].dial.as_ref().unwrap().recurrent_anet);
+                let members = population(configs.clone(), &tmp.join("pop"), &device);
+                for (c, got) in configs.into_iter().zip(&members) {
+                    let want = single(c, &tmp.join("single"), &device);
+                    assert_same_rows(got, &want, &format!("{kind:?} {experiment} recurrent"));
+                }
             }
         }
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 /// A user's own unit that takes its noise (`ReferenceUnit`: one of the five in plain tensor
@@ -252,70 +278,72 @@ fn members_with_recurrent_anets_write_the_metrics_of_their_single_runs() {
 /// correction), symbols (categorical noise), COMA-DIAL (speaker listener); and resumed.
 #[test]
 fn members_with_a_users_unit_write_the_metrics_of_their_single_runs_with_it() {
-    let _turn = rng_lock();
-    let tmp = tempdir("population-users-unit");
-    let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
-    let cases: [(&str, &[&str], Method); 3] = [
-        ("error-correction", &[], Method::StDru),
-        ("error-correction", &symbols, Method::StGs),
-        ("speaker-listener-coma", &[], Method::Gs),
-    ];
-    for (kind, device) in devices() {
-        for (experiment, sets, method) in cases {
-            // ndarray: the bits case (its streams are those of flex; see the symbols test).
-            if kind != BackendKind::Flex && experiment != "error-correction" {
-                continue;
-            }
-            let unit: Arc<dyn Unit> = Arc::new(ReferenceUnit::new(method));
-            let mut sets = sets.to_vec();
-            sets.push("method=\"ste\"");
-            let configs: Vec<_> = [3u64, 4, 5]
-                .iter()
-                .map(|&s| config_with(experiment, &sets, s, 30))
-                .collect();
-            let what = format!("{kind:?} {experiment} {}", unit.name());
-            let members = population_with(
-                configs.clone(),
-                &tmp.join("pop"),
-                &device,
-                Some(unit.clone()),
-            );
-            for (c, got) in configs.into_iter().zip(&members) {
-                let want = single_with(c, &tmp.join("single"), &device, Some(unit.clone()));
-                assert_same_rows(got, &want, &what);
+    in_own_process!({
+        let tmp = tempdir("population-users-unit");
+        let symbols = ["env.bits=0", "env.vocab_size=4", "env.message_length=2"];
+        let cases: [(&str, &[&str], Method); 3] = [
+            ("error-correction", &[], Method::StDru),
+            ("error-correction", &symbols, Method::StGs),
+            ("speaker-listener-coma", &[], Method::Gs),
+        ];
+        for (kind, device) in devices() {
+            for (experiment, sets, method) in cases {
+                // ndarray: the bits case (its streams are those of flex; see the symbols test).
+                if kind != BackendKind::Flex && experiment != "error-correction" {
+                    continue;
+                }
+                let unit: Arc<dyn Unit> = Arc::new(ReferenceUnit::new(method));
+                let mut sets = sets.to_vec();
+                sets.push("method=\"ste\"");
+                let configs: Vec<_> = [3u64, 4, 5]
+                    .iter()
+                    .map(|&s| config_with(experiment, &sets, s, 30))
+                    .collect();
+                let what = format!("{kind:?} {experiment} {}", unit.name());
+                let members = population_with(
+                    configs.clone(),
+                    &tmp.join("pop"),
+                    &device,
+                    Some(unit.clone()),
+                );
+                for (c, got) in configs.into_iter().zip(&members) {
+                    let want = single_with(c, &tmp.join("single"), &device, Some(unit.clone()));
+                    assert_same_rows(got, &want, &what);
+                }
             }
         }
-    }
-    // Stopped at its checkpoint and resumed with the unit: the rows of the whole run; without
-    // it, refused.
-    let unit: Arc<dyn Unit> = Arc::new(ReferenceUnit::new(Method::StDru));
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    let configs: Vec<_> = [3u64, 4]
-        .iter()
-        .map(|&s| config_with("error-correction", &["method=\"ste\""], s, 40))
-        .collect();
-    let whole = population_with(
-        configs.clone(),
-        &tmp.join("whole"),
-        &device,
-        Some(unit.clone()),
-    );
-    let dirs = member_dirs(&configs, &tmp.join("resumed"));
-    let mut run =
-        PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit.clone())).unwrap();
-    assert!(run.train(Some(20), |_, _| {}).unwrap().is_none());
-    drop(run);
-    let err = PopulationRun::resume(&dirs, &device)
-        .err()
-        .unwrap()
-        .to_string();
-    assert!(err.contains("`reference-st-dru`"), "{err}");
-    let mut run = PopulationRun::resume_with_unit(&dirs, &device, Some(unit)).unwrap();
-    run.train(None, |_, _| {}).unwrap().unwrap();
-    for (d, want) in dirs.iter().zip(&whole) {
-        assert_eq!(&metrics(d), want, "{}", d.display());
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+        // Stopped at its checkpoint and resumed with the unit: the rows of the whole run; without
+        // it, refused.
+        let unit: Arc<dyn Unit> = Arc::new(ReferenceUnit::new(Method::StDru));
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let configs: Vec<_> = [3u64, 4]
+            .iter()
+            .map(|&s| config_with("error-correction", &["method=\"ste\""], s, 40))
+            .collect();
+        let whole = population_with(
+            configs.clone(),
+            &tmp.join("whole"),
+            &device,
+            Some(unit.clone()),
+        );
+        let dirs = member_dirs(&configs, &tmp.join("resumed"));
+        let mut run =
+            PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit.clone()))
+                .unwrap();
+        assert!(run.train(Some(20), |_, _| {}).unwrap().is_none());
+        drop(run);
+        let err = PopulationRun::resume(&dirs, &device)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("`reference-st-dru`"), "{err}");
+        let mut run = PopulationRun::resume_with_unit(&dirs, &device, Some(unit)).unwrap();
+        run.train(None, |_, _| {}).unwrap().unwrap();
+        for (d, want) in dirs.iter().zip(&whole) {
+            assert_eq!(&metrics(d), want, "{}", d.display());
+        }
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 #[test]
@@ -349,20 +377,21 @@ fn a_unit_drawing_its_own_noise_is_refused_before_anything_is_written() {
 
 #[test]
 fn members_never_influence_each_other() {
-    let _turn = rng_lock();
-    let tmp = tempdir("population-apart");
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
-        let configs = |seeds: [u64; 3]| -> Vec<RunConfig> {
-            seeds.iter().map(|&s| config(experiment, s, 30)).collect()
-        };
-        let a = population(configs([3, 4, 5]), &tmp.join("a"), &device);
-        let b = population(configs([3, 9, 5]), &tmp.join("b"), &device);
-        assert_eq!(a[0], b[0], "{experiment}: member 0, bit for bit");
-        assert_eq!(a[2], b[2], "{experiment}: member 2, bit for bit");
-        assert_ne!(a[1], b[1], "{experiment}: member 1 changed its seed");
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+    in_own_process!({
+        let tmp = tempdir("population-apart");
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
+            let configs = |seeds: [u64; 3]| -> Vec<RunConfig> {
+                seeds.iter().map(|&s| config(experiment, s, 30)).collect()
+            };
+            let a = population(configs([3, 4, 5]), &tmp.join("a"), &device);
+            let b = population(configs([3, 9, 5]), &tmp.join("b"), &device);
+            assert_eq!(a[0], b[0], "{experiment}: member 0, bit for bit");
+            assert_eq!(a[2], b[2], "{experiment}: member 2, bit for bit");
+            assert_ne!(a[1], b[1], "{experiment}: member 1 changed its seed");
+        }
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 /// Trains `dirs` as one population to the end, from their checkpoints where `resume`.
@@ -378,14 +407,15 @@ fn train_population(configs: Vec<RunConfig>, dirs: &[PathBuf], resume: bool, sto
 
 #[test]
 fn checkpoints_resume_a_population_as_its_single_runs_and_single_runs_as_a_population() {
-    let _turn = rng_lock();
-    for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
-        resume_both_ways(experiment, &[]);
-    }
-    // The recurrent A-Net's GRU parameters in the optimizer files, both ways.
-    resume_both_ways("error-correction", &["dial.recurrent_anet=true"]);
-    // RMSprop's record (squared average, momentum buffer; no step count), both ways.
-    resume_both_ways("simple-matrix", &["dial.optimizer=rmsprop"]);
+    in_own_process!({
+        for experiment in ["speaker-listener-dial", "speaker-listener-coma"] {
+            resume_both_ways(experiment, &[]);
+        }
+        // The recurrent A-Net's GRU parameters in the optimizer files, both ways.
+        resume_both_ways("error-correction", &["dial.recurrent_anet=true"]);
+        // RMSprop's record (squared average, momentum buffer; no step count), both ways.
+        resume_both_ways("simple-matrix", &["dial.optimizer=rmsprop"]);
+    });
 }
 
 fn resume_both_ways(experiment: &str, sets: &[&str]) {

@@ -1,5 +1,12 @@
 //! Run directories: a seed fixes `metrics.csv` on each CPU backend, and a run resumed from a
 //! checkpoint writes the same rows as one that was never interrupted.
+//!
+//! Each test runs in a process of its own (`in_own_process!`), so that they go side by
+//! side instead of taking turns on the process's one CPU RNG (`rng_lock`).
+
+#[macro_use]
+#[path = "common/own_process.rs"]
+mod own_process;
 
 mod common;
 use common::tempdir;
@@ -8,7 +15,6 @@ use std::path::Path;
 
 use burn::tensor::Device;
 use burn_comm::device::BackendKind;
-use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::experiment::run::Run;
 
@@ -52,173 +58,179 @@ fn devices() -> Vec<(BackendKind, Device)> {
 
 #[test]
 fn the_same_seed_gives_identical_metrics_on_each_cpu_backend() {
-    let _turn = rng_lock();
-    let tmp = tempdir("seeds");
-    for (kind, device) in devices() {
-        for experiment in [
-            "error-correction",
-            "speaker-listener-dial",
-            "speaker-listener-coma",
-        ] {
-            let a = train(config(experiment, 3, 30), &tmp.join("a"), &device);
-            let b = train(config(experiment, 3, 30), &tmp.join("b"), &device);
-            let c = train(config(experiment, 4, 30), &tmp.join("c"), &device);
-            assert_eq!(
-                a.lines().count(),
-                1 + 4,
-                "{kind} {experiment}: header + 4 evaluations"
-            );
-            assert_eq!(
-                a, b,
-                "{kind} {experiment}: same seed, bitwise-equal metrics"
-            );
-            assert_ne!(a, c, "{kind} {experiment}: another seed, other metrics");
+    in_own_process!({
+        let tmp = tempdir("seeds");
+        for (kind, device) in devices() {
+            for experiment in [
+                "error-correction",
+                "speaker-listener-dial",
+                "speaker-listener-coma",
+            ] {
+                let a = train(config(experiment, 3, 30), &tmp.join("a"), &device);
+                let b = train(config(experiment, 3, 30), &tmp.join("b"), &device);
+                let c = train(config(experiment, 4, 30), &tmp.join("c"), &device);
+                assert_eq!(
+                    a.lines().count(),
+                    1 + 4,
+                    "{kind} {experiment}: header + 4 evaluations"
+                );
+                assert_eq!(
+                    a, b,
+                    "{kind} {experiment}: same seed, bitwise-equal metrics"
+                );
+                assert_ne!(a, c, "{kind} {experiment}: another seed, other metrics");
+            }
         }
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 #[test]
 fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
-    let _turn = rng_lock();
-    let tmp = tempdir("resume");
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    for experiment in [
-        "simple-matrix",
-        "speaker-listener-dial",
-        "speaker-listener-coma",
-    ] {
-        let whole = train(config(experiment, 5, 50), &tmp.join("whole"), &device);
-        let dir = tmp.join("crashed");
-        let mut run = Run::create(config(experiment, 5, 50), &dir, true, &device).unwrap();
-        // Crash at iteration 30: rows up to 30 are written, the last checkpoint is at 20.
-        assert!(run.train(Some(30), |_| {}).unwrap().is_none());
-        drop(run);
-        assert_eq!(metrics(&dir).lines().count(), 1 + 4);
-        let mut resumed = Run::resume(&dir, &device).unwrap();
-        assert_eq!(resumed.trainer().iteration(), 20);
-        assert_eq!(
-            metrics(&dir).lines().count(),
-            1 + 3,
-            "rows after the checkpoint dropped"
-        );
-        resumed.train(None, |_| {}).unwrap().unwrap();
-        assert_eq!(
-            metrics(&dir),
-            whole,
-            "{experiment}: resumed = uninterrupted"
-        );
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+    in_own_process!({
+        let tmp = tempdir("resume");
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        for experiment in [
+            "simple-matrix",
+            "speaker-listener-dial",
+            "speaker-listener-coma",
+        ] {
+            let whole = train(config(experiment, 5, 50), &tmp.join("whole"), &device);
+            let dir = tmp.join("crashed");
+            let mut run = Run::create(config(experiment, 5, 50), &dir, true, &device).unwrap();
+            // Crash at iteration 30: rows up to 30 are written, the last checkpoint is at 20.
+            assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+            drop(run);
+            assert_eq!(metrics(&dir).lines().count(), 1 + 4);
+            let mut resumed = Run::resume(&dir, &device).unwrap();
+            assert_eq!(resumed.trainer().iteration(), 20);
+            assert_eq!(
+                metrics(&dir).lines().count(),
+                1 + 3,
+                "rows after the checkpoint dropped"
+            );
+            resumed.train(None, |_| {}).unwrap().unwrap();
+            assert_eq!(
+                metrics(&dir),
+                whole,
+                "{experiment}: resumed = uninterrupted"
+            );
+        }
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 #[test]
 fn a_scheduled_noise_follows_its_schedule_through_a_resume() {
-    let _turn = rng_lock();
-    let tmp = tempdir("schedule");
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    let scheduled = |seed| {
-        let mut c = config("error-correction", seed, 50);
-        c.unit.noise_std = toml::from_str::<toml::Table>(
-            "s = { kind = \"linear\", start = 3.0, end = 1.0, iterations = 40 }",
-        )
-        .unwrap()["s"]
-            .clone()
-            .try_into()
-            .unwrap();
-        c.method = "st-dru".parse().unwrap();
-        c
-    };
-    let whole = train(scheduled(6), &tmp.join("whole"), &device);
-    let mut constant = config("error-correction", 6, 50);
-    constant.method = "st-dru".parse().unwrap();
-    let constant = train(constant, &tmp.join("constant"), &device);
-    assert_ne!(whole, constant, "the schedule changes the run");
-    // The logged σ_G: 3 at 0, 2.5 at 10, …, 1 from 40 on.
-    let text = std::fs::read_to_string(tmp.join("whole/metrics.csv")).unwrap();
-    let m = burn_comm_train::experiment::metrics::Metrics::parse(&text).unwrap();
-    assert_eq!(
-        m.values("unit_noise_std").unwrap(),
-        [3.0, 2.5, 2.0, 1.5, 1.0, 1.0]
-    );
-    assert_eq!(m.values("unit_temperature").unwrap(), [1.0; 6]);
-    let dir = tmp.join("crashed");
-    let mut run = Run::create(scheduled(6), &dir, true, &device).unwrap();
-    assert!(run.train(Some(30), |_| {}).unwrap().is_none());
-    drop(run);
-    let mut resumed = Run::resume(&dir, &device).unwrap();
-    resumed.train(None, |_| {}).unwrap().unwrap();
-    assert_eq!(
-        metrics(&dir),
-        whole,
-        "resumed = uninterrupted, schedule included"
-    );
-    std::fs::remove_dir_all(tmp).unwrap();
+    in_own_process!({
+        let tmp = tempdir("schedule");
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let scheduled = |seed| {
+            let mut c = config("error-correction", seed, 50);
+            c.unit.noise_std = toml::from_str::<toml::Table>(
+                "s = { kind = \"linear\", start = 3.0, end = 1.0, iterations = 40 }",
+            )
+            .unwrap()["s"]
+                .clone()
+                .try_into()
+                .unwrap();
+            c.method = "st-dru".parse().unwrap();
+            c
+        };
+        let whole = train(scheduled(6), &tmp.join("whole"), &device);
+        let mut constant = config("error-correction", 6, 50);
+        constant.method = "st-dru".parse().unwrap();
+        let constant = train(constant, &tmp.join("constant"), &device);
+        assert_ne!(whole, constant, "the schedule changes the run");
+        // The logged σ_G: 3 at 0, 2.5 at 10, …, 1 from 40 on.
+        let text = std::fs::read_to_string(tmp.join("whole/metrics.csv")).unwrap();
+        let m = burn_comm_train::experiment::metrics::Metrics::parse(&text).unwrap();
+        assert_eq!(
+            m.values("unit_noise_std").unwrap(),
+            [3.0, 2.5, 2.0, 1.5, 1.0, 1.0]
+        );
+        assert_eq!(m.values("unit_temperature").unwrap(), [1.0; 6]);
+        let dir = tmp.join("crashed");
+        let mut run = Run::create(scheduled(6), &dir, true, &device).unwrap();
+        assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+        drop(run);
+        let mut resumed = Run::resume(&dir, &device).unwrap();
+        resumed.train(None, |_| {}).unwrap().unwrap();
+        assert_eq!(
+            metrics(&dir),
+            whole,
+            "resumed = uninterrupted, schedule included"
+        );
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }
 
 #[test]
 fn coma_dial_rows_carry_the_diagnostics_and_dial_rows_leave_them_empty() {
-    use burn_comm_train::experiment::metrics::Metrics;
-    let _turn = rng_lock();
-    let tmp = tempdir("diagnostics");
-    let device = burn_comm::device::default_cpu_device().autodiff();
-    for experiment in ["speaker-listener-coma", "simple-reference-coma"] {
-        let dir = tmp.join(experiment);
-        train(config(experiment, 2, 20), &dir, &device);
-        let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
-        let col = |name: &str| m.values(name).unwrap();
-        let (critic, early, late) = (
-            col("train_critic_loss"),
-            col("train_critic_loss_early"),
-            col("train_critic_loss_late"),
-        );
-        for row in 1..m.rows.len() {
-            // The whole loss is the step-weighted mean of its two halves.
-            let (lo, hi) = (early[row].min(late[row]), early[row].max(late[row]));
-            assert!(
-                lo > 0.0 && lo <= critic[row] * (1.0 + 1e-5) && critic[row] <= hi * (1.0 + 1e-5),
-                "{experiment}, row {row}: {} not between {} and {}",
-                critic[row],
-                early[row],
-                late[row]
+    in_own_process!({
+        use burn_comm_train::experiment::metrics::Metrics;
+        let tmp = tempdir("diagnostics");
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        for experiment in ["speaker-listener-coma", "simple-reference-coma"] {
+            let dir = tmp.join(experiment);
+            train(config(experiment, 2, 20), &dir, &device);
+            let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
+            let col = |name: &str| m.values(name).unwrap();
+            let (critic, early, late) = (
+                col("train_critic_loss"),
+                col("train_critic_loss_early"),
+                col("train_critic_loss_late"),
             );
-        }
-        let spread = col("train_q_spread");
-        assert!(spread[0].is_nan(), "no training before the first row");
-        for (row, s) in spread.iter().enumerate().skip(1) {
-            // max − min over the actions: ≥ 0, and > 0 for a critic that is not constant.
-            assert!(
-                s.is_finite() && *s > 0.0,
-                "{experiment}, row {row}: spread {s}"
-            );
-        }
-        let entropy = col("eval_policy_entropy");
-        let greedy = m.column("eval_greedy_actions").unwrap();
-        for (row, fields) in m.rows.iter().enumerate() {
-            assert!(
-                entropy[row] > 0.0 && entropy[row] <= 5f64.ln() + 1e-6,
-                "{experiment}: entropy {} of a policy over 5 actions",
-                entropy[row]
-            );
-            for role in fields[greedy].split('|') {
-                let fractions: Vec<f64> = role.split(';').map(|v| v.parse().unwrap()).collect();
-                assert_eq!(fractions.len(), 5, "{experiment}: {role}");
-                let total: f64 = fractions.iter().sum();
-                assert!((total - 1.0).abs() < 1e-5, "{experiment}: {role}");
+            for row in 1..m.rows.len() {
+                // The whole loss is the step-weighted mean of its two halves.
+                let (lo, hi) = (early[row].min(late[row]), early[row].max(late[row]));
+                assert!(
+                    lo > 0.0
+                        && lo <= critic[row] * (1.0 + 1e-5)
+                        && critic[row] <= hi * (1.0 + 1e-5),
+                    "{experiment}, row {row}: {} not between {} and {}",
+                    critic[row],
+                    early[row],
+                    late[row]
+                );
+            }
+            let spread = col("train_q_spread");
+            assert!(spread[0].is_nan(), "no training before the first row");
+            for (row, s) in spread.iter().enumerate().skip(1) {
+                // max − min over the actions: ≥ 0, and > 0 for a critic that is not constant.
+                assert!(
+                    s.is_finite() && *s > 0.0,
+                    "{experiment}, row {row}: spread {s}"
+                );
+            }
+            let entropy = col("eval_policy_entropy");
+            let greedy = m.column("eval_greedy_actions").unwrap();
+            for (row, fields) in m.rows.iter().enumerate() {
+                assert!(
+                    entropy[row] > 0.0 && entropy[row] <= 5f64.ln() + 1e-6,
+                    "{experiment}: entropy {} of a policy over 5 actions",
+                    entropy[row]
+                );
+                for role in fields[greedy].split('|') {
+                    let fractions: Vec<f64> = role.split(';').map(|v| v.parse().unwrap()).collect();
+                    assert_eq!(fractions.len(), 5, "{experiment}: {role}");
+                    let total: f64 = fractions.iter().sum();
+                    assert!((total - 1.0).abs() < 1e-5, "{experiment}: {role}");
+                }
             }
         }
-    }
-    let dir = tmp.join("dial");
-    train(config("speaker-listener-dial", 2, 10), &dir, &device);
-    let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
-    for name in [
-        "train_critic_loss_early",
-        "train_q_spread",
-        "eval_policy_entropy",
-        "eval_greedy_actions",
-    ] {
-        let c = m.column(name).unwrap();
-        assert!(m.rows.iter().all(|r| r[c].is_empty()), "DIAL: {name} empty");
-    }
-    std::fs::remove_dir_all(tmp).unwrap();
+        let dir = tmp.join("dial");
+        train(config("speaker-listener-dial", 2, 10), &dir, &device);
+        let m = Metrics::read(&dir.join("metrics.csv")).unwrap();
+        for name in [
+            "train_critic_loss_early",
+            "train_q_spread",
+            "eval_policy_entropy",
+            "eval_greedy_actions",
+        ] {
+            let c = m.column(name).unwrap();
+            assert!(m.rows.iter().all(|r| r[c].is_empty()), "DIAL: {name} empty");
+        }
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
 }

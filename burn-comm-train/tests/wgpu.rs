@@ -3,7 +3,14 @@
 //! Runs under `--features wgpu` on whatever adapter wgpu finds — a GPU, or Mesa's lavapipe
 //! software Vulkan in CI (`CUBECL_WGPU_DEFAULT_DEVICE=Cpu` pins it). Every test name starts with
 //! `wgpu_`, so `cargo test … -- wgpu` selects the tier.
+//!
+//! The learning test, the longest, runs in a process of its own (`in_own_process!`), beside the
+//! others, which take turns on the process's one RNG per backend (`rng_lock`).
 #![cfg(feature = "wgpu")]
+
+#[macro_use]
+#[path = "common/own_process.rs"]
+mod own_process;
 
 mod common;
 #[path = "host_reads.rs"]
@@ -71,27 +78,28 @@ fn ste_tracks_a_flex_run(preset: &str, iterations: usize) {
 
 #[test]
 fn wgpu_dial_with_st_dru_learns_the_simple_matrix_game() {
-    // The CPU suite's threshold and budget (2.9 within 2 000 iterations; flex, seed 0: 1 200).
-    // The noise comes from the wgpu device RNG, so the run is not the flex run's.
-    let _turn = rng_lock();
-    let mut config = RunConfig::preset("simple-matrix").unwrap();
-    config.method = Method::StDru;
-    config.seed = 0;
-    let mut dial = Dial::new(config, &wgpu()).unwrap();
-    let mut evals = Vec::new();
-    for it in 0..=2000 {
-        if it % 100 == 0 {
-            let r = dial.evaluate().team_mean;
-            evals.push(r);
-            if r >= 2.9 {
-                return;
+    in_own_process!({
+        // The CPU suite's threshold and budget (2.9 within 2 000 iterations; flex, seed 0: 1 200).
+        // The noise comes from the wgpu device RNG, so the run is not the flex run's.
+        let mut config = RunConfig::preset("simple-matrix").unwrap();
+        config.method = Method::StDru;
+        config.seed = 0;
+        let mut dial = Dial::new(config, &wgpu()).unwrap();
+        let mut evals = Vec::new();
+        for it in 0..=2000 {
+            if it % 100 == 0 {
+                let r = dial.evaluate().team_mean;
+                evals.push(r);
+                if r >= 2.9 {
+                    return;
+                }
+            }
+            if it < 2000 {
+                dial.train_iteration();
             }
         }
-        if it < 2000 {
-            dial.train_iteration();
-        }
-    }
-    panic!("never reached 2.9 in 2000 iterations on wgpu: {evals:?}");
+        panic!("never reached 2.9 in 2000 iterations on wgpu: {evals:?}");
+    });
 }
 
 #[test]
