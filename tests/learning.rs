@@ -11,11 +11,13 @@
 #[macro_use]
 #[path = "../burn-comm-train/tests/common/own_process.rs"]
 mod own_process;
+#[path = "../burn-comm-train/tests/common/slope_ste.rs"]
+mod slope_ste;
+use slope_ste::SlopeSte;
 
 use std::sync::Arc;
 
-use burn::tensor::Tensor;
-use burn_comm::{Method, Mode, Unit, UnitParams, reference};
+use burn_comm::{Method, Unit};
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
 use burn_comm_train::trainer::Trainer;
@@ -93,27 +95,6 @@ fn every_method_learns_the_simple_matrix_game_with_one_symbol_of_four() {
             );
         }
     });
-}
-
-/// A user's unit: straight-through with a sigmoid-slope surrogate, forward H(x), backward
-/// σ'(x/τ)/τ.
-#[derive(Debug)]
-struct SlopeSte;
-
-impl Unit for SlopeSte {
-    fn name(&self) -> &str {
-        "slope-ste"
-    }
-    fn forward(&self, x: Tensor<2>, mode: Mode, p: &UnitParams) -> Tensor<2> {
-        let hard = reference::heaviside(x.clone());
-        match mode {
-            Mode::Eval => hard,
-            Mode::Train => {
-                let soft = burn::tensor::activation::sigmoid(x / p.temperature);
-                hard + (soft.clone() - soft.detach())
-            }
-        }
-    }
 }
 
 #[test]
