@@ -3,21 +3,24 @@
 //!
 //! The committed grid was trained on flex (the default CPU backend), single-threaded, one
 //! process per run. Flex picks its SIMD reduction kernels at run time by the CPU's level
-//! (`burn_comm::device::cpu_simd_level`), and a wider vector sums in another order, so:
-//! - a cell whose `summary.json` records this machine's level must match to the last printed
-//!   digit (Rust prints the shortest decimal that reads back as the same float, so equal text
-//!   is equal bits);
-//! - a cell trained on another level, or before the level was recorded, must match every
-//!   number within [`ACROSS_LEVELS`] (relative, absolute below 1) and every other field
-//!   exactly. Its last bits differ from the first iterations and the difference grows through
-//!   training (results/DIFFERENCES.md, the speaker-listener entry); the re-run lengths below
-//!   keep it far inside the tolerance, while a change to the code moves these rows by orders of
-//!   magnitude more (the test prints the largest difference it saw).
+//! (`burn_comm::device::cpu_simd_level`), and a wider vector sums in another order; its matrix
+//! products block their inner dimension by the CPU's L1 cache (`burn_comm::device::cpu_caches`),
+//! and two x86-64-v4 machines have given bits that differ (results/DIFFERENCES.md). So:
+//! - a cell whose `summary.json` records this machine's level and cache geometry must match to
+//!   the last printed digit (Rust prints the shortest decimal that reads back as the same
+//!   float, so equal text is equal bits);
+//! - any other cell (another level or cache geometry, or one not recorded) must match every
+//!   number within [`ACROSS_MACHINES`] (relative, absolute below 1) and every other field
+//!   exactly. Its last bits may differ from the first iterations and the difference grows
+//!   through training (results/DIFFERENCES.md, the speaker-listener entry); the re-run lengths
+//!   below keep it far inside the tolerance, while a change to the code moves these rows by
+//!   orders of magnitude more (the test prints the largest difference it saw: 0 where the
+//!   machine gives the training machine's bits).
 //!
-//! The cells come from both levels the grid was trained on, so that every CI machine of either
-//! level compares some of them exactly. A change that alters results on purpose regenerates
-//! `results/` in the same submission (`burn-comm reproduce`, then `burn-comm report`), and this
-//! test with it.
+//! The committed cells predate the cache geometry's record, so today every comparison is the
+//! second kind; a cell regenerated now records both and is compared exactly on a machine like
+//! its own. A change that alters results on purpose regenerates `results/` in the same
+//! submission (`burn-comm reproduce`, then `burn-comm report`), and this test with it.
 //!
 //! Each test runs in a process of its own (`in_own_process!`), so that they go side by
 //! side instead of taking turns on the process's one CPU RNG (`rng_lock`).
@@ -31,7 +34,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use burn_comm::device::cpu_simd_level;
+use burn_comm::device::{cpu_caches, cpu_simd_level};
 use burn_comm_train::RunConfig;
 use burn_comm_train::experiment::run::{Run, Summary};
 
@@ -39,7 +42,8 @@ use burn_comm_train::experiment::run::{Run, Summary};
 /// game, the bit-flip channel, DIAL over 25 steps with a target network, COMA-DIAL with one
 /// listener, COMA-DIAL with two agents sharing networks and talking both ways, and COMA-DIAL
 /// with two speaker-listener pairs. The last one was trained on an
-/// x86-64-v4 CPU (its `summary.json` says so), the others on earlier machines (not recorded).
+/// x86-64-v4 CPU (its `summary.json` says so), the others on earlier machines (not recorded);
+/// none records its cache geometry.
 /// The first three are DIAL's, the last three COMA-DIAL's: a test each.
 const CELLS: [(&str, &str, u64, usize); 6] = [
     ("simple-matrix", "ste", 0, 300),
@@ -76,35 +80,36 @@ fn rows(path: &Path, iterations: usize) -> Vec<HashMap<String, String>> {
         .collect()
 }
 
-/// Largest relative difference allowed between a re-run and a cell trained on another SIMD
-/// level (absolute for numbers below 1 in magnitude).
-const ACROSS_LEVELS: f64 = 1e-5;
+/// Largest relative difference allowed between a re-run and a cell trained on another machine
+/// (absolute for numbers below 1 in magnitude).
+const ACROSS_MACHINES: f64 = 1e-5;
 
 /// How a committed cell must compare with its re-run on this machine.
 #[derive(Debug)]
 enum Comparison {
-    /// Trained on this machine's SIMD level: equal bits.
+    /// Trained on this machine's SIMD level and cache geometry: equal bits.
     Exact,
-    /// Trained on another level (`Some`) or an unrecorded one (`None`): within [`ACROSS_LEVELS`].
-    AcrossLevels(Option<String>),
+    /// Trained on another machine, or one not recorded (the SIMD level and cache geometry it
+    /// recorded, where it did): within [`ACROSS_MACHINES`].
+    AcrossMachines(Option<String>, Option<String>),
 }
 
 impl std::fmt::Display for Comparison {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let here = format!(
+            "{} ({})",
+            cpu_simd_level(),
+            cpu_caches().unwrap_or_default()
+        );
         match self {
-            Comparison::Exact => write!(f, "exact, trained on {}", cpu_simd_level()),
-            Comparison::AcrossLevels(Some(level)) => {
+            Comparison::Exact => write!(f, "exact, trained on {here}"),
+            Comparison::AcrossMachines(level, caches) => {
+                let unrecorded = || "unrecorded".to_string();
                 write!(
                     f,
-                    "within {ACROSS_LEVELS:e}, trained on {level}, run on {}",
-                    cpu_simd_level()
-                )
-            }
-            Comparison::AcrossLevels(None) => {
-                write!(
-                    f,
-                    "within {ACROSS_LEVELS:e}, trained on an unrecorded level, run on {}",
-                    cpu_simd_level()
+                    "within {ACROSS_MACHINES:e}, trained on {} (caches {}), run on {here}",
+                    level.clone().unwrap_or_else(unrecorded),
+                    caches.clone().unwrap_or_else(unrecorded)
                 )
             }
         }
@@ -114,9 +119,12 @@ impl std::fmt::Display for Comparison {
 fn comparison(dir: &Path) -> Comparison {
     let summary =
         Summary::read(dir).unwrap_or_else(|| panic!("{}: no readable summary.json", dir.display()));
-    match summary.cpu_simd {
-        Some(level) if level == cpu_simd_level() => Comparison::Exact,
-        other => Comparison::AcrossLevels(other),
+    let same_level = summary.cpu_simd.as_deref() == Some(cpu_simd_level());
+    let same_caches = summary.cpu_caches.is_some() && summary.cpu_caches == cpu_caches();
+    if same_level && same_caches {
+        Comparison::Exact
+    } else {
+        Comparison::AcrossMachines(summary.cpu_simd, summary.cpu_caches)
     }
 }
 
@@ -178,10 +186,10 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, i
                 panic!("{here}: missing in the re-run");
             };
             match (&how, difference(value, other)) {
-                (Comparison::AcrossLevels(_), Some(d)) => {
+                (Comparison::AcrossMachines(..), Some(d)) => {
                     assert!(
-                        d <= ACROSS_LEVELS,
-                        "{here}: {other} against the committed {value} (difference {d:e} > {ACROSS_LEVELS:e})"
+                        d <= ACROSS_MACHINES,
+                        "{here}: {other} against the committed {value} (difference {d:e} > {ACROSS_MACHINES:e})"
                     );
                     if d > largest.0 {
                         largest = (d, format!(" (iteration {}, {column})", w["iteration"]));

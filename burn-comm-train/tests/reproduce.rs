@@ -289,8 +289,13 @@ fn a_run_records_its_provenance_and_logs_each_evaluation_off_a_terminal() {
     assert_eq!(s["label"], "mine");
     assert_eq!(s["burn_comm_version"], env!("CARGO_PKG_VERSION"));
     assert_eq!(s["config_hash"], config.hash().as_str());
-    // Trained on the default CPU backend: the SIMD level its kernels dispatched on.
+    // Trained on the default CPU backend: the SIMD level its kernels dispatched on and the
+    // cache geometry its matrix products blocked by.
     assert_eq!(s["cpu_simd"], burn_comm::device::cpu_simd_level());
+    assert_eq!(
+        s["cpu_caches"].as_str(),
+        burn_comm::device::cpu_caches().as_deref()
+    );
     assert_eq!(
         s["metrics_schema"],
         burn_comm_train::experiment::metrics::METRICS_SCHEMA

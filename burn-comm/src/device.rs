@@ -96,9 +96,10 @@ pub fn is_cpu(device: &Device) -> bool {
 /// target architecture's name elsewhere (`aarch64`, …).
 ///
 /// Flex (through `macerator`) picks its reduction kernels by this level, and a wider vector
-/// sums in another order: the same binary and seed give bit-equal results on CPUs of one level,
-/// and results that differ in the last bits (then grow through training) across levels. Runs
-/// record it in `summary.json` so that an exact comparison is made only where it can hold.
+/// sums in another order: the same binary and seed give results that differ in the last bits
+/// (then grow through training) across levels. Bit-equal results need the same level *and* the
+/// same cache geometry ([`cpu_caches`]): runs record both in `summary.json` so that an exact
+/// comparison is made only where it can hold.
 /// The feature lists mirror macerator 0.5's `V4`, `V3` and `V2`; matrix products (`gemm`,
 /// built without its `x86-v4` feature) use AVX2 on both of the first two levels.
 pub fn cpu_simd_level() -> &'static str {
@@ -120,6 +121,41 @@ pub fn cpu_simd_level() -> &'static str {
     #[cfg(not(target_arch = "x86_64"))]
     {
         std::env::consts::ARCH
+    }
+}
+
+/// The CPU's data caches as Flex's matrix products read them (`gemm`'s `CACHE_INFO`, from
+/// `cpuid`): `L1d 48 KiB 12-way 64 B, L2 1280 KiB 20-way 64 B, L3 49152 KiB 12-way 64 B`.
+/// `None` without the `flex` feature.
+///
+/// `gemm` blocks a product's inner dimension by the L1 cache's size and associativity (its
+/// `kc`, for f32 on AVX2: 1024 with a 48 KiB 12-way L1d, 512 with a 32 KiB 8-way one), so a
+/// long inner dimension (a weight gradient's, summed over a batch's rows: 800 for E = 32 over
+/// 25 steps) is summed in chunks whose boundaries depend on the cache: two CPUs of one
+/// [`cpu_simd_level`] can give results that differ in the last bits. Runs record both, and an
+/// exact comparison is made only where both agree.
+pub fn cpu_caches() -> Option<String> {
+    #[cfg(feature = "flex")]
+    {
+        let caches = *gemm_common::cache::CACHE_INFO;
+        let level = |name: &str, cache: &gemm_common::cache::CacheInfo| {
+            format!(
+                "{name} {} KiB {}-way {} B",
+                cache.cache_bytes / 1024,
+                cache.associativity,
+                cache.cache_line_bytes
+            )
+        };
+        Some(format!(
+            "{}, {}, {}",
+            level("L1d", &caches[0]),
+            level("L2", &caches[1]),
+            level("L3", &caches[2])
+        ))
+    }
+    #[cfg(not(feature = "flex"))]
+    {
+        None
     }
 }
 
@@ -170,5 +206,26 @@ mod tests {
         #[cfg(not(target_arch = "x86_64"))]
         assert_eq!(level, std::env::consts::ARCH);
         assert_eq!(level, cpu_simd_level(), "stable within a process");
+    }
+
+    #[test]
+    #[cfg(feature = "flex")]
+    fn the_cpu_caches_name_three_levels_that_grow() {
+        let caches = cpu_caches().unwrap();
+        let kib: Vec<usize> = caches
+            .split(", ")
+            .map(|level| level.split(' ').nth(1).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(kib.len(), 3, "{caches}");
+        assert!(
+            caches.starts_with("L1d ") && caches.contains(", L2 "),
+            "{caches}"
+        );
+        assert!(kib[0] >= 1 && kib[0] <= kib[1], "{caches}");
+        assert!(
+            !caches.contains('+'),
+            "{caches}: `+` joins two machines' in summary.json"
+        );
+        assert_eq!(Some(caches), cpu_caches(), "stable within a process");
     }
 }

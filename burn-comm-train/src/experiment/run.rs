@@ -83,6 +83,11 @@ pub struct Summary {
     /// recorded, and in runs on a GPU.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpu_simd: Option<String>,
+    /// The CPU's cache geometry that Flex's matrix products blocked by
+    /// ([`burn_comm::device::cpu_caches`]): bit-equal re-runs need it equal too. Absent where
+    /// `cpu_simd` is, and in runs trained before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_caches: Option<String>,
     /// [`RunConfig::hash`] of `config.toml`.
     #[serde(default)]
     pub config_hash: Option<String>,
@@ -109,9 +114,23 @@ impl Summary {
     }
 }
 
-/// [`burn_comm::device::cpu_simd_level`] where `device` is a CPU one.
-fn current_cpu_simd(device: &Device) -> Option<String> {
-    burn_comm::device::is_cpu(device).then(|| burn_comm::device::cpu_simd_level().to_string())
+/// [`burn_comm::device::cpu_simd_level`] and [`burn_comm::device::cpu_caches`] where `device`
+/// is a CPU one.
+fn current_cpu(device: &Device) -> (Option<String>, Option<String>) {
+    if !burn_comm::device::is_cpu(device) {
+        return (None, None);
+    }
+    let level = burn_comm::device::cpu_simd_level().to_string();
+    (Some(level), burn_comm::device::cpu_caches())
+}
+
+/// A resumed run's CPU field: what it was trained on before, and now where that differs
+/// (`x86-64-v3+x86-64-v4`).
+fn joined(before: Option<String>, now: Option<String>) -> Option<String> {
+    match (before, now) {
+        (Some(b), Some(now)) if !b.split('+').any(|l| l == now) => Some(format!("{b}+{now}")),
+        (b, now) => b.or(now),
+    }
 }
 
 /// The resolved configuration, for `RUST_LOG=burn_comm_train=debug`.
@@ -174,6 +193,8 @@ pub struct Run {
     wall_offset: f64,
     /// The CPU SIMD level(s) the run was trained on, for `summary.json`.
     cpu_simd: Option<String>,
+    /// The CPU cache geometries it was trained on, for `summary.json`.
+    cpu_caches: Option<String>,
 }
 
 impl Run {
@@ -222,11 +243,13 @@ impl Run {
             trainer.config().to_toml().as_bytes(),
         )?;
         let header = metrics_header(trainer.n_agents());
+        let (cpu_simd, cpu_caches) = current_cpu(device);
         let run = Self {
             dir: dir.to_path_buf(),
             trainer,
             wall_offset: 0.0,
-            cpu_simd: current_cpu_simd(device),
+            cpu_simd,
+            cpu_caches,
         };
         write_atomic(&run.metrics_path(), header.as_bytes())?;
         Ok(run)
@@ -349,17 +372,26 @@ impl Run {
     ) -> Result<Self, TrainError> {
         let (ckpt, state) = latest_checkpoint(dir)?;
         trainer.load(&ckpt, state.iteration)?;
-        // A run resumed on a CPU of another SIMD level records both (`x86-64-v3+x86-64-v4`).
-        let before = Summary::read(dir).and_then(|s| s.cpu_simd);
-        let cpu_simd = match (before, current_cpu_simd(device)) {
-            (Some(b), Some(now)) if !b.split('+').any(|l| l == now) => Some(format!("{b}+{now}")),
-            (b, now) => b.or(now),
+        // A run resumed on another CPU records both. (`summary.json` is written at the end:
+        // there is one to read when a finished run is trained further.)
+        let (simd_now, caches_now) = current_cpu(device);
+        let (cpu_simd, cpu_caches) = match Summary::read(dir) {
+            // Trained before the caches were recorded: they stay unknown.
+            Some(s) if s.cpu_simd.is_some() && s.cpu_caches.is_none() => {
+                (joined(s.cpu_simd, simd_now), None)
+            }
+            Some(s) => (
+                joined(s.cpu_simd, simd_now),
+                joined(s.cpu_caches, caches_now),
+            ),
+            None => (simd_now, caches_now),
         };
         Ok(Self {
             dir: dir.to_path_buf(),
             trainer,
             wall_offset: state.wall_time_s,
             cpu_simd,
+            cpu_caches,
         })
     }
 
@@ -532,6 +564,7 @@ impl Run {
             burn_comm_version: Some(env!("CARGO_PKG_VERSION").to_string()),
             git_commit: option_env!("BURN_COMM_GIT_COMMIT").map(str::to_string),
             cpu_simd: self.cpu_simd.clone(),
+            cpu_caches: self.cpu_caches.clone(),
             config_hash: Some(cfg.hash()),
             metrics_schema: Some(METRICS_SCHEMA),
             final_evaluations: finals.len(),
