@@ -210,7 +210,7 @@ mod tests {
 
     #[test]
     #[cfg(feature = "flex")]
-    fn the_cpu_caches_name_three_levels_that_grow() {
+    fn the_cpu_caches_name_three_levels_an_l1d_no_larger_than_the_l2_and_are_stable() {
         let caches = cpu_caches().unwrap();
         let kib: Vec<usize> = caches
             .split(", ")
