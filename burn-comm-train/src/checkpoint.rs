@@ -29,6 +29,44 @@ pub(crate) struct CheckpointState {
     pub(crate) iteration: usize,
     /// Wall-clock seconds of the run so far.
     pub(crate) wall_time_s: f64,
+    /// The CPUs that trained the run up to this checkpoint, carried through a crash and a
+    /// resume on another machine into `summary.json`. Absent in checkpoints written before it
+    /// was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) trained_on: Option<TrainedOn>,
+}
+
+/// The CPUs a run was trained on, as `summary.json` records them: each field is every machine's
+/// value, distinct ones joined by `+` in the order they trained. A field is absent where one of
+/// them is not known: a part trained on a GPU, a geometry gemm did not report, or iterations from
+/// a checkpoint written before it was recorded.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub(crate) struct TrainedOn {
+    /// The SIMD levels ([`burn_comm::device::cpu_simd_level`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) cpu_simd: Option<String>,
+    /// The cache geometries ([`burn_comm::device::cpu_caches`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) cpu_caches: Option<String>,
+}
+
+impl TrainedOn {
+    /// What trained the iterations before, then those on `now`: a field stays known only where
+    /// both are.
+    pub(crate) fn then(&self, now: &TrainedOn) -> TrainedOn {
+        fn join(before: &Option<String>, now: &Option<String>) -> Option<String> {
+            let (before, now) = (before.as_deref()?, now.as_deref()?);
+            Some(if before.split('+').any(|v| v == now) {
+                before.to_string()
+            } else {
+                format!("{before}+{now}")
+            })
+        }
+        TrainedOn {
+            cpu_simd: join(&self.cpu_simd, &now.cpu_simd),
+            cpu_caches: join(&self.cpu_caches, &now.cpu_caches),
+        }
+    }
 }
 
 /// Writes a checkpoint under `root` (`RUN/checkpoints`): `save` fills a temporary directory,
@@ -146,4 +184,46 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
         .and_then(|_| f.sync_all())
         .map_err(|e| io_err(&tmp, e))?;
     fs::rename(&tmp, path).map_err(|e| io_err(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TrainedOn;
+
+    fn on(simd: Option<&str>, caches: Option<&str>) -> TrainedOn {
+        TrainedOn {
+            cpu_simd: simd.map(str::to_string),
+            cpu_caches: caches.map(str::to_string),
+        }
+    }
+
+    #[test]
+    fn another_cpu_is_joined_once_in_the_order_it_trained() {
+        let v3 = on(Some("x86-64-v3"), Some("L1d 32"));
+        let v4 = on(Some("x86-64-v4"), Some("L1d 48"));
+        let both = v3.then(&v4);
+        assert_eq!(both, on(Some("x86-64-v3+x86-64-v4"), Some("L1d 32+L1d 48")));
+        assert_eq!(
+            both.then(&v3),
+            both,
+            "a machine already named is not named again"
+        );
+        assert_eq!(both.then(&v4), both);
+        assert_eq!(v3.then(&v3), v3, "resumed on the same machine");
+    }
+
+    #[test]
+    fn a_field_unknown_before_or_now_stays_unknown() {
+        let cpu = on(Some("x86-64-v4"), Some("L1d 48"));
+        let gpu = TrainedOn::default();
+        assert_eq!(gpu.then(&cpu), gpu, "trained on a GPU, then on a CPU");
+        assert_eq!(cpu.then(&gpu), gpu, "trained on a CPU, then on a GPU");
+        let no_caches = on(Some("x86-64-v4"), None);
+        assert_eq!(
+            no_caches.then(&cpu),
+            no_caches,
+            "caches of the first part unknown"
+        );
+        assert_eq!(cpu.then(&no_caches), no_caches);
+    }
 }

@@ -1,5 +1,6 @@
 //! Run directories: a seed fixes `metrics.csv` on each CPU backend, and a run resumed from a
-//! checkpoint writes the same rows as one that was never interrupted.
+//! checkpoint writes the same rows as one that was never interrupted, and records the CPUs
+//! that trained it through the crash.
 //!
 //! Each test runs in a process of its own (`in_own_process!`), so that they go side by
 //! side instead of taking turns on the process's one CPU RNG (`rng_lock`).
@@ -116,6 +117,88 @@ fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
                 "{experiment}: resumed = uninterrupted"
             );
         }
+        std::fs::remove_dir_all(tmp).unwrap();
+    });
+}
+
+/// The `summary.json` of run `dir` and the `state.json` of its newest checkpoint.
+#[cfg(feature = "flex")]
+fn records(dir: &Path) -> (serde_json::Value, serde_json::Value) {
+    let read = |p: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
+    };
+    let latest = std::fs::read_to_string(dir.join("checkpoints/latest")).unwrap();
+    let state = dir
+        .join("checkpoints")
+        .join(latest.trim())
+        .join("state.json");
+    (read(dir.join("summary.json")), read(state))
+}
+
+/// (On flex: the cache geometry is gemm's, which flex's matrix products use.)
+#[cfg(feature = "flex")]
+#[test]
+fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
+    in_own_process!({
+        let tmp = tempdir("resume-cpu");
+        let device = burn_comm::device::default_cpu_device().autodiff();
+        let simd = burn_comm::device::cpu_simd_level();
+        let caches = burn_comm::device::cpu_caches().expect("flex reads gemm's caches");
+        let crash = |dir: &Path| {
+            let mut run = Run::create(config("simple-matrix", 5, 50), dir, true, &device).unwrap();
+            assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+        };
+        let checkpoint_state = |dir: &Path| dir.join("checkpoints/iter-00000020/state.json");
+
+        // Its checkpoint at 20 says what trained it; a crash leaves no summary.json.
+        let dir = tmp.join("moved");
+        crash(&dir);
+        let path = checkpoint_state(&dir);
+        let mut state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(state["trained_on"]["cpu_simd"], simd);
+        assert_eq!(state["trained_on"]["cpu_caches"], caches.as_str());
+        assert!(!dir.join("summary.json").exists());
+        // As if the first 20 iterations had run on another machine.
+        state["trained_on"] =
+            serde_json::json!({"cpu_simd": "elsewhere", "cpu_caches": "L1d 1 KiB"});
+        std::fs::write(&path, state.to_string()).unwrap();
+        let mut resumed = Run::resume(&dir, &device).unwrap();
+        resumed.train(None, |_| {}).unwrap().unwrap();
+        let (summary, last) = records(&dir);
+        assert_eq!(summary["cpu_simd"], format!("elsewhere+{simd}"));
+        assert_eq!(summary["cpu_caches"], format!("L1d 1 KiB+{caches}"));
+        assert_eq!(
+            last["trained_on"],
+            serde_json::json!({
+                "cpu_simd": format!("elsewhere+{simd}"),
+                "cpu_caches": format!("L1d 1 KiB+{caches}"),
+            }),
+            "the final checkpoint carries it on"
+        );
+
+        // Resumed on the machine it crashed on: named once.
+        let dir = tmp.join("stayed");
+        crash(&dir);
+        let mut resumed = Run::resume(&dir, &device).unwrap();
+        resumed.train(None, |_| {}).unwrap().unwrap();
+        let (summary, _) = records(&dir);
+        assert_eq!(summary["cpu_simd"], simd);
+        assert_eq!(summary["cpu_caches"], caches.as_str());
+
+        // A checkpoint written before the record: its iterations' machines are not known.
+        let dir = tmp.join("older");
+        crash(&dir);
+        let path = checkpoint_state(&dir);
+        let mut state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        state.as_object_mut().unwrap().remove("trained_on");
+        std::fs::write(&path, state.to_string()).unwrap();
+        let mut resumed = Run::resume(&dir, &device).unwrap();
+        resumed.train(None, |_| {}).unwrap().unwrap();
+        let (summary, _) = records(&dir);
+        assert!(summary.get("cpu_simd").is_none(), "{summary}");
+        assert!(summary.get("cpu_caches").is_none(), "{summary}");
         std::fs::remove_dir_all(tmp).unwrap();
     });
 }

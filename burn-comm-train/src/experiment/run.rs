@@ -23,7 +23,9 @@ use burn::tensor::Device;
 use burn_comm::Unit;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{CheckpointState, latest_checkpoint, write_atomic, write_checkpoint};
+use crate::checkpoint::{
+    CheckpointState, TrainedOn, latest_checkpoint, write_atomic, write_checkpoint,
+};
 use crate::coma_dial::ComaDial;
 use crate::dial::Dial;
 use crate::error::{TrainError, io_err};
@@ -79,13 +81,15 @@ pub struct Summary {
     #[serde(default)]
     pub git_commit: Option<String>,
     /// The CPU's SIMD level that Flex dispatched on ([`burn_comm::device::cpu_simd_level`]):
-    /// bit-equal re-runs hold on the same level only. Absent in runs trained before it was
-    /// recorded, and in runs on a GPU.
+    /// bit-equal re-runs hold on the same level only. A run resumed on other CPUs names each
+    /// (`x86-64-v3+x86-64-v4`), carried through its checkpoints. Absent in runs trained (in
+    /// part) on a GPU or before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpu_simd: Option<String>,
     /// The CPU's cache geometry that Flex's matrix products blocked by
-    /// ([`burn_comm::device::cpu_caches`]): bit-equal re-runs need it equal too. Absent where
-    /// `cpu_simd` is, and in runs trained before it was recorded.
+    /// ([`burn_comm::device::cpu_caches`]): bit-equal re-runs need it equal too. Joined by `+`
+    /// as `cpu_simd` is; absent where `cpu_simd` is, and in runs trained (in part) before it was
+    /// recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpu_caches: Option<String>,
     /// [`RunConfig::hash`] of `config.toml`.
@@ -115,21 +119,38 @@ impl Summary {
 }
 
 /// [`burn_comm::device::cpu_simd_level`] and [`burn_comm::device::cpu_caches`] where `device`
-/// is a CPU one.
-fn current_cpu(device: &Device) -> (Option<String>, Option<String>) {
+/// is a CPU one (neither on a GPU).
+fn current_cpu(device: &Device) -> TrainedOn {
     if !burn_comm::device::is_cpu(device) {
-        return (None, None);
+        return TrainedOn::default();
     }
-    let level = burn_comm::device::cpu_simd_level().to_string();
-    (Some(level), burn_comm::device::cpu_caches())
+    TrainedOn {
+        cpu_simd: Some(burn_comm::device::cpu_simd_level().to_string()),
+        cpu_caches: burn_comm::device::cpu_caches(),
+    }
 }
 
-/// A resumed run's CPU field: what it was trained on before, and now where that differs
-/// (`x86-64-v3+x86-64-v4`).
-fn joined(before: Option<String>, now: Option<String>) -> Option<String> {
-    match (before, now) {
-        (Some(b), Some(now)) if !b.split('+').any(|l| l == now) => Some(format!("{b}+{now}")),
-        (b, now) => b.or(now),
+/// What trained a run resumed from a checkpoint that does not record it (one written before
+/// [`CheckpointState::trained_on`]), then `now`: the `summary.json` of a finished run trained
+/// further tells the machines (its caches stay unknown where it predates their record, and a
+/// field it lacks is taken from `now`, as it was); a crashed run of that age has none, and its
+/// iterations so far are of unknown machines.
+fn legacy_trained_on(dir: &Path, now: TrainedOn) -> TrainedOn {
+    let Some(s) = Summary::read(dir) else {
+        return TrainedOn::default();
+    };
+    let join = |before: Option<String>, now: Option<String>| match (before, now) {
+        (Some(b), Some(n)) if !b.split('+').any(|l| l == n) => Some(format!("{b}+{n}")),
+        (b, n) => b.or(n),
+    };
+    let caches_unrecorded = s.cpu_simd.is_some() && s.cpu_caches.is_none();
+    TrainedOn {
+        cpu_simd: join(s.cpu_simd, now.cpu_simd),
+        cpu_caches: if caches_unrecorded {
+            None
+        } else {
+            join(s.cpu_caches, now.cpu_caches)
+        },
     }
 }
 
@@ -191,10 +212,8 @@ pub struct Run {
     dir: PathBuf,
     trainer: Box<dyn Trainer>,
     wall_offset: f64,
-    /// The CPU SIMD level(s) the run was trained on, for `summary.json`.
-    cpu_simd: Option<String>,
-    /// The CPU cache geometries it was trained on, for `summary.json`.
-    cpu_caches: Option<String>,
+    /// The CPUs the run was trained on, for its checkpoints and `summary.json`.
+    trained_on: TrainedOn,
 }
 
 impl Run {
@@ -243,13 +262,11 @@ impl Run {
             trainer.config().to_toml().as_bytes(),
         )?;
         let header = metrics_header(trainer.n_agents());
-        let (cpu_simd, cpu_caches) = current_cpu(device);
         let run = Self {
             dir: dir.to_path_buf(),
             trainer,
             wall_offset: 0.0,
-            cpu_simd,
-            cpu_caches,
+            trained_on: current_cpu(device),
         };
         write_atomic(&run.metrics_path(), header.as_bytes())?;
         Ok(run)
@@ -372,26 +389,18 @@ impl Run {
     ) -> Result<Self, TrainError> {
         let (ckpt, state) = latest_checkpoint(dir)?;
         trainer.load(&ckpt, state.iteration)?;
-        // A run resumed on another CPU records both. (`summary.json` is written at the end:
-        // there is one to read when a finished run is trained further.)
-        let (simd_now, caches_now) = current_cpu(device);
-        let (cpu_simd, cpu_caches) = match Summary::read(dir) {
-            // Trained before the caches were recorded: they stay unknown.
-            Some(s) if s.cpu_simd.is_some() && s.cpu_caches.is_none() => {
-                (joined(s.cpu_simd, simd_now), None)
-            }
-            Some(s) => (
-                joined(s.cpu_simd, simd_now),
-                joined(s.cpu_caches, caches_now),
-            ),
-            None => (simd_now, caches_now),
+        // A run resumed on another CPU records both: the checkpoint says what trained the
+        // iterations it holds (those after it, if it crashed, are trained again here).
+        let now = current_cpu(device);
+        let trained_on = match &state.trained_on {
+            Some(before) => before.then(&now),
+            None => legacy_trained_on(dir, now),
         };
         Ok(Self {
             dir: dir.to_path_buf(),
             trainer,
             wall_offset: state.wall_time_s,
-            cpu_simd,
-            cpu_caches,
+            trained_on,
         })
     }
 
@@ -534,6 +543,7 @@ impl Run {
         let state = CheckpointState {
             iteration: self.trainer.iteration(),
             wall_time_s: self.wall(start),
+            trained_on: Some(self.trained_on.clone()),
         };
         write_checkpoint(&self.dir.join("checkpoints"), &state, |dir| {
             self.trainer.save(dir)
@@ -563,8 +573,8 @@ impl Run {
             budget: Some(Budget::name_of(cfg)),
             burn_comm_version: Some(env!("CARGO_PKG_VERSION").to_string()),
             git_commit: option_env!("BURN_COMM_GIT_COMMIT").map(str::to_string),
-            cpu_simd: self.cpu_simd.clone(),
-            cpu_caches: self.cpu_caches.clone(),
+            cpu_simd: self.trained_on.cpu_simd.clone(),
+            cpu_caches: self.trained_on.cpu_caches.clone(),
             config_hash: Some(cfg.hash()),
             metrics_schema: Some(METRICS_SCHEMA),
             final_evaluations: finals.len(),
