@@ -132,26 +132,14 @@ fn current_cpu(device: &Device) -> TrainedOn {
 
 /// What trained a run resumed from a checkpoint that does not record it (one written before
 /// [`CheckpointState::trained_on`]), then `now`: the `summary.json` of a finished run trained
-/// further tells the machines (its caches stay unknown where it predates their record, and a
-/// field it lacks is taken from `now`, as it was); a crashed run of that age has none, and its
-/// iterations so far are of unknown machines.
-fn legacy_trained_on(dir: &Path, now: TrainedOn) -> TrainedOn {
-    let Some(s) = Summary::read(dir) else {
-        return TrainedOn::default();
-    };
-    let join = |before: Option<String>, now: Option<String>| match (before, now) {
-        (Some(b), Some(n)) if !b.split('+').any(|l| l == n) => Some(format!("{b}+{n}")),
-        (b, n) => b.or(n),
-    };
-    let caches_unrecorded = s.cpu_simd.is_some() && s.cpu_caches.is_none();
-    TrainedOn {
-        cpu_simd: join(s.cpu_simd, now.cpu_simd),
-        cpu_caches: if caches_unrecorded {
-            None
-        } else {
-            join(s.cpu_caches, now.cpu_caches)
-        },
-    }
+/// further tells the machines of its iterations so far (a field it lacks stays unknown); a
+/// crashed run of that age has none, and those machines are unknown.
+fn legacy_trained_on(dir: &Path, now: &TrainedOn) -> TrainedOn {
+    let before = Summary::read(dir).map(|s| TrainedOn {
+        cpu_simd: s.cpu_simd,
+        cpu_caches: s.cpu_caches,
+    });
+    before.unwrap_or_default().then(now)
 }
 
 /// The resolved configuration, for `RUST_LOG=burn_comm_train=debug`.
@@ -394,7 +382,7 @@ impl Run {
         let now = current_cpu(device);
         let trained_on = match &state.trained_on {
             Some(before) => before.then(&now),
-            None => legacy_trained_on(dir, now),
+            None => legacy_trained_on(dir, &now),
         };
         Ok(Self {
             dir: dir.to_path_buf(),
