@@ -199,6 +199,26 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let (summary, _) = records(&dir);
         assert!(summary.get("cpu_simd").is_none(), "{summary}");
         assert!(summary.get("cpu_caches").is_none(), "{summary}");
+
+        // A finished run of that age, opened again: its summary.json names the machine that
+        // trained it, the caches it did not record stay unknown.
+        let dir = tmp.join("finished-older");
+        let mut run = Run::create(config("simple-matrix", 5, 20), &dir, true, &device).unwrap();
+        run.train(None, |_| {}).unwrap().unwrap();
+        let path = checkpoint_state(&dir);
+        let mut state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        state.as_object_mut().unwrap().remove("trained_on");
+        std::fs::write(&path, state.to_string()).unwrap();
+        let (mut summary, _) = records(&dir);
+        summary["cpu_simd"] = "elsewhere".into();
+        summary.as_object_mut().unwrap().remove("cpu_caches");
+        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        let mut resumed = Run::resume(&dir, &device).unwrap();
+        resumed.train(None, |_| {}).unwrap().unwrap();
+        let (summary, _) = records(&dir);
+        assert_eq!(summary["cpu_simd"], format!("elsewhere+{simd}"));
+        assert!(summary.get("cpu_caches").is_none(), "{summary}");
         std::fs::remove_dir_all(tmp).unwrap();
     });
 }
