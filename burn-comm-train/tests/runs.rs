@@ -135,6 +135,15 @@ fn records(dir: &Path) -> (serde_json::Value, serde_json::Value) {
     (read(dir.join("summary.json")), read(state))
 }
 
+/// Rewrites the JSON file at `path` through `edit`.
+#[cfg(feature = "flex")]
+fn edit_json(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut value);
+    std::fs::write(path, value.to_string()).unwrap();
+}
+
 /// (On flex: the cache geometry is gemm's, which flex's matrix products use.)
 #[cfg(feature = "flex")]
 #[test]
@@ -153,16 +162,14 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         // Its checkpoint at 20 says what trained it; a crash leaves no summary.json.
         let dir = tmp.join("moved");
         crash(&dir);
-        let path = checkpoint_state(&dir);
-        let mut state: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        assert_eq!(state["trained_on"]["cpu_simd"], simd);
-        assert_eq!(state["trained_on"]["cpu_caches"], caches.as_str());
         assert!(!dir.join("summary.json").exists());
-        // As if the first 20 iterations had run on another machine.
-        state["trained_on"] =
-            serde_json::json!({"cpu_simd": "elsewhere", "cpu_caches": "L1d 1 KiB"});
-        std::fs::write(&path, state.to_string()).unwrap();
+        edit_json(&checkpoint_state(&dir), |state| {
+            assert_eq!(state["trained_on"]["cpu_simd"], simd);
+            assert_eq!(state["trained_on"]["cpu_caches"], caches.as_str());
+            // As if the first 20 iterations had run on another machine.
+            state["trained_on"] =
+                serde_json::json!({"cpu_simd": "elsewhere", "cpu_caches": "L1d 1 KiB"});
+        });
         let mut resumed = Run::resume(&dir, &device).unwrap();
         resumed.train(None, |_| {}).unwrap().unwrap();
         let (summary, last) = records(&dir);
@@ -189,11 +196,10 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         // A checkpoint written before the record: its iterations' machines are not known.
         let dir = tmp.join("older");
         crash(&dir);
-        let path = checkpoint_state(&dir);
-        let mut state: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        state.as_object_mut().unwrap().remove("trained_on");
-        std::fs::write(&path, state.to_string()).unwrap();
+        let written_before_the_record = |state: &mut serde_json::Value| {
+            state.as_object_mut().unwrap().remove("trained_on");
+        };
+        edit_json(&checkpoint_state(&dir), written_before_the_record);
         let mut resumed = Run::resume(&dir, &device).unwrap();
         resumed.train(None, |_| {}).unwrap().unwrap();
         let (summary, _) = records(&dir);
@@ -205,15 +211,11 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let dir = tmp.join("finished-older");
         let mut run = Run::create(config("simple-matrix", 5, 20), &dir, true, &device).unwrap();
         run.train(None, |_| {}).unwrap().unwrap();
-        let path = checkpoint_state(&dir);
-        let mut state: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        state.as_object_mut().unwrap().remove("trained_on");
-        std::fs::write(&path, state.to_string()).unwrap();
-        let (mut summary, _) = records(&dir);
-        summary["cpu_simd"] = "elsewhere".into();
-        summary.as_object_mut().unwrap().remove("cpu_caches");
-        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        edit_json(&checkpoint_state(&dir), written_before_the_record);
+        edit_json(&dir.join("summary.json"), |summary| {
+            summary["cpu_simd"] = "elsewhere".into();
+            summary.as_object_mut().unwrap().remove("cpu_caches");
+        });
         let mut resumed = Run::resume(&dir, &device).unwrap();
         resumed.train(None, |_| {}).unwrap().unwrap();
         let (summary, _) = records(&dir);
