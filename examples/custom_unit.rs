@@ -43,6 +43,8 @@ impl Unit for SlopeSte {
 }
 
 fn main() -> Result<(), burn_comm_train::TrainError> {
+    // As the CLI does: memory an iteration frees stays for the next (glibc; a no-op elsewhere).
+    burn_comm_train::allocator::keep_freed_memory();
     let root = PathBuf::from(std::env::args().nth(1).unwrap_or("runs/custom-unit".into()));
     let mut config = RunConfig::preset("simple-matrix")?; // N = 3, M = 4, 2 bits
     config.iterations = 2000;

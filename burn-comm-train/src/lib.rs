@@ -19,11 +19,13 @@
 //!   run directory (metrics, checkpoints, resume, summary, protocol);
 //! - [`tools`]: the paper's grid of runs and its report, the units' response histograms, the
 //!   training-step benchmark;
-//! - `rl` (feature `burn-rl`): the environments as burn-rl environments.
+//! - `rl` (feature `burn-rl`): the environments as burn-rl environments;
+//! - [`allocator`]: the C allocator's settings for a training process (the CLI sets them).
 //!
 //! The dependencies point one way: `tools` → `experiment::run` → the algorithms → the shared
 //! pieces → `experiment::{config, env}`; `trainer` names neither algorithm.
 
+pub mod allocator;
 pub mod checkpoint;
 pub mod coma_dial;
 pub mod comm;

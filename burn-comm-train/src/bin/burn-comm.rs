@@ -963,6 +963,8 @@ fn migrate(dir: &Path) -> Result<(), TrainError> {
 }
 
 fn main() -> ExitCode {
+    // Before anything allocates: each iteration's freed buffers stay for the next one.
+    burn_comm_train::allocator::keep_freed_memory();
     let cli = Cli::parse();
     init_logs();
     let result = match cli.command {

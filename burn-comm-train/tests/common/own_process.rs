@@ -24,6 +24,8 @@ const CHILD: &str = "BURN_COMM_TEST_IN_OWN_PROCESS";
 /// output).
 pub fn run(test: &str, body: impl FnOnce()) {
     if std::env::var(CHILD).as_deref() == Ok(test) {
+        // As the CLI trains: freed buffers kept for the next iteration (no number changes).
+        burn_comm_train::allocator::keep_freed_memory();
         body();
         return;
     }
