@@ -8,7 +8,7 @@
 //! serves blocks above the `mmap` threshold by `mmap`/`munmap` of their own; the next
 //! iteration's ops then fault their pages in again, a minor page fault and a page zeroed by the
 //! kernel per 4 KiB. Measured (`train --experiment simple-matrix --method st-dru --seeds 0-4
-//! --iterations 2000`, flex, `/usr/bin/time`): 1.1–1.2 million minor faults and 3.3–3.7 s of a
+//! --iterations 2000`, flex, `/usr/bin/time`): 1.1–1.2 million minor faults and 3.3–3.7 s of an
 //! 11.7–12.6 s run in the kernel; with the thresholds below, 2 700 faults and 0.03 s. No number
 //! a run computes changes: only where its buffers come from.
 //!
