@@ -121,25 +121,27 @@ fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
     });
 }
 
+/// The JSON file at `path`.
+#[cfg(feature = "flex")]
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 /// The `summary.json` of run `dir` and the `state.json` of its newest checkpoint.
 #[cfg(feature = "flex")]
 fn records(dir: &Path) -> (serde_json::Value, serde_json::Value) {
-    let read = |p: std::path::PathBuf| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
-    };
     let latest = std::fs::read_to_string(dir.join("checkpoints/latest")).unwrap();
     let state = dir
         .join("checkpoints")
         .join(latest.trim())
         .join("state.json");
-    (read(dir.join("summary.json")), read(state))
+    (read_json(&dir.join("summary.json")), read_json(&state))
 }
 
 /// Rewrites the JSON file at `path` through `edit`.
 #[cfg(feature = "flex")]
 fn edit_json(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
-    let mut value: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mut value = read_json(path);
     edit(&mut value);
     std::fs::write(path, value.to_string()).unwrap();
 }
