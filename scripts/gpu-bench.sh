@@ -22,11 +22,17 @@
 # the ICD files found, and the adapter line says whether wgpu got the GPU or fell back to
 # llvmpipe (software).
 #
+# On a machine without Rust or a network (the lent device machines), build the kit here first
+# with scripts/gpu-kit.sh, carry its folder, and run `KIT=gpu-kit scripts/gpu-bench.sh OUT_DIR`
+# there: the binaries come from the kit, and the loader from it where the image has none.
+#
 # Knobs (environment): EPISODES (default 256,4096,65536), ELEMENTS (10000000), EXPERIMENTS
 # (complex-matrix,speaker-listener-dial), DEVICES (wgpu,flex), WORK (timed episodes per cell,
 # default 65536: 256 iterations at E = 256, 16 at 4 096, 3 at 65 536; at least 3), WARMUP
 # (untimed iterations, default 3), BURN_COMM (a built binary), POP_EPISODES (256), POPULATIONS
-# (1,5,25; empty: skip step 5), POP_TRAIN (1,25; empty: skip step 6). Everything printed is also
+# (1,5,25; empty: skip step 5), POP_TRAIN (1,25; empty: skip step 6), POP_STEP_BENCH (a built
+# population_step bench for step 5, instead of `cargo bench`), KIT (scripts/gpu-kit.sh's folder:
+# sets BURN_COMM and POP_STEP_BENCH from it). Everything printed is also
 # written under OUT_DIR. After the build, the default plan takes a few minutes on a GPU machine
 # (most of it the flex cells at E = 65 536).
 set -euo pipefail
@@ -43,6 +49,28 @@ WARMUP=${WARMUP:-3}
 start=$SECONDS
 step() { echo "::: $1 (t = $((SECONDS - start)) s)" | tee -a "$out/log.txt"; }
 
+if [ -n "${KIT:-}" ]; then
+  step "kit: $KIT"
+  # Unpacked outside the kit, which stays as small as it was carried.
+  kit_bin=$(mktemp -d)
+  python3 -c 'import sys, tarfile
+safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
+with tarfile.open(sys.argv[1]) as t:
+    t.extractall(sys.argv[2], **safe)' "$KIT/bin.tar.xz" "$kit_bin"
+  BURN_COMM=$kit_bin/bin/burn-comm
+  POP_STEP_BENCH=$kit_bin/bin/population_step
+  if ! ldconfig -p | grep -q 'libvulkan\.so\.1'; then
+    echo "no Vulkan loader here: installing the kit's ($(ls "$KIT"/deb))" | tee -a "$out/log.txt"
+    for f in "$KIT"/deb/*.deb; do dpkg -x "$f" /; done
+    ldconfig
+  fi
+  nvidia_icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+  if [ -z "${VK_DRIVER_FILES:-}" ] && [ -f "$nvidia_icd" ] &&
+    ! ls /usr/share/vulkan/icd.d/nvidia* /etc/vulkan/icd.d/nvidia* >/dev/null 2>&1; then
+    export VK_DRIVER_FILES=$nvidia_icd
+  fi
+fi
+
 step "machine"
 {
   date -u
@@ -55,6 +83,8 @@ step "machine"
     echo "nvidia-smi: not found"
   fi
   ls /usr/share/vulkan/icd.d /etc/vulkan/icd.d 2>/dev/null || echo "no Vulkan ICD files found"
+  echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-}"
+  ldconfig -p | grep 'libvulkan\.so\.1' || echo "no Vulkan loader (libvulkan.so.1) found"
 } | tee "$out/machine.txt"
 
 if [ -z "${BURN_COMM:-}" ]; then
@@ -79,9 +109,13 @@ done
 POPULATIONS=${POPULATIONS-1,5,25}
 if [ -n "$POPULATIONS" ]; then
   step "population: the networks' step, one by one vs batched (E = ${POP_EPISODES:-256}; P = $POPULATIONS)"
-  cargo bench -p burn-comm-train --features wgpu --bench population_step -- \
-    --devices "$DEVICES" --episodes "${POP_EPISODES:-256}" --population "$POPULATIONS" \
-    | tee "$out/population.txt"
+  pop_args=(--devices "$DEVICES" --episodes "${POP_EPISODES:-256}" --population "$POPULATIONS")
+  if [ -n "${POP_STEP_BENCH:-}" ]; then
+    "$POP_STEP_BENCH" "${pop_args[@]}" | tee "$out/population.txt"
+  else
+    cargo bench -p burn-comm-train --features wgpu --bench population_step -- "${pop_args[@]}" \
+      | tee "$out/population.txt"
+  fi
 fi
 POP_TRAIN=${POP_TRAIN-1,25}
 if [ -n "$POP_TRAIN" ]; then
