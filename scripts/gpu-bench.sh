@@ -53,6 +53,7 @@ if [ -n "${KIT:-}" ]; then
   step "kit: $KIT"
   # Unpacked outside the kit, which stays as small as it was carried.
   kit_bin=$(mktemp -d)
+  trap 'rm -rf "$kit_bin"' EXIT
   python3 -c 'import sys, tarfile
 safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
 with tarfile.open(sys.argv[1]) as t:

@@ -56,6 +56,7 @@ lists=$(mktemp -d)
 mkdir -p "$lists/partial"
 apt_opts=(-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 "-oDir::State::Lists=$lists")
 apt-get "${apt_opts[@]}" update >/dev/null 2>&1 || true  # a failure shows in the download below
+rm -f "$kit"/deb/*.deb  # one version only: gpu-bench.sh unpacks every .deb it finds
 (cd "$kit/deb" && apt-get "${apt_opts[@]}" download libvulkan1 2>&1 | grep -v '^W: Download is performed unsandboxed' || true)
 rm -rf "$lists"
 ls "$kit"/deb/*.deb >/dev/null
