@@ -10,21 +10,20 @@
 #    composite reference, on wgpu and on this machine's CPU (flex);
 # 4. training: ms per iteration, episodes/s and env steps/s of complex matrix (DIAL) and
 #    speaker listener (DIAL) at E = 256, 4 096 and 65 536 parallel episodes, wgpu vs flex;
-# 5. population (issue #17), the networks alone: the networks' training step of P members one
+# 5. population, the networks alone: the networks' training step of P members one
 #    by one vs one batched population, E = 256, P = 1, 5, 25, wgpu vs flex
 #    (`cargo bench --bench population_step`, built here);
 # 6. population training, whole iterations (`burn-comm bench --population`): speaker listener
 #    COMA-DIAL and DIAL at E = POP_EPISODES (256), P = 1 and 25 (POP_TRAIN), a single run vs
-#    the population, wgpu vs flex — the issue's GPU target is P = 25 on wgpu at ≥ 20× flex's
-#    member-iterations/s.
+#    the population, wgpu vs flex (member-iterations/s of P = 25 on wgpu against flex's).
 #
 # Needs the Vulkan loader (libvulkan1) and the GPU's Vulkan driver; the machine record lists
 # the ICD files found, and the adapter line says whether wgpu got the GPU or fell back to
 # llvmpipe (software).
 #
-# On a machine without Rust or a network (the lent device machines), build the kit here first
-# with scripts/gpu-kit.sh, carry its folder, and run `KIT=gpu-kit scripts/gpu-bench.sh OUT_DIR`
-# there: the binaries come from the kit, and the loader from it where the image has none.
+# On a node without Rust or a network, build the kit on a machine with Rust first
+# (scripts/gpu-kit.sh), copy its folder beside the checkout, and run
+# `KIT=gpu-kit scripts/gpu-bench.sh OUT_DIR` there: the binaries come from the kit, and the loader from it where the image has none.
 #
 # Knobs (environment): EPISODES (default 256,4096,65536), ELEMENTS (10000000), EXPERIMENTS
 # (complex-matrix,speaker-listener-dial), DEVICES (wgpu,flex), WORK (timed episodes per cell,
@@ -51,7 +50,7 @@ step() { echo "::: $1 (t = $((SECONDS - start)) s)" | tee -a "$out/log.txt"; }
 
 if [ -n "${KIT:-}" ]; then
   step "kit: $KIT"
-  # Unpacked outside the kit, which stays as small as it was carried.
+  # Unpacked outside the kit, which stays as small as it was copied.
   kit_bin=$(mktemp -d)
   trap 'rm -rf "$kit_bin"' EXIT
   python3 -c 'import sys, tarfile

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Prepares, on this machine, what scripts/gpu-bench.sh needs on a GPU machine that has neither a
-# Rust toolchain nor a network (the lent device machines have neither: no `cargo build` there).
+# Prepares, on a machine with Rust, what scripts/gpu-bench.sh needs on a GPU node that has
+# neither a Rust toolchain nor a network (as many clusters' GPU partitions): no `cargo build`
+# there.
 #
 #   scripts/gpu-kit.sh [KIT_DIR]          # default KIT_DIR: gpu-kit (ignored by git)
 #
@@ -9,7 +10,7 @@
 # 2. downloads the Vulkan loader (Debian's libvulkan1) as KIT_DIR/deb/*.deb, for a machine
 #    whose image has the GPU's Vulkan driver but not the loader (`apt-get download`, network
 #    here);
-# 3. prints the command to run there, with KIT_DIR carried beside the working tree:
+# 3. prints the command to run there, with KIT_DIR copied beside the working tree:
 #
 #      KIT=gpu-kit scripts/gpu-bench.sh "$OUT"
 #
@@ -19,8 +20,7 @@
 #    (no cargo).
 #
 # A cold build of the wgpu release takes tens of minutes on 2 cores; rebuilding after a change
-# of the workspace only, a few. The packed kit must fit, with the working tree, in what the
-# device tool carries (64 MiB): the script prints its size.
+# of the workspace only, a few. The script prints the packed kit's size (about 17 MB).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 kit=${1:-gpu-kit}
@@ -43,8 +43,8 @@ for line in sys.stdin:
 cp "$bench" "$kit/bin/population_step"
 
 strip "$kit/bin/burn-comm" "$kit/bin/population_step"
-# xz halves what gzip leaves (≈ 17 MB against 33 MB for the two), which matters under the
-# carry limit; Python's tarfile packs and unpacks it, so the GPU machine needs no xz binary.
+# xz halves what gzip leaves (≈ 17 MB against 33 MB for the two), for a smaller copy to the
+# node; Python's tarfile packs and unpacks it, so the GPU node needs no xz binary.
 rm -f "$kit/bin.tar.xz"
 python3 -c 'import sys, tarfile
 with tarfile.open(sys.argv[1], "w:xz", preset=9) as t:
@@ -62,4 +62,4 @@ rm -rf "$lists"
 ls "$kit"/deb/*.deb >/dev/null
 
 echo "::: kit: $(du -sh "$kit" | cut -f1) in $kit (the working tree: $(du -sh --exclude=.git --exclude="$kit" --exclude=target . | cut -f1))"
-echo "On the GPU machine, with $kit carried:  KIT=$kit scripts/gpu-bench.sh \"\$OUT\""
+echo "On the GPU node, with $kit copied beside the checkout:  KIT=$kit scripts/gpu-bench.sh OUT_DIR"

@@ -16,7 +16,7 @@ use burn_comm::{ANet, ANetConfig, CNet, CNetConfig, DiscretizerConfig, Method, M
 use burn_comm_envs::matrix::MatrixConfig;
 use burn_comm_envs::{Environment, VecEnv};
 use burn_comm_train::RunConfig;
-use burn_comm_train::experiment::run::Run;
+use burn_comm_train::run::Run;
 
 const EPISODES: usize = 64;
 

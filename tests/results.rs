@@ -36,7 +36,7 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use burn_comm::device::{cpu_caches, cpu_simd_level};
 use burn_comm_train::RunConfig;
-use burn_comm_train::experiment::run::{Run, Summary};
+use burn_comm_train::run::{Run, Summary};
 
 /// (experiment, method, seed, iterations re-run): one cell per code path — a one-step matrix
 /// game, the bit-flip channel, DIAL over 25 steps with a target network, COMA-DIAL with one

@@ -1,6 +1,7 @@
 //! An environment checker, in the spirit of PettingZoo's `parallel_api_test` and Gymnasium's
 //! `check_env`: run it on any [`Environment`] before training on it.
 
+use crate::EnvSpec;
 use crate::env::{Environment, ParallelEnv};
 use crate::rng::EnvRng;
 
@@ -34,35 +35,12 @@ fn rollout<E: Environment>(env: &E, seed: u64, episodes: usize) -> Vec<Record> {
 /// - truncation comes exactly at the episode length, for every agent, never before;
 ///   terminations are reported apart (and never set by these environments).
 pub fn check_env<E: Environment>(env: &E) -> Result<(), Vec<String>> {
-    let mut problems = Vec::new();
-    let spec = env.spec();
-    let n = spec.n_agents();
-    if n == 0 {
-        problems.push("no agents".to_string());
-    }
-    for (what, len) in [
-        ("obs_sizes", spec.obs_sizes.len()),
-        ("action_counts", spec.action_counts.len()),
-        ("comm.bits", spec.comm.bits.len()),
-    ] {
-        if len != n {
-            problems.push(format!("{what} has {len} entries for {n} agents"));
-        }
-    }
-    if spec.action_counts.contains(&0) {
-        problems.push("an agent has no action".into());
-    }
-    if spec.episode_length == 0 {
-        problems.push("episode_length is 0".into());
-    }
-    for l in &spec.comm.links {
-        if l.sender >= n || l.receiver >= n || l.sender == l.receiver {
-            problems.push(format!("invalid link {} → {}", l.sender, l.receiver));
-        }
-    }
+    let mut problems = spec_problems(env.spec());
     if !problems.is_empty() {
         return Err(problems);
     }
+    let spec = env.spec();
+    let n = spec.n_agents();
 
     // Every entry written and finite: observe into NaN-filled buffers.
     let mut p = ParallelEnv::new(env.clone());
@@ -113,4 +91,35 @@ pub fn check_env<E: Environment>(env: &E) -> Result<(), Vec<String>> {
     } else {
         Err(problems)
     }
+}
+
+/// The spec's own consistency: one observation size, action count and bit count per agent,
+/// links between existing agents, an episode length ≥ 1.
+fn spec_problems(spec: &EnvSpec) -> Vec<String> {
+    let mut problems = Vec::new();
+    let n = spec.n_agents();
+    if n == 0 {
+        problems.push("no agents".to_string());
+    }
+    for (what, len) in [
+        ("obs_sizes", spec.obs_sizes.len()),
+        ("action_counts", spec.action_counts.len()),
+        ("comm.bits", spec.comm.bits.len()),
+    ] {
+        if len != n {
+            problems.push(format!("{what} has {len} entries for {n} agents"));
+        }
+    }
+    if spec.action_counts.contains(&0) {
+        problems.push("an agent has no action".into());
+    }
+    if spec.episode_length == 0 {
+        problems.push("episode_length is 0".into());
+    }
+    for l in &spec.comm.links {
+        if l.sender >= n || l.receiver >= n || l.sender == l.receiver {
+            problems.push(format!("invalid link {} → {}", l.sender, l.receiver));
+        }
+    }
+    problems
 }

@@ -4,6 +4,7 @@
 use serde_json::{Map, Value, json};
 use thiserror::Error;
 
+use crate::EnvSpec;
 use crate::env::Environment;
 use crate::mpe::{MpeEnv, Scenario, SimpleReference, SpeakerListener};
 use crate::rng::EnvRng;
@@ -85,60 +86,7 @@ fn replay_with<S: Scenario>(mut env: MpeEnv<S>, trace: &Value) -> Result<Value, 
     let spec = env.spec().clone();
     let n = spec.n_agents();
     let init = field(trace, "initial_state", "trace")?;
-    let agents = field(init, "agents", "initial_state")?
-        .as_array()
-        .ok_or_else(|| TraceError::Malformed("initial_state.agents is not a list".into()))?;
-    if agents.len() != n {
-        return Err(TraceError::Malformed(format!(
-            "initial_state has {} agents, the scenario {n}",
-            agents.len()
-        )));
-    }
-    let mut states = Vec::with_capacity(n);
-    for (i, a) in agents.iter().enumerate() {
-        let ctx = format!("initial_state.agents[{i}]");
-        states.push((
-            vec2(field(a, "pos", &ctx)?, &ctx)?,
-            vec2(field(a, "vel", &ctx)?, &ctx)?,
-        ));
-    }
-    let landmarks = field(init, "landmarks", "initial_state")?
-        .as_array()
-        .ok_or_else(|| TraceError::Malformed("initial_state.landmarks is not a list".into()))?
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            let ctx = format!("initial_state.landmarks[{i}]");
-            vec2(field(l, "pos", &ctx)?, &ctx)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    if landmarks.len() != 3 {
-        return Err(TraceError::Malformed(format!(
-            "expected 3 landmarks, got {}",
-            landmarks.len()
-        )));
-    }
-    let goals = read_goals(init, &spec.agents, env.scenario().goals().len())?;
-    env.set_state(&states, &landmarks, &goals);
-
-    let observe_all = |env: &MpeEnv<S>| -> Value {
-        let mut obs = Map::new();
-        for (a, name) in spec.agents.iter().enumerate() {
-            let mut o = vec![0.0; spec.obs_sizes[a]];
-            env.observe(a, &mut o);
-            obs.insert(name.clone(), json!(o));
-        }
-        Value::Object(obs)
-    };
-    let state_of = |env: &MpeEnv<S>| -> Value {
-        let w = env.world();
-        json!({
-            "agents": w.agents.iter().map(|p| json!({"name": p.name, "pos": p.pos, "vel": p.vel})).collect::<Vec<_>>(),
-            "landmarks": w.landmarks.iter().enumerate()
-                .map(|(i, p)| json!({"name": format!("landmark {i}"), "pos": p, "vel": [0.0, 0.0]}))
-                .collect::<Vec<_>>(),
-        })
-    };
+    let goals = set_initial_state(&mut env, init)?;
     let goal_map: Map<String, Value> = goal_holders(&spec.agents, goals.len())
         .into_iter()
         .zip(&goals)
@@ -159,37 +107,7 @@ fn replay_with<S: Scenario>(mut env: MpeEnv<S>, trace: &Value) -> Result<Value, 
             .get("t")
             .and_then(Value::as_u64)
             .unwrap_or(k as u64 + 1);
-        let actions = field(step, "actions", &format!("step {t}"))?
-            .as_object()
-            .ok_or_else(|| {
-                TraceError::Malformed(format!("step {t}: `actions` is not an object"))
-            })?;
-        if actions.len() != n {
-            return Err(TraceError::ActionCount {
-                step: t,
-                expected: n,
-                got: actions.len(),
-            });
-        }
-        let mut moves = vec![0usize; n];
-        for (a, name) in spec.agents.iter().enumerate() {
-            let act = actions.get(name).ok_or_else(|| {
-                TraceError::Malformed(format!("step {t}: no action for `{name}`"))
-            })?;
-            if spec.action_counts[a] > 1 {
-                let ctx = format!("step {t}, {name}");
-                let m = match act.get("move") {
-                    Some(Value::Null) | None => index(field(act, "discrete", &ctx)?, &ctx)? % 5,
-                    Some(m) => index(m, &ctx)?,
-                };
-                if m >= 5 {
-                    return Err(TraceError::Malformed(format!(
-                        "{ctx}: move {m} is not in 0..5"
-                    )));
-                }
-                moves[a] = m;
-            }
-        }
+        let (actions, moves) = step_actions(&spec, step, t)?;
         env.step(&moves, &mut rng, &mut rewards);
         let truncated = env.truncated();
         let per_agent = |f: &dyn Fn(usize) -> Value| -> Value {
@@ -226,6 +144,115 @@ fn replay_with<S: Scenario>(mut env: MpeEnv<S>, trace: &Value) -> Result<Value, 
         }
     }
     Ok(out)
+}
+
+/// Sets the agents' positions and velocities, the landmarks and the goals from the trace's
+/// `initial_state`; returns the goals.
+fn set_initial_state<S: Scenario>(
+    env: &mut MpeEnv<S>,
+    init: &Value,
+) -> Result<Vec<usize>, TraceError> {
+    let spec = env.spec().clone();
+    let n = spec.n_agents();
+    let agents = field(init, "agents", "initial_state")?
+        .as_array()
+        .ok_or_else(|| TraceError::Malformed("initial_state.agents is not a list".into()))?;
+    if agents.len() != n {
+        return Err(TraceError::Malformed(format!(
+            "initial_state has {} agents, the scenario {n}",
+            agents.len()
+        )));
+    }
+    let mut states = Vec::with_capacity(n);
+    for (i, a) in agents.iter().enumerate() {
+        let ctx = format!("initial_state.agents[{i}]");
+        states.push((
+            vec2(field(a, "pos", &ctx)?, &ctx)?,
+            vec2(field(a, "vel", &ctx)?, &ctx)?,
+        ));
+    }
+    let landmarks = field(init, "landmarks", "initial_state")?
+        .as_array()
+        .ok_or_else(|| TraceError::Malformed("initial_state.landmarks is not a list".into()))?
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let ctx = format!("initial_state.landmarks[{i}]");
+            vec2(field(l, "pos", &ctx)?, &ctx)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if landmarks.len() != 3 {
+        return Err(TraceError::Malformed(format!(
+            "expected 3 landmarks, got {}",
+            landmarks.len()
+        )));
+    }
+    let goals = read_goals(init, &spec.agents, env.scenario().goals().len())?;
+    env.set_state(&states, &landmarks, &goals);
+    Ok(goals)
+}
+
+/// Step `t`'s actions as the trace gives them, and the agents' moves (0..5; 0 for an agent
+/// that does not move).
+fn step_actions<'a>(
+    spec: &EnvSpec,
+    step: &'a Value,
+    t: u64,
+) -> Result<(&'a Map<String, Value>, Vec<usize>), TraceError> {
+    let n = spec.n_agents();
+    let actions = field(step, "actions", &format!("step {t}"))?
+        .as_object()
+        .ok_or_else(|| TraceError::Malformed(format!("step {t}: `actions` is not an object")))?;
+    if actions.len() != n {
+        return Err(TraceError::ActionCount {
+            step: t,
+            expected: n,
+            got: actions.len(),
+        });
+    }
+    let mut moves = vec![0usize; n];
+    for (a, name) in spec.agents.iter().enumerate() {
+        let act = actions
+            .get(name)
+            .ok_or_else(|| TraceError::Malformed(format!("step {t}: no action for `{name}`")))?;
+        if spec.action_counts[a] > 1 {
+            let ctx = format!("step {t}, {name}");
+            let m = match act.get("move") {
+                Some(Value::Null) | None => index(field(act, "discrete", &ctx)?, &ctx)? % 5,
+                Some(m) => index(m, &ctx)?,
+            };
+            if m >= 5 {
+                return Err(TraceError::Malformed(format!(
+                    "{ctx}: move {m} is not in 0..5"
+                )));
+            }
+            moves[a] = m;
+        }
+    }
+    Ok((actions, moves))
+}
+
+/// Every agent's observation, by name.
+fn observe_all<S: Scenario>(env: &MpeEnv<S>) -> Value {
+    let spec = env.spec();
+    let mut obs = Map::new();
+    for (a, name) in spec.agents.iter().enumerate() {
+        let mut o = vec![0.0; spec.obs_sizes[a]];
+        env.observe(a, &mut o);
+        obs.insert(name.clone(), json!(o));
+    }
+    Value::Object(obs)
+}
+
+/// The world's state in the trace's schema.
+fn state_of<S: Scenario>(env: &MpeEnv<S>) -> Value {
+    let w = env.world();
+    json!({
+        "agents": w.agents.iter().map(|p| json!({"name": p.name, "pos": p.pos, "vel": p.vel})).collect::<Vec<_>>(),
+        "landmarks": w.landmarks.iter().enumerate()
+            .map(|(i, p)| json!({"name": format!("landmark {i}"), "pos": p, "vel": [0.0, 0.0]}))
+            .collect::<Vec<_>>(),
+    })
 }
 
 /// The agents that hold a goal, in order: the speaker, or both simple-reference agents.
@@ -265,79 +292,17 @@ fn read_goals(init: &Value, agents: &[String], n_goals: usize) -> Result<Vec<usi
 /// positions, velocities (agents), landmark positions, physical observations (the replayed
 /// length: a prefix of the reference's) and rewards, initial state included.
 pub fn max_deviation(reference: &Value, replayed: &Value) -> Result<f64, TraceError> {
-    let mut worst = 0.0f64;
-    let mut cmp = |a: &Value, b: &Value, ctx: &str| -> Result<(), TraceError> {
-        let (a, b) = (nums(a, ctx)?, nums(b, ctx)?);
-        if b.len() > a.len() {
-            return Err(TraceError::Malformed(format!(
-                "{ctx}: lengths {} and {}",
-                a.len(),
-                b.len()
-            )));
-        }
-        for (x, y) in a.iter().zip(&b) {
-            worst = worst.max((x - y).abs());
-        }
-        Ok(())
-    };
-    let states = |r: &Value,
-                  s: &Value,
-                  ctx: &str,
-                  cmp: &mut dyn FnMut(&Value, &Value, &str) -> Result<(), TraceError>|
-     -> Result<(), TraceError> {
-        for kind in ["agents", "landmarks"] {
-            let (ra, sa) = (field(r, kind, ctx)?, field(s, kind, ctx)?);
-            let (ra, sa) = (
-                ra.as_array().cloned().unwrap_or_default(),
-                sa.as_array().cloned().unwrap_or_default(),
-            );
-            if ra.len() != sa.len() {
-                return Err(TraceError::Malformed(format!(
-                    "{ctx}.{kind}: counts differ"
-                )));
-            }
-            for (i, (x, y)) in ra.iter().zip(&sa).enumerate() {
-                cmp(
-                    field(x, "pos", ctx)?,
-                    field(y, "pos", ctx)?,
-                    &format!("{ctx}.{kind}[{i}].pos"),
-                )?;
-                if kind == "agents" {
-                    cmp(
-                        field(x, "vel", ctx)?,
-                        field(y, "vel", ctx)?,
-                        &format!("{ctx}.{kind}[{i}].vel"),
-                    )?;
-                }
-            }
-        }
-        Ok(())
-    };
-    states(
+    let mut d = Deviation(0.0);
+    d.states(
         field(reference, "initial_state", "reference")?,
         field(replayed, "initial_state", "replayed")?,
         "initial_state",
-        &mut cmp,
     )?;
-    let per_agent = |r: &Value,
-                     s: &Value,
-                     ctx: &str,
-                     cmp: &mut dyn FnMut(&Value, &Value, &str) -> Result<(), TraceError>|
-     -> Result<(), TraceError> {
-        let so = s
-            .as_object()
-            .ok_or_else(|| TraceError::Malformed(format!("{ctx}: not an object")))?;
-        for (name, v) in so {
-            cmp(field(r, name, ctx)?, v, &format!("{ctx}.{name}"))?;
-        }
-        Ok(())
-    };
     if let Some(io) = reference.get("initial_obs") {
-        per_agent(
+        d.per_agent(
             io,
             field(replayed, "initial_obs", "replayed")?,
             "initial_obs",
-            &mut cmp,
         )?;
     }
     let (rs, ss) = (
@@ -357,29 +322,83 @@ pub fn max_deviation(reference: &Value, replayed: &Value) -> Result<f64, TraceEr
     }
     for (k, (r, s)) in rs.iter().zip(&ss).enumerate() {
         let ctx = format!("steps[{k}]");
-        states(
-            field(r, "state", &ctx)?,
-            field(s, "state", &ctx)?,
-            &ctx,
-            &mut cmp,
-        )?;
-        per_agent(
-            field(r, "obs", &ctx)?,
-            field(s, "obs", &ctx)?,
-            &format!("{ctx}.obs"),
-            &mut cmp,
-        )?;
-        per_agent(
-            field(r, "rewards", &ctx)?,
-            field(s, "rewards", &ctx)?,
-            &format!("{ctx}.rewards"),
-            &mut cmp,
-        )?;
+        d.states(field(r, "state", &ctx)?, field(s, "state", &ctx)?, &ctx)?;
+        for part in ["obs", "rewards"] {
+            d.per_agent(
+                field(r, part, &ctx)?,
+                field(s, part, &ctx)?,
+                &format!("{ctx}.{part}"),
+            )?;
+        }
         if r.get("truncations") != s.get("truncations") {
             return Err(TraceError::Malformed(format!("{ctx}: truncations differ")));
         }
     }
-    Ok(worst)
+    Ok(d.0)
+}
+
+/// The largest absolute difference seen so far.
+struct Deviation(f64);
+
+impl Deviation {
+    /// Numbers (or lists of them) against each other; the replayed list may be a prefix.
+    fn cmp(&mut self, a: &Value, b: &Value, ctx: &str) -> Result<(), TraceError> {
+        let (a, b) = (nums(a, ctx)?, nums(b, ctx)?);
+        if b.len() > a.len() {
+            return Err(TraceError::Malformed(format!(
+                "{ctx}: lengths {} and {}",
+                a.len(),
+                b.len()
+            )));
+        }
+        for (x, y) in a.iter().zip(&b) {
+            self.0 = self.0.max((x - y).abs());
+        }
+        Ok(())
+    }
+
+    /// Two states: every agent's position and velocity, every landmark's position.
+    fn states(&mut self, r: &Value, s: &Value, ctx: &str) -> Result<(), TraceError> {
+        for kind in ["agents", "landmarks"] {
+            let (ra, sa) = (field(r, kind, ctx)?, field(s, kind, ctx)?);
+            let (ra, sa) = (
+                ra.as_array().cloned().unwrap_or_default(),
+                sa.as_array().cloned().unwrap_or_default(),
+            );
+            if ra.len() != sa.len() {
+                return Err(TraceError::Malformed(format!(
+                    "{ctx}.{kind}: counts differ"
+                )));
+            }
+            for (i, (x, y)) in ra.iter().zip(&sa).enumerate() {
+                let at = format!("{ctx}.{kind}[{i}]");
+                self.cmp(
+                    field(x, "pos", ctx)?,
+                    field(y, "pos", ctx)?,
+                    &format!("{at}.pos"),
+                )?;
+                if kind == "agents" {
+                    self.cmp(
+                        field(x, "vel", ctx)?,
+                        field(y, "vel", ctx)?,
+                        &format!("{at}.vel"),
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Per-agent values (observations, rewards) by the replayed trace's names.
+    fn per_agent(&mut self, r: &Value, s: &Value, ctx: &str) -> Result<(), TraceError> {
+        let so = s
+            .as_object()
+            .ok_or_else(|| TraceError::Malformed(format!("{ctx}: not an object")))?;
+        for (name, v) in so {
+            self.cmp(field(r, name, ctx)?, v, &format!("{ctx}.{name}"))?;
+        }
+        Ok(())
+    }
 }
 
 fn nums(v: &Value, ctx: &str) -> Result<Vec<f64>, TraceError> {

@@ -176,7 +176,7 @@ impl ComaDial {
 
     fn build(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
         config.validate()?;
-        let hp = config.coma_dial.clone().ok_or_else(|| {
+        let hp = config.coma_dial().cloned().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL run needs a [coma_dial] table".to_string())
         })?;
         // ---- seeding: as in `Dial::new` (the device RNG seeded with the run's seed, parameters
@@ -242,6 +242,45 @@ impl ComaDial {
         self.smoothed_critic_loss
     }
 
+    /// The critic's and the actor's losses summed over the acting roles (the actor's with the
+    /// L1 penalty), and the statistics to read: both losses, the communication amplitude, the
+    /// critic's Q spread and, for episodes of more than one step, the critic loss of the first
+    /// and the second half of the steps.
+    fn summed_losses(&self, played: &Played) -> (Tensor<1>, Tensor<1>, Vec<Tensor<1>>) {
+        // The target critic only gives constants, so it runs without autodiff.
+        let target_critics = self.target_critics.valid();
+        let losses: Vec<RoleLosses> = self
+            .roles
+            .acting()
+            .enumerate()
+            .map(|(slot, (_, role))| self.role_losses(slot, role, played, &target_critics))
+            .collect();
+        // Summed over the roles like the critic loss; absent for episodes of one step.
+        let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
+            losses.iter().map(|l| l.critic_halves.clone()).collect();
+        let n_roles = losses.len();
+        let q_spread = sum(losses.iter().map(|l| l.q_spread.clone()).collect()) / n_roles as f32;
+        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
+            losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
+        let critic_loss = sum(critic_losses);
+        let mut actor_loss = sum(actor_losses);
+        if self.hp.l1_coefficient > 0.0 {
+            actor_loss = actor_loss + l1(&self.agents) * self.hp.l1_coefficient;
+        }
+        let mut stats = vec![
+            critic_loss.clone().detach(),
+            actor_loss.clone().detach(),
+            amplitude_on_device(played.logits.clone(), &self.device),
+            q_spread,
+        ];
+        if let Some(halves) = halves {
+            let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
+            stats.push(sum(early));
+            stats.push(sum(late));
+        }
+        (critic_loss, actor_loss, stats)
+    }
+
     /// The critic's TD loss and the actor's loss of the acting role `role` (`slot`-th acting
     /// role) over a played batch, from the critic before its update.
     fn role_losses(
@@ -252,6 +291,22 @@ impl ComaDial {
         target_critics: &Critics,
     ) -> RoleLosses {
         let trace = &played.roles[slot];
+        let batch = self.critic_batch(role, played, trace);
+        let (q, critic, critic_halves) = self.critic_loss(slot, &batch, target_critics);
+        let q = q.detach();
+        let q_spread = (q.clone().max_dim(1) - q.clone().min_dim(1)).mean();
+        let actor = self.actor_loss(trace, q, batch.taken, batch.rows);
+        RoleLosses {
+            critic,
+            actor,
+            critic_halves,
+            q_spread,
+        }
+    }
+
+    /// The critic's inputs for `role` (global state, agent index, the other agents' actions),
+    /// the actions taken and the rewards it learns from.
+    fn critic_batch(&self, role: &Role, played: &Played, trace: &RoleTrace) -> CriticBatch {
         let rewards = critic_rewards(
             &played.rewards,
             &trace.rewards,
@@ -274,18 +329,37 @@ impl ComaDial {
         let rows = x.dims()[0];
         let taken: Vec<i64> = trace.actions.iter().flatten().map(|&a| a as i64).collect();
         let taken = Tensor::<2, Int>::from_data(TensorData::new(taken, [rows, 1]), &self.device);
-        // ---- critic: mean (y − Q(s, u))², y from the target critic (a host read) ----
-        let q = self.critics.nets[slot].forward(x.clone());
+        CriticBatch {
+            x,
+            taken,
+            rewards,
+            rows,
+        }
+    }
+
+    /// Q(s, ·) of the online critic, its TD loss mean (y − Q(s, u))² with y from the target
+    /// critic (a host read), and the loss over the first and second half of the steps.
+    ///
+    /// # Shapes
+    /// - Q: `[rows, A]`, rows step-major (E per step).
+    fn critic_loss(
+        &self,
+        slot: usize,
+        batch: &CriticBatch,
+        target_critics: &Critics,
+    ) -> (Tensor<2>, Tensor<1>, Option<(Tensor<1>, Tensor<1>)>) {
+        let (rows, rewards, taken) = (batch.rows, &batch.rewards, &batch.taken);
+        let q = self.critics.nets[slot].forward(batch.x.clone());
         let q_target = read_host(
             target_critics.nets[slot]
-                .forward(x)
+                .forward(batch.x.clone())
                 .gather(1, taken.clone()),
         );
         let target_q: Vec<Vec<f32>> = q_target
             .chunks(rewards[0].len())
             .map(<[f32]>::to_vec)
             .collect();
-        let y = td_targets(&rewards, &target_q, self.hp.gamma, self.hp.td_lambda);
+        let y = td_targets(rewards, &target_q, self.hp.gamma, self.hp.td_lambda);
         let y: Vec<f32> = y.into_iter().flatten().collect();
         let y = Tensor::<2>::from_data(TensorData::new(y, [rows, 1]), &self.device);
         let squared = (q.clone().gather(1, taken.clone()) - y).powi_scalar(2);
@@ -302,11 +376,23 @@ impl ComaDial {
         } else {
             None
         };
-        let critic_loss = squared.mean();
-        // ---- actor: mean −A · (π/π_b) · ln π(u), the advantage a constant ----
+        (q, squared.mean(), halves)
+    }
+
+    /// The actor's loss mean −A · (π/π_b) · ln π(u), the counterfactual advantage A from the
+    /// detached Q a constant (normalized where configured), minus β · H(π) with an entropy
+    /// bonus.
+    ///
+    /// # Shapes
+    /// - `q`: `[rows, A]`; `taken`: `[rows, 1]`.
+    fn actor_loss(
+        &self,
+        trace: &RoleTrace,
+        q: Tensor<2>,
+        taken: Tensor<2, Int>,
+        rows: usize,
+    ) -> Tensor<1> {
         let pi = Tensor::cat(trace.pi.clone(), 0);
-        let q = q.detach();
-        let q_spread = (q.clone().max_dim(1) - q.clone().min_dim(1)).mean();
         let mut advantage = counterfactual_advantage(q, pi, taken);
         if self.hp.normalize_advantage {
             let centered = advantage.clone() - advantage.clone().mean().unsqueeze_dim(0);
@@ -327,12 +413,7 @@ impl ComaDial {
             let entropy = Tensor::cat(trace.entropy.clone(), 0).mean();
             actor_loss = actor_loss - entropy * self.hp.entropy_coefficient;
         }
-        RoleLosses {
-            critic: critic_loss,
-            actor: actor_loss,
-            critic_halves: halves,
-            q_spread,
-        }
+        actor_loss
     }
 
     /// α of Eq. lr_scaling after folding this iteration's critic loss into L̄.
@@ -386,38 +467,8 @@ impl Trainer for ComaDial {
             Mode::Train,
             Some((self.hp.epsilon, &mut rng, self.hp.entropy_coefficient > 0.0)),
         );
-        // ---- losses, summed over the acting roles; the target critic only gives constants,
-        // so it runs without autodiff ----
-        let target_critics = self.target_critics.valid();
-        let losses: Vec<RoleLosses> = self
-            .roles
-            .acting()
-            .enumerate()
-            .map(|(slot, (_, role))| self.role_losses(slot, role, &played, &target_critics))
-            .collect();
-        // Summed over the roles like the critic loss; absent for episodes of one step.
-        let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
-            losses.iter().map(|l| l.critic_halves.clone()).collect();
-        let n_roles = losses.len();
-        let q_spread = sum(losses.iter().map(|l| l.q_spread.clone()).collect()) / n_roles as f32;
-        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
-            losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
-        let critic_loss = sum(critic_losses);
-        let mut actor_loss = sum(actor_losses);
-        if self.hp.l1_coefficient > 0.0 {
-            actor_loss = actor_loss + l1(&self.agents) * self.hp.l1_coefficient;
-        }
-        let mut stats = vec![
-            critic_loss.clone().detach(),
-            actor_loss.clone().detach(),
-            amplitude_on_device(played.logits, &self.device),
-            q_spread,
-        ];
-        if let Some(halves) = halves {
-            let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
-            stats.push(sum(early));
-            stats.push(sum(late));
-        }
+        // ---- losses, summed over the acting roles ----
+        let (critic_loss, actor_loss, stats) = self.summed_losses(&played);
         // ---- critic step ----
         let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
         let critics = self.critics.clone();
@@ -565,6 +616,18 @@ struct RoleLosses {
     q_spread: Tensor<1>,
 }
 
+/// What a role's critic reads and learns from over a played batch.
+struct CriticBatch {
+    /// The critic's input rows, `[rows, cols]`, step-major.
+    x: Tensor<2>,
+    /// The action each row took, `[rows, 1]`.
+    taken: Tensor<2, Int>,
+    /// Per step, per episode: the reward the critic learns from.
+    rewards: Vec<Vec<f32>>,
+    /// T · E.
+    rows: usize,
+}
+
 /// One played batch.
 struct Played {
     /// Per acting role, in order.
@@ -636,6 +699,9 @@ fn play(
 /// Role `r`'s actions for one step from its A-Net `logits` (π = softmax, one host read):
 /// sampled from π_b while exploring, recording ln π(u), π and π(u)/π_b(u) in `trace`; argmax
 /// π otherwise. Written into the `[E, N]` joint action (`n` agents).
+///
+/// # Shapes
+/// - `logits`: `[E·k, actions]`; `joint`: `[E·N]`
 fn sample_actions(
     r: &Role,
     logits: Tensor<2>,
@@ -892,7 +958,7 @@ mod tests {
     fn speaker_listener(edit: impl Fn(&mut ComaDialConfig)) -> ComaDial {
         let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
         config.set_episodes_per_iteration(4);
-        edit(config.coma_dial.as_mut().unwrap());
+        edit(config.coma_dial_mut().unwrap());
         ComaDial::new(config, &device()).unwrap()
     }
 

@@ -126,6 +126,10 @@ impl Comm {
 
     /// Every sender's message this step, `[E, slots, bits]`, and the units' inputs (the
     /// logits, for the communication amplitude).
+    ///
+    /// # Shapes
+    /// - `inputs`: one per role, `[E·k, obs]` rows (k the role's agents)
+    /// - output: the messages `[E, slots, bits]`; the logits, one `[E·k, bits]` per sending role
     pub(crate) fn send(
         &self,
         agents: &Agents,
@@ -153,6 +157,9 @@ impl Comm {
 
     /// The unit applied to message logits `[rows, width]`: elementwise for bits, over each
     /// symbol's K logits for symbols.
+    ///
+    /// # Shapes
+    /// - `logits`: `[rows, width]` (width = bits, or length · K); output: the same shape
     pub(crate) fn discretize(
         &self,
         disc: &Discretizer,
@@ -173,6 +180,10 @@ impl Comm {
     /// Every acting role's A-Net outputs, `[E·k, actions]`, from the messages `heard` this
     /// step (`[E, slots, bits]`): routed to each receiver through the channel (in `mode`'s
     /// plays; not in training ones where the channel is for evaluation only), then read.
+    ///
+    /// # Shapes
+    /// - `heard`: `[E, slots, bits]`
+    /// - output: per role, `[E·k, actions]` for an acting role, `None` for a silent one
     pub(crate) fn act(
         &self,
         agents: &Agents,
@@ -235,6 +246,9 @@ impl InFlight {
     /// What receivers read this step when `sent` was just sent: `sent` itself in the same
     /// round, otherwise the previous step's messages (zeros at t = 0), keeping `sent` for the
     /// next step.
+    ///
+    /// # Shapes
+    /// - `sent`, output: `[E, slots, bits]`
     pub(crate) fn exchange(&mut self, sent: Tensor<3>) -> Tensor<3> {
         match self.delivery {
             Delivery::SameRound => sent,
@@ -244,6 +258,9 @@ impl InFlight {
 }
 
 /// Mean |x| over every unit input of the batch, on the device, `[1]` (zero without messages).
+///
+/// # Shapes
+/// - `logits`: any number of `[rows, bits]`; output: `[1]`
 pub(crate) fn amplitude_on_device(logits: Vec<Tensor<2>>, device: &Device) -> Tensor<1> {
     if logits.is_empty() {
         return Tensor::zeros([1], device);
@@ -373,7 +390,7 @@ pub(crate) fn wire_agents(
         eval_only,
         device,
     )?;
-    let recurrent_anet = config.dial.as_ref().is_some_and(|d| d.recurrent_anet);
+    let recurrent_anet = config.dial().is_some_and(|d| d.recurrent_anet);
     let agents = roles.init_agents_with(
         config.bits(),
         &config.discretizer(),

@@ -87,7 +87,7 @@ impl Dial {
 
     fn build(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
         config.validate()?;
-        let hp = config.dial.clone().ok_or_else(|| {
+        let hp = config.dial().cloned().ok_or_else(|| {
             TrainError::Unsupported("a DIAL run needs a [dial] table".to_string())
         })?;
         // ---- seeding: the device RNG seeded with the run's seed (the networks are drawn
@@ -432,6 +432,10 @@ fn play(
 /// The `[E, N]` joint actions, ε-greedy on every acting role's Q-values `q` (one host read per
 /// role: the actions must reach the environment), and Q(o, m, u) of the taken actions per
 /// acting role, `[rows, 1]`.
+///
+/// # Shapes
+/// - `q`: per role, `[E·k, actions]` (`None`: a role that does not act)
+/// - output: `[E·N]` actions; per acting role, `[E·k, 1]` Q of the taken actions
 fn epsilon_greedy(
     roles: &Roles,
     q: &[Option<Tensor<2>>],
@@ -467,6 +471,11 @@ fn epsilon_greedy(
 /// The paper's Eq. dqn_loss over a played batch: mean over steps and acting rows of
 /// (y_t − Q(o_t, m_t, u_t))², with y_t = r_t + γ max_u Q⁻(o_{t+1}, m_{t+1}, u) before the last
 /// step and y_t = r_t at it (and everywhere without a target network: one-step episodes).
+///
+/// # Shapes
+/// - `q_taken`: per step, `[rows, 1]` (the acting roles' rows stacked)
+/// - `target_max`: per step, `[rows, 1]` (none: one-step episodes); `rewards`: per step, `rows` values
+/// - output: `[1]`
 fn td_loss(
     q_taken: Vec<Tensor<2>>,
     target_max: &[Tensor<2>],

@@ -57,6 +57,9 @@ pub enum TrainError {
     /// The experiment's environment or topology is not supported by this trainer.
     #[error("{0}")]
     Unsupported(String),
+    /// A command line that does not parse (clap's message, with the usage).
+    #[error("{0}")]
+    Usage(String),
 }
 
 impl TrainError {

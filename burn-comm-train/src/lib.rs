@@ -15,18 +15,22 @@
 //! - [`trainer`]: the trait the run loop drives;
 //!
 //! around them:
-//! - [`experiment`]: the run configuration (TOML presets, `--set`), the batched environment, the
-//!   run directory (metrics, checkpoints, resume, summary, protocol);
+//! - [`experiment`]: what a run is made of: the run configuration (TOML presets, `--set`), the
+//!   batched environment, the schedules, the metrics file;
+//! - [`run`]: the run directory and loop (checkpoints, resume, summary, protocol) and the
+//!   trainer a configuration names;
+//! - [`population`]: P seeds of a cell as one computation;
 //! - [`tools`]: the paper's grid of runs and its report, the units' response histograms, the
 //!   training-step benchmark;
 //! - `rl` (feature `burn-rl`): the environments as burn-rl environments;
 //! - [`allocator`]: the C allocator's settings for a training process (the CLI sets them).
 //!
-//! The dependencies point one way: `tools` → `experiment::run` → the algorithms → the shared
-//! pieces → `experiment::{config, env}`; `trainer` names neither algorithm.
+//! The dependencies point one way: `tools` → `population` → `run` → the algorithms → the
+//! shared pieces → `experiment`; `trainer` names neither algorithm.
 
 pub mod allocator;
 pub mod checkpoint;
+pub mod cli;
 pub mod coma_dial;
 pub mod comm;
 pub mod dial;
@@ -38,6 +42,7 @@ pub mod population_optim;
 #[cfg(feature = "burn-rl")]
 pub mod rl;
 pub mod roles;
+pub mod run;
 pub mod seeding;
 pub mod stats;
 pub mod target;

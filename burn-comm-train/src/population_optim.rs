@@ -258,17 +258,7 @@ impl PopulationOptimizer {
             dims[0]
         );
         let n = dims.iter().product::<usize>() / n_members;
-        let mut grad: Tensor<2> = grad.reshape([n_members, n]);
-        if let Some(threshold) = self.grad_clip_norm {
-            // Burn's clip_by_norm per member: threshold / (‖g‖ + min_positive), at most 1.
-            let norm = grad.clone().square().sum_dim(1).sqrt();
-            let coef = norm
-                .ones_like()
-                .mul_scalar(threshold)
-                .div(norm.add_scalar(f32::MIN_POSITIVE))
-                .clamp_max(1.0);
-            grad = grad.mul(coef);
-        }
+        let grad = self.clipped(grad.reshape([n_members, n]));
         // Which members step (all, or those with a learning rate: the others are kept).
         let stepping: Vec<bool> = self.stepping.clone();
         let all = stepping.iter().all(|&b| b);
@@ -283,29 +273,8 @@ impl PopulationOptimizer {
             }
         }
         let device = grad.device();
-        let (moment_1, moment_2, direction) = match self.rule {
-            Rule::Adam {
-                beta_1,
-                beta_2,
-                epsilon,
-            } => adam(
-                (beta_1, beta_2, epsilon),
-                grad,
-                m_old.clone(),
-                v_old.clone(),
-                &time,
-            ),
-            Rule::RmsProp {
-                alpha,
-                momentum,
-                epsilon,
-            } => rmsprop(
-                (alpha, momentum, epsilon),
-                grad,
-                m_old.clone(),
-                v_old.clone(),
-            ),
-        };
+        let (moment_1, moment_2, direction) =
+            self.direction(grad, m_old.clone(), v_old.clone(), &time);
         let delta = direction.mul(lr.clone());
         let flat: Tensor<2> = tensor.reshape([n_members, n]);
         let stepped = flat.clone() - delta;
@@ -333,6 +302,49 @@ impl PopulationOptimizer {
             },
         );
         updated.reshape(dims)
+    }
+
+    /// Burn's clip_by_norm per member of `[P, n]` gradients: × threshold / (‖g‖ +
+    /// min_positive), at most 1.
+    ///
+    /// # Shapes
+    /// - `grad`: `[P, n]`; output: the same shape.
+    fn clipped(&self, grad: Tensor<2>) -> Tensor<2> {
+        let Some(threshold) = self.grad_clip_norm else {
+            return grad;
+        };
+        let norm = grad.clone().square().sum_dim(1).sqrt();
+        let coef = norm
+            .ones_like()
+            .mul_scalar(threshold)
+            .div(norm.add_scalar(f32::MIN_POSITIVE))
+            .clamp_max(1.0);
+        grad.mul(coef)
+    }
+
+    /// The rule's new moments and step direction (before the learning rate).
+    ///
+    /// # Shapes
+    /// - `grad`, the moments and the direction: `[P, n]`; `time`: P step counts.
+    fn direction(
+        &self,
+        grad: Tensor<2>,
+        m_old: Option<Tensor<2>>,
+        v_old: Option<Tensor<2>>,
+        time: &[i32],
+    ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+        match self.rule {
+            Rule::Adam {
+                beta_1,
+                beta_2,
+                epsilon,
+            } => adam((beta_1, beta_2, epsilon), grad, m_old, v_old, time),
+            Rule::RmsProp {
+                alpha,
+                momentum,
+                epsilon,
+            } => rmsprop((alpha, momentum, epsilon), grad, m_old, v_old),
+        }
     }
 }
 

@@ -101,6 +101,9 @@ impl Input {
     }
 
     /// The C-Net's message logits for these rows.
+    ///
+    /// # Shapes
+    /// - output: `[rows, bits]`
     pub(crate) fn cnet(&self, cnet: &CNet) -> Tensor<2> {
         match self {
             Input::Dense(x) => cnet.forward(x.clone()),
@@ -111,6 +114,9 @@ impl Input {
     }
 
     /// The A-Net's outputs for these rows, given what they `received` (`[rows, n_in · bits]`).
+    ///
+    /// # Shapes
+    /// - `received`: `[rows, n_in · bits]`; output: `[rows, actions]`
     pub(crate) fn anet(&self, anet: &ANet, received: Tensor<2>) -> Tensor<2> {
         match self {
             Input::Dense(x) => anet.forward(x.clone(), received),
@@ -179,18 +185,7 @@ impl Roles {
     }
 
     /// Fresh networks for every role (C-Nets for senders, A-Nets reading `bits`-bit messages
-    /// for actors) and the unit.
-    pub fn init_agents(
-        &self,
-        bits: usize,
-        unit: &DiscretizerConfig,
-        cnet_hidden: &[usize],
-        anet_hidden: &[usize],
-    ) -> Result<Agents, ConfigError> {
-        self.init_agents_with(bits, unit, cnet_hidden, anet_hidden, false)
-    }
-
-    /// [`Roles::init_agents`], with recurrent A-Nets where `recurrent_anet` says so (see
+    /// for actors) and the unit, with recurrent A-Nets where `recurrent_anet` says so (see
     /// [`burn_comm::ANet`]).
     pub fn init_agents_with(
         &self,

@@ -1,6 +1,6 @@
-//! What the run loop ([`crate::experiment::run`]) needs from a trainer. DIAL
+//! What the run loop ([`crate::run`]) needs from a trainer. DIAL
 //! ([`crate::dial::Dial`]) and COMA-DIAL ([`crate::coma_dial::ComaDial`]) implement it;
-//! [`crate::experiment::run::build_trainer`] picks one from the configuration.
+//! [`crate::run::build_trainer`] picks one from the configuration.
 
 use std::path::Path;
 

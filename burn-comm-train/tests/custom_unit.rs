@@ -11,7 +11,7 @@ use burn_comm::Unit;
 use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::coma_dial::ComaDial;
-use burn_comm_train::experiment::run::Run;
+use burn_comm_train::run::Run;
 use burn_comm_train::tools::report::write_report;
 use burn_comm_train::trainer::Trainer;
 

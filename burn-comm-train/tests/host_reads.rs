@@ -8,8 +8,8 @@
 
 use burn::tensor::Device;
 use burn_comm_train::RunConfig;
-use burn_comm_train::experiment::run::build_trainer;
 use burn_comm_train::host::host_reads;
+use burn_comm_train::run::build_trainer;
 
 /// Host reads of one training iteration and of one evaluation, after one iteration of warm-up.
 pub fn reads_of(experiment: &str, device: &Device) -> (u64, u64) {

@@ -17,11 +17,11 @@ use std::sync::Arc;
 
 use burn::tensor::Device;
 use burn_comm::device::BackendKind;
-use burn_comm::reference::ReferenceUnit;
+use burn_comm::unit::ReferenceUnit;
 use burn_comm::{Method, Unit};
 use burn_comm_train::RunConfig;
-use burn_comm_train::experiment::run::Run;
 use burn_comm_train::population::PopulationRun;
+use burn_comm_train::run::Run;
 
 fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
     config_with(experiment, &[], seed, iterations)
@@ -260,7 +260,7 @@ fn members_with_recurrent_anets_write_the_metrics_of_their_single_runs() {
                     .iter()
                     .map(|&s| config_with(experiment, &recurrent, s, 30))
                     .collect();
-                assert!(configs[0].dial.as_ref().unwrap().recurrent_anet);
+                assert!(configs[0].dial().unwrap().recurrent_anet);
                 let members = population(configs.clone(), &tmp.join("pop"), &device);
                 for (c, got) in configs.into_iter().zip(&members) {
                     let want = single(c, &tmp.join("single"), &device);

@@ -17,7 +17,7 @@ use std::path::Path;
 use burn::tensor::Device;
 use burn_comm::device::BackendKind;
 use burn_comm_train::RunConfig;
-use burn_comm_train::experiment::run::Run;
+use burn_comm_train::run::Run;
 
 fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
     let mut c = RunConfig::preset(experiment).unwrap();

@@ -23,8 +23,8 @@ use burn_comm::device::BackendKind;
 use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
-use burn_comm_train::experiment::run::build_trainer;
 use burn_comm_train::population::run::build_population;
+use burn_comm_train::run::build_trainer;
 use burn_comm_train::trainer::Trainer;
 
 fn wgpu() -> Device {

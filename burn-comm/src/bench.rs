@@ -19,7 +19,13 @@ pub fn forward_backward<const D: usize>(
 ) -> Tensor<D> {
     let xt = x.clone().require_grad();
     let out = if use_reference {
-        reference::forward_with_noise(unit, xt.clone(), noise.clone(), Mode::Train)
+        reference::forward_with_noise(
+            unit.method(),
+            &unit.params(),
+            xt.clone(),
+            noise.clone(),
+            Mode::Train,
+        )
     } else {
         unit.forward_with_noise(xt.clone(), noise.clone(), Mode::Train)
     };
@@ -49,7 +55,13 @@ pub fn forward_backward_categorical<const D: usize>(
 ) -> Tensor<D> {
     let xt = logits.clone().require_grad();
     let out = if use_reference {
-        reference::forward_categorical_with_noise(unit, xt.clone(), noise.clone(), Mode::Train)
+        reference::forward_categorical_with_noise(
+            unit.method(),
+            &unit.params(),
+            xt.clone(),
+            noise.clone(),
+            Mode::Train,
+        )
     } else {
         unit.forward_categorical_with_noise(xt.clone(), noise.clone(), Mode::Train)
     };

@@ -185,11 +185,7 @@ impl Discretizer {
     }
 
     fn builtin_noise_kind(&self, mode: Mode) -> NoiseKind {
-        match (mode, self.method.noise_kind()) {
-            (Mode::Train, kind) => kind,
-            (Mode::Eval, NoiseKind::Logistic) if self.gs_eval_noise => NoiseKind::Logistic,
-            (Mode::Eval, _) => NoiseKind::None,
-        }
+        self.method.noise_kind_in(mode, self.gs_eval_noise)
     }
 
     /// Draws the noise `forward` would use for `x` in `mode` from the device RNG
@@ -265,10 +261,8 @@ impl Discretizer {
             let kind = unit.categorical_noise_kind(mode, &self.params());
             return kind.unwrap_or(NoiseKind::None);
         }
-        match self.builtin_noise_kind(mode) {
-            NoiseKind::Logistic => NoiseKind::Gumbel,
-            kind => kind,
-        }
+        self.method
+            .categorical_noise_kind_in(mode, self.gs_eval_noise)
     }
 
     /// Draws the noise `forward_categorical` would use for `logits` in `mode` from the device

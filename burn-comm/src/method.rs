@@ -5,7 +5,7 @@ use core::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::ConfigError;
+use crate::{ConfigError, Mode};
 
 /// A discretization method (the paper's Table "Differences between the discretization methods").
 ///
@@ -59,6 +59,38 @@ impl Method {
             Method::Gs | Method::StGs => NoiseKind::Logistic,
         }
     }
+
+    /// The noise the binary unit takes in `mode`: its training noise, and in evaluation the
+    /// logistic noise of GS / ST-GS where `gs_eval_noise` keeps it (none otherwise).
+    pub fn noise_kind_in(self, mode: Mode, gs_eval_noise: bool) -> NoiseKind {
+        match (mode, self.noise_kind()) {
+            (Mode::Train, kind) => kind,
+            (Mode::Eval, NoiseKind::Logistic) if gs_eval_noise => NoiseKind::Logistic,
+            (Mode::Eval, _) => NoiseKind::None,
+        }
+    }
+
+    /// [`Method::noise_kind_in`] for K-symbol messages: per-category Gumbel noise where the
+    /// binary unit takes logistic noise.
+    pub fn categorical_noise_kind_in(self, mode: Mode, gs_eval_noise: bool) -> NoiseKind {
+        match self.noise_kind_in(mode, gs_eval_noise) {
+            NoiseKind::Logistic => NoiseKind::Gumbel,
+            kind => kind,
+        }
+    }
+}
+
+/// A unit's parameters at the current iteration: the configured σ_G and τ (after their
+/// schedules) and whether GS-like units keep their noise in evaluation. A custom unit reads
+/// what it needs and ignores the rest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnitParams {
+    /// σ_G, the noise standard deviation (`unit.noise_std`).
+    pub noise_std: f64,
+    /// τ, the temperature (`unit.temperature`).
+    pub temperature: f64,
+    /// Whether noise is kept in evaluation (`unit.gs_eval_noise`).
+    pub gs_eval_noise: bool,
 }
 
 /// The noise a unit adds to its input.

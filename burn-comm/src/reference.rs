@@ -3,11 +3,14 @@
 //! Works on any Burn backend. The straight-through units use the detach trick
 //! `hard.detach() + (soft − soft.detach())`, whose forward value is exactly `hard` and whose
 //! gradient is that of `soft`. Unlike the backend extension, a noise tensor that requires a
-//! gradient gets one here. The tests compare [`crate::Discretizer`] with these functions.
+//! gradient gets one here. The tests compare [`crate::Discretizer`] with these functions, and they
+//! are the units' composite path on a device without the backend extension (`backend::unit_path`).
+//! They import nothing of the crate but the names of the units.
 
 use burn::tensor::{IndexingUpdateOp, Tensor};
 
-use crate::{Discretizer, DiscretizerConfig, Method, Mode, NoiseKind, Unit, UnitParams, unit};
+use crate::method::{Method, UnitParams};
+use crate::mode::Mode;
 
 /// H(z) = 1 where z > 0, else 0 (no gradient).
 pub fn heaviside<const D: usize>(z: Tensor<D>) -> Tensor<D> {
@@ -49,21 +52,23 @@ pub fn st_gs<const D: usize>(x: Tensor<D>, logistic: Tensor<D>, temperature: f64
     )
 }
 
-/// What [`Discretizer::forward_with_noise`] computes, in plain tensor ops.
+/// What [`Discretizer::forward_with_noise`](crate::Discretizer::forward_with_noise) computes for
+/// `method` with `params` (τ and `gs_eval_noise`; the noise is given), in plain tensor ops.
 pub fn forward_with_noise<const D: usize>(
-    unit: &Discretizer,
+    method: Method,
+    params: &UnitParams,
     x: Tensor<D>,
     noise: Tensor<D>,
     mode: Mode,
 ) -> Tensor<D> {
-    let tau = unit.temperature();
-    match (unit.method(), mode) {
+    let tau = params.temperature;
+    match (method, mode) {
         (Method::Ste, Mode::Train) => ste(x),
         (Method::Dru, Mode::Train) => dru(x, noise),
         (Method::Gs, Mode::Train) => gs(x, noise, tau),
         (Method::StDru, Mode::Train) => st_dru(x, noise),
         (Method::StGs, Mode::Train) => st_gs(x, noise, tau),
-        (Method::Gs | Method::StGs, Mode::Eval) if unit.gs_eval_noise() => heaviside(x + noise),
+        (Method::Gs | Method::StGs, Mode::Eval) if params.gs_eval_noise => heaviside(x + noise),
         (_, Mode::Eval) => heaviside(x),
     }
 }
@@ -118,108 +123,25 @@ pub fn categorical_st_gs<const D: usize>(
     straight_through(one_hot_argmax(z.clone()), softmax_last(z / temperature))
 }
 
-/// What [`Discretizer::forward_categorical_with_noise`] computes, in plain tensor ops.
+/// What [`Discretizer::forward_categorical_with_noise`](crate::Discretizer::forward_categorical_with_noise)
+/// computes for `method` with `params`, in plain tensor ops.
 pub fn forward_categorical_with_noise<const D: usize>(
-    unit: &Discretizer,
+    method: Method,
+    params: &UnitParams,
     x: Tensor<D>,
     noise: Tensor<D>,
     mode: Mode,
 ) -> Tensor<D> {
-    let tau = unit.temperature();
-    match (unit.method(), mode) {
+    let tau = params.temperature;
+    match (method, mode) {
         (Method::Ste, Mode::Train) => categorical_ste(x),
         (Method::Dru, Mode::Train) => categorical_dru(x, noise),
         (Method::Gs, Mode::Train) => categorical_gs(x, noise, tau),
         (Method::StDru, Mode::Train) => categorical_st_dru(x, noise),
         (Method::StGs, Mode::Train) => categorical_st_gs(x, noise, tau),
-        (Method::Gs | Method::StGs, Mode::Eval) if unit.gs_eval_noise() => {
+        (Method::Gs | Method::StGs, Mode::Eval) if params.gs_eval_noise => {
             one_hot_argmax(x + noise)
         }
         (_, Mode::Eval) => one_hot_argmax(x),
-    }
-}
-
-// ---- the five as a user's own unit ----
-
-/// One of the five units written as a user's own [`Unit`] with these plain tensor ops: what a
-/// unit of your own looks like when it takes its noise ([`Unit::noise_kind`]), and the unit
-/// the tests train in place of the built-in method — the library draws it the same noise as
-/// the built-in unit, so it trains (single runs and populations alike) as the method does, up
-/// to the rounding of the composite ops. Named `reference-<method>` (`reference-st-dru`, …).
-#[derive(Clone, Debug)]
-pub struct ReferenceUnit {
-    method: Method,
-    name: String,
-}
-
-impl ReferenceUnit {
-    /// `method` in plain tensor ops.
-    pub fn new(method: Method) -> Self {
-        Self {
-            method,
-            name: format!("reference-{}", method.name()),
-        }
-    }
-
-    /// The built-in unit of the same method with `params`.
-    fn builtin(&self, params: &UnitParams) -> Discretizer {
-        DiscretizerConfig::new(self.method)
-            .with_noise_std(params.noise_std)
-            .with_temperature(params.temperature)
-            .with_gs_eval_noise(params.gs_eval_noise)
-            .init()
-    }
-}
-
-impl Unit for ReferenceUnit {
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    fn noise_kind(&self, mode: Mode, params: &UnitParams) -> Option<NoiseKind> {
-        Some(self.builtin(params).noise_kind(mode))
-    }
-
-    fn forward_with_noise(
-        &self,
-        x: Tensor<2>,
-        noise: Option<Tensor<2>>,
-        mode: Mode,
-        params: &UnitParams,
-    ) -> Tensor<2> {
-        // STE and the deterministic evaluations read no noise.
-        let noise = noise.unwrap_or_else(|| x.zeros_like());
-        forward_with_noise(&self.builtin(params), x, noise, mode)
-    }
-
-    fn forward(&self, x: Tensor<2>, mode: Mode, params: &UnitParams) -> Tensor<2> {
-        let noise = self.noise_kind(mode, params);
-        let noise = noise.and_then(|kind| unit::sample_noise(kind, &x, params));
-        self.forward_with_noise(x, noise, mode, params)
-    }
-
-    fn categorical(&self) -> bool {
-        true
-    }
-
-    fn categorical_noise_kind(&self, mode: Mode, params: &UnitParams) -> Option<NoiseKind> {
-        Some(self.builtin(params).categorical_noise_kind(mode))
-    }
-
-    fn forward_categorical_with_noise(
-        &self,
-        logits: Tensor<2>,
-        noise: Option<Tensor<2>>,
-        mode: Mode,
-        params: &UnitParams,
-    ) -> Tensor<2> {
-        let noise = noise.unwrap_or_else(|| logits.zeros_like());
-        forward_categorical_with_noise(&self.builtin(params), logits, noise, mode)
-    }
-
-    fn forward_categorical(&self, logits: Tensor<2>, mode: Mode, params: &UnitParams) -> Tensor<2> {
-        let noise = self.categorical_noise_kind(mode, params);
-        let noise = noise.and_then(|kind| unit::sample_noise(kind, &logits, params));
-        self.forward_categorical_with_noise(logits, noise, mode, params)
     }
 }

@@ -4,20 +4,11 @@ use core::fmt;
 
 use burn::tensor::Tensor;
 
-use crate::{Mode, NoiseKind, backend};
-
-/// The unit's parameters at the current iteration: the configured σ_G and τ (after their
-/// schedules) and whether GS-like units keep their noise in evaluation. A custom unit reads
-/// what it needs and ignores the rest.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct UnitParams {
-    /// σ_G, the noise standard deviation (`unit.noise_std`).
-    pub noise_std: f64,
-    /// τ, the temperature (`unit.temperature`).
-    pub temperature: f64,
-    /// Whether noise is kept in evaluation (`unit.gs_eval_noise`).
-    pub gs_eval_noise: bool,
-}
+use crate::backend::noise;
+pub use crate::method::UnitParams;
+use crate::method::{Method, NoiseKind};
+use crate::mode::Mode;
+use crate::reference;
 
 /// A discretization unit defined outside burn-comm: a train and an eval forward built from
 /// tensor ops (or a custom backward of your own backend extension). Hand it to
@@ -197,8 +188,85 @@ pub fn sample_noise<const D: usize>(
     let like = like.clone().detach();
     match kind {
         NoiseKind::None => None,
-        NoiseKind::Gaussian => Some(backend::gaussian_noise(like, params.noise_std as f32)),
-        NoiseKind::Logistic => Some(backend::logistic_noise(like)),
-        NoiseKind::Gumbel => Some(backend::gumbel_noise(like)),
+        NoiseKind::Gaussian => Some(noise::gaussian_noise(like, params.noise_std as f32)),
+        NoiseKind::Logistic => Some(noise::logistic_noise(like)),
+        NoiseKind::Gumbel => Some(noise::gumbel_noise(like)),
+    }
+}
+
+/// One of the five units written as a user's own [`Unit`] with [`mod@reference`]'s plain tensor ops: what a
+/// unit of your own looks like when it takes its noise ([`Unit::noise_kind`]), and the unit
+/// the tests train in place of the built-in method — the library draws it the same noise as
+/// the built-in unit, so it trains (single runs and populations alike) as the method does, up
+/// to the rounding of the composite ops. Named `reference-<method>` (`reference-st-dru`, …).
+#[derive(Clone, Debug)]
+pub struct ReferenceUnit {
+    method: Method,
+    name: String,
+}
+
+impl ReferenceUnit {
+    /// `method` in plain tensor ops.
+    pub fn new(method: Method) -> Self {
+        Self {
+            method,
+            name: format!("reference-{}", method.name()),
+        }
+    }
+}
+
+impl Unit for ReferenceUnit {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn noise_kind(&self, mode: Mode, params: &UnitParams) -> Option<NoiseKind> {
+        Some(self.method.noise_kind_in(mode, params.gs_eval_noise))
+    }
+
+    fn forward_with_noise(
+        &self,
+        x: Tensor<2>,
+        noise: Option<Tensor<2>>,
+        mode: Mode,
+        params: &UnitParams,
+    ) -> Tensor<2> {
+        // STE and the deterministic evaluations read no noise.
+        let noise = noise.unwrap_or_else(|| x.zeros_like());
+        reference::forward_with_noise(self.method, params, x, noise, mode)
+    }
+
+    fn forward(&self, x: Tensor<2>, mode: Mode, params: &UnitParams) -> Tensor<2> {
+        let noise = self.noise_kind(mode, params);
+        let noise = noise.and_then(|kind| sample_noise(kind, &x, params));
+        self.forward_with_noise(x, noise, mode, params)
+    }
+
+    fn categorical(&self) -> bool {
+        true
+    }
+
+    fn categorical_noise_kind(&self, mode: Mode, params: &UnitParams) -> Option<NoiseKind> {
+        Some(
+            self.method
+                .categorical_noise_kind_in(mode, params.gs_eval_noise),
+        )
+    }
+
+    fn forward_categorical_with_noise(
+        &self,
+        logits: Tensor<2>,
+        noise: Option<Tensor<2>>,
+        mode: Mode,
+        params: &UnitParams,
+    ) -> Tensor<2> {
+        let noise = noise.unwrap_or_else(|| logits.zeros_like());
+        reference::forward_categorical_with_noise(self.method, params, logits, noise, mode)
+    }
+
+    fn forward_categorical(&self, logits: Tensor<2>, mode: Mode, params: &UnitParams) -> Tensor<2> {
+        let noise = self.categorical_noise_kind(mode, params);
+        let noise = noise.and_then(|kind| sample_noise(kind, &logits, params));
+        self.forward_categorical_with_noise(logits, noise, mode, params)
     }
 }

@@ -142,7 +142,13 @@ fn extension_matches_reference_at(shape: [usize; 3], ad: &Device) {
             };
             let ours = run(&|xt| unit.forward_categorical_with_noise(xt, noise.clone(), mode));
             let theirs = run(&|xt| {
-                reference::forward_categorical_with_noise(&unit, xt, noise.clone(), mode)
+                reference::forward_categorical_with_noise(
+                    unit.method(),
+                    &unit.params(),
+                    xt,
+                    noise.clone(),
+                    mode,
+                )
             });
             assert_close(&ours.0, &theirs.0, 1e-6);
             assert_close(&ours.1, &theirs.1, 1e-5);

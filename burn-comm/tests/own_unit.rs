@@ -6,7 +6,8 @@ mod common;
 use std::sync::Arc;
 
 use burn::tensor::{Device, Distribution, Tensor};
-use burn_comm::reference::{self, ReferenceUnit};
+use burn_comm::reference;
+use burn_comm::unit::ReferenceUnit;
 use burn_comm::{DiscretizerConfig, Method, Mode, NoiseKind, Unit, UnitParams};
 use common::*;
 
@@ -92,7 +93,15 @@ fn given_noise_reaches_the_users_unit(device: Device) {
                 &w,
             );
             let want = run(
-                &|x| reference::forward_with_noise(&builtin, x, noise.clone(), mode),
+                &|x| {
+                    reference::forward_with_noise(
+                        builtin.method(),
+                        &builtin.params(),
+                        x,
+                        noise.clone(),
+                        mode,
+                    )
+                },
                 &x,
                 &w,
             );

@@ -157,8 +157,15 @@ fn extension_matches_reference_forward_and_gradients(device: Device) {
                 (values(out), values(xt.grad(&g).unwrap()))
             };
             let (out_ext, grad_ext) = run(&|xt| unit.forward_with_noise(xt, noise.clone(), mode));
-            let (out_ref, grad_ref) =
-                run(&|xt| reference::forward_with_noise(&unit, xt, noise.clone(), mode));
+            let (out_ref, grad_ref) = run(&|xt| {
+                reference::forward_with_noise(
+                    unit.method(),
+                    &unit.params(),
+                    xt,
+                    noise.clone(),
+                    mode,
+                )
+            });
             if mode == Mode::Eval || method.is_binary_in_training() {
                 // Bits: identical.
                 assert_eq!(out_ext, out_ref, "{method} {mode:?}: forward");

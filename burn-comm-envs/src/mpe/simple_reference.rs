@@ -46,11 +46,6 @@ impl SimpleReference {
             goals: [0, 0],
         }
     }
-
-    /// The landmark agent `j` is rewarded for reaching (= the other agent's `goal_b`).
-    pub fn target_of(&self, j: usize) -> usize {
-        self.goals[1 - j]
-    }
 }
 
 impl Default for SimpleReference {

@@ -93,16 +93,6 @@ impl TrainEnv {
     pub fn step(&mut self, actions: &[usize]) -> BatchStep<'_> {
         each!(self, v => v.step(actions))
     }
-
-    /// The current input value of every agent of every episode, `[E, N]` (matrix games only).
-    pub fn matrix_values(&self) -> Option<Vec<usize>> {
-        match self {
-            TrainEnv::Matrix(v) => {
-                Some(v.envs().iter().flat_map(|g| g.values().to_vec()).collect())
-            }
-            _ => None,
-        }
-    }
 }
 
 fn no_bits(bits: usize) -> Result<(), TrainError> {

@@ -1,9 +1,9 @@
-//! An experiment: its resolved configuration ([`config`]), the batched environment it names
-//! ([`mod@env`]), the schedules of the unit's σ_G and τ ([`schedule`]), and the run directory
-//! that trains it and records what it did ([`run`], [`metrics`]).
+//! What a run is made of: its resolved configuration ([`config`]), the batched environment it
+//! names ([`mod@env`]), the schedules of the unit's σ_G and τ ([`schedule`]) and the metrics it
+//! records ([`metrics`]). The bottom layer: nothing here imports a trainer; the run directory
+//! and loop that train a configuration are [`crate::run`].
 
 pub mod config;
 pub mod env;
 pub mod metrics;
-pub mod run;
 pub mod schedule;

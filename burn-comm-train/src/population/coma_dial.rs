@@ -104,11 +104,10 @@ impl PopulationComaDial {
         no_custom_unit(config)
     }
 
-    fn check_tables(config: &RunConfig) -> Result<(), TrainError> {
-        config.coma_dial.as_ref().ok_or_else(|| {
+    fn check_tables(config: &RunConfig) -> Result<&ComaDialConfig, TrainError> {
+        config.coma_dial().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL population needs a [coma_dial] table".into())
-        })?;
-        Ok(())
+        })
     }
 
     /// Builds a population of `configs.len()` members (equal but for their seeds) on an
@@ -135,8 +134,7 @@ impl PopulationComaDial {
     ) -> Result<Self, TrainError> {
         adopt_population_unit(&mut configs, unit.as_ref())?;
         let first = same_but_seeds(&configs)?;
-        Self::check_tables(first)?;
-        let hp = first.coma_dial.clone().expect("checked");
+        let hp = Self::check_tables(first)?.clone();
         let n = configs.len();
         let train_env = TrainEnv::new(&first.env, n * hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&first.env, n * first.eval_episodes)?;
@@ -252,35 +250,51 @@ impl PopulationComaDial {
         critics: &PopulationCritics,
         target: &PopulationCritics,
     ) -> RoleLosses {
+        let trace = &played.roles[slot];
+        let batch = self.member_batch(role, played, trace);
+        let (q, critic, critic_halves) = self.critic_losses(slot, &batch, critics, target);
+        let (n_members, rows) = (self.configs.len(), batch.rows);
+        let q = q.detach();
+        let spread = (q.clone().max_dim(2) - q.clone().min_dim(2)).reshape([n_members, rows]);
+        let q_spread = member_means(spread);
+        let actor = self.actor_losses(trace, q, batch);
+        RoleLosses {
+            critic,
+            actor,
+            critic_halves,
+            q_spread,
+        }
+    }
+
+    /// Each member's host data for `role`'s critic and actor: critic inputs, rewards, taken
+    /// actions and behaviour weights, member-major.
+    fn member_batch(&self, role: &Role, played: &Played, trace: &RoleTrace) -> MemberBatch {
         let n_members = self.configs.len();
         let (n, width) = (self.roles.n_agents, self.train_env.obs_width());
-        let spec = self.train_env.spec();
-        let trace = &played.roles[slot];
         let e = played.returns.len() / n / n_members;
         let k = role.members.len();
         let steps = played.obs.len();
         let rows = steps * e * k;
-        // ---- each member's host data: critic inputs, rewards, taken actions, ratios ----
         let (mut x, mut rewards, mut taken, mut ratio) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut cols = 1;
         let floor = self.hp.behaviour_weight_floor as f32;
+        let (obs_span, joint_span, row_span) = (e * n * width, e * n, e * k);
+        let part = |v: &[Vec<f32>], p: usize, span: usize| -> Vec<Vec<f32>> {
+            v.iter()
+                .map(|o| o[p * span..(p + 1) * span].to_vec())
+                .collect()
+        };
         for p in 0..n_members {
-            let (obs_span, joint_span, row_span) = (e * n * width, e * n, e * k);
-            let obs: Vec<Vec<f32>> = played
-                .obs
-                .iter()
-                .map(|o| o[p * obs_span..(p + 1) * obs_span].to_vec())
-                .collect();
             let joint: Vec<Vec<usize>> = played
                 .joint
                 .iter()
                 .map(|j| j[p * joint_span..(p + 1) * joint_span].to_vec())
                 .collect();
             let (rows_p, c) = critic_rows(
-                spec,
+                self.train_env.spec(),
                 role,
-                &obs,
+                &part(&played.obs, p, obs_span),
                 &joint,
                 e,
                 width,
@@ -288,16 +302,8 @@ impl PopulationComaDial {
             );
             x.extend(rows_p);
             cols = c;
-            let team: Vec<Vec<f32>> = played
-                .rewards
-                .iter()
-                .map(|r| r[p * joint_span..(p + 1) * joint_span].to_vec())
-                .collect();
-            let own: Vec<Vec<f32>> = trace
-                .rewards
-                .iter()
-                .map(|r| r[p * row_span..(p + 1) * row_span].to_vec())
-                .collect();
+            let team = part(&played.rewards, p, joint_span);
+            let own = part(&trace.rewards, p, row_span);
             rewards.push(critic_rewards(&team, &own, role, n, self.hp.team_reward));
             for t in 0..steps {
                 let span = p * row_span..(p + 1) * row_span;
@@ -310,13 +316,38 @@ impl PopulationComaDial {
             }
         }
         let d = &self.device;
-        let x = Tensor::<3>::from_data(TensorData::new(x, [n_members, rows, cols]), d);
-        let taken = Tensor::<3, Int>::from_data(TensorData::new(taken, [n_members, rows, 1]), d);
-        // ---- critic: each member's mean (y − Q(s, u))², y from its target critic ----
-        let q = critics.nets[slot].forward(x.clone());
-        let q_target = read_host(target.nets[slot].forward(x).gather(2, taken.clone()));
+        MemberBatch {
+            x: Tensor::<3>::from_data(TensorData::new(x, [n_members, rows, cols]), d),
+            taken: Tensor::<3, Int>::from_data(TensorData::new(taken, [n_members, rows, 1]), d),
+            rewards,
+            ratio,
+            rows,
+            steps,
+        }
+    }
+
+    /// Each member's Q(s, ·), its critic's TD loss mean (y − Q(s, u))² with y from its target
+    /// critic, and the loss over the first and second half of the steps.
+    ///
+    /// # Shapes
+    /// - Q: `[P, rows, A]`; the losses: `[P]`.
+    fn critic_losses(
+        &self,
+        slot: usize,
+        batch: &MemberBatch,
+        critics: &PopulationCritics,
+        target: &PopulationCritics,
+    ) -> (Tensor<3>, Tensor<1>, Option<(Tensor<1>, Tensor<1>)>) {
+        let (n_members, rows, steps) = (self.configs.len(), batch.rows, batch.steps);
+        let taken = &batch.taken;
+        let q = critics.nets[slot].forward(batch.x.clone());
+        let q_target = read_host(
+            target.nets[slot]
+                .forward(batch.x.clone())
+                .gather(2, taken.clone()),
+        );
         let mut y = Vec::with_capacity(n_members * rows);
-        for (p, rewards) in rewards.iter().enumerate() {
+        for (p, rewards) in batch.rewards.iter().enumerate() {
             let target_q: Vec<Vec<f32>> = q_target[p * rows..(p + 1) * rows]
                 .chunks(rewards[0].len())
                 .map(<[f32]>::to_vec)
@@ -324,7 +355,7 @@ impl PopulationComaDial {
             let y_p = td_targets(rewards, &target_q, self.hp.gamma, self.hp.td_lambda);
             y.extend(y_p.into_iter().flatten());
         }
-        let y = Tensor::<3>::from_data(TensorData::new(y, [n_members, rows, 1]), d);
+        let y = Tensor::<3>::from_data(TensorData::new(y, [n_members, rows, 1]), &self.device);
         let squared = (q.clone().gather(2, taken.clone()) - y)
             .powi_scalar(2)
             .reshape([n_members, rows]);
@@ -336,14 +367,19 @@ impl PopulationComaDial {
                 member_means(d.slice([0..n_members, split..rows])),
             )
         });
-        let critic = member_means(squared);
-        // ---- actor: each member's mean −A · (π/π_b) · ln π(u), A normalized over its rows ----
+        (q, member_means(squared), halves)
+    }
+
+    /// Each member's actor loss mean −A · (π/π_b) · ln π(u), A normalized over its rows, minus
+    /// β · H(π) with an entropy bonus.
+    ///
+    /// # Shapes
+    /// - `q`: `[P, rows, A]` (detached); output: `[P]`.
+    fn actor_losses(&self, trace: &RoleTrace, q: Tensor<3>, batch: MemberBatch) -> Tensor<1> {
+        let (n_members, rows) = (self.configs.len(), batch.rows);
         let pi = Tensor::cat(trace.pi.clone(), 1);
-        let q = q.detach();
-        let spread = (q.clone().max_dim(2) - q.clone().min_dim(2)).reshape([n_members, rows]);
-        let q_spread = member_means(spread);
         let baseline = (pi * q.clone()).sum_dim(2);
-        let mut advantage = (q.gather(2, taken) - baseline).reshape([n_members, rows]);
+        let mut advantage = (q.gather(2, batch.taken) - baseline).reshape([n_members, rows]);
         if self.hp.normalize_advantage {
             let mean = member_means(advantage.clone()).reshape([n_members, 1]);
             let centered = advantage.clone() - mean;
@@ -353,20 +389,101 @@ impl PopulationComaDial {
                 .reshape([n_members, 1]);
             advantage = advantage / std;
         }
-        let ratio = Tensor::<2>::from_data(TensorData::new(ratio, [n_members, rows]), d);
+        let ratio = Tensor::<2>::from_data(
+            TensorData::new(batch.ratio, [n_members, rows]),
+            &self.device,
+        );
         let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 1).reshape([n_members, rows]);
         let mut actor = member_means(advantage * ratio * log_pi).neg();
         if self.hp.entropy_coefficient > 0.0 {
             let entropy = Tensor::cat(trace.entropy.clone(), 1).reshape([n_members, rows]);
             actor = actor - member_means(entropy) * self.hp.entropy_coefficient;
         }
-        RoleLosses {
-            critic,
-            actor,
-            critic_halves: halves,
-            q_spread,
-        }
+        actor
     }
+
+    /// The critics' and the actors' losses of every member summed over the acting roles (the
+    /// actors' with the L1 penalty), `[P]` each, and the statistics to read (`[P]` each): both
+    /// losses, the communication amplitude, the Q spread and, for episodes of more than one
+    /// step, the critic loss of the first and the second half of the steps.
+    fn summed_losses(
+        &self,
+        played: &Played,
+        critics: &PopulationCritics,
+        target_valid: &PopulationCritics,
+    ) -> (Tensor<1>, Tensor<1>, Vec<Tensor<1>>) {
+        let losses: Vec<RoleLosses> = self
+            .roles
+            .acting()
+            .enumerate()
+            .map(|(slot, (_, role))| self.role_losses(slot, role, played, critics, target_valid))
+            .collect();
+        let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
+            losses.iter().map(|l| l.critic_halves.clone()).collect();
+        let n_roles = losses.len();
+        let q_spread = sum(losses.iter().map(|l| l.q_spread.clone()).collect()) / n_roles as f32;
+        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
+            losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
+        let critic_loss = sum(critic_losses);
+        let mut actor_loss = sum(actor_losses);
+        if self.hp.l1_coefficient > 0.0 {
+            actor_loss = actor_loss + l1_members(&self.agents) * self.hp.l1_coefficient;
+        }
+        let n = self.configs.len();
+        let mut stats = vec![
+            critic_loss.clone().detach(),
+            actor_loss.clone().detach(),
+            amplitude_members(played.logits.clone(), n, &self.device),
+            q_spread,
+        ];
+        if let Some(halves) = halves {
+            let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
+            stats.push(sum(early));
+            stats.push(sum(late));
+        }
+        (critic_loss, actor_loss, stats)
+    }
+}
+
+/// Each member's statistics of an iteration from the read `[critic loss; actor loss; amplitude;
+/// Q spread; (critic loss early; late)]` (P each), the members' α and the `[P · E, N]` returns.
+fn member_stats(
+    stats: &[f32],
+    alphas: &[f64],
+    returns: &[f32],
+    n_agents: usize,
+) -> Vec<IterationStats> {
+    let n = alphas.len();
+    let per_member = returns.len() / n;
+    let field = |i: usize, p: usize| stats.get(i * n + p).copied();
+    (0..n)
+        .map(|p| IterationStats {
+            loss: stats[n + p],
+            team_return: team_mean(&returns[p * per_member..(p + 1) * per_member], n_agents),
+            comm_amplitude: stats[2 * n + p],
+            critic_loss: Some(stats[p]),
+            actor_lr: Some(alphas[p] as f32),
+            critic_loss_early: field(4, p),
+            critic_loss_late: field(5, p),
+            q_spread: Some(stats[3 * n + p]),
+        })
+        .collect()
+}
+
+/// A role's host data for every member over a played batch.
+struct MemberBatch {
+    /// The critic's input rows, `[P, rows, cols]`.
+    x: Tensor<3>,
+    /// The action each row took, `[P, rows, 1]`.
+    taken: Tensor<3, Int>,
+    /// Per member, per step, per episode: the reward its critic learns from.
+    rewards: Vec<Vec<Vec<f32>>>,
+    /// The behaviour weights π/π_b (floored where configured), member-major, `P · rows`.
+    ratio: Vec<f32>,
+    /// T · E · (the role's agents).
+    rows: usize,
+    /// T.
+    steps: usize,
 }
 
 impl PopulationTrainer for PopulationComaDial {
@@ -412,35 +529,8 @@ impl PopulationTrainer for PopulationComaDial {
         let (critics, target) = self.critics.take().expect("drawn above");
         let target_valid = target.valid();
         // ---- losses, each member's summed over the acting roles ----
-        let losses: Vec<RoleLosses> = self
-            .roles
-            .acting()
-            .enumerate()
-            .map(|(slot, (_, role))| self.role_losses(slot, role, &played, &critics, &target_valid))
-            .collect();
-        let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
-            losses.iter().map(|l| l.critic_halves.clone()).collect();
-        let n_roles = losses.len();
-        let q_spread = sum(losses.iter().map(|l| l.q_spread.clone()).collect()) / n_roles as f32;
-        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
-            losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
-        let critic_loss = sum(critic_losses);
-        let mut actor_loss = sum(actor_losses);
-        if self.hp.l1_coefficient > 0.0 {
-            actor_loss = actor_loss + l1_members(&self.agents) * self.hp.l1_coefficient;
-        }
+        let (critic_loss, actor_loss, stats) = self.summed_losses(&played, &critics, &target_valid);
         let n = self.configs.len();
-        let mut stats = vec![
-            critic_loss.clone().detach(),
-            actor_loss.clone().detach(),
-            amplitude_members(played.logits, n, &self.device),
-            q_spread,
-        ];
-        if let Some(halves) = halves {
-            let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
-            stats.push(sum(early));
-            stats.push(sum(late));
-        }
         // ---- critic step ----
         let grads = GradientsParams::from_grads(critic_loss.sum().backward(), &critics);
         let lrs = vec![self.hp.critic_lr; n];
@@ -456,23 +546,7 @@ impl PopulationTrainer for PopulationComaDial {
         let target = soft_update(target, &critics, self.hp.target_update);
         self.critics = Some((critics, target));
         self.iteration += 1;
-        let per_member = played.returns.len() / n;
-        let field = |i: usize, p: usize| stats.get(i * n + p).copied();
-        (0..n)
-            .map(|p| IterationStats {
-                loss: stats[n + p],
-                team_return: team_mean(
-                    &played.returns[p * per_member..(p + 1) * per_member],
-                    self.roles.n_agents,
-                ),
-                comm_amplitude: stats[2 * n + p],
-                critic_loss: Some(stats[p]),
-                actor_lr: Some(alphas[p] as f32),
-                critic_loss_early: field(4, p),
-                critic_loss_late: field(5, p),
-                q_spread: Some(stats[3 * n + p]),
-            })
-            .collect()
+        member_stats(&stats, &alphas, &played.returns, self.roles.n_agents)
     }
 
     fn evaluate(&mut self) -> Vec<EvalResult> {
@@ -656,25 +730,7 @@ fn play_members(
     let p = episode_seeds.len();
     let mut obs = env.reset_members(episode_seeds).to_vec();
     let mut in_flight = comm.in_flight(pe);
-    let mut played = Played {
-        roles: roles
-            .acting()
-            .map(|_| RoleTrace {
-                log_pi_taken: Vec::new(),
-                pi: Vec::new(),
-                actions: Vec::new(),
-                ratio: Vec::new(),
-                rewards: Vec::new(),
-                entropy_sum: vec![0.0; p],
-                entropy: Vec::new(),
-            })
-            .collect(),
-        obs: Vec::new(),
-        joint: Vec::new(),
-        rewards: Vec::new(),
-        returns: vec![0.0; pe * n],
-        logits: Vec::new(),
-    };
+    let mut played = Played::new(roles, p, pe * n);
     for _t in 0..env.spec().episode_length {
         let inputs: Vec<MemberInput> = roles
             .observe(&obs, pe, width)
@@ -706,8 +762,36 @@ fn play_members(
     played
 }
 
+impl Played {
+    /// An empty record of `p` members' play, with `returns` (P · E · N) zeroed returns.
+    fn new(roles: &Roles, p: usize, returns: usize) -> Self {
+        Played {
+            roles: roles
+                .acting()
+                .map(|_| RoleTrace {
+                    log_pi_taken: Vec::new(),
+                    pi: Vec::new(),
+                    actions: Vec::new(),
+                    ratio: Vec::new(),
+                    rewards: Vec::new(),
+                    entropy_sum: vec![0.0; p],
+                    entropy: Vec::new(),
+                })
+                .collect(),
+            obs: Vec::new(),
+            joint: Vec::new(),
+            rewards: Vec::new(),
+            returns: vec![0.0; returns],
+            logits: Vec::new(),
+        }
+    }
+}
+
 /// [`crate::coma_dial`]'s `sample_actions` for every member's rows of role `r` (`[P, rows, A]`
 /// logits; member p samples from its own stream).
+///
+/// # Shapes
+/// - `logits`: `[P, E·k, actions]`; `joint`: `[P·E·N]`
 fn sample_actions(
     r: &Role,
     logits: Tensor<3>,

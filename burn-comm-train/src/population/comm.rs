@@ -167,6 +167,9 @@ impl MemberInput {
     }
 
     /// The C-Nets' message logits, `[P, rows, bits]`.
+    ///
+    /// # Shapes
+    /// - output: `[P, rows, bits]`
     fn cnet(&self, mlp: &PopulationMlp) -> Tensor<3> {
         match self {
             MemberInput::Dense(x) => mlp.forward(x.clone()),
@@ -179,6 +182,9 @@ impl MemberInput {
     /// The A-Nets' outputs given what each row `received`, `[P, rows, n_in · bits]`, as
     /// [`burn_comm::ANet`]: the messages read after the observation's columns; a recurrent
     /// A-Net's embedding through its GRU layers (one step from h₀ = 0) before the output layer.
+    ///
+    /// # Shapes
+    /// - `received`: `[P, rows, n_in · bits]`; output: `[P, rows, actions]` (`None` for a role without A-Net)
     fn anet(&self, nets: &PopulationRoleNets, received: Tensor<3>) -> Option<Tensor<3>> {
         let mlp = nets.anet.as_ref()?;
         let h = self.anet_first(mlp, received);
@@ -192,6 +198,9 @@ impl MemberInput {
     }
 
     /// The A-Nets' first-layer pre-activation outputs (see [`MemberInput::anet`]).
+    ///
+    /// # Shapes
+    /// - `received`: `[P, rows, n_in · bits]`; output: `[P, rows, hidden]`
     fn anet_first(&self, mlp: &PopulationMlp, received: Tensor<3>) -> Tensor<3> {
         let after = |x: Tensor<3>| {
             if received.dims()[2] == 0 {
@@ -215,6 +224,9 @@ impl MemberInput {
 
 /// The unit on every member's logits `[P, rows, width]`, member p's noise from `rngs[p]`:
 /// elementwise for bits, over each symbol's K logits for symbols (as [`Comm::discretize`]).
+///
+/// # Shapes
+/// - `logits`: `[P, rows, width]`; output: the same shape
 fn discretize_members(
     comm: &Comm,
     disc: &Discretizer,
@@ -242,6 +254,9 @@ fn discretize_members(
 
 /// [`Comm::send`] for a population: every sender's message, `[P · E, slots, bits]`, and each
 /// sending role's unit inputs `[P, E · k, bits]`.
+///
+/// # Shapes
+/// - output: the messages `[P·E, slots, bits]`; the logits, one `[P, E·k, bits]` per sending role
 pub(crate) fn send_members(
     comm: &Comm,
     agents: &PopulationAgents,
@@ -273,6 +288,10 @@ pub(crate) fn send_members(
 /// [`Comm::act`] for a population: every acting role's A-Net outputs, `[P, E · k, actions]`,
 /// from the messages `heard` (`[P · E, slots, bits]`), member p's channel flips from
 /// `rngs[p]`.
+///
+/// # Shapes
+/// - `heard`: `[P·E, slots, bits]`
+/// - output: per role, `[P, E·k, actions]` for an acting role, `None` for a silent one
 pub(crate) fn act_members(
     comm: &Comm,
     agents: &PopulationAgents,

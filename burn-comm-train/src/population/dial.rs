@@ -98,8 +98,7 @@ impl PopulationDial {
     ) -> Result<Self, TrainError> {
         adopt_population_unit(&mut configs, unit.as_ref())?;
         let first = same_but_seeds(&configs)?;
-        Self::check_tables(first)?;
-        let hp = first.dial.clone().expect("checked");
+        let hp = Self::check_tables(first)?.clone();
         let n = configs.len();
         let train_env = TrainEnv::new(&first.env, n * hp.episodes_per_iteration)?;
         let eval_env = TrainEnv::new(&first.env, n * first.eval_episodes)?;
@@ -151,11 +150,10 @@ impl PopulationDial {
         no_custom_unit(config)
     }
 
-    fn check_tables(config: &RunConfig) -> Result<(), TrainError> {
-        config.dial.as_ref().ok_or_else(|| {
+    fn check_tables(config: &RunConfig) -> Result<&DialConfig, TrainError> {
+        config.dial().ok_or_else(|| {
             TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
-        })?;
-        Ok(())
+        })
     }
 
     /// Member `p`'s networks now, as its single run holds them.
@@ -229,22 +227,7 @@ impl PopulationTrainer for PopulationDial {
         }
         let stats = read_scalars(stats);
         self.iteration += 1;
-        let per_member = played.returns.len() / n;
-        (0..n)
-            .map(|p| IterationStats {
-                loss: stats[p],
-                team_return: team_mean(
-                    &played.returns[p * per_member..(p + 1) * per_member],
-                    self.roles.n_agents,
-                ),
-                comm_amplitude: stats[n + p],
-                critic_loss: None,
-                actor_lr: None,
-                critic_loss_early: None,
-                critic_loss_late: None,
-                q_spread: None,
-            })
-            .collect()
+        member_stats(&stats, &played.returns, self.roles.n_agents)
     }
 
     /// Every member's evaluation: [`crate::dial::Dial`]'s, member p's from its own streams.
@@ -490,28 +473,13 @@ fn play_members(
             let (sent, _) = send_members(comm, target, disc, &inputs, mode, rngs);
             let heard = in_flight_target.exchange(sent);
             let q_target = act_members(comm, target, &inputs, heard, mode, rngs);
-            let maxes: Vec<Tensor<2>> = q_target
-                .into_iter()
-                .flatten()
-                .map(|q| {
-                    let [p, rows, _] = q.dims();
-                    q.max_dim(2).reshape([p, rows])
-                })
-                .collect();
-            if !maxes.is_empty() {
-                played.target_max.push(Tensor::cat(maxes, 1).detach());
+            if let Some(max) = max_q(q_target) {
+                played.target_max.push(max);
             }
         }
         let (actions, taken) = epsilon_greedy_members(roles, &q, &mut explore, comm.device());
         let step = env.step(&actions);
-        let rewards: Vec<Tensor<2>> = roles
-            .acting()
-            .map(|(_, r)| {
-                let rows = r.rows_of(step.rewards, n);
-                let len = rows.len();
-                Tensor::from_data(TensorData::new(rows, [p, len / p]), comm.device())
-            })
-            .collect();
+        let rewards = role_rewards(roles, step.rewards, p, comm.device());
         for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
             *ret += rew;
         }
@@ -524,9 +492,58 @@ fn play_members(
     played
 }
 
+/// Each member's statistics of an iteration from the read `[loss; amplitude]` (P each) and the
+/// `[P · E, N]` returns.
+fn member_stats(stats: &[f32], returns: &[f32], n_agents: usize) -> Vec<IterationStats> {
+    let n = stats.len() / 2;
+    let per_member = returns.len() / n;
+    (0..n)
+        .map(|p| IterationStats {
+            loss: stats[p],
+            team_return: team_mean(&returns[p * per_member..(p + 1) * per_member], n_agents),
+            comm_amplitude: stats[n + p],
+            critic_loss: None,
+            actor_lr: None,
+            critic_loss_early: None,
+            critic_loss_late: None,
+            q_spread: None,
+        })
+        .collect()
+}
+
+/// max_u Q⁻ of every acting role's rows, side by side, `[P, rows]` (detached); none without an
+/// acting role.
+fn max_q(q_target: Vec<Option<Tensor<3>>>) -> Option<Tensor<2>> {
+    let maxes: Vec<Tensor<2>> = q_target
+        .into_iter()
+        .flatten()
+        .map(|q| {
+            let [p, rows, _] = q.dims();
+            q.max_dim(2).reshape([p, rows])
+        })
+        .collect();
+    (!maxes.is_empty()).then(|| Tensor::cat(maxes, 1).detach())
+}
+
+/// Each acting role's rewards of a step, `[P, rows]`, from the `[P · E, N]` rewards.
+fn role_rewards(roles: &Roles, rewards: &[f32], p: usize, device: &Device) -> Vec<Tensor<2>> {
+    roles
+        .acting()
+        .map(|(_, r)| {
+            let rows = r.rows_of(rewards, roles.n_agents);
+            let len = rows.len();
+            Tensor::from_data(TensorData::new(rows, [p, len / p]), device)
+        })
+        .collect()
+}
+
 /// [`crate::dial`]'s ε-greedy for a population: the `[P · E, N]` joint actions (member p's
 /// random draws from its own stream, in its single run's order: role by role, row by row) and
 /// Q of the taken actions per acting role, `[P, rows]`.
+///
+/// # Shapes
+/// - `q`: per role, `[P, E·k, actions]` (`None`: a role that does not act)
+/// - output: `[P·E·N]` actions; per acting role, `[P, E·k]`
 fn epsilon_greedy_members(
     roles: &Roles,
     q: &[Option<Tensor<3>>],
@@ -565,6 +582,10 @@ fn epsilon_greedy_members(
 
 /// [`crate::dial`]'s TD loss for every member: member p's mean over its steps and rows of
 /// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at the last step), `[P]`.
+///
+/// # Shapes
+/// - `q_taken`, `target_max`, `rewards`: per step, `[P, rows]`
+/// - output: `[P]`
 fn td_loss_members(
     q_taken: Vec<Tensor<2>>,
     target_max: &[Tensor<2>],
@@ -586,6 +607,9 @@ fn td_loss_members(
 
 /// Each member's mean over its row of `x` (`[P, n]` → `[P]`), each reduced as the single run
 /// reduces its whole `[n]` tensor (a `mean` of member p's slice), so that it rounds the same.
+///
+/// # Shapes
+/// - `x`: `[P, n]`; output: `[P]`
 pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
     let [p, n] = x.dims();
     let means = (0..p)
@@ -595,6 +619,9 @@ pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
 }
 
 /// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages).
+///
+/// # Shapes
+/// - `logits`: any number of `[P, rows, bits]`; output: `[P]`
 pub(crate) fn amplitude_members(logits: Vec<Tensor<3>>, p: usize, device: &Device) -> Tensor<1> {
     if logits.is_empty() {
         return Tensor::zeros([p], device);

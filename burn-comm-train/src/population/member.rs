@@ -1,5 +1,5 @@
 //! One member of a population seen as a single run's [`Trainer`], so that the run directory
-//! code ([`crate::experiment::run::Run`]) writes each member's directory exactly as it writes a
+//! code ([`crate::run::Run`]) writes each member's directory exactly as it writes a
 //! single run's.
 //!
 //! The members share the population: the first member to ask for an iteration (or an

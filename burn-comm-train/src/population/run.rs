@@ -11,7 +11,7 @@ use burn_comm::Unit;
 use super::{MemberTrainer, PopulationComaDial, PopulationDial};
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
-use crate::experiment::run::{Event, Run, Summary, refuse_non_empty};
+use crate::run::{Event, Run, Summary, refuse_non_empty};
 use crate::trainer::{PopulationTrainer, Trainer};
 
 /// The population trainer `configs` name (members equal but for their seeds).
@@ -28,12 +28,12 @@ pub fn build_population_with(
     device: &Device,
     unit: Option<Arc<dyn Unit>>,
 ) -> Result<Box<dyn PopulationTrainer>, TrainError> {
-    let algorithm = configs.first().map(RunConfig::algorithm);
-    Ok(match (algorithm, unit) {
-        (Some(Algorithm::ComaDial), None) => Box::new(PopulationComaDial::new(configs, device)?),
-        (Some(Algorithm::ComaDial), Some(u)) => {
-            Box::new(PopulationComaDial::with_unit(configs, u, device)?)
-        }
+    let coma = configs
+        .first()
+        .is_some_and(|c| matches!(c.algorithm, Algorithm::ComaDial(_)));
+    Ok(match (coma, unit) {
+        (true, None) => Box::new(PopulationComaDial::new(configs, device)?),
+        (true, Some(u)) => Box::new(PopulationComaDial::with_unit(configs, u, device)?),
         (_, None) => Box::new(PopulationDial::new(configs, device)?),
         (_, Some(u)) => Box::new(PopulationDial::with_unit(configs, u, device)?),
     })
@@ -42,9 +42,9 @@ pub fn build_population_with(
 /// Whether `config`'s seeds can train as a population (`train --seeds`); see
 /// [`build_population`] for the reason where not.
 pub fn supports(config: &RunConfig) -> bool {
-    match config.algorithm() {
-        Algorithm::Dial => PopulationDial::check(config).is_ok(),
-        Algorithm::ComaDial => PopulationComaDial::check(config).is_ok(),
+    match config.algorithm {
+        Algorithm::Dial(_) => PopulationDial::check(config).is_ok(),
+        Algorithm::ComaDial(_) => PopulationComaDial::check(config).is_ok(),
     }
 }
 

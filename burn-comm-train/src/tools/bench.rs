@@ -8,7 +8,7 @@ use burn::tensor::Device;
 use crate::dial::Dial;
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
-use crate::experiment::run::build_trainer;
+use crate::run::build_trainer;
 use crate::trainer::Trainer;
 
 /// One measured cell.
@@ -66,7 +66,7 @@ pub fn bench_training(
     }
     let total = start.elapsed().as_secs_f64();
     let flops = burn_comm::flops::matmul_flops() as f64 / iterations as f64;
-    let forward = if config.algorithm() == Algorithm::Dial {
+    let forward = if matches!(config.algorithm, Algorithm::Dial(_)) {
         let mut dial = Dial::new(config, device)?;
         dial.train_iteration();
         let start = Instant::now();

@@ -1,9 +1,11 @@
 //! The tools around training: the paper's grid of runs and sweeps ([`reproduce`]), its table
 //! and figures ([`report`]), learning curves of any runs ([`plot`]), the units' response
-//! histograms ([`response`]) and the training-step benchmark behind `burn-comm bench`
+//! histograms ([`response`]), COMA-DIAL's training diagnostics ([`diagnose`]) and the
+//! training-step benchmark behind `burn-comm bench`
 //! ([`mod@bench`]).
 
 pub mod bench;
+pub mod diagnose;
 pub mod plot;
 pub mod report;
 pub mod reproduce;

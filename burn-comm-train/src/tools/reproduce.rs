@@ -16,7 +16,7 @@ use burn_comm::Method;
 
 use crate::error::TrainError;
 use crate::experiment::config::{Budget, PRESETS, RunConfig};
-use crate::experiment::run::Summary;
+use crate::run::Summary;
 
 /// Where a run of the grid stands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -497,34 +497,16 @@ pub fn run_jobs(
     }
     let mut queue = batches(jobs, population);
     queue.reverse();
-    // A running process: its batch, the child, its start, and the rows seen per job
-    // (usize::MAX: not looked at yet).
-    let mut running: Vec<(Batch, Child, Instant, Vec<usize>)> = Vec::new();
+    let mut running: Vec<Running> = Vec::new();
     let mut polled = Instant::now();
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < parallel.max(1) {
             let Some(batch) = queue.pop() else { break };
-            for &i in &batch.jobs {
-                if let Some(parent) = jobs[i].dir.parent() {
-                    let _ = std::fs::create_dir_all(parent);
-                }
-            }
-            match Command::new(exe)
-                .args(&batch.args)
-                .env("RAYON_NUM_THREADS", "1")
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-            {
-                // Resumed runs keep their rows up to the checkpoint: report only new ones.
-                Ok(child) => {
-                    let seen = vec![usize::MAX; batch.jobs.len()];
-                    running.push((batch, child, Instant::now(), seen));
-                }
+            match spawn(jobs, exe, &batch) {
+                Ok(child) => running.push(child),
                 Err(e) => {
-                    let o = format!("cannot start {}: {e}", exe.display());
                     for &i in &batch.jobs {
-                        let o = Outcome::Failed(o.clone());
+                        let o = Outcome::Failed(e.clone());
                         report(&jobs[i], &o, Duration::ZERO);
                         outcomes[i] = Some(o);
                     }
@@ -534,48 +516,17 @@ pub fn run_jobs(
         std::thread::sleep(Duration::from_millis(100));
         if polled.elapsed() >= Duration::from_secs(1) {
             polled = Instant::now();
-            for (batch, _, _, seen) in running.iter_mut() {
-                for (&i, seen) in batch.jobs.iter().zip(seen.iter_mut()) {
-                    if *seen == usize::MAX {
-                        // The first look: what the run had before this call is not news.
-                        *seen = new_rows(&jobs[i].dir, 0).len();
-                        continue;
-                    }
-                    let rows = new_rows(&jobs[i].dir, *seen);
-                    *seen += rows.len();
-                    for p in rows {
-                        progress(&jobs[i], p);
-                    }
-                }
+            for r in running.iter_mut() {
+                r.poll(jobs, &mut progress);
             }
         }
         let mut k = 0;
         while k < running.len() {
-            let finished = running[k].1.try_wait().ok().flatten();
-            match finished {
+            match running[k].child.try_wait().ok().flatten() {
                 Some(status) => {
-                    let (batch, child, started, seen) = running.swap_remove(k);
-                    for (&i, &seen) in batch.jobs.iter().zip(&seen) {
-                        if seen != usize::MAX {
-                            for p in new_rows(&jobs[i].dir, seen) {
-                                progress(&jobs[i], p);
-                            }
-                        }
-                    }
-                    let out = child.wait_with_output().ok();
-                    let err = out
-                        .map(|o| String::from_utf8_lossy(&o.stderr).trim().to_string())
-                        .unwrap_or_default();
-                    for &i in &batch.jobs {
-                        let o = if status.success() {
-                            match Summary::read(&jobs[i].dir) {
-                                Some(s) => Outcome::Done(Box::new(s)),
-                                None => Outcome::Failed("finished without summary.json".into()),
-                            }
-                        } else {
-                            Outcome::Failed(err.clone())
-                        };
-                        report(&jobs[i], &o, started.elapsed());
+                    let done = running.swap_remove(k);
+                    for (i, o, took) in done.finish(jobs, status.success(), &mut progress) {
+                        report(&jobs[i], &o, took);
                         outcomes[i] = Some(o);
                     }
                 }
@@ -587,6 +538,92 @@ pub fn run_jobs(
         .into_iter()
         .map(|o| o.unwrap_or(Outcome::Skipped))
         .collect()
+}
+
+/// A running process: its batch, the child, its start, and the rows seen per job
+/// (`usize::MAX`: not looked at yet).
+struct Running {
+    batch: Batch,
+    child: Child,
+    started: Instant,
+    seen: Vec<usize>,
+}
+
+/// Starts `batch`'s process (single-threaded, stderr kept for the failure message).
+fn spawn(jobs: &[Job], exe: &Path, batch: &Batch) -> Result<Running, String> {
+    for &i in &batch.jobs {
+        if let Some(parent) = jobs[i].dir.parent() {
+            let _ = std::fs::create_dir_all(parent);
+        }
+    }
+    let child = Command::new(exe)
+        .args(&batch.args)
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    // Resumed runs keep their rows up to the checkpoint: report only new ones.
+    Ok(Running {
+        batch: batch.clone(),
+        child,
+        started: Instant::now(),
+        seen: vec![usize::MAX; batch.jobs.len()],
+    })
+}
+
+impl Running {
+    /// Reports the evaluation rows each job has written since the last look.
+    fn poll(&mut self, jobs: &[Job], progress: &mut impl FnMut(&Job, Progress)) {
+        for (&i, seen) in self.batch.jobs.iter().zip(self.seen.iter_mut()) {
+            if *seen == usize::MAX {
+                // The first look: what the run had before this call is not news.
+                *seen = new_rows(&jobs[i].dir, 0).len();
+                continue;
+            }
+            let rows = new_rows(&jobs[i].dir, *seen);
+            *seen += rows.len();
+            for p in rows {
+                progress(&jobs[i], p);
+            }
+        }
+    }
+
+    /// The ended process's last rows, then each job's outcome and time.
+    fn finish(
+        self,
+        jobs: &[Job],
+        success: bool,
+        progress: &mut impl FnMut(&Job, Progress),
+    ) -> Vec<(usize, Outcome, Duration)> {
+        for (&i, &seen) in self.batch.jobs.iter().zip(&self.seen) {
+            if seen != usize::MAX {
+                for p in new_rows(&jobs[i].dir, seen) {
+                    progress(&jobs[i], p);
+                }
+            }
+        }
+        let out = self.child.wait_with_output().ok();
+        let err = out
+            .map(|o| String::from_utf8_lossy(&o.stderr).trim().to_string())
+            .unwrap_or_default();
+        let took = self.started.elapsed();
+        self.batch
+            .jobs
+            .iter()
+            .map(|&i| {
+                let o = if success {
+                    match Summary::read(&jobs[i].dir) {
+                        Some(s) => Outcome::Done(Box::new(s)),
+                        None => Outcome::Failed("finished without summary.json".into()),
+                    }
+                } else {
+                    Outcome::Failed(err.clone())
+                };
+                (i, o, took)
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -678,7 +715,7 @@ mod tests {
         g.sets = &sets;
         let jobs = plan(&g, out).unwrap();
         let c = jobs[0].planned_config().unwrap();
-        assert!(c.dial.as_ref().is_some_and(|d| d.recurrent_anet));
+        assert!(c.dial().is_some_and(|d| d.recurrent_anet));
         let groups: Vec<Vec<usize>> = batches(&jobs, 5).iter().map(|b| b.jobs.clone()).collect();
         assert_eq!(groups, vec![vec![0, 1, 2, 3, 4]]);
     }
@@ -714,7 +751,7 @@ mod tests {
         );
         let config = jobs[3].planned_config().unwrap();
         assert_eq!(config.unit.noise_std, 0.5);
-        assert_eq!(config.dial.unwrap().anet_hidden, [32]);
+        assert_eq!(config.dial().unwrap().anet_hidden, [32]);
         assert_eq!(config.label.as_deref(), Some(sweep[1].label.as_str()));
         // A bad key or value is refused before anything runs.
         for bad in ["unit.nois_std=1", "unit.noise_std=-1"] {

@@ -46,22 +46,22 @@ fn device_seed<B: CpuBuffers>(like: &FloatTensor<B>) -> u64 {
         &like.device(),
         FloatDType::F32,
     );
-    noise::seed_from_uniforms(&B::f32s(&u))
+    noise::fast::seed_from_uniforms(&B::f32s(&u))
 }
 
 pub(crate) fn gaussian_noise<B: CpuBuffers>(like: FloatTensor<B>, std: f32) -> FloatTensor<B> {
     if std == 0.0 {
-        return composite::gaussian_noise::<B>(like, std);
+        return noise::composite_gaussian::<B>(like, std);
     }
-    let draws = || noise::gaussian(like.shape().num_elements(), std, device_seed::<B>(&like));
+    let draws = || noise::fast::gaussian(like.shape().num_elements(), std, device_seed::<B>(&like));
     by_dtype!(like, T => B::from_vec(widen::<T>(draws()), &like),
-        _ => composite::gaussian_noise::<B>(like, std))
+        _ => noise::composite_gaussian::<B>(like, std))
 }
 
 pub(crate) fn logistic_noise<B: CpuBuffers>(like: FloatTensor<B>) -> FloatTensor<B> {
-    let draws = || noise::logistic(like.shape().num_elements(), device_seed::<B>(&like));
+    let draws = || noise::fast::logistic(like.shape().num_elements(), device_seed::<B>(&like));
     by_dtype!(like, T => B::from_vec(widen::<T>(draws()), &like),
-        _ => composite::logistic_noise::<B>(like))
+        _ => noise::composite_logistic::<B>(like))
 }
 
 pub(crate) fn heaviside<B: CpuBuffers>(x: FloatTensor<B>) -> FloatTensor<B> {
@@ -113,9 +113,9 @@ pub(crate) fn straight_through_forward<B: CpuBuffers>(
 }
 
 pub(crate) fn gumbel_noise<B: CpuBuffers>(like: FloatTensor<B>) -> FloatTensor<B> {
-    let draws = || noise::gumbel(like.shape().num_elements(), device_seed::<B>(&like));
+    let draws = || noise::fast::gumbel(like.shape().num_elements(), device_seed::<B>(&like));
     by_dtype!(like, T => B::from_vec(widen::<T>(draws()), &like),
-        _ => composite::gumbel_noise::<B>(like))
+        _ => noise::composite_gumbel::<B>(like))
 }
 
 /// The size of the last dimension: the K categories of a categorical op.

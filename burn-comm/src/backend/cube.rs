@@ -44,7 +44,8 @@ use cubecl::ir::{AddressType, ElemType, FloatKind};
 use cubecl::prelude::*;
 use cubecl::std::tensor::layout::linear::{LinearView, LinearViewMut};
 
-use super::{DiscretizeBackend, LOGISTIC_EPS, composite};
+use super::noise::LOGISTIC_EPS;
+use super::{DiscretizeBackend, composite, noise};
 
 // ---- kernels ----
 
@@ -521,7 +522,7 @@ impl DiscretizeBackend for Cube {
 
     fn logistic_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
         let Some(elem) = float_kind(like.dtype).filter(|_| like.meta.num_elements() > 0) else {
-            return composite::logistic_noise::<Self>(like);
+            return noise::composite_logistic::<Self>(like);
         };
         let uniform = uniform_like::<Self>(&like);
         let l = Elementwise::over(&uniform, elem);
@@ -606,7 +607,7 @@ impl DiscretizeBackend for Cube {
 
     fn gumbel_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
         let Some(elem) = float_kind(like.dtype).filter(|_| like.meta.num_elements() > 0) else {
-            return composite::gumbel_noise::<Self>(like);
+            return noise::composite_gumbel::<Self>(like);
         };
         let uniform = uniform_like::<Self>(&like);
         let l = Elementwise::over(&uniform, elem);

@@ -4,7 +4,7 @@
 
 use burn::backend::{Backend, backend_extension, tensor::FloatTensor};
 
-use super::composite;
+use super::{composite, noise};
 
 /// Burn backend extension that runs the discretization units.
 ///
@@ -32,13 +32,13 @@ pub trait DiscretizeBackend: Backend {
     /// Gaussian noise n ~ N(0, σ²) of the shape, dtype and device of `like`, drawn from the
     /// device RNG. No gradient.
     fn gaussian_noise(like: FloatTensor<Self>, std: f32) -> FloatTensor<Self> {
-        composite::gaussian_noise::<Self>(like, std)
+        noise::composite_gaussian::<Self>(like, std)
     }
 
     /// Logistic(0, 1) noise L = g₁ − g₂ (two Gumbel(0, 1) draws) of the shape, dtype and device
     /// of `like`, drawn from the device RNG. No gradient.
     fn logistic_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
-        composite::logistic_noise::<Self>(like)
+        noise::composite_logistic::<Self>(like)
     }
 
     /// Straight-through estimator: forward H(x), backward identity.
@@ -90,7 +90,7 @@ pub trait DiscretizeBackend: Backend {
     /// Gumbel(0, 1) noise g = −ln(−ln u) of the shape, dtype and device of `like`, drawn from the
     /// device RNG. No gradient.
     fn gumbel_noise(like: FloatTensor<Self>) -> FloatTensor<Self> {
-        composite::gumbel_noise::<Self>(like)
+        noise::composite_gumbel::<Self>(like)
     }
 
     /// one_hot(argmax x) over the last dimension, ties to the lowest index. No gradient.

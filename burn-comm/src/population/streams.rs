@@ -21,7 +21,7 @@ use burn::tensor::{Distribution, Shape, Tensor, TensorData};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng, TryRng};
 
-use crate::backend::noise;
+use crate::backend::noise::fast as noise;
 use crate::{Discretizer, Mode, NoiseKind};
 
 /// The device's generator, counting the 32-bit words drawn from it (ChaCha's output is a

@@ -168,11 +168,12 @@ pub fn build_trainer_with(
     device: &Device,
     unit: Option<Arc<dyn Unit>>,
 ) -> Result<Box<dyn Trainer>, TrainError> {
-    Ok(match (config.algorithm(), unit) {
-        (Algorithm::Dial, None) => Box::new(Dial::new(config, device)?),
-        (Algorithm::Dial, Some(u)) => Box::new(Dial::with_unit(config, u, device)?),
-        (Algorithm::ComaDial, None) => Box::new(ComaDial::new(config, device)?),
-        (Algorithm::ComaDial, Some(u)) => Box::new(ComaDial::with_unit(config, u, device)?),
+    let coma = matches!(config.algorithm, Algorithm::ComaDial(_));
+    Ok(match (coma, unit) {
+        (false, None) => Box::new(Dial::new(config, device)?),
+        (false, Some(u)) => Box::new(Dial::with_unit(config, u, device)?),
+        (true, None) => Box::new(ComaDial::new(config, device)?),
+        (true, Some(u)) => Box::new(ComaDial::with_unit(config, u, device)?),
     })
 }
 

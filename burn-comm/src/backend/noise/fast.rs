@@ -1,4 +1,4 @@
-//! Fast noise for the CPU backends: Gaussian N(0, σ²) and Logistic(0, 1) draws.
+//! Fast noise for the CPU backends: Gaussian N(0, σ²), Logistic(0, 1) and Gumbel(0, 1) draws.
 //!
 //! Burn's `Tensor::random` on the CPU backends draws every element through ChaCha and
 //! `rand_distr` (≈ 15 ns per normal here), which costs more than a whole unit. Here a 64-bit

@@ -1,0 +1,344 @@
+//! `burn-comm train`, `eval` and `list`: one run, a population of seeds, a run's evaluation.
+
+use std::path::{Path, PathBuf};
+
+use crate::TrainError;
+use crate::experiment::config::PRESETS;
+use crate::experiment::config::RunConfig;
+use crate::population::PopulationRun;
+use crate::run::{Event, Run, Summary};
+use burn_comm::Method;
+use burn_comm::device::BackendKind;
+
+use super::common::*;
+
+#[derive(clap::Args, Debug)]
+pub(super) struct TrainArgs {
+    /// The experiment: a preset name (see `burn-comm list`).
+    #[arg(long, default_value = "simple-matrix", conflicts_with_all = ["config", "resume"])]
+    pub(super) experiment: String,
+    /// Your own configuration file instead of a preset (same keys as the presets).
+    #[arg(long, conflicts_with = "resume")]
+    pub(super) config: Option<PathBuf>,
+    /// The discretization method (default: the preset's).
+    #[arg(long, conflicts_with = "resume", value_parser = method_parser())]
+    pub(super) method: Option<Method>,
+    /// The run's seed (default: the preset's).
+    #[arg(long, conflicts_with_all = ["resume", "seeds"])]
+    pub(super) seed: Option<u64>,
+    /// Train several seeds as one population (one batched computation, each seed exactly its
+    /// single run): a range and/or a list, e.g. 0-4 or 0,3,7. Writes OUT/seed-S for each, as
+    /// --seed S would (default OUT: runs/EXPERIMENT-METHOD); --resume OUT resumes them all.
+    #[arg(long, value_name = "SEEDS", conflicts_with = "resume")]
+    pub(super) seeds: Option<String>,
+    /// Training iterations (default: the preset's).
+    #[arg(long, conflicts_with = "resume")]
+    pub(super) iterations: Option<usize>,
+    /// The run directory (default: runs/EXPERIMENT-METHOD-sSEED); with --seeds, the directory
+    /// of the seeds' run directories.
+    #[arg(long, conflicts_with = "resume")]
+    pub(super) out: Option<PathBuf>,
+    /// Override any configuration key, e.g. --set dial.learning_rate=0.0005 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
+    pub(super) sets: Vec<String>,
+    /// A name for what sets this run apart from its preset (report shows each
+    /// (experiment, method, label) as its own cell).
+    #[arg(long, conflicts_with = "resume")]
+    pub(super) label: Option<String>,
+    /// Continue the run in DIR from its latest checkpoint (a --seeds directory: every seed's
+    /// run, as one population).
+    #[arg(long, value_name = "DIR")]
+    pub(super) resume: Option<PathBuf>,
+    /// Start over in a non-empty --out directory (deletes what is there).
+    #[arg(long)]
+    pub(super) force: bool,
+    /// Backend: cpu (the default CPU one) or a compiled-in backend.
+    #[arg(long, default_value = "cpu", value_parser = device_parser())]
+    pub(super) device: String,
+    /// No progress bar and no summary line.
+    #[arg(long, short)]
+    pub(super) quiet: bool,
+    /// Stop after this many iterations without a final checkpoint, as a crash would (testing).
+    #[arg(long, hide = true)]
+    pub(super) stop_after: Option<usize>,
+}
+
+/// The configuration `args` name (a preset or a file, with the flags and --set applied).
+pub(super) fn train_config(args: &TrainArgs) -> Result<RunConfig, TrainError> {
+    let mut sets = args.sets.clone();
+    if let Some(m) = args.method {
+        sets.push(format!("method=\"{m}\""));
+    }
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    if let Some(n) = args.iterations {
+        sets.push(format!("iterations={n}"));
+    }
+    let mut config = match &args.config {
+        Some(path) => RunConfig::load(path, &sets)?,
+        None => {
+            let preset = PRESETS
+                .iter()
+                .find(|(n, _, _)| *n == args.experiment)
+                .ok_or_else(|| TrainError::UnknownExperiment(args.experiment.clone()))?;
+            RunConfig::from_toml(preset.2, &sets, &format!("preset {}", preset.0))?
+        }
+    };
+    if args.label.is_some() {
+        config.label = args.label.clone();
+        config.validate()?;
+    }
+    Ok(config)
+}
+
+/// `--seeds`: ranges `A-B` and single seeds, comma-separated, each seed once.
+pub(super) fn parse_seeds(text: &str) -> Result<Vec<u64>, TrainError> {
+    let bad = |why: &str| TrainError::Value {
+        field: "--seeds".into(),
+        expected: format!("seeds and ranges such as 0-4 or 0,3,7 ({why})"),
+        value: text.to_string(),
+    };
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim) {
+        let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad("not a seed"));
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b)?);
+                if a > b {
+                    return Err(bad("a range from high to low"));
+                }
+                seeds.extend(a..=b);
+            }
+            None => seeds.push(number(part)?),
+        }
+    }
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != seeds.len() {
+        return Err(bad("a seed twice"));
+    }
+    Ok(seeds)
+}
+
+/// The run directories of a population's directory `dir` (`seed-S`), in seed order.
+pub(super) fn member_dirs(dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| TrainError::Read(dir.display().to_string(), e.to_string()))?;
+    let mut members: Vec<(u64, PathBuf)> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let seed = name.strip_prefix("seed-")?.parse().ok()?;
+            e.path()
+                .join("config.toml")
+                .is_file()
+                .then(|| (seed, e.path()))
+        })
+        .collect();
+    members.sort();
+    if members.is_empty() {
+        return Err(TrainError::Checkpoint(
+            dir.display().to_string(),
+            "not a run directory (no config.toml) nor a --seeds directory (no seed-S/config.toml)"
+                .into(),
+        ));
+    }
+    Ok(members.into_iter().map(|(_, d)| d).collect())
+}
+
+/// Off a terminal (a cluster's log), one line per evaluation on stderr instead of the bar.
+pub(super) struct EvalLines {
+    name: String,
+    iterations: usize,
+    last: (usize, std::time::Instant),
+}
+
+impl EvalLines {
+    fn print(&mut self, it: usize, team_return: f32) {
+        let done = it - self.last.0;
+        let rate = done as f64 / self.last.1.elapsed().as_secs_f64().max(1e-9);
+        self.last = (it, std::time::Instant::now());
+        let rate = if done > 0 {
+            format!(" ({rate:.1} it/s)")
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "{}: iteration {it}/{}: eval return {team_return:.3}{rate}",
+            self.name, self.iterations
+        );
+    }
+}
+
+pub(super) fn print_summary(s: &Summary, dir: &Path) {
+    say!(
+        "{} {} seed {}: final-10% eval return {:.3} ± {:.3} ({} evaluations), best {:.3}, {:.1} s → {}",
+        s.experiment,
+        s.method,
+        s.seed,
+        s.final_return_mean,
+        s.final_return_std,
+        s.final_evaluations,
+        s.best_return,
+        s.wall_time_s,
+        dir.display()
+    );
+}
+
+pub(super) fn train(args: TrainArgs) -> Result<(), TrainError> {
+    let dev = device(&args.device)?;
+    let population = match (&args.resume, &args.seeds) {
+        (Some(dir), _) if !dir.join("config.toml").is_file() && dir.is_dir() => {
+            Some(PopulationRun::resume(&member_dirs(dir)?, &dev)?)
+        }
+        (None, Some(seeds)) => {
+            let seeds = parse_seeds(seeds)?;
+            let config = train_config(&args)?;
+            let out = args.out.clone().unwrap_or_else(|| {
+                Path::new("runs").join(format!("{}-{}", config.experiment, config.method))
+            });
+            let configs: Vec<RunConfig> = seeds
+                .iter()
+                .map(|&s| {
+                    let mut c = config.clone();
+                    c.seed = s;
+                    c
+                })
+                .collect();
+            let dirs: Vec<PathBuf> = seeds
+                .iter()
+                .map(|s| out.join(format!("seed-{s}")))
+                .collect();
+            Some(PopulationRun::create(configs, &dirs, args.force, &dev)?)
+        }
+        _ => None,
+    };
+    if let Some(run) = population {
+        return train_population(run, &args);
+    }
+    let mut run = if let Some(dir) = &args.resume {
+        Run::resume(dir, &dev)?
+    } else {
+        let config = train_config(&args)?;
+        let out = args.out.clone().unwrap_or_else(|| {
+            Path::new("runs").join(format!(
+                "{}-{}-s{}",
+                config.experiment, config.method, config.seed
+            ))
+        });
+        Run::create(config, &out, args.force, &dev)?
+    };
+    let cfg = run.trainer().config().clone();
+    let prefix = format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed);
+    let bar = progress_bar(args.quiet, cfg.iterations, prefix);
+    bar.set_position(run.trainer().iteration() as u64);
+    let mut lines = (!args.quiet && bar.is_hidden()).then(|| EvalLines {
+        name: format!("{} {} seed {}", cfg.experiment, cfg.method, cfg.seed),
+        iterations: cfg.iterations,
+        last: (run.trainer().iteration(), std::time::Instant::now()),
+    });
+    let summary = run.train(args.stop_after, |event| match event {
+        Event::Iteration(it) => bar.set_position(it as u64),
+        Event::Eval(it, r) => {
+            bar.set_message(format!("eval return {:.3}", r.team_mean));
+            if let Some(lines) = &mut lines {
+                lines.print(it, r.team_mean);
+            }
+        }
+    })?;
+    bar.finish_and_clear();
+    if let Some(s) = summary
+        && !args.quiet
+    {
+        print_summary(&s, run.dir());
+    }
+    Ok(())
+}
+
+/// `train --seeds`: the population's members in lock step, one bar for all.
+pub(super) fn train_population(mut run: PopulationRun, args: &TrainArgs) -> Result<(), TrainError> {
+    let configs: Vec<RunConfig> = (0..run.dirs().len())
+        .map(|p| run.member(p).config().clone())
+        .collect();
+    let cfg = &configs[0];
+    let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
+    let prefix = format!(
+        "{} {} seeds {}",
+        cfg.experiment,
+        cfg.method,
+        seeds.join(",")
+    );
+    let bar = progress_bar(args.quiet, cfg.iterations, prefix);
+    let start = run.member(0).iteration();
+    bar.set_position(start as u64);
+    let mut lines: Vec<EvalLines> = configs
+        .iter()
+        .filter(|_| !args.quiet && bar.is_hidden())
+        .map(|c| EvalLines {
+            name: format!("{} {} seed {}", c.experiment, c.method, c.seed),
+            iterations: c.iterations,
+            last: (start, std::time::Instant::now()),
+        })
+        .collect();
+    let summaries = run.train(args.stop_after, |member, event| match event {
+        Event::Iteration(it) if member == 0 => bar.set_position(it as u64),
+        Event::Iteration(_) => {}
+        Event::Eval(it, r) => {
+            if member == 0 {
+                bar.set_message(format!("seed {} eval return {:.3}", cfg.seed, r.team_mean));
+            }
+            if let Some(lines) = lines.get_mut(member) {
+                lines.print(it, r.team_mean);
+            }
+        }
+    })?;
+    bar.finish_and_clear();
+    if let Some(summaries) = summaries
+        && !args.quiet
+    {
+        for (s, dir) in summaries.iter().zip(run.dirs()) {
+            print_summary(s, dir);
+        }
+    }
+    Ok(())
+}
+
+pub(super) fn eval(
+    dir: &Path,
+    episodes: Option<usize>,
+    device_name: &str,
+) -> Result<(), TrainError> {
+    let dev = device(device_name)?;
+    let mut run = Run::open_with(dir, &dev, episodes)?;
+    let it = run.trainer().iteration();
+    let r = run.trainer().evaluate();
+    say!(
+        "{} at iteration {it}: team return {:.4} ± {:.4} (std over {} episodes), per agent {:?}, \
+         communication amplitude {:.4}",
+        dir.display(),
+        r.team_mean,
+        r.team_std,
+        run.trainer().config().eval_episodes,
+        r.per_agent,
+        r.comm_amplitude
+    );
+    Ok(())
+}
+
+pub(super) fn list() {
+    say!("experiments (presets; burn-comm train --experiment NAME):");
+    for (name, what, _) in PRESETS {
+        say!("  {name:<24} {what}");
+    }
+    say!("methods (--method NAME):");
+    for m in Method::ALL {
+        say!("  {m}");
+    }
+    let compiled: Vec<String> = BackendKind::compiled()
+        .iter()
+        .map(|b| b.to_string())
+        .collect();
+    say!("devices (--device NAME): cpu, {}", compiled.join(", "));
+}

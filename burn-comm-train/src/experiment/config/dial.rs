@@ -1,0 +1,83 @@
+//! The DIAL table (`[dial]`): deep Q-learning's hyperparameters, the same for every method.
+
+use serde::{Deserialize, Serialize};
+
+use super::{bad, check_hidden, is_false};
+use crate::error::TrainError;
+
+/// The optimizer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizerKind {
+    /// Adam (β = 0.9, 0.999, ε = 1e-5: Burn's defaults).
+    Adam,
+    /// RMSprop (α = 0.99, momentum 0.9, ε = 1e-5: Burn's defaults), as the original DIAL.
+    Rmsprop,
+}
+
+/// DIAL's hyperparameters, the same for every discretization method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DialConfig {
+    /// E, parallel episodes per training iteration.
+    pub episodes_per_iteration: usize,
+    /// Adam or RMSprop.
+    pub optimizer: OptimizerKind,
+    /// The optimizer's learning rate.
+    pub learning_rate: f64,
+    /// ε of the ε-greedy exploration.
+    pub epsilon: f64,
+    /// γ, the discount (unused for one-step episodes).
+    pub gamma: f64,
+    /// τ of the target network's soft update θ⁻ ← τθ + (1 − τ)θ⁻, once per iteration (unused
+    /// for one-step episodes, whose Q target is the reward).
+    pub target_update: f64,
+    /// Gradient-norm clipping (0: off).
+    pub grad_clip_norm: f64,
+    /// Hidden layers of the C-Net.
+    pub cnet_hidden: Vec<usize>,
+    /// Hidden layers of the A-Net.
+    pub anet_hidden: Vec<usize>,
+    /// Append a one-hot agent index to the inputs of networks shared by several agents.
+    pub agent_index: bool,
+    /// The original DIAL's recurrent A-Net (an embedding, one GRU layer per `anet_hidden`
+    /// size, a linear output) in place of the MLP, for the one-step matrix games only (not the
+    /// paper's setup; off: absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub recurrent_anet: bool,
+}
+
+impl DialConfig {
+    /// Checks every value; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let d = self;
+        if d.episodes_per_iteration == 0 {
+            return Err(bad("dial.episodes_per_iteration", "at least 1", 0));
+        }
+        if !(d.learning_rate.is_finite() && d.learning_rate > 0.0) {
+            return Err(bad(
+                "dial.learning_rate",
+                "a finite number > 0",
+                d.learning_rate,
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.epsilon) {
+            return Err(bad("dial.epsilon", "in [0, 1]", d.epsilon));
+        }
+        if !(0.0..=1.0).contains(&d.gamma) {
+            return Err(bad("dial.gamma", "in [0, 1]", d.gamma));
+        }
+        if !(d.target_update > 0.0 && d.target_update <= 1.0) {
+            return Err(bad("dial.target_update", "in (0, 1]", d.target_update));
+        }
+        if !(d.grad_clip_norm.is_finite() && d.grad_clip_norm >= 0.0) {
+            return Err(bad(
+                "dial.grad_clip_norm",
+                "a finite number ≥ 0",
+                d.grad_clip_norm,
+            ));
+        }
+        check_hidden("dial.cnet_hidden", &d.cnet_hidden)?;
+        check_hidden("dial.anet_hidden", &d.anet_hidden)
+    }
+}

@@ -1,0 +1,127 @@
+//! The runs below a report directory: each one's configuration, evaluations and provenance,
+//! and the directories left out with the reason.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{TrainError, read_err};
+use crate::experiment::config::RunConfig;
+use crate::experiment::metrics::Metrics;
+use crate::run::{FINAL_FRACTION, Summary};
+
+/// One evaluation row of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    /// Training iterations done.
+    pub iteration: usize,
+    /// Team return (mean over agents).
+    pub team: f64,
+    /// Sum over agents.
+    pub sum: f64,
+    /// Training communication amplitude since the previous row (NaN at iteration 0).
+    pub train_amplitude: f64,
+}
+
+/// A run found below the report directory.
+#[derive(Clone, Debug)]
+pub struct RunRecord {
+    /// Its directory.
+    pub dir: PathBuf,
+    /// Its configuration.
+    pub config: RunConfig,
+    /// Its evaluations.
+    pub points: Vec<Point>,
+    /// Its `summary.json`, when it has a readable one (provenance).
+    pub summary: Option<Summary>,
+}
+
+/// A report's cell: the runs of one (experiment, unit, label), one per seed; the unit is a
+/// method's name (`st-dru`) or a user's own unit's (`unit.custom`).
+pub type CellKey = (String, String, Option<String>);
+
+/// A directory below the report root that looked like a run but was left out, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// The directory.
+    pub dir: PathBuf,
+    /// Why.
+    pub reason: String,
+}
+
+impl RunRecord {
+    /// The evaluations of the final 10 % of training iterations.
+    pub fn finals(&self) -> Vec<&Point> {
+        let from = ((1.0 - FINAL_FRACTION) * self.config.iterations as f64).ceil() as usize;
+        self.points
+            .iter()
+            .filter(|p| p.iteration >= from && p.iteration > 0)
+            .collect()
+    }
+
+    /// Whether the run reached its configured iterations.
+    pub fn finished(&self) -> bool {
+        self.points
+            .last()
+            .is_some_and(|p| p.iteration >= self.config.iterations)
+    }
+}
+
+/// Where a results directory keeps its ablations: each `ablations/NAME` is a results
+/// directory of its own (its own report), so their runs — an ablation's baseline is an
+/// unlabelled preset run — never join the cells of the directory above.
+pub const ABLATIONS: &str = "ablations";
+
+/// Every run directory below `root` (a directory with a `config.toml`), not descending into
+/// `checkpoints` or [`ABLATIONS`]: the usable runs, and those left out with the reason (a
+/// configuration or metrics file that does not parse).
+pub fn collect(root: &Path) -> Result<(Vec<RunRecord>, Vec<Skipped>), TrainError> {
+    let (mut found, mut skipped) = (Vec::new(), Vec::new());
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let entries = std::fs::read_dir(&dir).map_err(|e| read_err(&dir, e))?;
+        for entry in entries.flatten() {
+            let p = entry.path();
+            let name = entry.file_name();
+            if p.is_dir() && name != "checkpoints" && name != ABLATIONS {
+                stack.push(p);
+            }
+        }
+        if !dir.join("config.toml").is_file() {
+            continue;
+        }
+        match read_run(&dir) {
+            Ok(r) => found.push(r),
+            Err(reason) => skipped.push(Skipped { dir, reason }),
+        }
+    }
+    found.sort_by(|a, b| a.dir.cmp(&b.dir));
+    skipped.sort_by(|a, b| a.dir.cmp(&b.dir));
+    Ok((found, skipped))
+}
+
+pub(super) fn read_run(dir: &Path) -> Result<RunRecord, String> {
+    let config = RunConfig::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
+    let metrics = Metrics::read(&dir.join("metrics.csv")).map_err(|e| e.to_string())?;
+    let points = points(&metrics).map_err(|e| format!("metrics.csv: {e}"))?;
+    let summary = Summary::read(dir);
+    Ok(RunRecord {
+        dir: dir.to_path_buf(),
+        config,
+        points,
+        summary,
+    })
+}
+
+pub(super) fn points(m: &Metrics) -> Result<Vec<Point>, String> {
+    let iterations = m.iterations()?;
+    let team = m.values("eval_return_mean")?;
+    let sum = m.values("eval_return_agent_sum")?;
+    let amplitude = m.values("train_comm_amplitude")?;
+    Ok((0..iterations.len())
+        .map(|i| Point {
+            iteration: iterations[i],
+            team: team[i],
+            sum: sum[i],
+            train_amplitude: amplitude[i],
+        })
+        .collect())
+}

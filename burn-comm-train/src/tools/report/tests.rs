@@ -1,0 +1,72 @@
+//! The report's tests.
+
+use super::tables::short_commit;
+use super::*;
+
+#[test]
+fn the_bootstrap_interval_of_a_known_sample() {
+    let mut rng = EnvRng::new(1);
+    // A constant sample has a zero-width interval at its value.
+    assert_eq!(bootstrap_ci(&[2.0; 5], 25, &mut rng), (2.0, 2.0));
+    // Two values: every resample mean lies in [0, 1] and the interval covers 0.5.
+    let (lo, hi) = bootstrap_ci(&[0.0, 1.0], 1000, &mut rng);
+    assert!(
+        (0.0..=0.5).contains(&lo) && (0.5..=1.0).contains(&hi),
+        "{lo} {hi}"
+    );
+    assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.5), 2.0);
+    assert_eq!(quantile(&[1.0, 3.0], 0.25), 1.5);
+}
+
+#[test]
+fn runs_under_ablations_are_not_collected_with_the_directory_above() {
+    let committed =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../results/runs/simple-matrix/ste/seed-0");
+    let root = std::env::temp_dir().join(format!("burn-comm-ablations-{}", std::process::id()));
+    for dir in ["runs/a", "ablations/x/runs/a"] {
+        let d = root.join(dir);
+        std::fs::create_dir_all(&d).unwrap();
+        for f in ["config.toml", "metrics.csv"] {
+            std::fs::copy(committed.join(f), d.join(f)).unwrap();
+        }
+    }
+    let (runs, _) = collect(&root).unwrap();
+    assert_eq!(runs.len(), 1, "only runs/a");
+    let (inside, _) = collect(&root.join("ablations/x")).unwrap();
+    assert_eq!(
+        inside.len(),
+        1,
+        "an ablation is a results directory of its own"
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn a_short_commit_keeps_the_dirty_mark() {
+    let id = "0123456789abcdef0123456789abcdef01234567";
+    assert_eq!(short_commit(id), "0123456789ab");
+    assert_eq!(short_commit(&format!("{id}-dirty")), "0123456789ab-dirty");
+}
+
+#[test]
+fn ticks_are_integers_or_thousands() {
+    assert_eq!(tick_label(2000.0, false), "2000");
+    assert_eq!(tick_label(0.0, false), "0");
+    assert_eq!(tick_label(0.5, false), "0.5");
+    assert_eq!(tick_label(20000.0, true), "20k");
+    assert_eq!(tick_label(2000.0, true), "2k");
+    assert_eq!(tick_label(12500.0, true), "12.5k");
+    assert_eq!(tick_label(0.0, true), "0");
+}
+
+#[test]
+fn the_paper_table_is_complete() {
+    let t: PaperTable = toml::from_str(PAPER_TABLE).unwrap();
+    assert_eq!(t.experiment.len(), 7);
+    assert!(
+        t.experiment
+            .iter()
+            .all(|e| e.mean.len() == 5 && e.std.len() == 5)
+    );
+    assert_eq!(t.experiment[2].mean[1], 5.140, "error correction, STE");
+}
