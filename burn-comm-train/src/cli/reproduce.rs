@@ -36,13 +36,15 @@ pub(super) fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
         .count();
     if let Some(file) = args.emit_jobs {
         let lines = job_lines(&grid, &exe, args.population);
-        let mut text = lines.join("\n");
-        text.push('\n');
+        // One line per command, none for a finished grid (`wc -l` counts the array's tasks).
+        let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
         crate::checkpoint::write_atomic(file, text.as_bytes())?;
         say!(
-            "{} of {} runs unfinished: one command per line in {}",
-            lines.len(),
+            "{} of {} runs unfinished: {} command{}, one per line in {}",
+            grid.len() - finished,
             grid.len(),
+            lines.len(),
+            if lines.len() == 1 { "" } else { "s" },
             file.display()
         );
         return Ok(());

@@ -419,7 +419,7 @@ pub fn job_lines(jobs: &[Job], exe: &Path, population: usize) -> Vec<String> {
 
 fn shell_quote(s: &str) -> String {
     if s.chars()
-        .all(|c| c.is_ascii_alphanumeric() || "-_./=:".contains(c))
+        .all(|c| c.is_ascii_alphanumeric() || "-_./=:,".contains(c))
     {
         s.to_string()
     } else {
