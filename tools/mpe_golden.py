@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write MPE golden traces from the real mpe2 package (schema: mpe-trace-schema.md, version 1).
+"""Write MPE golden traces from the real mpe2 package (schema: burn-comm-envs/docs/trace-schema.md, version 1).
 
     python3 tools/mpe_golden.py [--out burn-comm-envs/tests/golden] [--episodes 10]
 
@@ -66,7 +66,7 @@ from pettingzoo.utils.conversions import parallel_wrapper_fn  # noqa: E402
 
 
 # ---------------------------------------------------------------------------
-# The parallel speaker listener (mpe-spec.md section 4): one speaker, N listeners, shared goal,
+# The parallel speaker listener (burn-comm-envs/docs/mpe.md, "Parallel speaker listener"): one speaker, N listeners, shared goal,
 # reward -sum_k ||listener_k - landmark_g||^2, on the unmodified mpe2 core and SimpleEnv.
 # ---------------------------------------------------------------------------
 class ParallelSpeakerListenerScenario(BaseScenario):

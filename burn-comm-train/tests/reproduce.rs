@@ -84,7 +84,10 @@ fn the_grid_skips_finished_runs_resumes_interrupted_ones_and_emits_runnable_jobs
     ]);
     let emit: Vec<&str> = emit.iter().map(String::as_str).collect();
     let said = ok(&burn_comm(&emit));
-    assert!(said.contains("2 of 3 runs unfinished"), "{said}");
+    assert!(
+        said.contains("2 of 3 runs unfinished: 2 commands"),
+        "{said}"
+    );
     let lines = std::fs::read_to_string(&jobs).unwrap();
     let lines: Vec<&str> = lines.lines().collect();
     assert!(
@@ -120,6 +123,13 @@ fn the_grid_skips_finished_runs_resumes_interrupted_ones_and_emits_runnable_jobs
         1 + 6,
         "evaluations at 0, 100, …, 500"
     );
+    // A finished grid's job file has no line: an array of `wc -l` tasks runs nothing.
+    let said = ok(&burn_comm(&emit));
+    assert!(
+        said.contains("0 of 3 runs unfinished: 0 commands"),
+        "{said}"
+    );
+    assert_eq!(std::fs::read_to_string(&jobs).unwrap(), "");
     std::fs::remove_dir_all(out).unwrap();
 }
 

@@ -1,0 +1,573 @@
+//! The reconstruction game, trained with burn-train's `Learner`: a sender sees an object of
+//! `--attributes` attributes with `--values` values each, sends a message of `--length`
+//! symbols from a vocabulary of `--vocab` (or `--length` bits with `--vocab 2 --binary`)
+//! through one of the five units, and a receiver must name every attribute back. A fraction of
+//! the objects (`--holdout`) is never seen in training: the validation split measures
+//! generalisation to new combinations, as in EGG's basic games.
+//!
+//! ```sh
+//! cargo run --release --features train --example signalling_game -- --unit st-gs --vocab 8 --length 4
+//! cargo run --release --features train --example signalling_game -- --unit st-dru --binary --length 12
+//! ```
+//!
+//! The pattern to copy into a model of your own: a discrete bottleneck is a
+//! `burn_comm::Discretizer` with its mode passed explicitly, so the model implements
+//! `TrainStep` with `Mode::Train` (noisy, relaxed or straight-through messages, the units'
+//! surrogate gradients) and `InferenceStep` with `Mode::Eval` (the units' discrete evaluation
+//! outputs); burn-train needs nothing else. Per-attribute and whole-object accuracies are
+//! burn-train metrics (`ReconstructionAccuracy`); `--artifacts DIR` keeps burn-train's logs and
+//! checkpoints there. With Burn's `tui` feature (`--features train,burn/tui`) and `--dashboard` on a
+//! terminal, the Learner shows its dashboard.
+#![allow(missing_docs)] // an example: its items are documented for a reader, not for rustdoc
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use burn::data::dataloader::batcher::Batcher;
+use burn::data::dataloader::{DataLoader, DataLoaderBuilder};
+use burn::data::dataset::InMemDataset;
+use burn::module::Module;
+use burn::nn::loss::CrossEntropyLossConfig;
+use burn::nn::{Linear, LinearConfig, Relu};
+use burn::optim::AdamConfig;
+use burn::optim::lr_scheduler::constant::ConstantLr;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::train::logger::{EvaluationProgressLogger, TrainingProgressLogger};
+use burn::train::metric::MetricDefinition;
+use burn::train::metric::state::{FormatOptions, NumericMetricState};
+use burn::train::metric::{
+    Adaptor, ItemLazy, LossInput, LossMetric, Metric, MetricAttributes, MetricMetadata, MetricName,
+    Numeric, NumericAttributes, NumericEntry, SerializedEntry,
+};
+use burn::train::renderer::{
+    EvaluationName, MetricState, MetricsRenderer, MetricsRendererEvaluation,
+    MetricsRendererTraining,
+};
+use burn::train::{InferenceStep, Learner, SupervisedTraining, TrainOutput, TrainStep};
+use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
+
+/// The game and its training.
+#[derive(Clone, Debug, clap::Parser)]
+#[command(about = "The reconstruction game through a discrete channel, trained with burn-train")]
+pub struct GameConfig {
+    /// The unit: dru, ste, gs, st-dru, st-gs.
+    #[arg(long, default_value = "st-gs")]
+    pub unit: Method,
+    /// K, the vocabulary of each symbol (one-hot messages).
+    #[arg(long, default_value_t = 8)]
+    pub vocab: usize,
+    /// L, the symbols per message (bits with --binary).
+    #[arg(long, default_value_t = 4)]
+    pub length: usize,
+    /// Binary messages: L bits through the binary unit, in place of L symbols of K.
+    #[arg(long)]
+    pub binary: bool,
+    /// Attributes per object.
+    #[arg(long, default_value_t = 4)]
+    pub attributes: usize,
+    /// Values per attribute.
+    #[arg(long, default_value_t = 5)]
+    pub values: usize,
+    /// The fraction of the objects held out of training (the validation split).
+    #[arg(long, default_value_t = 0.2)]
+    pub holdout: f64,
+    /// Hidden units of the sender's and the receiver's MLP.
+    #[arg(long, default_value_t = 256)]
+    pub hidden: usize,
+    /// σ_G of DRU and ST-DRU.
+    #[arg(long, default_value_t = 2.0)]
+    pub noise_std: f64,
+    /// τ of GS and ST-GS.
+    #[arg(long, default_value_t = 1.0)]
+    pub temperature: f64,
+    /// Epochs over the training objects.
+    #[arg(long, default_value_t = 300)]
+    pub epochs: usize,
+    /// Objects per batch.
+    #[arg(long, default_value_t = 32)]
+    pub batch_size: usize,
+    /// Adam's learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub learning_rate: f64,
+    /// The seed of the split, the networks, the batches' order and the units' noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// burn-train's directory (logs, checkpoints); default: a fresh temporary one.
+    #[arg(long)]
+    pub artifacts: Option<PathBuf>,
+    /// burn-train's own renderer: its dashboard on a terminal with Burn's `tui` feature, a line
+    /// per batch otherwise (default: a line per tenth of the epochs).
+    #[arg(long)]
+    pub dashboard: bool,
+}
+
+/// An object: one value per attribute.
+pub type Object = Vec<usize>;
+
+/// Every object of the game, split into (training, held out) by `config.seed`.
+pub fn split(config: &GameConfig) -> (Vec<Object>, Vec<Object>) {
+    let n = config.values.pow(config.attributes as u32);
+    let mut objects: Vec<Object> = (0..n)
+        .map(|mut i| {
+            (0..config.attributes)
+                .map(|_| {
+                    let v = i % config.values;
+                    i /= config.values;
+                    v
+                })
+                .collect()
+        })
+        .collect();
+    // Fisher–Yates with SplitMix64: the split is the seed's alone.
+    let mut state = config.seed ^ 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    for i in (1..n).rev() {
+        let j = (next() % (i as u64 + 1)) as usize;
+        objects.swap(i, j);
+    }
+    let held = ((n as f64 * config.holdout).round() as usize).clamp(1, n - 1);
+    let train = objects.split_off(held);
+    (train, objects)
+}
+
+/// A batch of objects: the sender's one-hot input and the receiver's targets.
+#[derive(Clone, Debug)]
+pub struct ObjectBatch {
+    /// `[B, attributes · values]`, each attribute's value one-hot.
+    pub input: Tensor<2>,
+    /// `[B, attributes]`, the values.
+    pub targets: Tensor<2, Int>,
+}
+
+#[derive(Clone, Debug)]
+struct ObjectBatcher {
+    values: usize,
+}
+
+impl Batcher<Object, ObjectBatch> for ObjectBatcher {
+    fn batch(&self, items: Vec<Object>, device: &Device) -> ObjectBatch {
+        let (b, a) = (items.len(), items[0].len());
+        let mut one_hot = vec![0.0f32; b * a * self.values];
+        for (r, object) in items.iter().enumerate() {
+            for (i, &v) in object.iter().enumerate() {
+                one_hot[(r * a + i) * self.values + v] = 1.0;
+            }
+        }
+        let targets: Vec<i64> = items.iter().flatten().map(|&v| v as i64).collect();
+        ObjectBatch {
+            input: Tensor::from_data(TensorData::new(one_hot, [b, a * self.values]), device),
+            targets: Tensor::from_data(TensorData::new(targets, [b, a]), device),
+        }
+    }
+}
+
+/// Linear → ReLU → Linear.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    hidden: Linear,
+    out: Linear,
+    relu: Relu,
+}
+
+impl Mlp {
+    fn new(input: usize, hidden: usize, output: usize, device: &Device) -> Self {
+        Self {
+            hidden: LinearConfig::new(input, hidden).init(device),
+            out: LinearConfig::new(hidden, output).init(device),
+            relu: Relu::new(),
+        }
+    }
+
+    /// # Shapes
+    /// - `x`: `[B, input]`; output: `[B, output]`.
+    fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.out.forward(self.relu.forward(self.hidden.forward(x)))
+    }
+}
+
+/// Sender → unit → receiver.
+#[derive(Module, Debug)]
+pub struct Signalling {
+    sender: Mlp,
+    receiver: Mlp,
+    unit: Discretizer,
+    attributes: usize,
+    values: usize,
+    /// K, or 1 for bits.
+    vocab: usize,
+    length: usize,
+}
+
+impl Signalling {
+    pub fn new(config: &GameConfig, device: &Device) -> Self {
+        let vocab = if config.binary { 1 } else { config.vocab };
+        let width = config.length * vocab;
+        let input = config.attributes * config.values;
+        Self {
+            sender: Mlp::new(input, config.hidden, width, device),
+            receiver: Mlp::new(width, config.hidden, input, device),
+            unit: DiscretizerConfig::new(config.unit)
+                .with_noise_std(config.noise_std)
+                .with_temperature(config.temperature)
+                .init(),
+            attributes: config.attributes,
+            values: config.values,
+            vocab,
+            length: config.length,
+        }
+    }
+
+    /// The message of each object in `mode`: L bits, or L one-hot symbols side by side.
+    ///
+    /// # Shapes
+    /// - `input`: `[B, attributes · values]`; output: `[B, L]` or `[B, L · K]`.
+    pub fn message(&self, input: Tensor<2>, mode: Mode) -> Tensor<2> {
+        let logits = self.sender.forward(input);
+        if self.vocab == 1 {
+            return self.unit.forward(logits, mode);
+        }
+        let b = logits.dims()[0];
+        let symbols = logits.reshape([b * self.length, self.vocab]);
+        self.unit
+            .forward_categorical(symbols, mode)
+            .reshape([b, self.length * self.vocab])
+    }
+
+    /// The receiver's logits of every attribute and the loss: cross-entropy per attribute,
+    /// the mean over attributes and objects.
+    ///
+    /// # Shapes
+    /// - output logits: `[B, attributes, values]`.
+    pub fn forward(&self, batch: ObjectBatch, mode: Mode) -> ReconstructionOutput {
+        let b = batch.input.dims()[0];
+        let (a, v) = (self.attributes, self.values);
+        let logits = self.receiver.forward(self.message(batch.input, mode));
+        let loss = CrossEntropyLossConfig::new()
+            .init(&logits.device())
+            .forward(
+                logits.clone().reshape([b * a, v]),
+                batch.targets.clone().reshape([b * a]),
+            );
+        ReconstructionOutput {
+            loss,
+            logits: logits.reshape([b, a, v]),
+            targets: batch.targets,
+        }
+    }
+}
+
+impl TrainStep for Signalling {
+    type Input = ObjectBatch;
+    type Output = ReconstructionOutput;
+
+    fn step(&self, batch: ObjectBatch) -> TrainOutput<ReconstructionOutput> {
+        let out = self.forward(batch, Mode::Train);
+        TrainOutput::new(self, out.loss.backward(), out)
+    }
+}
+
+impl InferenceStep for Signalling {
+    type Input = ObjectBatch;
+    type Output = ReconstructionOutput;
+
+    fn step(&self, batch: ObjectBatch) -> ReconstructionOutput {
+        self.forward(batch, Mode::Eval)
+    }
+}
+
+/// What a step gives the metrics.
+pub struct ReconstructionOutput {
+    /// The loss, `[1]`.
+    pub loss: Tensor<1>,
+    /// The receiver's logits, `[B, attributes, values]`.
+    pub logits: Tensor<3>,
+    /// The values, `[B, attributes]`.
+    pub targets: Tensor<2, Int>,
+}
+
+impl ItemLazy for ReconstructionOutput {
+    fn sync(self) -> Result<Self, burn::tensor::ExecutionError> {
+        self.loss.device().flush()?;
+        Ok(Self {
+            loss: self.loss.without_autodiff(),
+            logits: self.logits.without_autodiff(),
+            targets: self.targets.without_autodiff(),
+        })
+    }
+}
+
+impl Adaptor<LossInput> for ReconstructionOutput {
+    fn adapt(&self) -> LossInput {
+        LossInput::new(self.loss.clone())
+    }
+}
+
+/// The receiver's guesses against the values, for [`ReconstructionAccuracy`].
+pub struct ReconstructionInput {
+    logits: Tensor<3>,
+    targets: Tensor<2, Int>,
+}
+
+impl Adaptor<ReconstructionInput> for ReconstructionOutput {
+    fn adapt(&self) -> ReconstructionInput {
+        ReconstructionInput {
+            logits: self.logits.clone(),
+            targets: self.targets.clone(),
+        }
+    }
+}
+
+/// The share of one attribute guessed right, or of whole objects (every attribute right), in
+/// per cent.
+#[derive(Clone)]
+pub struct ReconstructionAccuracy {
+    attribute: Option<usize>,
+    name: MetricName,
+    state: NumericMetricState,
+}
+
+impl ReconstructionAccuracy {
+    /// Attribute `i`'s accuracy.
+    pub fn attribute(i: usize) -> Self {
+        Self::named(Some(i), format!("Accuracy attribute {i}"))
+    }
+
+    /// Whole objects' accuracy.
+    pub fn object() -> Self {
+        Self::named(None, "Accuracy object".into())
+    }
+
+    fn named(attribute: Option<usize>, name: String) -> Self {
+        Self {
+            attribute,
+            name: MetricName::new(name),
+            state: NumericMetricState::default(),
+        }
+    }
+}
+
+impl Metric for ReconstructionAccuracy {
+    type Input = ReconstructionInput;
+
+    fn name(&self) -> MetricName {
+        self.name.clone()
+    }
+
+    fn update(
+        &mut self,
+        input: &ReconstructionInput,
+        _metadata: &MetricMetadata,
+    ) -> Result<SerializedEntry, burn::tensor::TensorReadError> {
+        let [b, a, _] = input.logits.dims();
+        let right = input
+            .logits
+            .clone()
+            .argmax(2)
+            .reshape([b, a])
+            .equal(input.targets.clone())
+            .int();
+        let right = match self.attribute {
+            Some(i) => right.slice([0..b, i..i + 1]),
+            None => right.min_dim(1),
+        };
+        let share = right.sum().try_into_scalar::<f64>()? / b as f64;
+        self.state.update(100.0 * share, b);
+        Ok(self
+            .state
+            .compute_update(FormatOptions::new(self.name()).unit("%").precision(2)))
+    }
+
+    fn compute(&mut self) -> Result<SerializedEntry, burn::tensor::TensorReadError> {
+        Ok(self
+            .state
+            .compute_final(FormatOptions::new(self.name()).unit("%").precision(2)))
+    }
+
+    fn clear(&mut self) {
+        self.state.reset()
+    }
+
+    fn attributes(&self) -> MetricAttributes {
+        NumericAttributes {
+            unit: Some("%".into()),
+            higher_is_better: true,
+        }
+        .into()
+    }
+}
+
+impl Numeric for ReconstructionAccuracy {
+    fn value(&self) -> Option<NumericEntry> {
+        Some(self.state.current_value())
+    }
+
+    fn running_value(&self) -> Option<NumericEntry> {
+        Some(self.state.running_value())
+    }
+
+    fn final_value(&self) -> NumericEntry {
+        self.state.final_value()
+    }
+}
+
+/// Held-out (or any) objects' accuracy of a trained model, units in evaluation mode: per
+/// attribute and whole objects, as fractions.
+pub fn accuracy(model: &Signalling, objects: &[Object], device: &Device) -> (Vec<f64>, f64) {
+    let batch = ObjectBatcher {
+        values: model.values,
+    }
+    .batch(objects.to_vec(), device);
+    let out = model.forward(batch, Mode::Eval);
+    let [b, a, _] = out.logits.dims();
+    let right: Vec<i64> = out
+        .logits
+        .argmax(2)
+        .reshape([b, a])
+        .equal(out.targets)
+        .int()
+        .into_data()
+        .try_into_vec_as::<i64>()
+        .expect("ints");
+    let per_attribute = (0..a)
+        .map(|i| (0..b).map(|r| right[r * a + i]).sum::<i64>() as f64 / b as f64)
+        .collect();
+    let objects_right = (0..b).filter(|&r| right[r * a..(r + 1) * a].iter().all(|&x| x == 1));
+    (per_attribute, objects_right.count() as f64 / b as f64)
+}
+
+/// Trains the game with burn-train's `Learner` on `device` (an autodiff device) and returns the
+/// trained model (in evaluation form) with the split.
+pub fn train(config: &GameConfig, device: &Device) -> (Signalling, Vec<Object>, Vec<Object>) {
+    device.seed(config.seed);
+    let (train_objects, held_out) = split(config);
+    let batcher = ObjectBatcher {
+        values: config.values,
+    };
+    let loader = |objects: &[Object], shuffle: Option<u64>| -> Arc<dyn DataLoader<ObjectBatch>> {
+        let builder = DataLoaderBuilder::new(batcher.clone()).batch_size(config.batch_size);
+        let builder = match shuffle {
+            Some(seed) => builder.shuffle(seed),
+            None => builder,
+        };
+        builder.build(InMemDataset::new(objects.to_vec()))
+    };
+    let model = Signalling::new(config, device);
+    let learner = Learner::new(
+        model,
+        AdamConfig::new().init(),
+        ConstantLr::new(config.learning_rate),
+    );
+    let temp;
+    let artifacts = match &config.artifacts {
+        Some(dir) => dir.clone(),
+        None => {
+            temp = std::env::temp_dir().join(format!("signalling-game-{}", std::process::id()));
+            temp.clone()
+        }
+    };
+    let mut training = SupervisedTraining::new(
+        &artifacts,
+        loader(&train_objects, Some(config.seed)),
+        loader(&held_out, None),
+    )
+    .num_epochs(config.epochs)
+    .metric_train_numeric(LossMetric::new())
+    .metric_valid_numeric(LossMetric::new())
+    .metric_train_numeric(ReconstructionAccuracy::object())
+    .metric_valid_numeric(ReconstructionAccuracy::object());
+    for i in 0..config.attributes {
+        training = training
+            .metric_train_numeric(ReconstructionAccuracy::attribute(i))
+            .metric_valid_numeric(ReconstructionAccuracy::attribute(i));
+    }
+    if !config.dashboard {
+        training = training.renderer(Box::new(EpochLines {
+            every: 1,
+            epochs: 0,
+        }));
+    }
+    let result = training
+        .summary()
+        .with_application_logger(None)
+        .launch(learner);
+    if let Some(e) = result.error {
+        panic!("training failed: {e}");
+    }
+    if config.artifacts.is_none() {
+        let _ = std::fs::remove_dir_all(&artifacts);
+    }
+    (result.model, train_objects, held_out)
+}
+
+/// A line per tenth of the epochs; burn-train's summary of every metric at the end. (Burn's
+/// plain renderer prints a line per batch.)
+struct EpochLines {
+    every: usize,
+    epochs: usize,
+}
+
+impl MetricsRendererTraining for EpochLines {
+    fn update_train(&mut self, _state: MetricState) {}
+    fn update_valid(&mut self, _state: MetricState) {}
+}
+
+impl MetricsRendererEvaluation for EpochLines {
+    fn update_test(&mut self, _name: EvaluationName, _state: MetricState) {}
+}
+
+impl TrainingProgressLogger for EpochLines {
+    fn start(&mut self, epochs: usize, _from: usize, _items: Option<usize>, _label: Option<&str>) {
+        (self.epochs, self.every) = (epochs, (epochs / 10).max(1));
+    }
+    fn update_epoch(&mut self, epoch: usize) {
+        if epoch.is_multiple_of(self.every) || epoch == self.epochs {
+            println!("epoch {epoch}/{}", self.epochs);
+        }
+    }
+    fn start_split(&mut self, _split: &str, _items: usize) {}
+    fn update_split(&mut self, _items: usize) {}
+    fn end_split(&mut self) {}
+    fn end(&mut self) {}
+    fn log_event_training(&mut self, _event: String) {}
+}
+
+impl EvaluationProgressLogger for EpochLines {
+    fn start_global_progress(&mut self, _tests: usize) {}
+    fn start_test(&mut self, _name: &str, _items: usize) {}
+    fn update_test_progress(&mut self, _items: usize) {}
+    fn end_test(&mut self) {}
+    fn end_global_progress(&mut self) {}
+    fn log_event_evaluation(&mut self, _event: String) {}
+}
+
+impl MetricsRenderer for EpochLines {
+    fn manual_close(&mut self) {}
+    fn register_metric(&mut self, _definition: MetricDefinition) {}
+}
+
+#[allow(dead_code)] // a test includes this file for `train` and `accuracy`
+fn main() {
+    use clap::Parser as _;
+    let config = GameConfig::parse();
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let (model, train_objects, held_out) = train(&config, &device);
+    let device = device.without_autodiff();
+    let chance = 1.0 / config.values as f64;
+    for (name, objects) in [("training", &train_objects), ("held out", &held_out)] {
+        let (attributes, object) = accuracy(&model, objects, &device);
+        let attributes: Vec<String> = attributes.iter().map(|a| format!("{:.3}", a)).collect();
+        println!(
+            "{name} ({} objects): per attribute {} (chance {chance:.3}), whole object {object:.3} \
+             (chance {:.4})",
+            objects.len(),
+            attributes.join(" "),
+            chance.powi(config.attributes as i32)
+        );
+    }
+}

@@ -1,0 +1,44 @@
+//! `examples/signalling_game.rs` learns through burn-train's `Learner`: a brief run on flex
+//! names the held-out objects' attributes far above chance.
+#![cfg(feature = "flex")]
+
+#[allow(dead_code)]
+#[path = "../examples/signalling_game.rs"]
+mod game;
+
+use burn_comm::Method;
+
+/// 4 attributes of 4 values (256 objects, 51 held out), 4 symbols of K = 8 through ST-GS, 60
+/// epochs. Chance is 0.25 per attribute; the bound asks for more than twice that on objects
+/// never seen in training (full runs of every unit: README's signalling-game section).
+#[test]
+fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
+    let config = game::GameConfig {
+        unit: Method::StGs,
+        vocab: 8,
+        length: 4,
+        binary: false,
+        attributes: 4,
+        values: 4,
+        holdout: 0.2,
+        hidden: 128,
+        noise_std: 2.0,
+        temperature: 1.0,
+        epochs: 60,
+        batch_size: 32,
+        learning_rate: 2e-3,
+        seed: 0,
+        artifacts: None,
+        dashboard: false,
+    };
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let (model, train, held_out) = game::train(&config, &device);
+    assert_eq!((train.len(), held_out.len()), (205, 51));
+    assert!(held_out.iter().all(|o| !train.contains(o)));
+    let (attributes, _) = game::accuracy(&model, &held_out, &device.without_autodiff());
+    let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
+    assert!(
+        mean > 0.5,
+        "held-out accuracy per attribute {attributes:?} (chance 0.25)"
+    );
+}
