@@ -364,14 +364,8 @@ impl Metric for ReconstructionAccuracy {
         input: &ReconstructionInput,
         _metadata: &MetricMetadata,
     ) -> Result<SerializedEntry, burn::tensor::TensorReadError> {
-        let [b, a, _] = input.logits.dims();
-        let right = input
-            .logits
-            .clone()
-            .argmax(2)
-            .reshape([b, a])
-            .equal(input.targets.clone())
-            .int();
+        let b = input.logits.dims()[0];
+        let right = right_guesses(input.logits.clone(), input.targets.clone());
         let right = match self.attribute {
             Some(i) => right.slice([0..b, i..i + 1]),
             None => right.min_dim(1),
@@ -424,21 +418,20 @@ pub fn accuracy(model: &Signalling, objects: &[Object], device: &Device) -> (Vec
     }
     .batch(objects.to_vec(), device);
     let out = model.forward(batch, Mode::Eval);
-    let [b, a, _] = out.logits.dims();
-    let right: Vec<i64> = out
-        .logits
-        .argmax(2)
-        .reshape([b, a])
-        .equal(out.targets)
-        .int()
-        .into_data()
-        .try_into_vec_as::<i64>()
-        .expect("ints");
-    let per_attribute = (0..a)
-        .map(|i| (0..b).map(|r| right[r * a + i]).sum::<i64>() as f64 / b as f64)
-        .collect();
-    let objects_right = (0..b).filter(|&r| right[r * a..(r + 1) * a].iter().all(|&x| x == 1));
-    (per_attribute, objects_right.count() as f64 / b as f64)
+    let right = right_guesses(out.logits, out.targets).float();
+    let read = |t: Tensor<1>| t.into_data().try_into_vec_as::<f64>().expect("floats");
+    let per_attribute = read(right.clone().mean_dim(0).flatten(0, 1));
+    let object = read(right.min_dim(1).mean())[0];
+    (per_attribute, object)
+}
+
+/// 1 where the receiver's guess (its largest logit) is the attribute's value, else 0.
+///
+/// # Shapes
+/// - `logits`: `[B, attributes, values]`; `targets`, output: `[B, attributes]`.
+fn right_guesses(logits: Tensor<3>, targets: Tensor<2, Int>) -> Tensor<2, Int> {
+    let [b, a, _] = logits.dims();
+    logits.argmax(2).reshape([b, a]).equal(targets).int()
 }
 
 /// Trains the game with burn-train's `Learner` on `device` (an autodiff device) and returns the
@@ -463,14 +456,9 @@ pub fn train(config: &GameConfig, device: &Device) -> (Signalling, Vec<Object>, 
         AdamConfig::new().init(),
         ConstantLr::new(config.learning_rate),
     );
-    let temp;
-    let artifacts = match &config.artifacts {
-        Some(dir) => dir.clone(),
-        None => {
-            temp = std::env::temp_dir().join(format!("signalling-game-{}", std::process::id()));
-            temp.clone()
-        }
-    };
+    let artifacts = config.artifacts.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("signalling-game-{}", std::process::id()))
+    });
     let mut training = SupervisedTraining::new(
         &artifacts,
         loader(&train_objects, Some(config.seed)),
@@ -551,7 +539,6 @@ impl MetricsRenderer for EpochLines {
     fn register_metric(&mut self, _definition: MetricDefinition) {}
 }
 
-#[allow(dead_code)] // a test includes this file for `train` and `accuracy`
 fn main() {
     use clap::Parser as _;
     let config = GameConfig::parse();

@@ -144,11 +144,17 @@ for out in single population; do
     [ "$cells" -eq 2 ] || fail "$out/TABLE.md: $exp has $cells of the 2 cells: $row"
   done
 done
+# The columns of metrics.csv $1 named by the regular expression $2 (whole names), in file order.
+columns() {
+  awk -F, -v want="^($2)\$" 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ want) keep[i] = 1 }
+    { row = ""; for (i = 1; i <= NF; i++) if (i in keep) row = row $i ","; print row }' "$1"
+}
 # Returns bit for bit (the columns that are means over a member's rows may differ in the last
 # digits: tests/population.rs).
+returns='iteration|env_steps|eval_return_mean|eval_return_std|eval_return_agent_sum'
 for m in single/runs/*/*/seed-*/metrics.csv; do
   p=population/${m#single/}
-  cmp -s <(cut -d, -f1,2,4,5,6 "$m") <(cut -d, -f1,2,4,5,6 "$p") ||
+  cmp -s <(columns "$m" "$returns") <(columns "$p" "$returns") ||
     fail "$p: the returns differ from its single run's"
 done
 echo "8 single runs and 8 population members (4 processes) finished; returns equal"
@@ -175,8 +181,9 @@ id=$(sbatch --parsable --array=1-1 --wrap 'sed -n "${SLURM_ARRAY_TASK_ID}p" resu
 wait_array "$id" 900
 burn-comm reproduce "${long[@]}" --out uninterrupted --jobs 1 >/dev/null 2>&1
 ref=uninterrupted/runs/speaker-listener-coma/st-dru/seed-0
-# Every column but wall_time_s (the third).
-cmp <(cut -d, -f3 --complement $run/metrics.csv) <(cut -d, -f3 --complement $ref/metrics.csv) ||
+# Every column but the wall time.
+all_but_time=$(head -n 1 $ref/metrics.csv | tr , '\n' | grep -vx wall_time_s | paste -sd '|')
+cmp <(columns $run/metrics.csv "$all_but_time") <(columns $ref/metrics.csv "$all_but_time") ||
   fail "the resumed run's metrics differ from an uninterrupted run's"
 echo "resumed run: $(($(wc -l <$run/metrics.csv) - 1)) metrics rows equal to an uninterrupted run's"
 
