@@ -1,6 +1,6 @@
 //! A sixth discretization unit, defined here and trained by DIAL without editing burn-comm:
 //! straight-through with a sigmoid-slope surrogate, forward H(x), backward σ'(x/τ)/τ. Its
-//! seeds 0–2 train as one population (each member exactly the single run of its seed:
+//! seeds 0–2 train as one population (each member the run of its seed alone:
 //! `Run::create_with_unit` trains one).
 //!
 //! ```text

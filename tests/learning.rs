@@ -20,7 +20,7 @@ use std::sync::Arc;
 use burn_comm::{Method, Unit};
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
-use burn_comm_train::trainer::Trainer;
+use burn_comm_train::trainer::PopulationTrainer;
 
 /// The first evaluated iteration (every 100) whose team return reaches `threshold`.
 fn iterations_to(
@@ -54,7 +54,7 @@ fn iterations_to_with(
         None => Dial::new(config, &device).unwrap(),
     };
     for it in 0..=budget {
-        if it % 100 == 0 && dial.evaluate().team_mean >= threshold {
+        if it % 100 == 0 && dial.evaluate()[0].team_mean >= threshold {
             return Some(it);
         }
         if it < budget {
@@ -137,7 +137,7 @@ fn coma_dial_beats_the_no_communication_level_on_speaker_listener() {
         let mut best = f32::NEG_INFINITY;
         for it in 0..=1200 {
             if it % 50 == 0 {
-                evals.push(coma.evaluate().team_mean);
+                evals.push(coma.evaluate()[0].team_mean);
                 if evals.len() >= 5 {
                     let last5 = evals[evals.len() - 5..].iter().sum::<f32>() / 5.0;
                     best = best.max(last5);

@@ -25,7 +25,7 @@ use burn_comm::bench::{median_seconds, settle_allocator};
 use burn_comm::device::BackendKind;
 use burn_comm::population::PopulationMlp;
 use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
-use burn_comm_train::population_optim::{PopulationAdamConfig, PopulationOptimizer};
+use burn_comm_train::optim::{PopulationAdamConfig, PopulationOptimizer};
 
 const OBS: usize = 11;
 const BITS: usize = 3;

@@ -16,7 +16,6 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, ModuleOptimizer};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -129,28 +128,6 @@ pub(crate) fn save_module<M: Module>(module: &M, dir: &Path, name: &str) -> Resu
 pub(crate) fn load_module<M: Module>(module: M, dir: &Path, name: &str) -> Result<M, TrainError> {
     let path = dir.join(name);
     module.try_load_file(&path).map_err(|e| corrupt(&path, &e))
-}
-
-/// Writes an optimizer's state to `dir/name`.
-pub(crate) fn save_optim(
-    optim: &ModuleOptimizer,
-    dir: &Path,
-    name: &str,
-) -> Result<(), TrainError> {
-    let path = dir.join(name);
-    optim.save(&path).map_err(|e| io_err(&path, e))
-}
-
-/// Loads `dir/name` into the optimizer in `slot` (keeping its configuration and groups).
-pub(crate) fn load_optim(
-    slot: &mut ModuleOptimizer,
-    dir: &Path,
-    name: &str,
-) -> Result<(), TrainError> {
-    let path = dir.join(name);
-    let optim = std::mem::replace(slot, AdamConfig::new().init());
-    *slot = optim.load(&path).map_err(|e| corrupt(&path, &e))?;
-    Ok(())
 }
 
 /// Writes `value` as JSON to `dir/name`.

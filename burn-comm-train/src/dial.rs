@@ -17,165 +17,224 @@
 //!   DIAL): from every receiver's A-Net through the channel and the unit into the senders'
 //!   C-Nets. This is what makes it DIAL.
 //!
-//! One iteration, top to bottom in [`Dial::train_iteration`]: seeding → `play` → `td_loss` →
-//! optimizer step → target update. Roles (who shares which networks) are in [`crate::roles`],
-//! the message path in [`crate::comm`], the random streams in [`crate::seeding`]. Evaluation
-//! plays fresh episodes greedily with the unit in evaluation mode.
+//! One iteration, top to bottom in [`Dial`]'s `train_iteration`: seeding → `play_members` →
+//! `td_loss_members` → optimizer step → target update. Roles (who shares which networks) are
+//! in [`crate::roles`], the message path in [`crate::comm`], the random streams in
+//! [`crate::seeding`]. Evaluation plays fresh episodes greedily with the unit in evaluation
+//! mode.
+//!
+//! # Members
+//!
+//! A [`Dial`] trains P ≥ 1 runs of one configuration, differing only in their seeds, as one
+//! computation: a single run is P = 1 ([`Dial::new`]), seeds side by side P > 1
+//! ([`Dial::population`]). Member p plays its own episodes (`VecEnv::seed_members`), explores
+//! from its own stream and draws its unit noise and channel flips from its own [`MemberRng`]
+//! (online send, online act, target send, target act, step by step); its loss is the mean
+//! (y − Q)² over its own rows. The optimizer minimizes Σ_p L_p: member p's parameters get
+//! ∂L_p/∂θ_p, and [`PopulationOptimizer`] steps each member as Burn's Adam steps one network
+//! (per-member clipping); then each member's target follows by the soft update. So member p
+//! is, within rounding, the run of its seed alone (tested): the same ops on the same values,
+//! except the reductions over a member's rows (a loss's mean, the communication amplitude),
+//! which sum a row of `[P, n]` and may round differently from a `[1, n]` one.
+//!
+//! A member's networks are drawn on the device at construction, right after seeding it with
+//! `stream(seed, EVAL_DEVICE, 0)` ([`crate::seeding`]); the first evaluation, which uses that
+//! stream, skips those draws in the member's stream ([`MemberRng::skip`]).
 
 use std::path::Path;
 use std::sync::Arc;
 
 use burn::module::Module;
-use burn::optim::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
+use burn::optim::GradientsParams;
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn_comm::{Mode, Unit};
+use burn_comm::population::MemberRng;
+use burn_comm::{Discretizer, Mode, Unit};
 use burn_comm_envs::EnvRng;
 
-use crate::checkpoint::{load_module, load_optim, save_module, save_optim};
+use crate::checkpoint::{load_module, save_module};
 use crate::comm::{
-    Comm, adopt_unit, amplitude, amplitude_on_device, no_custom_unit, unit_at, wire_agents,
+    Comm, MemberInput, PopulationAgents, act_members, no_custom_unit, send_members, unit_at,
+    with_values_of,
 };
 use crate::error::TrainError;
-pub use crate::experiment::config::DialConfig;
-use crate::experiment::config::{OptimizerKind, RunConfig};
+use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
-use crate::roles::{Agents, Role, Roles, argmax};
-use crate::seeding::{
-    EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, TRAIN_EXPLORE, stream,
+use crate::members::{
+    Members, NetSizes, amplitude_members, eval_streams, member_means, member_streams,
+    same_but_seeds, train_streams,
 };
+use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
+use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
+use crate::roles::{Agents, Roles, argmax};
+use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, stream};
 use crate::stats::{EvalResult, IterationStats, Protocol, team_mean};
 use crate::target::soft_update;
-use crate::trainer::Trainer;
+use crate::trainer::PopulationTrainer;
 
-/// A DIAL run: the networks, their target copy, the optimizer, the environments.
+/// DIAL for P ≥ 1 runs of one configuration trained as one: the members' networks stacked,
+/// their targets, one optimizer.
+///
+/// ```no_run
+/// use burn_comm_train::{RunConfig, dial::Dial, trainer::PopulationTrainer};
+///
+/// let device = burn_comm::device::default_cpu_device().autodiff();
+/// let mut dial = Dial::new(RunConfig::preset("simple-matrix")?, &device)?;
+/// for _ in 0..100 {
+///     dial.train_iteration();
+/// }
+/// println!("greedy return {}", dial.evaluate()[0].team_mean);
+/// # Ok::<(), burn_comm_train::TrainError>(())
+/// ```
 pub struct Dial {
-    config: RunConfig,
+    /// The members' configurations, equal but for the seed.
+    configs: Vec<RunConfig>,
     hp: DialConfig,
     roles: Roles,
     comm: Comm,
-    agents: Agents,
-    /// θ⁻ (multi-step episodes only).
-    target: Option<Agents>,
-    optim: ModuleOptimizer,
+    /// Each member's networks at the start, one run's structure: the structure its
+    /// checkpoints are written in.
+    templates: Vec<Agents>,
+    agents: PopulationAgents,
+    disc: Discretizer,
+    /// θ⁻ of every member (multi-step episodes only).
+    target: Option<PopulationAgents>,
+    optim: PopulationOptimizer,
     train_env: TrainEnv,
     eval_env: TrainEnv,
     device: Device,
     iteration: usize,
+    /// The networks were drawn from the members' first evaluation streams and nothing has
+    /// been played yet: that evaluation skips them.
+    fresh: bool,
+    /// A user's unit that draws its own noise (a single run): the device RNG is seeded with
+    /// the run's device streams for it.
+    own_noise: bool,
 }
 
 impl Dial {
-    /// Builds the run on an autodiff `device` (e.g. `default_cpu_device().autodiff()`).
+    /// One run of `config` (a population of one) on an autodiff `device`.
     pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
-        no_custom_unit(&config)?;
-        Self::build(config, device)
+        Self::build(vec![config], device, None)
     }
 
-    /// Builds the run with a user's own [`Unit`] in place of `config.method` (recorded as
-    /// `unit.custom`); σ_G and τ (and their schedules) reach it as [`burn_comm::UnitParams`].
+    /// [`Dial::new`] with a user's own unit in place of the method (recorded as the run's
+    /// `unit.custom`).
     pub fn with_unit(
-        mut config: RunConfig,
+        config: RunConfig,
         unit: Arc<dyn Unit>,
         device: &Device,
     ) -> Result<Self, TrainError> {
-        adopt_unit(&mut config, unit.as_ref())?;
-        let mut run = Self::build(config, device)?;
-        run.set_unit(unit);
-        Ok(run)
+        Self::build(vec![config], device, Some(unit))
     }
 
-    fn build(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
-        config.validate()?;
-        let hp = config.dial().cloned().ok_or_else(|| {
-            TrainError::Unsupported("a DIAL run needs a [dial] table".to_string())
-        })?;
-        // ---- seeding: the device RNG seeded with the run's seed (the networks are drawn
-        // lazily, at their first use: see crate::seeding for where that is); everything drawn
-        // while training or evaluating comes from streams of (seed, iteration) ----
-        device.seed(config.seed);
-        let train_env = TrainEnv::new(&config.env, hp.episodes_per_iteration)?;
-        let eval_env = TrainEnv::new(&config.env, config.eval_episodes)?;
-        let (roles, comm, agents) = wire_agents(
-            &config,
-            train_env.spec(),
-            hp.agent_index,
-            &hp.cnet_hidden,
-            &hp.anet_hidden,
-            device,
-        )?;
-        // The target network starts as a copy. Not `no_grad()`: on a clone in Burn 0.22.1 that
-        // left the online network's loss untracked; the target's outputs are detached instead.
-        let target = (train_env.spec().episode_length > 1).then(|| agents.clone());
-        let clip = (hp.grad_clip_norm > 0.0)
-            .then_some(GradientClippingConfig::Norm(hp.grad_clip_norm as f32));
-        let optim = match hp.optimizer {
-            OptimizerKind::Adam => AdamConfig::new().with_grad_clipping(clip).init(),
-            OptimizerKind::Rmsprop => RmsPropConfig::new().with_grad_clipping(clip).init(),
+    /// A population of `configs.len()` members on an autodiff `device`; the configs must be
+    /// equal but for their seeds.
+    pub fn population(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
+        Self::build(configs, device, None)
+    }
+
+    /// [`Dial::population`] with a user's own unit. With more than one member the unit must
+    /// take its noise ([`burn_comm::Unit::noise_kind`]): each member's is drawn from the
+    /// member's own stream.
+    pub fn population_with_unit(
+        configs: Vec<RunConfig>,
+        unit: Arc<dyn Unit>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        Self::build(configs, device, Some(unit))
+    }
+
+    fn build(
+        configs: Vec<RunConfig>,
+        device: &Device,
+        unit: Option<Arc<dyn Unit>>,
+    ) -> Result<Self, TrainError> {
+        let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
+        let sizes = NetSizes {
+            agent_index: hp.agent_index,
+            cnet_hidden: &hp.cnet_hidden,
+            anet_hidden: &hp.anet_hidden,
         };
+        let m = Members::new(configs, unit.as_ref(), sizes, device)?;
+        let target = (m.train_env.spec().episode_length > 1).then(|| m.agents.clone());
         Ok(Self {
-            config,
-            hp,
-            roles,
-            comm,
-            agents,
+            disc: m.templates[0].disc.clone(),
+            configs: m.configs,
+            roles: m.roles,
+            comm: m.comm,
+            templates: m.templates,
+            agents: m.agents,
             target,
-            optim,
-            train_env,
-            eval_env,
+            optim: fresh_optim(&hp),
+            hp,
+            train_env: m.train_env,
+            eval_env: m.eval_env,
             device: device.clone(),
             iteration: 0,
+            fresh: true,
+            own_noise: m.own_noise,
         })
     }
 
-    /// The networks.
-    pub fn agents(&self) -> &Agents {
-        &self.agents
+    /// Whether the CLI can train `config`'s runs (else the reason): DIAL (Adam or RMSprop, MLP
+    /// or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own unit
+    /// through [`Dial::with_unit`].
+    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
     }
 
-    /// Puts the user's unit in the networks (and the target's).
-    fn set_unit(&mut self, unit: Arc<dyn Unit>) {
-        self.agents.disc = self.agents.disc.clone().with_unit(unit.clone());
-        if let Some(target) = &mut self.target {
-            target.disc = self.agents.disc.clone();
-        }
+    fn check_tables(config: &RunConfig) -> Result<&DialConfig, TrainError> {
+        config.dial().ok_or_else(|| {
+            TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
+        })
     }
 
-    /// Who shares which networks.
-    pub fn roles(&self) -> &[Role] {
+    /// Member `p`'s networks now, as one run's networks.
+    pub fn member_agents(&self, p: usize) -> Agents {
+        self.agents.member(p, &self.templates[p])
+    }
+
+    /// The roles: who shares which networks.
+    pub fn roles(&self) -> &[crate::roles::Role] {
         &self.roles.all
     }
 
-    /// Plays one training batch and computes its loss on the networks without autodiff (no
-    /// graph, no backward pass, no optimizer step), for the benchmark's breakdown.
+    /// Plays the next iteration's batch and computes its loss on the networks without
+    /// autodiff, changing nothing (the training-step benchmark's forward part); Σ_p L_p.
     pub fn forward_only(&mut self) -> f32 {
-        let (seed, it) = (self.config.seed, self.iteration);
-        self.device.seed(stream(seed, TRAIN_DEVICE, it));
-        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
+        let it = self.iteration;
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
         let (agents, target) = (self.agents.valid(), self.target.as_ref().map(|t| t.valid()));
-        let played = play(
-            &self.roles,
-            &self.comm,
-            &agents,
-            target.as_ref(),
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
+        let played = play_members(
+            Nets {
+                roles: &self.roles,
+                comm: &self.comm,
+                agents: &agents,
+                disc: &self.disc,
+                target: target.as_ref(),
+            },
             &mut self.train_env,
-            stream(seed, TRAIN_EPISODES, it),
+            &episode_seeds,
             Mode::Train,
-            Some((self.hp.epsilon, &mut rng)),
+            Some((self.hp.epsilon, &mut explore)),
+            &mut rngs,
         );
-        read_host(td_loss(
+        let losses = td_loss_members(
             played.q_taken,
             &played.target_max,
-            &played.rewards,
+            played.rewards,
             self.hp.gamma,
-            &self.device,
-        ))[0]
+        );
+        read_host(losses.sum())[0]
     }
 }
 
-impl Trainer for Dial {
-    fn config(&self) -> &RunConfig {
-        &self.config
+impl PopulationTrainer for Dial {
+    fn configs(&self) -> &[RunConfig] {
+        &self.configs
     }
 
     fn iteration(&self) -> usize {
@@ -190,124 +249,160 @@ impl Trainer for Dial {
         self.hp.episodes_per_iteration * self.train_env.spec().episode_length
     }
 
-    /// One training iteration: a batch of ε-greedy episodes, the loss, one optimizer step, the
-    /// target network's soft update.
-    fn train_iteration(&mut self) -> IterationStats {
-        // ---- seeding: this iteration's streams ----
-        let (seed, it) = (self.config.seed, self.iteration);
-        self.device.seed(stream(seed, TRAIN_DEVICE, it));
-        let mut rng = EnvRng::new(stream(seed, TRAIN_EXPLORE, it));
-        // ---- the unit at this iteration (σ_G, τ from their schedules) ----
-        let unit = unit_at(&self.config, &self.agents.disc, it);
-        if let Some(target) = &mut self.target {
-            target.disc = unit.clone();
+    /// One training iteration of every member: a batch of ε-greedy episodes, the loss, one
+    /// optimizer step, the target network's soft update.
+    fn train_iteration(&mut self) -> Vec<IterationStats> {
+        // ---- seeding: each member's streams of this iteration ----
+        let it = self.iteration;
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
+        if self.own_noise {
+            self.device
+                .seed(stream(self.configs[0].seed, TRAIN_DEVICE, it));
         }
-        self.agents.disc = unit;
-        // ---- play: E ε-greedy episodes; the target only gives constants, so it runs
-        // without autodiff (no graph to build) ----
+        self.fresh = false;
+        // ---- the unit at this iteration ----
+        self.disc = unit_at(&self.configs[0], &self.disc, it);
+        // ---- play ----
         let target = self.target.as_ref().map(Module::valid);
-        let played = play(
-            &self.roles,
-            &self.comm,
-            &self.agents,
-            target.as_ref(),
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
+        let played = play_members(
+            Nets {
+                roles: &self.roles,
+                comm: &self.comm,
+                agents: &self.agents,
+                disc: &self.disc,
+                target: target.as_ref(),
+            },
             &mut self.train_env,
-            stream(seed, TRAIN_EPISODES, it),
+            &episode_seeds,
             Mode::Train,
-            Some((self.hp.epsilon, &mut rng)),
+            Some((self.hp.epsilon, &mut explore)),
+            &mut rngs,
         );
-        // ---- loss: mean (y − Q)² ----
-        let loss = td_loss(
+        // ---- loss: Σ_p of each member's mean (y − Q)² ----
+        let losses = td_loss_members(
             played.q_taken,
             &played.target_max,
-            &played.rewards,
+            played.rewards,
             self.hp.gamma,
-            &self.device,
         );
-        // The statistics for the log: queued now, read together once the update is queued too
-        // (on a GPU the read then waits for the whole iteration, once).
+        let n = self.configs.len();
         let stats = vec![
-            loss.clone().detach(),
-            amplitude_on_device(played.logits, &self.device),
+            losses.clone().detach(),
+            amplitude_members(played.logits, n, &self.device),
         ];
-        // ---- step: back-propagated through the episodes, the channel and the units into the
-        // senders' C-Nets ----
-        let grads = GradientsParams::from_grads(loss.backward(), &self.agents);
+        // ---- step: each member's gradient, each member's Adam ----
+        let grads = GradientsParams::from_grads(losses.sum().backward(), &self.agents);
         let agents = self.agents.clone();
-        self.agents = self.optim.step(self.hp.learning_rate, agents, grads);
-        // ---- target update: θ⁻ ← τθ + (1 − τ)θ⁻ ----
+        let lrs = vec![self.hp.learning_rate; n];
+        self.agents = self.optim.step(&lrs, agents, grads);
+        // ---- target update: θ⁻ ← τθ + (1 − τ)θ⁻, member by member (elementwise) ----
         if let Some(target) = self.target.take() {
             self.target = Some(soft_update(target, &self.agents, self.hp.target_update));
         }
         let stats = read_scalars(stats);
         self.iteration += 1;
-        IterationStats {
-            loss: stats[0],
-            team_return: team_mean(&played.returns, self.roles.n_agents),
-            comm_amplitude: stats[1],
-            critic_loss: None,
-            actor_lr: None,
-            critic_loss_early: None,
-            critic_loss_late: None,
-            q_spread: None,
-        }
+        member_stats(&stats, &played.returns, self.roles.n_agents)
     }
 
-    /// `eval_episodes` fresh greedy episodes, units in evaluation mode (streams of the current
-    /// iteration, separate from training's).
-    fn evaluate(&mut self) -> EvalResult {
-        let (seed, it) = (self.config.seed, self.iteration);
-        self.device.seed(stream(seed, EVAL_DEVICE, it));
+    /// Every member's evaluation: fresh greedy episodes, the unit in evaluation mode, member
+    /// p's from its own streams.
+    fn evaluate(&mut self) -> Vec<EvalResult> {
+        let it = self.iteration;
+        if self.own_noise {
+            self.device
+                .seed(stream(self.configs[0].seed, EVAL_DEVICE, it));
+        }
+        let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
+        let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();
-        let played = play(
-            &self.roles,
-            &self.comm,
-            &agents,
-            None,
+        let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
+        let played = play_members(
+            Nets {
+                roles: &self.roles,
+                comm: &self.comm,
+                agents: &agents,
+                disc: &self.disc,
+                target: None,
+            },
             &mut self.eval_env,
-            stream(seed, EVAL_EPISODES, it),
+            &episode_seeds,
             Mode::Eval,
             None,
+            &mut rngs,
         );
-        let amplitude = amplitude(played.logits, &self.device);
-        EvalResult::from_returns(&played.returns, self.roles.n_agents, amplitude)
+        let n = self.configs.len();
+        let amplitudes = read_host(amplitude_members(played.logits, n, &self.device));
+        let per_member = played.returns.len() / n;
+        (0..n)
+            .map(|p| {
+                let returns = &played.returns[p * per_member..(p + 1) * per_member];
+                EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p])
+            })
+            .collect()
     }
 
-    /// The learned protocol of a matrix game: for each input value, `samples` eval-mode
-    /// messages and what the receivers get after the channel (the paper's Figure
-    /// confusion_matrices), as counts per message code.
-    fn protocol(&mut self, samples: usize) -> Option<Protocol> {
+    fn protocol(&mut self, member: usize, samples: usize) -> Option<Protocol> {
+        let agents = self.member_agents(member);
         learned_protocol(
-            &self.config,
+            &self.configs[member],
             &self.comm,
-            &self.agents,
+            &agents,
             samples,
             &self.device,
         )
     }
 
-    /// Writes the networks, the target networks and the optimizer state into `dir`.
-    fn save(&self, dir: &Path) -> Result<(), TrainError> {
-        save_module(&self.agents, dir, "agents.bpk")?;
+    /// Member `member`'s networks, target and Adam state in one run's files
+    /// (`agents.bpk`, `target.bpk`, `optimizer.bpk`, Burn's formats).
+    fn save(&self, member: usize, dir: &Path) -> Result<(), TrainError> {
+        let agents = self.member_agents(member);
+        save_module(&agents, dir, "agents.bpk")?;
         if let Some(t) = &self.target {
-            save_module(t, dir, "target.bpk")?;
+            // The target shares the online network's ids, as a clone does.
+            let target = with_values_of(agents.clone(), &t.member(member, &self.templates[member]));
+            save_module(&target, dir, "target.bpk")?;
         }
-        save_optim(&self.optim, dir, "optimizer.bpk")
+        let module_file = dir.join("agents.bpk");
+        save_member_optim(
+            &self.optim,
+            &self.agents,
+            &agents,
+            member,
+            &module_file,
+            dir,
+            "optimizer.bpk",
+        )
     }
 
-    /// Restores what [`Trainer::save`] wrote, at `iteration`.
-    fn load(&mut self, dir: &Path, iteration: usize) -> Result<(), TrainError> {
-        self.agents = load_module(self.agents.clone(), dir, "agents.bpk")?;
-        if let Some(t) = self.target.take() {
-            self.target = Some(load_module(t, dir, "target.bpk")?);
+    /// Restores what [`PopulationTrainer::save`] wrote for every member, at `iteration`.
+    fn load(&mut self, dirs: &[&Path], iteration: usize) -> Result<(), TrainError> {
+        let mut online = Vec::with_capacity(dirs.len());
+        let mut targets = Vec::with_capacity(dirs.len());
+        let mut moments = Vec::with_capacity(dirs.len());
+        for (t, dir) in self.templates.iter().zip(dirs) {
+            let agents = load_module(t.clone(), dir, "agents.bpk")?;
+            let rule = self.optim.rule();
+            moments.push(load_member_optim(&agents, rule, dir, "optimizer.bpk")?);
+            online.push(agents);
+            if self.target.is_some() {
+                targets.push(load_module(t.clone(), dir, "target.bpk")?);
+            }
         }
-        load_optim(&mut self.optim, dir, "optimizer.bpk")?;
+        self.agents = PopulationAgents::from_members(&online)?;
+        self.optim = fresh_optim(&self.hp);
+        set_population_optim(&mut self.optim, &self.agents, &moments);
+        if self.target.is_some() {
+            let target = PopulationAgents::from_members(&targets)?;
+            self.target = Some(with_values_of(self.agents.clone(), &target));
+        }
         self.iteration = iteration;
+        self.fresh = false;
         Ok(())
     }
 }
 
-/// A matrix game's learned protocol (see [`Trainer::protocol`]) of `agents`: for each input
+/// A matrix game's learned protocol (see [`PopulationTrainer::protocol`]) of `agents`: for each input
 /// value, `samples` eval-mode messages of the first role's C-Net and what the receivers get
 /// after `comm`'s channel, from the device RNG seeded with the run's protocol stream.
 pub(crate) fn learned_protocol(
@@ -353,108 +448,176 @@ pub(crate) fn learned_protocol(
     })
 }
 
-/// ε and the iteration's exploration stream, while training (None: greedy).
-type Explore<'a> = Option<(f64, &'a mut EnvRng)>;
-
-/// One played batch: per-step tensors kept for the loss.
-struct Played {
-    /// Per step: Q(o_t, m_t, u_t) of every acting row, `[R, 1]`.
-    q_taken: Vec<Tensor<2>>,
-    /// Per step: max_u Q⁻ of every acting row, `[R, 1]` (with a target network).
-    target_max: Vec<Tensor<2>>,
-    /// Per step: the reward of every acting row.
-    rewards: Vec<Vec<f32>>,
-    /// `[E, N]` returns.
-    returns: Vec<f32>,
-    /// Per step: the unit inputs of every sending row.
-    logits: Vec<Tensor<2>>,
+/// Adam with the run's clipping, no state yet.
+fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
+    let clip = (hp.grad_clip_norm > 0.0).then_some(hp.grad_clip_norm as f32);
+    // Burn's `AdamConfig::new()` / `RmsPropConfig::new()` defaults.
+    match hp.optimizer {
+        OptimizerKind::Adam => PopulationAdamConfig::new().with_grad_clip_norm(clip).init(),
+        OptimizerKind::Rmsprop => PopulationRmsPropConfig::new()
+            .with_grad_clip_norm(clip)
+            .init(),
+    }
 }
 
-/// Plays one batch of `env`'s episodes from `episode_seed`: every step, the message path of
-/// [`crate::comm`] then ε-greedy actions. With `target`, the target network plays along on the
-/// same observations with its own messages and gives max_u Q⁻.
-#[allow(clippy::too_many_arguments)] // the parts of one DIAL batch, named at the call
-fn play(
-    roles: &Roles,
-    comm: &Comm,
-    agents: &Agents,
-    target: Option<&Agents>,
+/// ε and each member's exploration stream, while training (None: greedy).
+type Explore<'a> = Option<(f64, &'a mut [EnvRng])>;
+
+/// What one population step reads: the roles, the message path, the networks and the unit.
+struct Nets<'a> {
+    roles: &'a Roles,
+    comm: &'a Comm,
+    agents: &'a PopulationAgents,
+    disc: &'a Discretizer,
+    target: Option<&'a PopulationAgents>,
+}
+
+/// One played batch of every member, per step, `[P, rows]` (rows: every acting role's, in
+/// role order, side by side).
+struct Played {
+    q_taken: Vec<Tensor<2>>,
+    target_max: Vec<Tensor<2>>,
+    rewards: Vec<Tensor<2>>,
+    /// `[P · E, N]` returns, member-major.
+    returns: Vec<f32>,
+    /// Per step and sending role: the unit inputs, `[P, E · k, bits]`.
+    logits: Vec<Tensor<3>>,
+}
+
+/// Plays one batch of every member: `episode_seeds[p]` starts member p's block of episodes; member p draws from `rngs[p]` (device draws) and its exploration stream.
+fn play_members(
+    nets: Nets<'_>,
     env: &mut TrainEnv,
-    episode_seed: u64,
+    episode_seeds: &[u64],
     mode: Mode,
     mut explore: Explore<'_>,
+    rngs: &mut [MemberRng],
 ) -> Played {
-    let (e, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
-    let mut obs = env.reset(episode_seed).to_vec();
-    let (mut in_flight, mut in_flight_target) = (comm.in_flight(e), comm.in_flight(e));
+    let Nets {
+        roles,
+        comm,
+        agents,
+        disc,
+        target,
+    } = nets;
+    let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
+    let p = episode_seeds.len();
+    let mut obs = env.reset_members(episode_seeds).to_vec();
+    let (mut in_flight, mut in_flight_target) = (comm.in_flight(pe), comm.in_flight(pe));
     let mut played = Played {
         q_taken: Vec::new(),
         target_max: Vec::new(),
         rewards: Vec::new(),
-        returns: vec![0.0; e * n],
+        returns: vec![0.0; pe * n],
         logits: Vec::new(),
     };
     for _t in 0..env.spec().episode_length {
-        let inputs = roles.observe(&obs, e, width);
-        let (sent, logits) = comm.send(agents, &inputs, mode);
+        let inputs: Vec<MemberInput> = roles
+            .observe(&obs, pe, width)
+            .into_iter()
+            .map(|x| MemberInput::split(x, p))
+            .collect();
+        let (sent, logits) = send_members(comm, agents, disc, &inputs, mode, rngs);
         played.logits.extend(logits);
-        let q = comm.act(agents, &inputs, in_flight.exchange(sent), mode);
+        let q = act_members(comm, agents, &inputs, in_flight.exchange(sent), mode, rngs);
         if let Some(target) = target {
-            let (sent, _) = comm.send(target, &inputs, mode);
-            let q_target = comm.act(target, &inputs, in_flight_target.exchange(sent), mode);
-            let maxes: Vec<Tensor<2>> = q_target
-                .into_iter()
-                .flatten()
-                .map(|q| q.max_dim(1))
-                .collect();
-            if !maxes.is_empty() {
-                played.target_max.push(Tensor::cat(maxes, 0).detach());
+            let (sent, _) = send_members(comm, target, disc, &inputs, mode, rngs);
+            let heard = in_flight_target.exchange(sent);
+            let q_target = act_members(comm, target, &inputs, heard, mode, rngs);
+            if let Some(max) = max_q(q_target) {
+                played.target_max.push(max);
             }
         }
-        let (actions, taken) = epsilon_greedy(roles, &q, e, &mut explore, comm.device());
+        let (actions, taken) = epsilon_greedy_members(roles, &q, &mut explore, comm.device());
         let step = env.step(&actions);
-        let rewards: Vec<f32> = roles
-            .acting()
-            .flat_map(|(_, r)| r.rows_of(step.rewards, n))
-            .collect();
+        let rewards = role_rewards(roles, step.rewards, p, comm.device());
         for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
             *ret += rew;
         }
         obs.copy_from_slice(step.observations);
         if !taken.is_empty() {
-            played.q_taken.push(Tensor::cat(taken, 0));
-            played.rewards.push(rewards);
+            played.q_taken.push(Tensor::cat(taken, 1));
+            played.rewards.push(Tensor::cat(rewards, 1));
         }
     }
     played
 }
 
-/// The `[E, N]` joint actions, ε-greedy on every acting role's Q-values `q` (one host read per
-/// role: the actions must reach the environment), and Q(o, m, u) of the taken actions per
-/// acting role, `[rows, 1]`.
+/// Each member's statistics of an iteration from the read `[loss; amplitude]` (P each) and the
+/// `[P · E, N]` returns.
+fn member_stats(stats: &[f32], returns: &[f32], n_agents: usize) -> Vec<IterationStats> {
+    let n = stats.len() / 2;
+    let per_member = returns.len() / n;
+    (0..n)
+        .map(|p| IterationStats {
+            loss: stats[p],
+            team_return: team_mean(&returns[p * per_member..(p + 1) * per_member], n_agents),
+            comm_amplitude: stats[n + p],
+            critic_loss: None,
+            actor_lr: None,
+            critic_loss_early: None,
+            critic_loss_late: None,
+            q_spread: None,
+        })
+        .collect()
+}
+
+/// max_u Q⁻ of every acting role's rows, side by side, `[P, rows]` (detached); none without an
+/// acting role.
+fn max_q(q_target: Vec<Option<Tensor<3>>>) -> Option<Tensor<2>> {
+    let maxes: Vec<Tensor<2>> = q_target
+        .into_iter()
+        .flatten()
+        .map(|q| {
+            let [p, rows, _] = q.dims();
+            q.max_dim(2).reshape([p, rows])
+        })
+        .collect();
+    (!maxes.is_empty()).then(|| Tensor::cat(maxes, 1).detach())
+}
+
+/// Each acting role's rewards of a step, `[P, rows]`, from the `[P · E, N]` rewards.
+fn role_rewards(roles: &Roles, rewards: &[f32], p: usize, device: &Device) -> Vec<Tensor<2>> {
+    roles
+        .acting()
+        .map(|(_, r)| {
+            let rows = r.rows_of(rewards, roles.n_agents);
+            let len = rows.len();
+            Tensor::from_data(TensorData::new(rows, [p, len / p]), device)
+        })
+        .collect()
+}
+
+/// ε-greedy for every member: the `[P · E, N]` joint actions (member p's
+/// random draws from its own stream, role by role, row by row) and
+/// Q of the taken actions per acting role, `[P, rows]`.
 ///
 /// # Shapes
-/// - `q`: per role, `[E·k, actions]` (`None`: a role that does not act)
-/// - output: `[E·N]` actions; per acting role, `[E·k, 1]` Q of the taken actions
-fn epsilon_greedy(
+/// - `q`: per role, `[P, E·k, actions]` (`None`: a role that does not act)
+/// - output: `[P·E·N]` actions; per acting role, `[P, E·k]`
+fn epsilon_greedy_members(
     roles: &Roles,
-    q: &[Option<Tensor<2>>],
-    e: usize,
+    q: &[Option<Tensor<3>>],
     explore: &mut Explore<'_>,
     device: &Device,
 ) -> (Vec<usize>, Vec<Tensor<2>>) {
     let n = roles.n_agents;
-    let mut actions = vec![0usize; e * n];
+    let mut actions = Vec::new();
     let mut taken = Vec::new();
     for (r, q) in roles.all.iter().zip(q) {
         let Some(q) = q else { continue };
+        let [p, rows, n_actions] = q.dims();
+        if actions.is_empty() {
+            let episodes = p * rows / r.members.len();
+            actions = vec![0usize; episodes * n];
+        }
         let values = read_host(q.clone().detach());
-        let rows = values.len() / r.n_actions;
-        let mut idx = Vec::with_capacity(rows);
-        for (row, qa) in values.chunks(r.n_actions).enumerate() {
+        let mut idx = Vec::with_capacity(p * rows);
+        for (row, qa) in values.chunks(n_actions).enumerate() {
             let random = match explore.as_mut() {
-                Some((eps, rng)) if *eps > 0.0 => {
-                    rng.bernoulli(*eps).then(|| rng.below(r.n_actions))
+                Some((eps, rngs)) if *eps > 0.0 => {
+                    let rng = &mut rngs[row / rows];
+                    rng.bernoulli(*eps).then(|| rng.below(n_actions))
                 }
                 _ => None,
             };
@@ -462,41 +625,35 @@ fn epsilon_greedy(
             actions[r.slot_of_row(row, n)] = a;
             idx.push(a as i64);
         }
-        let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [rows, 1]), device);
-        taken.push(q.clone().gather(1, idx));
+        let idx = Tensor::<3, Int>::from_data(TensorData::new(idx, [p, rows, 1]), device);
+        taken.push(q.clone().gather(2, idx).reshape([p, rows]));
     }
     (actions, taken)
 }
 
-/// The paper's Eq. dqn_loss over a played batch: mean over steps and acting rows of
-/// (y_t − Q(o_t, m_t, u_t))², with y_t = r_t + γ max_u Q⁻(o_{t+1}, m_{t+1}, u) before the last
-/// step and y_t = r_t at it (and everywhere without a target network: one-step episodes).
+/// The TD loss (Eq. dqn_loss) of every member: member p's mean over its steps and rows of
+/// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at the last step), `[P]`.
 ///
 /// # Shapes
-/// - `q_taken`: per step, `[rows, 1]` (the acting roles' rows stacked)
-/// - `target_max`: per step, `[rows, 1]` (none: one-step episodes); `rewards`: per step, `rows` values
-/// - output: `[1]`
-fn td_loss(
+/// - `q_taken`, `target_max`, `rewards`: per step, `[P, rows]`
+/// - output: `[P]`
+fn td_loss_members(
     q_taken: Vec<Tensor<2>>,
     target_max: &[Tensor<2>],
-    rewards: &[Vec<f32>],
+    rewards: Vec<Tensor<2>>,
     gamma: f64,
-    device: &Device,
 ) -> Tensor<1> {
     let targets: Vec<Tensor<2>> = rewards
-        .iter()
+        .into_iter()
         .enumerate()
-        .map(|(t, r)| {
-            let r = Tensor::<2>::from_data(TensorData::new(r.clone(), [r.len(), 1]), device);
-            match target_max.get(t + 1) {
-                Some(next) => r + next.clone() * gamma,
-                None => r,
-            }
+        .map(|(t, r)| match target_max.get(t + 1) {
+            Some(next) => r + next.clone() * gamma,
+            None => r,
         })
         .collect();
-    let q = Tensor::cat(q_taken, 0);
-    let y = Tensor::cat(targets, 0);
-    (q - y).powi_scalar(2).mean()
+    let q = Tensor::cat(q_taken, 1);
+    let y = Tensor::cat(targets, 1);
+    member_means((q - y).powi_scalar(2))
 }
 
 #[cfg(test)]
@@ -504,51 +661,63 @@ mod tests {
     use super::*;
     use crate::test_support::flat_params;
 
+    fn device() -> Device {
+        burn_comm::device::default_cpu_device().autodiff()
+    }
+
+    fn preset_with(experiment: &str, sets: &[&str]) -> RunConfig {
+        let text = RunConfig::preset(experiment).unwrap().to_toml();
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        RunConfig::from_toml(&text, &sets, "t").unwrap()
+    }
+
     #[test]
     fn roles_follow_the_topology() {
         let _turn = burn_comm::device::rng_lock();
-        let device = burn_comm::device::default_cpu_device().autodiff();
-        let matrix = Dial::new(RunConfig::preset("error-correction").unwrap(), &device).unwrap();
+        let matrix = Dial::new(RunConfig::preset("error-correction").unwrap(), &device()).unwrap();
         assert_eq!(matrix.roles().len(), 1, "all matrix agents share one role");
         assert_eq!(matrix.roles()[0].members.len(), 10);
         assert_eq!(matrix.roles()[0].n_in, 9);
-        let sl = Dial::new(RunConfig::preset("speaker-listener-dial").unwrap(), &device).unwrap();
-        let roles = sl.roles();
+        let sl = Dial::new(
+            RunConfig::preset("speaker-listener-dial").unwrap(),
+            &device(),
+        )
+        .unwrap();
+        let (roles, agents) = (sl.roles(), sl.member_agents(0));
         assert_eq!(roles.len(), 2, "speaker and listener differ");
-        assert!(sl.agents().roles[0].cnet.is_some() && sl.agents().roles[0].anet.is_none());
-        assert!(sl.agents().roles[1].cnet.is_none() && sl.agents().roles[1].anet.is_some());
+        assert!(agents.roles[0].cnet.is_some() && agents.roles[0].anet.is_none());
+        assert!(agents.roles[1].cnet.is_none() && agents.roles[1].anet.is_some());
         assert_eq!((roles[1].n_in, roles[1].n_actions), (1, 5));
     }
 
     #[test]
     fn an_eval_only_channel_leaves_training_messages_intact_and_corrupts_evaluation_ones() {
         let _turn = burn_comm::device::rng_lock();
-        let device = burn_comm::device::default_cpu_device().autodiff();
-        let text = RunConfig::preset("error-correction").unwrap().to_toml();
-        let sets = ["channel.eval_only=true", "channel.error_prob=1.0"].map(String::from);
-        let mut eval_only =
-            Dial::new(RunConfig::from_toml(&text, &sets, "t").unwrap(), &device).unwrap();
-        // The networks are drawn lazily, from the seed each build sets: read before the next.
-        let initial = flat_params(&eval_only.agents);
+        let sets = ["channel.eval_only=true", "channel.error_prob=1.0"];
+        let mut eval_only = Dial::new(preset_with("error-correction", &sets), &device()).unwrap();
         let mut no_channel = RunConfig::preset("error-correction").unwrap();
         no_channel.channel = None;
-        let mut clean = Dial::new(no_channel, &device).unwrap();
-        assert_eq!(initial, flat_params(&clean.agents));
+        let mut clean = Dial::new(no_channel, &device()).unwrap();
+        assert_eq!(flat_params(&eval_only.agents), flat_params(&clean.agents));
         // Q of the taken actions in one batch of 64 episodes from the same streams.
         let q = |dial: &mut Dial, mode: Mode| {
-            dial.device.seed(3);
+            let mut rngs = vec![MemberRng::seeded(3)];
             let agents = dial.agents.valid();
-            let played = play(
-                &dial.roles,
-                &dial.comm,
-                &agents,
-                None,
+            let played = play_members(
+                Nets {
+                    roles: &dial.roles,
+                    comm: &dial.comm,
+                    agents: &agents,
+                    disc: &dial.disc,
+                    target: None,
+                },
                 &mut dial.train_env,
-                11,
+                &[11],
                 mode,
                 None,
+                &mut rngs,
             );
-            read_host(Tensor::cat(played.q_taken, 0))
+            read_host(Tensor::cat(played.q_taken, 1))
         };
         assert_eq!(q(&mut eval_only, Mode::Train), q(&mut clean, Mode::Train));
         // p = 1: every evaluation message has one bit flipped, so the receivers' Q differ.
@@ -565,35 +734,39 @@ mod tests {
         );
         // And training itself: the same update from the same streams.
         let (a, b) = (eval_only.train_iteration(), clean.train_iteration());
-        assert_eq!(a.loss, b.loss);
+        assert_eq!(a[0].loss, b[0].loss);
         assert_eq!(flat_params(&eval_only.agents), flat_params(&clean.agents));
     }
 
     #[test]
     fn a_recurrent_anet_run_trains_and_differs_from_the_mlp() {
         let _turn = burn_comm::device::rng_lock();
-        let device = burn_comm::device::default_cpu_device().autodiff();
-        let text = RunConfig::preset("error-correction").unwrap().to_toml();
-        let sets = ["dial.recurrent_anet=true".to_string()];
-        let mut gru = Dial::new(RunConfig::from_toml(&text, &sets, "t").unwrap(), &device).unwrap();
-        assert!(gru.agents.roles[0].anet.as_ref().unwrap().is_recurrent());
+        let config = preset_with("error-correction", &["dial.recurrent_anet=true"]);
+        let mut gru = Dial::new(config, &device()).unwrap();
+        let anet = gru.member_agents(0).roles[0].anet.clone().unwrap();
+        assert!(anet.is_recurrent());
         let before = flat_params(&gru.agents);
-        let first = gru.train_iteration();
+        let first = gru.train_iteration()[0];
         let stats = (0..20).map(|_| gru.train_iteration()).last().unwrap();
-        assert!(first.loss.is_finite() && stats.loss.is_finite());
-        assert!(stats.loss < first.loss, "{} → {}", first.loss, stats.loss);
+        assert!(first.loss.is_finite() && stats[0].loss.is_finite());
+        assert!(
+            stats[0].loss < first.loss,
+            "{} → {}",
+            first.loss,
+            stats[0].loss
+        );
         assert_ne!(before, flat_params(&gru.agents));
-        let mut mlp = Dial::new(RunConfig::preset("error-correction").unwrap(), &device).unwrap();
-        assert!(!mlp.agents.roles[0].anet.as_ref().unwrap().is_recurrent());
-        assert_ne!(mlp.train_iteration().loss, first.loss);
+        let mut mlp = Dial::new(RunConfig::preset("error-correction").unwrap(), &device()).unwrap();
+        let anet = mlp.member_agents(0).roles[0].anet.clone().unwrap();
+        assert!(!anet.is_recurrent());
+        assert_ne!(mlp.train_iteration()[0].loss, first.loss);
     }
 
     #[test]
     fn the_soft_update_moves_the_target_by_tau() {
         let _turn = burn_comm::device::rng_lock();
-        let device = burn_comm::device::default_cpu_device().autodiff();
-        let mut dial =
-            Dial::new(RunConfig::preset("speaker-listener-dial").unwrap(), &device).unwrap();
+        let config = RunConfig::preset("speaker-listener-dial").unwrap();
+        let mut dial = Dial::new(config, &device()).unwrap();
         let before = flat_params(dial.target.as_ref().unwrap());
         assert_eq!(
             before,
@@ -608,5 +781,21 @@ mod tests {
             assert!((a - expected).abs() <= 1e-6, "{a} vs {expected}");
         }
         assert_ne!(before, after);
+    }
+
+    #[test]
+    fn forward_only_gives_the_loss_of_the_next_iteration_and_changes_nothing() {
+        let _turn = burn_comm::device::rng_lock();
+        let config = RunConfig::preset("speaker-listener-dial").unwrap();
+        let mut dial = Dial::new(config, &device()).unwrap();
+        let before = flat_params(&dial.agents);
+        let loss = dial.forward_only();
+        assert_eq!(before, flat_params(&dial.agents));
+        assert_eq!(dial.iteration, 0);
+        let trained = dial.train_iteration()[0].loss;
+        assert!(
+            (loss - trained).abs() <= 1e-6 * trained.abs().max(1.0),
+            "{loss} vs {trained}"
+        );
     }
 }

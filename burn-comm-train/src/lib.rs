@@ -1,25 +1,31 @@
 //! burn-comm-train: DIAL and COMA-DIAL trainers for burn-comm, the `burn-comm` CLI, experiment
 //! presets, metrics and checkpoints.
 //!
-//! The algorithms, each one readable file with its iteration top to bottom:
+//! The algorithms, each one readable file with its iteration top to bottom, each training
+//! P ≥ 1 seeds as one computation (a single run is P = 1):
 //! - [`dial`]: DIAL with deep Q-learning, on the matrix games and speaker listener;
 //! - [`coma_dial`]: COMA-DIAL, a counterfactual critic with DIAL communication (MPE);
 //!
 //! the pieces they share:
 //! - [`roles`]: which agents share networks, and what each role's networks read;
-//! - [`comm`]: the message path C-Net → unit → bit-flip channel → A-Net, same round or next step;
+//! - [`comm`]: the message path C-Net → unit → bit-flip channel → A-Net, same round or next
+//!   step, every member's at once;
+//! - [`optim`]: Adam and RMSprop with a learning rate and clipping per member, in Burn's
+//!   checkpoint format;
+//! - `members`: a trainer's members at the start, their streams of an iteration and the
+//!   reductions over their own rows;
 //! - [`seeding`]: the random streams of (seed, purpose, iteration);
 //! - [`target`]: the target networks' soft update;
 //! - [`stats`]: what an iteration and an evaluation measured; [`host`]: counted device reads;
 //! - [`checkpoint`]: crash-safe module, optimizer and state files;
-//! - [`trainer`]: the trait the run loop drives;
+//! - [`trainer`]: the traits the run loop drives, and a member as one run;
 //!
 //! around them:
 //! - [`experiment`]: what a run is made of: the run configuration (TOML presets, `--set`), the
 //!   batched environment, the schedules, the metrics file;
 //! - [`run`]: the run directory and loop (checkpoints, resume, summary, protocol) and the
 //!   trainer a configuration names;
-//! - [`population`]: P seeds of a cell as one computation;
+//! - [`population`]: the run directories of P seeds trained in lock step;
 //! - [`tools`]: the paper's grid of runs and its report, the units' response histograms, the
 //!   training-step benchmark;
 //! - `rl` (feature `burn-rl`): the environments as burn-rl environments;
@@ -37,8 +43,9 @@ pub mod dial;
 pub mod error;
 pub mod experiment;
 pub mod host;
+pub(crate) mod members;
+pub mod optim;
 pub mod population;
-pub mod population_optim;
 #[cfg(feature = "burn-rl")]
 pub mod rl;
 pub mod roles;

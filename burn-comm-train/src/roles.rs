@@ -92,41 +92,6 @@ pub(crate) enum Input {
     },
 }
 
-impl Input {
-    pub(crate) fn rows(&self) -> usize {
-        match self {
-            Input::Dense(x) => x.dims()[0],
-            Input::OneHot { rows, .. } => *rows,
-        }
-    }
-
-    /// The C-Net's message logits for these rows.
-    ///
-    /// # Shapes
-    /// - output: `[rows, bits]`
-    pub(crate) fn cnet(&self, cnet: &CNet) -> Tensor<2> {
-        match self {
-            Input::Dense(x) => cnet.forward(x.clone()),
-            Input::OneHot {
-                index, width, rest, ..
-            } => cnet.forward_one_hot(index.clone(), *width, rest.clone()),
-        }
-    }
-
-    /// The A-Net's outputs for these rows, given what they `received` (`[rows, n_in · bits]`).
-    ///
-    /// # Shapes
-    /// - `received`: `[rows, n_in · bits]`; output: `[rows, actions]`
-    pub(crate) fn anet(&self, anet: &ANet, received: Tensor<2>) -> Tensor<2> {
-        match self {
-            Input::Dense(x) => anet.forward(x.clone(), received),
-            Input::OneHot {
-                index, width, rest, ..
-            } => anet.forward_one_hot(index.clone(), *width, rest.clone(), received),
-        }
-    }
-}
-
 /// The roles of an environment and how they read its observations.
 pub struct Roles {
     /// The roles, in order of their first member.

@@ -35,7 +35,7 @@ use crate::experiment::metrics::{
     unit_field,
 };
 use crate::stats::EvalResult;
-use crate::trainer::Trainer;
+use crate::trainer::{MemberTrainer, PopulationTrainer, Trainer};
 
 /// The fraction of training iterations at the end whose evaluations make the summary.
 pub const FINAL_FRACTION: f64 = 0.1;
@@ -157,7 +157,7 @@ fn log_config(config: &RunConfig, dir: &Path) {
     tracing::trace!("configuration:\n{}", config.to_toml());
 }
 
-/// The trainer `config` names (DIAL or COMA-DIAL), on an autodiff `device`.
+/// The trainer `config` names (DIAL or COMA-DIAL) for one run, on an autodiff `device`.
 pub fn build_trainer(config: RunConfig, device: &Device) -> Result<Box<dyn Trainer>, TrainError> {
     build_trainer_with(config, device, None)
 }
@@ -168,12 +168,32 @@ pub fn build_trainer_with(
     device: &Device,
     unit: Option<Arc<dyn Unit>>,
 ) -> Result<Box<dyn Trainer>, TrainError> {
-    let coma = matches!(config.algorithm, Algorithm::ComaDial(_));
+    let one = build_population_with(vec![config], device, unit)?;
+    Ok(Box::new(MemberTrainer::single(one)))
+}
+
+/// The trainer `configs` name for their P members (equal but for their seeds).
+pub fn build_population(
+    configs: Vec<RunConfig>,
+    device: &Device,
+) -> Result<Box<dyn PopulationTrainer>, TrainError> {
+    build_population_with(configs, device, None)
+}
+
+/// [`build_population`] with a user's own unit in place of the method (where `unit` is set).
+pub fn build_population_with(
+    configs: Vec<RunConfig>,
+    device: &Device,
+    unit: Option<Arc<dyn Unit>>,
+) -> Result<Box<dyn PopulationTrainer>, TrainError> {
+    let coma = configs
+        .first()
+        .is_some_and(|c| matches!(c.algorithm, Algorithm::ComaDial(_)));
     Ok(match (coma, unit) {
-        (false, None) => Box::new(Dial::new(config, device)?),
-        (false, Some(u)) => Box::new(Dial::with_unit(config, u, device)?),
-        (true, None) => Box::new(ComaDial::new(config, device)?),
-        (true, Some(u)) => Box::new(ComaDial::with_unit(config, u, device)?),
+        (true, None) => Box::new(ComaDial::population(configs, device)?),
+        (true, Some(u)) => Box::new(ComaDial::population_with_unit(configs, u, device)?),
+        (_, None) => Box::new(Dial::population(configs, device)?),
+        (_, Some(u)) => Box::new(Dial::population_with_unit(configs, u, device)?),
     })
 }
 

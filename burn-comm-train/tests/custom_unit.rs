@@ -13,7 +13,7 @@ use burn_comm_train::RunConfig;
 use burn_comm_train::coma_dial::ComaDial;
 use burn_comm_train::run::Run;
 use burn_comm_train::tools::report::write_report;
-use burn_comm_train::trainer::Trainer;
+use burn_comm_train::trainer::PopulationTrainer;
 
 fn unit() -> Option<Arc<dyn Unit>> {
     Some(Arc::new(SlopeSte))
@@ -65,13 +65,13 @@ fn coma_dial_trains_a_users_unit() {
     config.set_episodes_per_iteration(4);
     let device = burn_comm::device::default_cpu_device().autodiff();
     let mut coma = ComaDial::with_unit(config, Arc::new(SlopeSte), &device).unwrap();
-    assert_eq!(coma.agents().disc.name(), "slope-ste");
-    assert_eq!(coma.config().unit.custom.as_deref(), Some("slope-ste"));
+    assert_eq!(coma.member_agents(0).disc.name(), "slope-ste");
+    assert_eq!(coma.configs()[0].unit.custom.as_deref(), Some("slope-ste"));
     for _ in 0..3 {
-        let stats = coma.train_iteration();
+        let stats = coma.train_iteration()[0];
         assert!(stats.loss.is_finite(), "{stats:?}");
     }
-    assert!(coma.evaluate().team_mean.is_finite());
+    assert!(coma.evaluate()[0].team_mean.is_finite());
 }
 
 #[test]

@@ -1,9 +1,9 @@
-//! Population training: member k of a population writes the run directory of the single run of
-//! its seed, row for row.
+//! Population training: member k of a population of P > 1 writes the run directory of its seed
+//! trained alone (`Run`, a population of one), row for row.
 //!
 //! The tests that train run each in a process of its own (`in_own_process!`): Burn's CPU
-//! RNG, which the single runs draw from, is one generator per process, so in one process they
-//! would take turns on `rng_lock`; in their own processes they run side by side.
+//! RNG, which the networks are drawn from, is one generator per process, so in one process
+//! they would take turns on `rng_lock`; in their own processes they run side by side.
 
 #[macro_use]
 #[path = "common/own_process.rs"]

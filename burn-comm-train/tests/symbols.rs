@@ -3,7 +3,7 @@
 use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
-use burn_comm_train::trainer::Trainer;
+use burn_comm_train::trainer::PopulationTrainer;
 
 #[test]
 fn error_correction_trains_with_symbol_messages_through_the_channel() {
@@ -16,10 +16,10 @@ fn error_correction_trains_with_symbol_messages_through_the_channel() {
     assert_eq!(config.bits(), 6, "3 one-hots of 2");
     let device = burn_comm::device::default_cpu_device().autodiff();
     let mut dial = Dial::new(config, &device).unwrap();
-    let first = dial.evaluate().team_mean;
+    let first = dial.evaluate()[0].team_mean;
     for _ in 0..20 {
-        assert!(dial.train_iteration().loss.is_finite());
+        assert!(dial.train_iteration()[0].loss.is_finite());
     }
-    let r = dial.evaluate();
+    let r = dial.evaluate().remove(0);
     assert!(first.is_finite() && r.team_mean.is_finite() && r.comm_amplitude > 0.0);
 }

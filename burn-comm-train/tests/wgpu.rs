@@ -23,9 +23,9 @@ use burn_comm::device::BackendKind;
 use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
 use burn_comm_train::dial::Dial;
-use burn_comm_train::population::run::build_population;
+use burn_comm_train::run::build_population;
 use burn_comm_train::run::build_trainer;
-use burn_comm_train::trainer::Trainer;
+use burn_comm_train::trainer::PopulationTrainer;
 
 fn wgpu() -> Device {
     BackendKind::Wgpu.device().unwrap().autodiff()
@@ -80,7 +80,7 @@ fn ste_tracks_a_flex_run(preset: &str, iterations: usize) {
 fn wgpu_dial_with_st_dru_learns_the_simple_matrix_game() {
     in_own_process!({
         // The CPU suite's threshold and budget (2.9 within 2 000 iterations; flex, seed 0: 1 200).
-        // The noise comes from the wgpu device RNG, so the run is not the flex run's.
+        // The networks are drawn by the wgpu device RNG, so the run is not the flex run's.
         let mut config = RunConfig::preset("simple-matrix").unwrap();
         config.method = Method::StDru;
         config.seed = 0;
@@ -88,7 +88,7 @@ fn wgpu_dial_with_st_dru_learns_the_simple_matrix_game() {
         let mut evals = Vec::new();
         for it in 0..=2000 {
             if it % 100 == 0 {
-                let r = dial.evaluate().team_mean;
+                let r = dial.evaluate()[0].team_mean;
                 evals.push(r);
                 if r >= 2.9 {
                     return;
@@ -125,7 +125,7 @@ fn wgpu_coma_dial_trains_on_speaker_listener() {
         let s = trainer.train_iteration();
         assert!(s.loss.is_finite() && s.critic_loss.is_some_and(f32::is_finite));
     }
-    assert!(trainer.evaluate().team_mean.is_finite());
+    assert!(trainer.evaluate()[0].team_mean.is_finite());
 }
 
 #[test]

@@ -9,7 +9,7 @@ use crate::dial::Dial;
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
 use crate::run::build_trainer;
-use crate::trainer::Trainer;
+use crate::trainer::PopulationTrainer;
 
 /// One measured cell.
 #[derive(Clone, Debug, PartialEq)]
@@ -224,7 +224,7 @@ pub fn bench_population(
             c
         })
         .collect();
-    let mut population = crate::population::run::build_population(configs, device)?;
+    let mut population = crate::run::build_population(configs, device)?;
     let mut single = build_trainer(config, device)?;
     let time = |step: &mut dyn FnMut()| {
         for _ in 0..warmup {

@@ -347,7 +347,7 @@ pub struct Batch {
 /// The unfinished jobs as processes: one per job or, with `population` > 1, the new runs of
 /// each cell (experiment, method, sweep value) in populations of up to `population` seeds
 /// (`train --seeds`, each seed's run directory exactly its single run's) where a population can
-/// train the cell (see [`crate::population::run::supports`]). Interrupted runs resume one
+/// train the cell (see [`crate::population::supports`]). Interrupted runs resume one
 /// by one (a member's checkpoint resumes as a single run).
 pub fn batches(jobs: &[Job], population: usize) -> Vec<Batch> {
     let mut out: Vec<Batch> = Vec::new();
@@ -359,7 +359,7 @@ pub fn batches(jobs: &[Job], population: usize) -> Vec<Batch> {
             && job.state() == JobState::New
             && job
                 .planned_config()
-                .is_ok_and(|c| crate::population::run::supports(&c));
+                .is_ok_and(|c| crate::population::supports(&c));
         let cell = job.dir.parent().map(Path::to_path_buf);
         let (true, Some(cell)) = (pooled, cell) else {
             out.push(Batch {

@@ -1,6 +1,7 @@
-//! A population member's optimizer state in the file its single run writes: Burn's optimizer
-//! record (`optimizer.bpk`, burnpack), so that a member's checkpoint resumes as a single run and
-//! a single run's checkpoint resumes as a member.
+//! A member's optimizer state in Burn's optimizer record (`optimizer.bpk`, burnpack): the file
+//! Burn's `ModuleOptimizer` writes for one network, so that any member's checkpoint resumes as
+//! a member of any population, a population of one included, and so do the checkpoints that
+//! Burn's optimizers wrote.
 //!
 //! Burn keys the record by parameter id (the ids the module file holds): per parameter `ID`, the
 //! scalar `ID.__rank`, metadata `ID` → the parameter's path, and, in the parameter's shape,
@@ -19,8 +20,8 @@ use burn::module::{Module, ModuleVisitor, Param, ParamId};
 use burn::tensor::{DType, Device, Tensor, TensorData};
 use burn_pack::{Reader, Scalar, Writer};
 
+use super::{PopulationOptimizer, Rule};
 use crate::error::{TrainError, io_err};
-use crate::population_optim::{PopulationOptimizer, Rule};
 
 /// Every float parameter of `module`: its id, its dims and its (inner) device, in visiting order.
 fn params<M: Module>(module: &M) -> Vec<(ParamId, Vec<usize>, Device)> {

@@ -23,6 +23,10 @@
 //! elementwise). With clipping, the norm is a reduction over the member's
 //! slice, which may sum in another order than over a whole tensor: equal within f32 rounding.
 
+mod file;
+
+pub(crate) use file::{load_member_optim, save_member_optim, set_population_optim};
+
 use std::collections::HashMap;
 
 use burn::config::Config;

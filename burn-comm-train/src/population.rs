@@ -1,5 +1,5 @@
-//! The run directories of a population, trained in lock step: member p's directory is exactly
-//! what the single run of its seed writes (`config.toml`, `metrics.csv`, `checkpoints/`,
+//! The run directories of a population, trained in lock step: member p's directory is what
+//! the run of its seed alone writes (`config.toml`, `metrics.csv`, `checkpoints/`,
 //! `summary.json`, `protocol.csv`), so `eval`, `report`, `plot` read it as any run.
 
 use std::path::{Path, PathBuf};
@@ -8,43 +8,19 @@ use std::sync::Arc;
 use burn::tensor::Device;
 use burn_comm::Unit;
 
-use super::{MemberTrainer, PopulationComaDial, PopulationDial};
+use crate::coma_dial::ComaDial;
+use crate::dial::Dial;
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
-use crate::run::{Event, Run, Summary, refuse_non_empty};
-use crate::trainer::{PopulationTrainer, Trainer};
-
-/// The population trainer `configs` name (members equal but for their seeds).
-pub fn build_population(
-    configs: Vec<RunConfig>,
-    device: &Device,
-) -> Result<Box<dyn PopulationTrainer>, TrainError> {
-    build_population_with(configs, device, None)
-}
-
-/// [`build_population`] with a user's own unit in place of the method (where `unit` is set).
-pub fn build_population_with(
-    configs: Vec<RunConfig>,
-    device: &Device,
-    unit: Option<Arc<dyn Unit>>,
-) -> Result<Box<dyn PopulationTrainer>, TrainError> {
-    let coma = configs
-        .first()
-        .is_some_and(|c| matches!(c.algorithm, Algorithm::ComaDial(_)));
-    Ok(match (coma, unit) {
-        (true, None) => Box::new(PopulationComaDial::new(configs, device)?),
-        (true, Some(u)) => Box::new(PopulationComaDial::with_unit(configs, u, device)?),
-        (_, None) => Box::new(PopulationDial::new(configs, device)?),
-        (_, Some(u)) => Box::new(PopulationDial::with_unit(configs, u, device)?),
-    })
-}
+use crate::run::{Event, Run, Summary, build_population_with, refuse_non_empty};
+use crate::trainer::{MemberTrainer, Trainer};
 
 /// Whether `config`'s seeds can train as a population (`train --seeds`); see
-/// [`build_population`] for the reason where not.
+/// [`crate::run::build_population`] for the reason where not.
 pub fn supports(config: &RunConfig) -> bool {
     match config.algorithm {
-        Algorithm::Dial(_) => PopulationDial::check(config).is_ok(),
-        Algorithm::ComaDial(_) => PopulationComaDial::check(config).is_ok(),
+        Algorithm::Dial(_) => Dial::check(config).is_ok(),
+        Algorithm::ComaDial(_) => ComaDial::check(config).is_ok(),
     }
 }
 

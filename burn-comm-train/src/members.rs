@@ -1,0 +1,196 @@
+//! A trainer's members at the start, and what every member has of its own: its configuration
+//! (equal to the others' but for the seed), its networks as one run's, its random streams of
+//! an iteration, and the reductions over its own rows.
+
+use std::sync::Arc;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+use burn_comm::Unit;
+use burn_comm::population::MemberRng;
+use burn_comm_envs::EnvRng;
+
+use crate::comm::{Comm, PopulationAgents, adopt_population_unit, put_unit, wire_agents};
+use crate::error::TrainError;
+use crate::experiment::config::RunConfig;
+use crate::experiment::env::TrainEnv;
+use crate::roles::{Agents, Roles};
+use crate::seeding::{EVAL_DEVICE, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
+
+/// The networks' sizes a trainer's table gives.
+pub(crate) struct NetSizes<'a> {
+    /// An agent-index input for agents sharing networks.
+    pub(crate) agent_index: bool,
+    pub(crate) cnet_hidden: &'a [usize],
+    pub(crate) anet_hidden: &'a [usize],
+}
+
+/// What both trainers start from.
+pub(crate) struct Members {
+    /// The members' configurations (a user's unit adopted), equal but for the seed.
+    pub(crate) configs: Vec<RunConfig>,
+    pub(crate) roles: Roles,
+    pub(crate) comm: Comm,
+    /// Each member's networks at the start, one run's structure: the structure its
+    /// checkpoints are written in.
+    pub(crate) templates: Vec<Agents>,
+    /// The same networks stacked.
+    pub(crate) agents: PopulationAgents,
+    /// P · E training and P · (evaluation episodes) evaluation episodes.
+    pub(crate) train_env: TrainEnv,
+    pub(crate) eval_env: TrainEnv,
+    /// A user's unit that draws its own noise (then P = 1).
+    pub(crate) own_noise: bool,
+}
+
+impl Members {
+    /// The members of `configs` (with `unit` in place of the method, where given), their
+    /// networks sized by `sizes`, each drawn on the device right after seeding it with
+    /// `stream(seed, EVAL_DEVICE, 0)` (the first evaluation skips those draws:
+    /// [`eval_streams`]).
+    pub(crate) fn new(
+        mut configs: Vec<RunConfig>,
+        unit: Option<&Arc<dyn Unit>>,
+        sizes: NetSizes<'_>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        let own_noise = adopt_population_unit(&mut configs, unit)?;
+        let first = same_but_seeds(&configs)?;
+        let n = configs.len();
+        let train_env = TrainEnv::new(&first.env, n * first.episodes_per_iteration())?;
+        let eval_env = TrainEnv::new(&first.env, n * first.eval_episodes)?;
+        let mut wired = None;
+        let mut templates = Vec::with_capacity(n);
+        for c in &configs {
+            let (roles, comm, agents) = wire_agents(
+                c,
+                train_env.spec(),
+                sizes.agent_index,
+                sizes.cnet_hidden,
+                sizes.anet_hidden,
+                device,
+            )?;
+            device.seed(stream(c.seed, EVAL_DEVICE, 0));
+            let _drawn = agents.valid();
+            templates.push(agents);
+            wired.get_or_insert((roles, comm));
+        }
+        let (roles, comm) = wired.expect("at least one member");
+        put_unit(&mut templates, unit);
+        let agents = PopulationAgents::from_members(&templates)?;
+        Ok(Self {
+            configs,
+            roles,
+            comm,
+            templates,
+            agents,
+            train_env,
+            eval_env,
+            own_noise,
+        })
+    }
+}
+
+/// Each member's stream `purpose` of iteration `it` ([`crate::seeding`]).
+pub(crate) fn member_streams(configs: &[RunConfig], purpose: u64, it: usize) -> Vec<u64> {
+    configs
+        .iter()
+        .map(|c| stream(c.seed, purpose, it))
+        .collect()
+}
+
+/// Each member's device RNG replica and exploration stream of training iteration `it`.
+pub(crate) fn train_streams(configs: &[RunConfig], it: usize) -> (Vec<MemberRng>, Vec<EnvRng>) {
+    let rngs = member_streams(configs, TRAIN_DEVICE, it);
+    let explore = member_streams(configs, TRAIN_EXPLORE, it);
+    (
+        rngs.into_iter().map(MemberRng::seeded).collect(),
+        explore.into_iter().map(EnvRng::new).collect(),
+    )
+}
+
+/// Each member's device RNG replica of the evaluation at `it`; with `fresh` (the members'
+/// networks, drawn from this stream at construction), past their draws.
+pub(crate) fn eval_streams(
+    configs: &[RunConfig],
+    it: usize,
+    fresh: Option<&[Agents]>,
+) -> Vec<MemberRng> {
+    let mut rngs: Vec<MemberRng> = member_streams(configs, EVAL_DEVICE, it)
+        .into_iter()
+        .map(MemberRng::seeded)
+        .collect();
+    for (rng, nets) in rngs.iter_mut().zip(fresh.unwrap_or_default()) {
+        skip_network_draws(rng, nets);
+    }
+    rngs
+}
+
+/// Advances `rng` past the draws of `agents`' lazy initialization, in the order
+/// `valid()` visits (and so draws) them: per role the C-Net, then the A-Net — its linear
+/// layers Kaiming-uniform (one word per parameter), a recurrent A-Net's GRU layers after them
+/// Xavier-normal (Burn's GRU default: a variable number of words each).
+fn skip_network_draws(rng: &mut MemberRng, agents: &Agents) {
+    for role in &agents.roles {
+        if let Some(cnet) = &role.cnet {
+            rng.skip(cnet.num_params());
+        }
+        if let Some(anet) = &role.anet {
+            rng.skip(anet.mlp().num_params());
+            for layer in anet.gru().unwrap_or_default() {
+                rng.skip_normal(layer.num_params());
+            }
+        }
+    }
+}
+
+/// The first of `configs`, once checked that they are equal but for their seeds (and valid).
+pub(crate) fn same_but_seeds(configs: &[RunConfig]) -> Result<&RunConfig, TrainError> {
+    let first = configs
+        .first()
+        .ok_or_else(|| TrainError::Unsupported("a population needs at least one member".into()))?;
+    for c in configs {
+        c.validate()?;
+        let mut same = c.clone();
+        same.seed = first.seed;
+        if same.to_toml() != first.to_toml() {
+            return Err(TrainError::Unsupported(format!(
+                "the members of a population differ only in their seeds; seed {} differs from \
+                 seed {} in more",
+                c.seed, first.seed
+            )));
+        }
+    }
+    Ok(first)
+}
+
+/// Each member's mean over its row of `x` (`[P, n]` → `[P]`), each reduced as a whole `[n]`
+/// tensor (a `mean` of member p's slice), so that it rounds as the run of its seed alone.
+///
+/// # Shapes
+/// - `x`: `[P, n]`; output: `[P]`
+pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
+    let [p, n] = x.dims();
+    let means = (0..p)
+        .map(|m| x.clone().slice(m..m + 1).reshape([n, 1]).mean())
+        .collect();
+    Tensor::cat(means, 0)
+}
+
+/// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages).
+///
+/// # Shapes
+/// - `logits`: any number of `[P, rows, bits]`; output: `[P]`
+pub(crate) fn amplitude_members(logits: Vec<Tensor<3>>, p: usize, device: &Device) -> Tensor<1> {
+    if logits.is_empty() {
+        return Tensor::zeros([p], device);
+    }
+    let flat: Vec<Tensor<2>> = logits
+        .into_iter()
+        .map(|l| {
+            let len = l.shape().num_elements();
+            l.detach().reshape([p, len / p])
+        })
+        .collect();
+    member_means(Tensor::cat(flat, 1).abs())
+}
