@@ -79,13 +79,13 @@ use crate::experiment::config::RunConfig;
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, NetSizes, amplitude_members, eval_streams, member_means, member_streams,
-    same_but_seeds, train_streams,
+    Members, amplitude_members, eval_streams, member_constructors, member_means, member_streams,
+    same_but_seeds, seed_own_noise, train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
 use crate::roles::{Agents, Role, Roles, argmax};
-use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, stream};
+use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES};
 use crate::stats::{EvalResult, IterationStats, team_mean};
 use crate::target::soft_update;
 use crate::trainer::PopulationTrainer;
@@ -332,36 +332,7 @@ impl ComaDial {
         })
     }
 
-    /// One run of `config` (a population of one) on an autodiff `device`.
-    pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
-        Self::build(vec![config], device, None)
-    }
-
-    /// [`ComaDial::new`] with a user's own unit in place of the method (recorded as the run's
-    /// `unit.custom`).
-    pub fn with_unit(
-        config: RunConfig,
-        unit: Arc<dyn Unit>,
-        device: &Device,
-    ) -> Result<Self, TrainError> {
-        Self::build(vec![config], device, Some(unit))
-    }
-
-    /// A population of `configs.len()` members (equal but for their seeds) on an autodiff
-    /// `device`.
-    pub fn population(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
-        Self::build(configs, device, None)
-    }
-
-    /// [`ComaDial::population`] with a user's own unit; with more than one member the unit
-    /// must take its noise ([`burn_comm::Unit::noise_kind`]).
-    pub fn population_with_unit(
-        configs: Vec<RunConfig>,
-        unit: Arc<dyn Unit>,
-        device: &Device,
-    ) -> Result<Self, TrainError> {
-        Self::build(configs, device, Some(unit))
-    }
+    member_constructors!(ComaDial);
 
     fn build(
         configs: Vec<RunConfig>,
@@ -369,12 +340,7 @@ impl ComaDial {
         unit: Option<Arc<dyn Unit>>,
     ) -> Result<Self, TrainError> {
         let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let sizes = NetSizes {
-            agent_index: hp.agent_index,
-            cnet_hidden: &hp.cnet_hidden,
-            anet_hidden: &hp.anet_hidden,
-        };
-        let m = Members::new(configs, unit.as_ref(), sizes, device)?;
+        let m = Members::new(configs, unit.as_ref(), (&hp).into(), device)?;
         if m.comm.delivery != Delivery::NextStep {
             return Err(TrainError::Unsupported(
                 "COMA-DIAL is for the multi-step MPE experiments (next-step delivery); use DIAL \
@@ -725,10 +691,12 @@ impl PopulationTrainer for ComaDial {
         // ---- seeding: each member's streams of this iteration ----
         let it = self.iteration;
         let (mut rngs, mut explore) = train_streams(&self.configs, it);
-        if self.own_noise {
-            self.device
-                .seed(stream(self.configs[0].seed, TRAIN_DEVICE, it));
-        }
+        seed_own_noise(
+            self.own_noise,
+            &self.device,
+            &self.configs,
+            (TRAIN_DEVICE, it),
+        );
         self.fresh = false;
         self.disc = unit_at(&self.configs[0], &self.disc, it);
         // ---- play ----
@@ -773,10 +741,12 @@ impl PopulationTrainer for ComaDial {
 
     fn evaluate(&mut self) -> Vec<EvalResult> {
         let it = self.iteration;
-        if self.own_noise {
-            self.device
-                .seed(stream(self.configs[0].seed, EVAL_DEVICE, it));
-        }
+        seed_own_noise(
+            self.own_noise,
+            &self.device,
+            &self.configs,
+            (EVAL_DEVICE, it),
+        );
         let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
         let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();

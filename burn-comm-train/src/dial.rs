@@ -61,8 +61,8 @@ use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, NetSizes, amplitude_members, eval_streams, member_means, member_streams,
-    same_but_seeds, train_streams,
+    Members, amplitude_members, eval_streams, member_constructors, member_means, member_streams,
+    same_but_seeds, seed_own_noise, train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
@@ -113,37 +113,7 @@ pub struct Dial {
 }
 
 impl Dial {
-    /// One run of `config` (a population of one) on an autodiff `device`.
-    pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
-        Self::build(vec![config], device, None)
-    }
-
-    /// [`Dial::new`] with a user's own unit in place of the method (recorded as the run's
-    /// `unit.custom`).
-    pub fn with_unit(
-        config: RunConfig,
-        unit: Arc<dyn Unit>,
-        device: &Device,
-    ) -> Result<Self, TrainError> {
-        Self::build(vec![config], device, Some(unit))
-    }
-
-    /// A population of `configs.len()` members on an autodiff `device`; the configs must be
-    /// equal but for their seeds.
-    pub fn population(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
-        Self::build(configs, device, None)
-    }
-
-    /// [`Dial::population`] with a user's own unit. With more than one member the unit must
-    /// take its noise ([`burn_comm::Unit::noise_kind`]): each member's is drawn from the
-    /// member's own stream.
-    pub fn population_with_unit(
-        configs: Vec<RunConfig>,
-        unit: Arc<dyn Unit>,
-        device: &Device,
-    ) -> Result<Self, TrainError> {
-        Self::build(configs, device, Some(unit))
-    }
+    member_constructors!(Dial);
 
     fn build(
         configs: Vec<RunConfig>,
@@ -151,12 +121,7 @@ impl Dial {
         unit: Option<Arc<dyn Unit>>,
     ) -> Result<Self, TrainError> {
         let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let sizes = NetSizes {
-            agent_index: hp.agent_index,
-            cnet_hidden: &hp.cnet_hidden,
-            anet_hidden: &hp.anet_hidden,
-        };
-        let m = Members::new(configs, unit.as_ref(), sizes, device)?;
+        let m = Members::new(configs, unit.as_ref(), (&hp).into(), device)?;
         let target = (m.train_env.spec().episode_length > 1).then(|| m.agents.clone());
         Ok(Self {
             disc: m.templates[0].disc.clone(),
@@ -255,10 +220,12 @@ impl PopulationTrainer for Dial {
         // ---- seeding: each member's streams of this iteration ----
         let it = self.iteration;
         let (mut rngs, mut explore) = train_streams(&self.configs, it);
-        if self.own_noise {
-            self.device
-                .seed(stream(self.configs[0].seed, TRAIN_DEVICE, it));
-        }
+        seed_own_noise(
+            self.own_noise,
+            &self.device,
+            &self.configs,
+            (TRAIN_DEVICE, it),
+        );
         self.fresh = false;
         // ---- the unit at this iteration ----
         self.disc = unit_at(&self.configs[0], &self.disc, it);
@@ -309,10 +276,12 @@ impl PopulationTrainer for Dial {
     /// p's from its own streams.
     fn evaluate(&mut self) -> Vec<EvalResult> {
         let it = self.iteration;
-        if self.own_noise {
-            self.device
-                .seed(stream(self.configs[0].seed, EVAL_DEVICE, it));
-        }
+        seed_own_noise(
+            self.own_noise,
+            &self.device,
+            &self.configs,
+            (EVAL_DEVICE, it),
+        );
         let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
         let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();

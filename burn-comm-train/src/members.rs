@@ -12,7 +12,7 @@ use burn_comm_envs::EnvRng;
 
 use crate::comm::{Comm, PopulationAgents, adopt_population_unit, put_unit, wire_agents};
 use crate::error::TrainError;
-use crate::experiment::config::RunConfig;
+use crate::experiment::config::{ComaDialConfig, DialConfig, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::roles::{Agents, Roles};
 use crate::seeding::{EVAL_DEVICE, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
@@ -24,6 +24,66 @@ pub(crate) struct NetSizes<'a> {
     pub(crate) cnet_hidden: &'a [usize],
     pub(crate) anet_hidden: &'a [usize],
 }
+
+impl<'a> From<&'a DialConfig> for NetSizes<'a> {
+    fn from(hp: &'a DialConfig) -> Self {
+        Self {
+            agent_index: hp.agent_index,
+            cnet_hidden: &hp.cnet_hidden,
+            anet_hidden: &hp.anet_hidden,
+        }
+    }
+}
+
+impl<'a> From<&'a ComaDialConfig> for NetSizes<'a> {
+    fn from(hp: &'a ComaDialConfig) -> Self {
+        Self {
+            agent_index: hp.agent_index,
+            cnet_hidden: &hp.cnet_hidden,
+            anet_hidden: &hp.anet_hidden,
+        }
+    }
+}
+
+/// A trainer's four constructors (one run or a population, with or without a user's unit),
+/// each calling its `build(configs, device, unit)`.
+macro_rules! member_constructors {
+    ($trainer:ident) => {
+        /// One run of `config` (a population of one) on an autodiff `device`.
+        pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
+            Self::build(vec![config], device, None)
+        }
+
+        #[doc = concat!("[`", stringify!($trainer), "::new`] with a user's own unit in place of the method")]
+        /// (recorded as the run's `unit.custom`).
+        pub fn with_unit(
+            config: RunConfig,
+            unit: Arc<dyn Unit>,
+            device: &Device,
+        ) -> Result<Self, TrainError> {
+            Self::build(vec![config], device, Some(unit))
+        }
+
+        /// A population of `configs.len()` members on an autodiff `device`; the configs must
+        /// be equal but for their seeds.
+        pub fn population(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
+            Self::build(configs, device, None)
+        }
+
+        #[doc = concat!("[`", stringify!($trainer), "::population`] with a user's own unit.")]
+        /// With more than one member the unit must take its noise
+        /// ([`burn_comm::Unit::noise_kind`]): each member's is drawn from the member's own
+        /// stream.
+        pub fn population_with_unit(
+            configs: Vec<RunConfig>,
+            unit: Arc<dyn Unit>,
+            device: &Device,
+        ) -> Result<Self, TrainError> {
+            Self::build(configs, device, Some(unit))
+        }
+    };
+}
+pub(crate) use member_constructors;
 
 /// What both trainers start from.
 pub(crate) struct Members {
@@ -107,6 +167,19 @@ pub(crate) fn train_streams(configs: &[RunConfig], it: usize) -> (Vec<MemberRng>
         rngs.into_iter().map(MemberRng::seeded).collect(),
         explore.into_iter().map(EnvRng::new).collect(),
     )
+}
+
+/// Seeds `device` with the run's stream `purpose` of `it` where its unit draws its own noise
+/// (`own_noise`: a single run, whose unit reads the device RNG).
+pub(crate) fn seed_own_noise(
+    own_noise: bool,
+    device: &Device,
+    configs: &[RunConfig],
+    (purpose, it): (u64, usize),
+) {
+    if own_noise {
+        device.seed(stream(configs[0].seed, purpose, it));
+    }
 }
 
 /// Each member's device RNG replica of the evaluation at `it`; with `fresh` (the members'

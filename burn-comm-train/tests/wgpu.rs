@@ -125,13 +125,13 @@ fn wgpu_coma_dial_trains_on_speaker_listener() {
         let s = trainer.train_iteration();
         assert!(s.loss.is_finite() && s.critic_loss.is_some_and(f32::is_finite));
     }
-    assert!(trainer.evaluate()[0].team_mean.is_finite());
+    assert!(trainer.evaluate().team_mean.is_finite());
 }
 
 #[test]
 fn wgpu_populations_of_dial_and_coma_dial_train() {
     // Functional: the members' noise and flips come from host streams (the CPU backends'),
-    // uploaded; on a GPU the members are not bit for bit their wgpu single runs.
+    // uploaded, as a single run's do; a member's networks are drawn by the wgpu device RNG.
     let _turn = rng_lock();
     for preset in ["speaker-listener-dial", "speaker-listener-coma"] {
         let configs: Vec<RunConfig> = (0..2)
