@@ -17,7 +17,10 @@
 //!   (1 − ρ) g² (from s = 0), d = g / (√s + ε), momentum buffer b ← μ b + d (from b = d; b = d
 //!   where μ = 0); step θ_p ← θ_p − α_p · b;
 //!
-//! with α_p member p's learning rate — the operations in Burn's order, so that a population of
+//! with α_p member p's learning rate. When every member steps, Adam's update runs as one pass
+//! over each buffer (`burn_comm::backend::adam_step`: the same f32 operations, bit for bit the
+//! tensor ops); clipping, RMSprop and a step that some members skip run as tensor ops —
+//! the operations in Burn's order, so that a population of
 //! one, or an ordinary module stepped with one learning rate, is bit for bit Burn's optimizer
 //! (tested), and so is each member of a larger population without clipping (the update is
 //! elementwise). With clipping, the norm is a reduction over the member's
@@ -32,7 +35,8 @@ use std::collections::HashMap;
 use burn::config::Config;
 use burn::module::{Module, ModuleMapper, Param, ParamId};
 use burn::optim::GradientsParams;
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
+use burn_comm::backend::adam_step;
 
 /// Configuration of a [`PopulationOptimizer`] stepping as Adam: Burn's `AdamConfig` defaults.
 #[derive(Config, Debug)]
@@ -244,13 +248,14 @@ impl PopulationOptimizer {
         );
     }
 
-    /// One parameter's step; `lr` is `[P, 1]`, the members' learning rates.
+    /// One parameter's step; `lr` is `[P, 1]`, the members' learning rates (`lr_host` on the
+    /// host).
     fn update<const D: usize>(
         &mut self,
         id: ParamId,
         tensor: Tensor<D>,
         grad: Tensor<D>,
-        lr: &Tensor<2>,
+        (lr, lr_host): (&Tensor<2>, &[f32]),
     ) -> Tensor<D> {
         let dims = tensor.dims();
         // One learning rate: the whole tensor is one member's (an ordinary module, or a
@@ -277,10 +282,27 @@ impl PopulationOptimizer {
             }
         }
         let device = grad.device();
+        let flat: Tensor<2> = tensor.reshape([n_members, n]);
+        if let (true, Rule::Adam { beta_1, beta_2, .. }) = (all, self.rule) {
+            // Every member steps: one pass over the buffers (burn_comm::backend::adam_step),
+            // the same f32 operations as the tensor ops below.
+            let columns = self.adam_columns(&time, lr_host, &device);
+            let moments = m_old.zip(v_old);
+            let (updated, moment_1, moment_2) =
+                adam_step(flat, grad, moments, columns, (beta_1, beta_2));
+            self.states.insert(
+                id,
+                Moments {
+                    time,
+                    moment_1,
+                    moment_2,
+                },
+            );
+            return updated.reshape(dims);
+        }
         let (moment_1, moment_2, direction) =
             self.direction(grad, m_old.clone(), v_old.clone(), &time);
         let delta = direction.mul(lr.clone());
-        let flat: Tensor<2> = tensor.reshape([n_members, n]);
         let stepped = flat.clone() - delta;
         let (moment_1, moment_2, updated) = if all {
             (moment_1, moment_2, stepped)
@@ -306,6 +328,28 @@ impl PopulationOptimizer {
             },
         );
         updated.reshape(dims)
+    }
+
+    /// Adam's per-member constants of this step, `[P, 3]`: the bias-corrected factor, ε̂ and
+    /// the learning rate (see [`adam_corrections`]).
+    fn adam_columns(&self, time: &[i32], lr: &[f32], device: &Device) -> Tensor<2> {
+        let Rule::Adam {
+            beta_1,
+            beta_2,
+            epsilon,
+        } = self.rule
+        else {
+            unreachable!("Adam's constants of an Adam step")
+        };
+        let values = time
+            .iter()
+            .zip(lr)
+            .flat_map(|(&t, &a)| {
+                let (factor, eps) = adam_corrections((beta_1, beta_2, epsilon), t.max(1));
+                [factor, eps, a]
+            })
+            .collect();
+        Tensor::from_data(TensorData::new(values, [time.len(), 3]), device)
     }
 
     /// Burn's clip_by_norm per member of `[P, n]` gradients: × threshold / (‖g‖ +
@@ -376,11 +420,7 @@ fn adam(
     // Burn's bias corrections of step t, in its f32 arithmetic: one scalar when every member
     // is at the same step (always, but for COMA-DIAL actors that skipped steps), else a [P, 1]
     // column of the same f32 values.
-    let corrections = |t: i32| {
-        let bias_correction2_sqrt = (1.0 - beta_2.powi(t)).sqrt();
-        let combined_factor = bias_correction2_sqrt / (1.0 - beta_1.powi(t));
-        (combined_factor, epsilon * bias_correction2_sqrt)
-    };
+    let corrections = |t: i32| adam_corrections((beta_1, beta_2, epsilon), t);
     let device = moment_1.device();
     let direction = if time.iter().all(|&t| t == time[0]) {
         let (factor, eps) = corrections(time[0]);
@@ -400,6 +440,14 @@ fn adam(
             .div(moment_2.clone().sqrt().add(column(eps)))
     };
     (moment_1, moment_2, direction)
+}
+
+/// Burn's bias corrections of Adam's step t, in its f32 arithmetic: the factor
+/// √(1 − β₂ᵗ) / (1 − β₁ᵗ) of the first moment and ε √(1 − β₂ᵗ).
+fn adam_corrections((beta_1, beta_2, epsilon): (f32, f32, f32), t: i32) -> (f32, f32) {
+    let bias_correction2_sqrt = (1.0 - beta_2.powi(t)).sqrt();
+    let combined_factor = bias_correction2_sqrt / (1.0 - beta_1.powi(t));
+    (combined_factor, epsilon * bias_correction2_sqrt)
 }
 
 /// RMSprop's new momentum buffer and squared average and its step direction (before the
@@ -443,17 +491,17 @@ impl ModuleMapper for Stepper<'_> {
         let tensor = tensor.inner();
         let learning_rates = self.learning_rates;
         self.optim.stepping = learning_rates.iter().map(Option::is_some).collect();
+        let host: Vec<f32> = learning_rates
+            .iter()
+            .map(|a| a.unwrap_or(0.0) as f32)
+            .collect();
         let lr = self.lr.get_or_insert_with(|| {
-            let values = learning_rates
-                .iter()
-                .map(|a| a.unwrap_or(0.0) as f32)
-                .collect();
             Tensor::from_data(
-                TensorData::new(values, [learning_rates.len(), 1]),
+                TensorData::new(host.clone(), [host.len(), 1]),
                 &tensor.device(),
             )
         });
-        let updated = self.optim.update(id, tensor, grad, lr);
+        let updated = self.optim.update(id, tensor, grad, (lr, &host));
         let mut updated = Tensor::from_inner(updated);
         if require_grad {
             updated = updated.require_grad();

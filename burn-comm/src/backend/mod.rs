@@ -36,9 +36,11 @@ pub(crate) mod kernels;
 #[cfg(feature = "ndarray")]
 mod ndarray;
 pub(crate) mod noise;
+mod optim;
 
 pub use extension::DiscretizeBackend;
 pub use noise::LOGISTIC_EPS;
+pub use optim::{OptimBackend, adam_step, adam_step_composite};
 
 use burn::backend::Dispatch;
 use burn::tensor::Tensor;
