@@ -86,6 +86,7 @@ fn composite<B: Backend>(
 ///
 /// # Shapes
 /// - `param`, `grad`, `m`, `v`: `P · n` row-major; `columns`: `P · 3`
+#[cfg_attr(not(feature = "flex"), allow(dead_code))] // the kernel runs on Flex's buffers
 pub(crate) fn adam_kernel(
     param: &[f32],
     grad: &mut [f32],
