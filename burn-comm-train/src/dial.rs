@@ -61,8 +61,8 @@ use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, amplitude_members, eval_streams, member_constructors, member_means, member_streams,
-    same_but_seeds, seed_own_noise, train_streams,
+    Members, amplitude_members, eval_streams, member_accessors, member_constructors, member_means,
+    member_streams, same_but_seeds, seed_own_noise, train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
@@ -198,21 +198,7 @@ impl Dial {
 }
 
 impl PopulationTrainer for Dial {
-    fn configs(&self) -> &[RunConfig] {
-        &self.configs
-    }
-
-    fn iteration(&self) -> usize {
-        self.iteration
-    }
-
-    fn n_agents(&self) -> usize {
-        self.roles.n_agents
-    }
-
-    fn env_steps_per_iteration(&self) -> usize {
-        self.hp.episodes_per_iteration * self.train_env.spec().episode_length
-    }
+    member_accessors!();
 
     /// One training iteration of every member: a batch of ε-greedy episodes, the loss, one
     /// optimizer step, the target network's soft update.

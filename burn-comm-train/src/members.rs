@@ -85,6 +85,29 @@ macro_rules! member_constructors {
 }
 pub(crate) use member_constructors;
 
+/// The four accessors of [`crate::trainer::PopulationTrainer`] over a trainer's `configs`,
+/// `iteration`, `roles`, `hp.episodes_per_iteration` and `train_env`.
+macro_rules! member_accessors {
+    () => {
+        fn configs(&self) -> &[RunConfig] {
+            &self.configs
+        }
+
+        fn iteration(&self) -> usize {
+            self.iteration
+        }
+
+        fn n_agents(&self) -> usize {
+            self.roles.n_agents
+        }
+
+        fn env_steps_per_iteration(&self) -> usize {
+            self.hp.episodes_per_iteration * self.train_env.spec().episode_length
+        }
+    };
+}
+pub(crate) use member_accessors;
+
 /// What both trainers start from.
 pub(crate) struct Members {
     /// The members' configurations (a user's unit adopted), equal but for the seed.
