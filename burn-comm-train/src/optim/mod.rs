@@ -142,6 +142,12 @@ pub struct PopulationOptimizer {
     states: HashMap<ParamId, Moments>,
     /// The members stepping in the current step.
     stepping: Vec<bool>,
+    /// The current step's learning rates, on the host and as a `[P, 1]` tensor on the
+    /// parameters' device (made at the first parameter).
+    lr: (Vec<f32>, Option<Tensor<2>>),
+    /// Adam's `[P, 3]` constants of the current step for the step counts they were made for:
+    /// every parameter of a module has the same counts but for one that skipped a step.
+    adam_columns: Option<(Vec<i32>, Tensor<2>)>,
 }
 
 impl PopulationOptimizer {
@@ -151,6 +157,8 @@ impl PopulationOptimizer {
             grad_clip_norm,
             states: HashMap::new(),
             stepping: Vec::new(),
+            lr: (Vec::new(), None),
+            adam_columns: None,
         }
     }
 
@@ -196,12 +204,12 @@ impl PopulationOptimizer {
         if learning_rates.iter().all(Option::is_none) {
             return module;
         }
-        let mut stepper = Stepper {
-            optim: self,
-            learning_rates,
-            lr: None,
-            grads,
-        };
+        // This step's constants, made once for all its parameters.
+        self.stepping = learning_rates.iter().map(Option::is_some).collect();
+        let host = learning_rates.iter().map(|a| a.unwrap_or(0.0) as f32);
+        self.lr = (host.collect(), None);
+        self.adam_columns = None;
+        let mut stepper = Stepper { optim: self, grads };
         module.map(&mut stepper)
     }
 
@@ -255,9 +263,9 @@ impl PopulationOptimizer {
         id: ParamId,
         tensor: Tensor<D>,
         grad: Tensor<D>,
-        (lr, lr_host): (&Tensor<2>, &[f32]),
     ) -> Tensor<D> {
         let dims = tensor.dims();
+        let lr = self.step_lr(&tensor.device());
         // One learning rate: the whole tensor is one member's (an ordinary module, or a
         // population of one); otherwise the leading dimension is the population's.
         let n_members = lr.dims()[0];
@@ -286,7 +294,14 @@ impl PopulationOptimizer {
         if let (true, Rule::Adam { beta_1, beta_2, .. }) = (all, self.rule) {
             // Every member steps: one pass over the buffers (burn_comm::backend::adam_step),
             // the same f32 operations as the tensor ops below.
-            let columns = self.adam_columns(&time, lr_host, &device);
+            let columns = match &self.adam_columns {
+                Some((made_for, columns)) if *made_for == time => columns.clone(),
+                _ => {
+                    let columns = self.adam_columns(&time, &device);
+                    self.adam_columns = Some((time.clone(), columns.clone()));
+                    columns
+                }
+            };
             let moments = m_old.zip(v_old);
             let (updated, moment_1, moment_2) =
                 adam_step(flat, grad, moments, columns, (beta_1, beta_2));
@@ -330,9 +345,18 @@ impl PopulationOptimizer {
         updated.reshape(dims)
     }
 
+    /// The current step's `[P, 1]` learning rates on `device` (made once per step).
+    fn step_lr(&mut self, device: &Device) -> Tensor<2> {
+        let (host, tensor) = &mut self.lr;
+        let lr = tensor.get_or_insert_with(|| {
+            Tensor::from_data(TensorData::new(host.clone(), [host.len(), 1]), device)
+        });
+        lr.clone()
+    }
+
     /// Adam's per-member constants of this step, `[P, 3]`: the bias-corrected factor, ε̂ and
     /// the learning rate (see [`adam_corrections`]).
-    fn adam_columns(&self, time: &[i32], lr: &[f32], device: &Device) -> Tensor<2> {
+    fn adam_columns(&self, time: &[i32], device: &Device) -> Tensor<2> {
         let Rule::Adam {
             beta_1,
             beta_2,
@@ -343,7 +367,7 @@ impl PopulationOptimizer {
         };
         let values = time
             .iter()
-            .zip(lr)
+            .zip(&self.lr.0)
             .flat_map(|(&t, &a)| {
                 let (factor, eps) = adam_corrections((beta_1, beta_2, epsilon), t.max(1));
                 [factor, eps, a]
@@ -475,9 +499,6 @@ fn rmsprop(
 
 struct Stepper<'a> {
     optim: &'a mut PopulationOptimizer,
-    learning_rates: &'a [Option<f64>],
-    /// The learning rates as a `[P, 1]` tensor, made once per step on the parameters' device.
-    lr: Option<Tensor<2>>,
     grads: GradientsParams,
 }
 
@@ -488,20 +509,7 @@ impl ModuleMapper for Stepper<'_> {
             return Param::from_mapped_value(id, tensor, mapper);
         };
         let require_grad = tensor.is_require_grad();
-        let tensor = tensor.inner();
-        let learning_rates = self.learning_rates;
-        self.optim.stepping = learning_rates.iter().map(Option::is_some).collect();
-        let host: Vec<f32> = learning_rates
-            .iter()
-            .map(|a| a.unwrap_or(0.0) as f32)
-            .collect();
-        let lr = self.lr.get_or_insert_with(|| {
-            Tensor::from_data(
-                TensorData::new(host.clone(), [host.len(), 1]),
-                &tensor.device(),
-            )
-        });
-        let updated = self.optim.update(id, tensor, grad, (lr, &host));
+        let updated = self.optim.update(id, tensor.inner(), grad);
         let mut updated = Tensor::from_inner(updated);
         if require_grad {
             updated = updated.require_grad();
