@@ -35,7 +35,8 @@
 //!   and α; with α = 0 the agents' step is skipped.
 //!
 //! One iteration, top to bottom in [`ComaDial`]'s `train_iteration`: seeding →
-//! `play_members` → per acting role the critic's TD loss and the actor's loss (`role_losses`)
+//! play → learning pass (`play_to_learn`: the A-Nets' logits of all steps in one graph, as in
+//! [`crate::dial`]) → per acting role the critic's TD loss and the actor's loss (`role_losses`)
 //! → critic step → actor step at the scaled learning rate → target update.
 //!
 //! # Members
@@ -70,8 +71,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{load_json, load_module, save_json, save_module};
 use crate::comm::{
-    Comm, MemberInput, PopulationAgents, act_members, no_custom_unit, send_members, unit_at,
-    with_values_of,
+    Comm, Draws, LearningPass, MemberInput, PopulationAgents, Tape, act_members, no_custom_unit,
+    pass_members, send_members, unit_at, with_values_of,
 };
 use crate::error::TrainError;
 pub use crate::experiment::config::ComaDialConfig;
@@ -561,9 +562,11 @@ impl ComaDial {
     /// - `q`: `[P, rows, A]` (detached); output: `[P]`.
     fn actor_losses(&self, trace: &RoleTrace, q: Tensor<3>, batch: MemberBatch) -> Tensor<1> {
         let (n_members, rows) = (self.configs.len(), batch.rows);
-        let pi = Tensor::cat(trace.pi.clone(), 1);
+        let logits = trace.logits.clone();
+        let pi = softmax(logits.clone().detach(), 2);
         let baseline = (pi * q.clone()).sum_dim(2);
-        let mut advantage = (q.gather(2, batch.taken) - baseline).reshape([n_members, rows]);
+        let mut advantage =
+            (q.gather(2, batch.taken.clone()) - baseline).reshape([n_members, rows]);
         if self.hp.normalize_advantage {
             let mean = member_means(advantage.clone()).reshape([n_members, 1]);
             let centered = advantage.clone() - mean;
@@ -577,10 +580,15 @@ impl ComaDial {
             TensorData::new(batch.ratio, [n_members, rows]),
             &self.device,
         );
-        let log_pi = Tensor::cat(trace.log_pi_taken.clone(), 1).reshape([n_members, rows]);
-        let mut actor = member_means(advantage * ratio * log_pi).neg();
+        let log_pi = log_softmax(logits, 2);
+        let log_pi_taken = log_pi
+            .clone()
+            .gather(2, batch.taken)
+            .reshape([n_members, rows]);
+        let mut actor = member_means(advantage * ratio * log_pi_taken).neg();
         if self.hp.entropy_coefficient > 0.0 {
-            let entropy = Tensor::cat(trace.entropy.clone(), 1).reshape([n_members, rows]);
+            let h = (log_pi.clone().exp() * log_pi).sum_dim(2).neg();
+            let entropy = h.reshape([n_members, rows]);
             actor = actor - member_means(entropy) * self.hp.entropy_coefficient;
         }
         actor
@@ -685,20 +693,10 @@ impl PopulationTrainer for ComaDial {
         );
         self.fresh = false;
         self.disc = unit_at(&self.configs[0], &self.disc, it);
-        // ---- play ----
-        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        let entropy = self.hp.entropy_coefficient > 0.0;
-        let played = play_members(
-            &self.roles,
-            &self.comm,
-            &self.agents,
-            &self.disc,
-            &mut self.train_env,
-            &episode_seeds,
-            Mode::Train,
-            Some((self.hp.epsilon, &mut explore, entropy)),
-            &mut rngs,
-        );
+        // ---- play: without a graph where the learning pass replays it ----
+        let steps = self.train_env.spec().episode_length;
+        let pass = self.comm.learning_pass(&self.disc, steps);
+        let played = self.play_to_learn(it, pass, &mut rngs, &mut explore);
         if self.critics.is_none() {
             self.draw_critics(&rngs, it);
         }
@@ -737,16 +735,17 @@ impl PopulationTrainer for ComaDial {
         let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();
         let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
-        let played = play_members(
-            &self.roles,
-            &self.comm,
-            &agents,
-            &self.disc,
+        let nets = Nets {
+            roles: &self.roles,
+            comm: &self.comm,
+            agents: &agents,
+            disc: &self.disc,
+        };
+        let played = nets.play(
             &mut self.eval_env,
             &episode_seeds,
-            Mode::Eval,
-            None,
-            &mut rngs,
+            (Mode::Eval, None),
+            (&mut rngs, false),
         );
         let n = self.configs.len();
         let amplitudes = read_host(amplitude_members(played.logits, n, &self.device));
@@ -852,12 +851,14 @@ fn fresh_optim(hp: &ComaDialConfig) -> PopulationOptimizer {
     PopulationAdamConfig::new().with_grad_clip_norm(clip).init()
 }
 
-/// One acting role's record of a played batch, every member's rows (member-major).
+/// One acting role's record of a played batch, every member's rows (member-major, then
+/// step-major: `[P, T · E · k]`).
 struct RoleTrace {
-    /// Per step: ln π(u), `[P, rows, 1]` (in the graph).
-    log_pi_taken: Vec<Tensor<3>>,
-    /// Per step: π, `[P, rows, A]` (detached).
-    pi: Vec<Tensor<3>>,
+    /// The A-Nets' action logits of every row, `[P, rows, A]` (in the graph once it is the
+    /// learning pass).
+    logits: Tensor<3>,
+    /// Per step: the logits of that step (while playing).
+    step_logits: Vec<Tensor<3>>,
     /// Per step: the taken action of every row.
     actions: Vec<Vec<usize>>,
     /// Per step: π(u)/π_b(u) of every row.
@@ -866,8 +867,6 @@ struct RoleTrace {
     rewards: Vec<Vec<f32>>,
     /// Per member: Σ of the policy's entropy over its steps and rows (greedy plays only).
     entropy_sum: Vec<f64>,
-    /// Per step: H(π), `[P, rows, 1]` (with an entropy bonus only).
-    entropy: Vec<Tensor<3>>,
 }
 
 struct RoleLosses {
@@ -889,75 +888,155 @@ struct Played {
     returns: Vec<f32>,
     /// Per step and sending role: `[P, E · k, bits]` unit inputs.
     logits: Vec<Tensor<3>>,
+    /// Per role: every step's inputs, `[P, T · E · k, ..]`.
+    inputs: Vec<MemberInput>,
+    /// The draws of every step, where kept for the learning pass.
+    tape: Option<Tape>,
 }
 
-/// ε, each member's exploration stream, whether H(π) stays in the graph (None: greedy).
-type Explore<'a> = Option<(f64, &'a mut [EnvRng], bool)>;
+/// ε and each member's exploration stream (None: greedy).
+type Explore<'a> = Option<(f64, &'a mut [EnvRng])>;
 
-/// Plays one batch of every member on-policy (member p's draws from `rngs[p]` and its
-/// exploration stream).
-#[allow(clippy::too_many_arguments)] // the parts of one COMA-DIAL batch, named at the call
-fn play_members(
-    roles: &Roles,
-    comm: &Comm,
-    agents: &PopulationAgents,
-    disc: &burn_comm::Discretizer,
-    env: &mut TrainEnv,
-    episode_seeds: &[u64],
-    mode: Mode,
-    mut explore: Explore<'_>,
-    rngs: &mut [MemberRng],
-) -> Played {
-    let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
-    let p = episode_seeds.len();
-    let mut obs = env.reset_members(episode_seeds).to_vec();
-    let mut in_flight = comm.in_flight(pe);
-    let mut played = Played::new(roles, p, pe * n);
-    for _t in 0..env.spec().episode_length {
-        let inputs: Vec<MemberInput> = roles
-            .observe(&obs, pe, width)
-            .into_iter()
-            .map(|x| MemberInput::split(x, p))
-            .collect();
-        let (sent, logits) = send_members(comm, agents, disc, &inputs, mode, rngs);
-        played.logits.extend(logits);
-        let heard = in_flight.exchange(sent);
-        let mut outputs = act_members(comm, agents, &inputs, heard, mode, rngs);
-        let mut joint = vec![0usize; pe * n];
-        for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
-            let logits = outputs[g].take().expect("acting roles have an A-Net");
-            sample_actions(r, logits, &mut joint, n, &mut explore, trace);
-        }
-        let step = env.step(&joint);
-        for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
-            trace.rewards.push(r.rows_of(step.rewards, n));
-        }
-        played.rewards.push(step.rewards.to_vec());
-        for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
-            *ret += rew;
+/// What a play or a pass reads: the roles, the message path, the agents and the unit.
+#[derive(Clone, Copy)]
+struct Nets<'a> {
+    roles: &'a Roles,
+    comm: &'a Comm,
+    agents: &'a PopulationAgents,
+    disc: &'a burn_comm::Discretizer,
+}
+
+impl ComaDial {
+    /// Iteration `it`'s training play, its A-Net logits in the graph through `pass`.
+    fn play_to_learn(
+        &mut self,
+        it: usize,
+        pass: LearningPass,
+        rngs: &mut [MemberRng],
+        explore: &mut [EnvRng],
+    ) -> Played {
+        let valid = self.agents.valid();
+        let nets = Nets {
+            roles: &self.roles,
+            comm: &self.comm,
+            agents: match pass {
+                LearningPass::StepByStep => &self.agents,
+                LearningPass::OverSteps => &valid,
+            },
+            disc: &self.disc,
+        };
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
+        let mut played = nets.play(
+            &mut self.train_env,
+            &episode_seeds,
+            (Mode::Train, Some((self.hp.epsilon, explore))),
+            (rngs, pass == LearningPass::OverSteps),
+        );
+        if let Some(tape) = played.tape.take() {
+            // The learning pass over all steps: the play's draws replayed in one graph.
+            let nets = Nets {
+                agents: &self.agents,
+                ..nets
+            };
+            let steps = played.obs.len();
+            let mut draws = tape.over_steps(self.configs.len());
+            let inputs = (played.inputs.as_slice(), steps);
+            let (outputs, _) = pass_members(
+                nets.comm,
+                nets.agents,
+                nets.disc,
+                inputs,
+                Mode::Train,
+                &mut draws,
+            );
+            for (trace, (g, _)) in played.roles.iter_mut().zip(self.roles.acting()) {
+                trace.logits = outputs[g].clone().expect("acting roles have an A-Net");
+            }
         }
         played
-            .obs
-            .push(std::mem::replace(&mut obs, step.observations.to_vec()));
-        played.joint.push(joint);
     }
-    played
+}
+
+impl Nets<'_> {
+    /// Plays one batch of every member on-policy (member p's draws from `rngs[p]`, onto a tape
+    /// where `record`, and its exploration stream).
+    fn play(
+        &self,
+        env: &mut TrainEnv,
+        episode_seeds: &[u64],
+        (mode, mut explore): (Mode, Explore<'_>),
+        (rngs, record): (&mut [MemberRng], bool),
+    ) -> Played {
+        let Nets {
+            roles,
+            comm,
+            agents,
+            disc,
+        } = *self;
+        let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
+        let p = episode_seeds.len();
+        let mut obs = env.reset_members(episode_seeds).to_vec();
+        let mut in_flight = comm.in_flight(pe);
+        let mut played = Played::new(roles, p, pe * n, comm.device());
+        let mut tape = record.then(Tape::default);
+        let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
+        for _t in 0..env.spec().episode_length {
+            let step_inputs: Vec<MemberInput> = roles
+                .observe(&obs, pe, width)
+                .into_iter()
+                .map(|x| MemberInput::split(x, p))
+                .collect();
+            let mut draws = Draws::Streams {
+                rngs: &mut *rngs,
+                tape: tape.as_mut().map(Tape::step),
+            };
+            let (sent, logits) = send_members(comm, agents, disc, &step_inputs, mode, &mut draws);
+            played.logits.extend(logits);
+            let heard = in_flight.exchange(sent);
+            let mut outputs = act_members(comm, agents, &step_inputs, heard, mode, &mut draws);
+            let mut joint = vec![0usize; pe * n];
+            for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
+                let logits = outputs[g].take().expect("acting roles have an A-Net");
+                sample_actions(r, logits, &mut joint, n, &mut explore, trace);
+            }
+            let step = env.step(&joint);
+            for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
+                trace.rewards.push(r.rows_of(step.rewards, n));
+            }
+            played.rewards.push(step.rewards.to_vec());
+            for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
+                *ret += rew;
+            }
+            played
+                .obs
+                .push(std::mem::replace(&mut obs, step.observations.to_vec()));
+            played.joint.push(joint);
+            for (all, x) in inputs.iter_mut().zip(step_inputs) {
+                all.push(x);
+            }
+        }
+        for trace in &mut played.roles {
+            trace.logits = Tensor::cat(std::mem::take(&mut trace.step_logits), 1);
+        }
+        played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();
+        played.tape = tape;
+        played
+    }
 }
 
 impl Played {
     /// An empty record of `p` members' play, with `returns` (P · E · N) zeroed returns.
-    fn new(roles: &Roles, p: usize, returns: usize) -> Self {
+    fn new(roles: &Roles, p: usize, returns: usize, device: &Device) -> Self {
         Played {
             roles: roles
                 .acting()
                 .map(|_| RoleTrace {
-                    log_pi_taken: Vec::new(),
-                    pi: Vec::new(),
+                    logits: Tensor::zeros([p, 0, 1], device),
+                    step_logits: Vec::new(),
                     actions: Vec::new(),
                     ratio: Vec::new(),
                     rewards: Vec::new(),
                     entropy_sum: vec![0.0; p],
-                    entropy: Vec::new(),
                 })
                 .collect(),
             obs: Vec::new(),
@@ -965,6 +1044,8 @@ impl Played {
             rewards: Vec::new(),
             returns: vec![0.0; returns],
             logits: Vec::new(),
+            inputs: Vec::new(),
+            tape: None,
         }
     }
 }
@@ -982,12 +1063,9 @@ fn sample_actions(
     explore: &mut Explore<'_>,
     trace: &mut RoleTrace,
 ) {
-    let device = &logits.device();
-    let [p, rows, n_actions] = logits.dims();
-    let entropy_in_graph = matches!(explore, Some((_, _, true)));
-    let pi = softmax(logits.clone(), 2);
-    let pi_host = read_host(pi.clone());
-    let (mut actions, mut ratio) = (Vec::with_capacity(p * rows), Vec::new());
+    let [_, rows, n_actions] = logits.dims();
+    let pi_host = read_host(softmax(logits.clone().detach(), 2));
+    let (mut actions, mut ratio) = (Vec::with_capacity(pi_host.len() / n_actions), Vec::new());
     for (row, probs) in pi_host.chunks(n_actions).enumerate() {
         let member = row / rows;
         if explore.is_none() {
@@ -998,7 +1076,7 @@ fn sample_actions(
                 .sum::<f64>();
         }
         let a = match explore.as_mut() {
-            Some((eps, rngs, _)) => {
+            Some((eps, rngs)) => {
                 let pb = behaviour_policy(probs, *eps);
                 let a = sample(&pb, rngs[member].uniform());
                 ratio.push(probs[a] / pb[a]);
@@ -1010,17 +1088,9 @@ fn sample_actions(
         actions.push(a);
     }
     if explore.is_some() {
-        let idx: Vec<i64> = actions.iter().map(|&a| a as i64).collect();
-        let idx = Tensor::<3, Int>::from_data(TensorData::new(idx, [p, rows, 1]), device);
-        let log_pi = log_softmax(logits, 2);
-        if entropy_in_graph {
-            let h = (log_pi.clone().exp() * log_pi.clone()).sum_dim(2).neg();
-            trace.entropy.push(h);
-        }
-        trace.log_pi_taken.push(log_pi.gather(2, idx));
-        trace.pi.push(pi.detach());
         trace.ratio.push(ratio);
     }
+    trace.step_logits.push(logits);
     trace.actions.push(actions);
 }
 
@@ -1063,7 +1133,7 @@ fn l1_members(agents: &PopulationAgents) -> Tensor<1> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::flat_params;
+    use crate::test_support::{assert_gradients_close, cpu_devices, flat_grads, flat_params};
 
     fn device() -> Device {
         burn_comm::device::default_cpu_device().autodiff()
@@ -1242,5 +1312,78 @@ mod tests {
             "α stayed 0 (critic loss {:?})",
             coma.smoothed_critic_loss[0]
         );
+    }
+
+    /// The learning pass over all steps against the step-by-step graph, on each CPU backend:
+    /// simple reference (two agents sharing their networks, talking both ways, 25 steps) with
+    /// GS's noise, a per-bit channel and the entropy bonus, three members.
+    #[test]
+    fn the_pass_over_all_steps_gives_the_plays_policies_and_the_step_by_step_gradients() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut base = RunConfig::preset("simple-reference-coma").unwrap();
+        base.set_episodes_per_iteration(4);
+        base.coma_dial_mut().unwrap().entropy_coefficient = 0.01;
+        let mut channel = RunConfig::preset("error-correction").unwrap().channel;
+        if let Some(c) = channel.as_mut() {
+            (c.error_prob, c.per_bit) = (0.1, true);
+        }
+        base.channel = channel;
+        let text = base.to_toml();
+        let base = RunConfig::from_toml(&text, &["method=\"gs\"".to_string()], "t").unwrap();
+        let configs: Vec<RunConfig> = (0..3)
+            .map(|s| RunConfig {
+                seed: s,
+                ..base.clone()
+            })
+            .collect();
+        for (kind, device) in cpu_devices() {
+            let mut coma = ComaDial::population(configs.clone(), &device).unwrap();
+            assert_eq!(
+                coma.comm.learning_pass(&coma.disc, 25),
+                LearningPass::OverSteps
+            );
+            let mut losses = |pass| {
+                let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
+                let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
+                if coma.critics.is_none() {
+                    coma.draw_critics(&rngs, 0);
+                }
+                let (critics, target) = coma.critics.as_ref().unwrap();
+                let (critic, actor, _) = coma.summed_losses(&played, critics, &target.valid());
+                (critic, actor, played)
+            };
+            let (critic_a, actor_a, step_by_step) = losses(LearningPass::StepByStep);
+            let (critic_b, actor_b, over_steps) = losses(LearningPass::OverSteps);
+            for (a, b) in step_by_step.roles.iter().zip(&over_steps.roles) {
+                let a = read_host(a.logits.clone().detach());
+                let b = read_host(b.logits.clone().detach());
+                let worst = a
+                    .iter()
+                    .zip(&b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f32::max);
+                assert!(
+                    worst <= 1e-5,
+                    "{kind:?}: logits of play and pass differ by {worst}"
+                );
+            }
+            let read = |t: &Tensor<1>| read_host(t.clone().detach());
+            for (x, y) in read(&critic_b).iter().zip(read(&critic_a)) {
+                assert_eq!(*x, y, "{kind:?}: the critic reads no message");
+            }
+            for (x, y) in read(&actor_b).iter().zip(read(&actor_a)) {
+                assert!(
+                    (x - y).abs() <= 1e-5 * y.abs().max(1.0),
+                    "{kind:?}: actor loss {x} vs {y}"
+                );
+            }
+            let grads = |loss: Tensor<1>| {
+                let g = GradientsParams::from_grads(loss.sum().backward(), &coma.agents);
+                flat_grads(&coma.agents, &g)
+            };
+            let (a, b) = (grads(actor_b), grads(actor_a));
+            assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
+            assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
+        }
     }
 }

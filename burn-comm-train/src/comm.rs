@@ -3,25 +3,31 @@
 //! one) → the receivers' A-Nets, in the same round (the matrix games) or at the next step
 //! (MPE, zeros at t = 0). A single run is P = 1.
 //!
-//! One step of either trainer reads, in order:
+//! One step of either trainer's play reads, in order:
 //! ```text
 //! let inputs = roles.observe(&obs, pe, width);           // roles.rs, then split per member
-//! let (sent, logits) = send_members(&comm, &agents, &disc, &inputs, mode, rngs);
+//! let mut draws = Draws::Streams { rngs, tape };         // the members' streams (kept on a tape)
+//! let (sent, logits) = send_members(&comm, &agents, &disc, &inputs, mode, &mut draws);
 //! let heard = in_flight.exchange(sent);                  // same round, or next step
-//! let outputs = act_members(&comm, &agents, &inputs, heard, mode, rngs);
+//! let outputs = act_members(&comm, &agents, &inputs, heard, mode, &mut draws);
+//! ```
+//! and the learning pass over all steps, on the steps' inputs side by side and the tape:
+//! ```text
+//! let (outputs, logits) = pass_members(&comm, &agents, &disc, (&inputs, steps), mode, &mut tape.over_steps(p));
 //! ```
 //! Nothing here is detached: a receiver's loss flows back through its A-Net, the channel
 //! (∂m'/∂m = ±1) and the unit's backward into the senders' C-Nets.
 //!
 //! Senders have slots: senders in role order, members in order. Each acting role's members
-//! read their senders' slots (member-major: `links`), routed and corrupted by
-//! [`BitFlipChannel::route_members`] (bits) or [`BitFlipChannel::route_symbols_members`]
-//! (symbols) once per step for all receivers.
+//! read their senders' slots (member-major: `links`), routed and corrupted as
+//! [`BitFlipChannel::route_members`] (bits: the flip mask through `Draws`) or
+//! [`BitFlipChannel::route_symbols_members`] (symbols) do, once per step for all receivers.
 //!
 //! The rows of a batch are member-major: P blocks of E episodes, member p's episodes
 //! `p · E .. (p + 1) · E`, each block episode-major, then the role's agents
 //! ([`crate::roles`]). A role's rows are `[P · E · k, ..]` as observed and `[P, E · k, ..]`
-//! here, the same memory: a reshape, never a copy. Member p's networks read member p's rows
+//! here, the same memory: a reshape, never a copy; over all steps, `[P, T · E · k, ..]`, member
+//! p's steps one after another. Member p's networks read member p's rows
 //! only; its unit noise and channel flips come from its own stream ([`MemberRng`]), drawn as
 //! the device RNG seeded with its stream would draw them.
 
@@ -431,6 +437,34 @@ impl MemberInput {
         }
     }
 
+    /// The steps' inputs side by side: per member, step after step (`[P, T · rows, ..]`).
+    pub(crate) fn cat_steps(steps: Vec<MemberInput>) -> Self {
+        let mut dense = Vec::new();
+        let (mut index, mut rest, mut one_hot_width) = (Vec::new(), Vec::new(), 0);
+        for step in steps {
+            match step {
+                MemberInput::Dense(x) => dense.push(x),
+                MemberInput::OneHot {
+                    index: i,
+                    width,
+                    rest: r,
+                } => {
+                    index.push(i);
+                    rest.extend(r);
+                    one_hot_width = width;
+                }
+            }
+        }
+        if !dense.is_empty() {
+            return MemberInput::Dense(Tensor::cat(dense, 1));
+        }
+        MemberInput::OneHot {
+            index: Tensor::cat(index, 1),
+            width: one_hot_width,
+            rest: (!rest.is_empty()).then(|| Tensor::cat(rest, 1)),
+        }
+    }
+
     /// Rows per member.
     fn rows(&self) -> usize {
         match self {
@@ -495,7 +529,110 @@ impl MemberInput {
     }
 }
 
-/// The unit on every member's logits `[P, rows, width]`, member p's noise from `rngs[p]`:
+/// Where a pass's random draws — the unit's noise, the channel's flip masks — come from.
+pub(crate) enum Draws<'a> {
+    /// Member p's from `rngs[p]`, now; written to `tape` (one step's draws, in draw order)
+    /// where one is given.
+    Streams {
+        rngs: &'a mut [MemberRng],
+        tape: Option<&'a mut Vec<Option<Tensor<3>>>>,
+    },
+    /// A played batch's draws over all its steps, in draw order ([`Tape::over_steps`]).
+    Replay {
+        n_members: usize,
+        draws: std::vec::IntoIter<Option<Tensor<3>>>,
+    },
+}
+
+impl<'a> Draws<'a> {
+    /// Draws from the members' streams, kept nowhere.
+    pub(crate) fn streams(rngs: &'a mut [MemberRng]) -> Self {
+        Draws::Streams { rngs, tape: None }
+    }
+
+    /// P.
+    fn n_members(&self) -> usize {
+        match self {
+            Draws::Streams { rngs, .. } => rngs.len(),
+            Draws::Replay { n_members, .. } => *n_members,
+        }
+    }
+
+    /// The next draw, shaped `dims`: `draw` on the streams (and onto the tape), or the
+    /// tape's next.
+    fn next<const D: usize>(
+        &mut self,
+        dims: [usize; D],
+        draw: impl FnOnce(&mut [MemberRng]) -> Option<Tensor<D>>,
+    ) -> Option<Tensor<D>> {
+        match self {
+            Draws::Streams { rngs, tape } => {
+                let d = draw(rngs);
+                if let Some(tape) = tape {
+                    let p = rngs.len();
+                    tape.push(d.clone().map(|t| {
+                        // `[P, .., last]`, member-major, as `[P, rest, last]`.
+                        let last = dims[D - 1];
+                        t.reshape([p, dims.iter().product::<usize>() / (p * last), last])
+                    }));
+                }
+                d
+            }
+            Draws::Replay { draws, .. } => {
+                let d = draws.next().expect("a replay draws as its play drew");
+                d.map(|t| t.reshape(dims))
+            }
+        }
+    }
+
+    /// The channel's flip mask for `message`, `[P · rows, .., bits]`.
+    fn flip_mask(&mut self, channel: &BitFlipChannel, message: &Tensor<3>) -> Tensor<3> {
+        let draw = |rngs: &mut [MemberRng]| Some(channel.sample_member_flip_mask(message, rngs));
+        self.next(message.dims(), draw).expect("a flip mask")
+    }
+}
+
+/// Every step's draws of a played batch (each `[P, rows, last]`), for its replay.
+#[derive(Default)]
+pub(crate) struct Tape {
+    steps: Vec<Vec<Option<Tensor<3>>>>,
+}
+
+impl Tape {
+    /// The next step's draws, to write.
+    pub(crate) fn step(&mut self) -> &mut Vec<Option<Tensor<3>>> {
+        self.steps.push(Vec::new());
+        self.steps.last_mut().expect("just pushed")
+    }
+
+    /// The draws of all steps at once, in the draw order of one step: each draw's steps side
+    /// by side, `[P, T · rows, last]` (member-major, then step-major: the rows of a pass over
+    /// all steps).
+    pub(crate) fn over_steps(self, n_members: usize) -> Draws<'static> {
+        let n_draws = self.steps.first().map_or(0, Vec::len);
+        let mut columns: Vec<Vec<Tensor<3>>> = vec![Vec::new(); n_draws];
+        let mut present = vec![true; n_draws];
+        for step in self.steps {
+            for (i, d) in step.into_iter().enumerate() {
+                match d {
+                    Some(t) => columns[i].push(t),
+                    None => present[i] = false,
+                }
+            }
+        }
+        let draws: Vec<Option<Tensor<3>>> = columns
+            .into_iter()
+            .zip(present)
+            .map(|(c, here)| (here && !c.is_empty()).then(|| Tensor::cat(c, 1)))
+            .collect();
+        Draws::Replay {
+            n_members,
+            draws: draws.into_iter(),
+        }
+    }
+}
+
+/// The unit on every member's logits `[P, rows, width]`, member p's noise from `draws`:
 /// elementwise for bits, over each symbol's K logits for symbols (`[P, rows, length, K]` as
 /// `[P, rows · length, K]`).
 ///
@@ -506,18 +643,26 @@ fn discretize_members(
     disc: &Discretizer,
     logits: Tensor<3>,
     mode: Mode,
-    rngs: &mut [MemberRng],
+    draws: &mut Draws<'_>,
 ) -> Tensor<3> {
     match comm.vocab {
-        None => match member_noise(disc, &logits, mode, rngs) {
-            Some(noise) => disc.forward_with_noise(logits, noise, mode),
-            None => disc.forward(logits, mode),
-        },
+        None => {
+            let noise = draws.next(logits.dims(), |rngs| {
+                member_noise(disc, &logits, mode, rngs)
+            });
+            match noise {
+                Some(noise) => disc.forward_with_noise(logits, noise, mode),
+                None => disc.forward(logits, mode),
+            }
+        }
         Some(k) => {
             let [p, rows, width] = logits.dims();
             // Member p's rows, symbol by symbol: the single run's `[rows, width / K, K]`.
             let symbols = logits.reshape([p, rows * width / k, k]);
-            let out = match member_categorical_noise(disc, &symbols, mode, rngs) {
+            let noise = draws.next(symbols.dims(), |rngs| {
+                member_categorical_noise(disc, &symbols, mode, rngs)
+            });
+            let out = match noise {
                 Some(noise) => disc.forward_categorical_with_noise(symbols, noise, mode),
                 None => disc.forward_categorical(symbols, mode),
             };
@@ -526,8 +671,8 @@ fn discretize_members(
     }
 }
 
-/// Every sender's message this step, `[P · E, slots, bits]`, and each
-/// sending role's unit inputs `[P, E · k, bits]`.
+/// Every sender's message, `[P · E, slots, bits]`, and each sending role's unit inputs
+/// `[P, E · k, bits]`; E: the episodes of a step, or T · E in a pass over all steps.
 ///
 /// # Shapes
 /// - output: the messages `[P·E, slots, bits]`; the logits, one `[P, E·k, bits]` per sending role
@@ -537,16 +682,16 @@ pub(crate) fn send_members(
     disc: &Discretizer,
     inputs: &[MemberInput],
     mode: Mode,
-    rngs: &mut [MemberRng],
+    draws: &mut Draws<'_>,
 ) -> (Tensor<3>, Vec<Tensor<3>>) {
-    let p = rngs.len();
+    let p = draws.n_members();
     let e = inputs[0].rows() / comm.role_sizes[0];
     let mut messages = Vec::new();
     let mut logits = Vec::new();
     for ((&k, net), x) in comm.role_sizes.iter().zip(&agents.roles).zip(inputs) {
         if let Some(cnet) = &net.cnet {
             let l = x.cnet(cnet);
-            let m = discretize_members(comm, disc, l.clone(), mode, rngs);
+            let m = discretize_members(comm, disc, l.clone(), mode, draws);
             messages.push(m.reshape([p * e, k, comm.bits]));
             logits.push(l);
         }
@@ -559,9 +704,8 @@ pub(crate) fn send_members(
     (sent, logits)
 }
 
-/// Every acting role's A-Net outputs, `[P, E · k, actions]`,
-/// from the messages `heard` (`[P · E, slots, bits]`), member p's channel flips from
-/// `rngs[p]`.
+/// Every acting role's A-Net outputs, `[P, E · k, actions]`, from the messages `heard`
+/// (`[P · E, slots, bits]`), member p's channel flips from `draws`.
 ///
 /// # Shapes
 /// - `heard`: `[P·E, slots, bits]`
@@ -572,19 +716,30 @@ pub(crate) fn act_members(
     inputs: &[MemberInput],
     heard: Tensor<3>,
     mode: Mode,
-    rngs: &mut [MemberRng],
+    draws: &mut Draws<'_>,
 ) -> Vec<Option<Tensor<3>>> {
-    let p = rngs.len();
-    let delivered = comm
-        .links
-        .as_ref()
-        .map(|links| match comm.channel_in(mode) {
-            Some(c) => match comm.vocab {
-                Some(k) => c.route_symbols_members(heard, links.clone(), k, rngs),
-                None => c.route_members(heard, links.clone(), rngs),
-            },
-            None => heard.select(1, links.clone()),
-        });
+    let p = draws.n_members();
+    let delivered = comm.links.as_ref().map(|links| {
+        let links = links.clone();
+        let Some(c) = comm.channel_in(mode) else {
+            return heard.select(1, links);
+        };
+        if let Some(k) = comm.vocab {
+            let Draws::Streams { rngs, .. } = draws else {
+                unreachable!("symbol channels are not replayed (Comm::replays)")
+            };
+            return c.route_symbols_members(heard, links, k, rngs);
+        }
+        // Per receiver: one mask over the routed copies; shared: one per sender's message.
+        let mut corrupt = |m: Tensor<3>| {
+            let mask = draws.flip_mask(c, &m);
+            c.forward_with_mask(m, mask)
+        };
+        match c.per_receiver() {
+            true => corrupt(heard.select(1, links)),
+            false => corrupt(heard).select(1, links),
+        }
+    });
     agents
         .roles
         .iter()
@@ -607,6 +762,75 @@ pub(crate) fn act_members(
             x.anet(net, received)
         })
         .collect()
+}
+
+/// One pass over all `steps` steps of a played batch at once: every sending role's C-Net on
+/// every step's observations, the unit, the delivery (a step's messages into the next step's
+/// A-Nets, zeros into the first; or the same step's), the channel and every acting role's
+/// A-Net, with the draws of `draws` — what the step-by-step play computes, as one graph. The
+/// agents carry nothing else from one step to the next.
+///
+/// # Shapes
+/// - `inputs`: per role, `[P, T·E·k, ..]` (member-major, then step-major:
+///   [`MemberInput::cat_steps`])
+/// - output: per role `[P, T·E·k, actions]` (`None`: a silent role); per sending role the
+///   logits `[P, T·E·k, bits]`
+pub(crate) fn pass_members(
+    comm: &Comm,
+    agents: &PopulationAgents,
+    disc: &Discretizer,
+    (inputs, steps): (&[MemberInput], usize),
+    mode: Mode,
+    draws: &mut Draws<'_>,
+) -> (Vec<Option<Tensor<3>>>, Vec<Tensor<3>>) {
+    let (sent, logits) = send_members(comm, agents, disc, inputs, mode, draws);
+    let heard = match comm.delivery {
+        Delivery::SameRound => sent,
+        Delivery::NextStep => {
+            let [rows, slots, bits] = sent.dims();
+            let p = draws.n_members();
+            let width = rows / (p * steps) * slots * bits;
+            let first = Tensor::zeros([p, 1, width], comm.device());
+            if steps == 1 {
+                first.reshape([rows, slots, bits])
+            } else {
+                let earlier = sent.reshape([p, steps, width]).narrow(1, 0, steps - 1);
+                Tensor::cat(vec![first, earlier], 1).reshape([rows, slots, bits])
+            }
+        }
+    };
+    let outputs = act_members(comm, agents, inputs, heard, mode, draws);
+    (outputs, logits)
+}
+
+/// How a training iteration builds its graph.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(crate) enum LearningPass {
+    /// The play builds it, step by step: one-step episodes (whose play is the pass) and plays
+    /// whose draws cannot be replayed ([`Comm::replays`]).
+    StepByStep,
+    /// The play runs without a graph and keeps its draws on a [`Tape`]; then one pass over all
+    /// its steps ([`pass_members`]) builds the graph.
+    OverSteps,
+}
+
+impl Comm {
+    /// The learning pass of a training play of `steps` steps with `disc`.
+    pub(crate) fn learning_pass(&self, disc: &Discretizer, steps: usize) -> LearningPass {
+        match steps > 1 && self.replays(disc, Mode::Train) {
+            true => LearningPass::OverSteps,
+            false => LearningPass::StepByStep,
+        }
+    }
+
+    /// Whether a play in `mode` with `disc` can be replayed from its tape as one pass over
+    /// its steps ([`pass_members`]): every draw is taken from the members' streams, i.e. the
+    /// unit takes its noise (a user's unit drawing its own cannot be given the same again)
+    /// and no symbol channel corrupts (its replacements are not kept).
+    pub(crate) fn replays(&self, disc: &Discretizer, mode: Mode) -> bool {
+        disc.takes_noise(self.vocab.is_some())
+            && !(self.vocab.is_some() && self.channel_in(mode).is_some())
+    }
 }
 
 /// `ids`'s module with the parameter values of `values` (matched in visiting order; the same

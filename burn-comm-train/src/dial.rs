@@ -17,9 +17,13 @@
 //!   DIAL): from every receiver's A-Net through the channel and the unit into the senders'
 //!   C-Nets. This is what makes it DIAL.
 //!
-//! One iteration, top to bottom in [`Dial`]'s `train_iteration`: seeding → `play_members` →
-//! `td_loss_members` → optimizer step → target update. Roles (who shares which networks) are
-//! in [`crate::roles`], the message path in [`crate::comm`], the random streams in
+//! One iteration, top to bottom in [`Dial`]'s `train_iteration` (`losses`): seeding → play →
+//! learning pass → `td_loss_members` → optimizer step → target update. Over several steps the
+//! play runs without autodiff, keeping its inputs and draws, and the learning pass computes the
+//! same episode again as one graph over all its steps (`comm::pass_members`; the agents
+//! carry nothing from one step to the next but the messages); one-step episodes play in the
+//! graph. The target network runs once over all steps after the play. Roles (who shares which
+//! networks) are in [`crate::roles`], the message path in [`crate::comm`], the random streams in
 //! [`crate::seeding`]. Evaluation plays fresh episodes greedily with the unit in evaluation
 //! mode.
 //!
@@ -29,7 +33,7 @@
 //! computation: a single run is P = 1 ([`Dial::new`]), seeds side by side P > 1
 //! ([`Dial::population`]). Member p plays its own episodes (`VecEnv::seed_members`), explores
 //! from its own stream and draws its unit noise and channel flips from its own [`MemberRng`]
-//! (online send, online act, target send, target act, step by step); its loss is the mean
+//! (online send, online act, step by step; then the target's over all steps); its loss is the mean
 //! (y − Q)² over its own rows. The optimizer minimizes Σ_p L_p: member p's parameters get
 //! ∂L_p/∂θ_p, and [`PopulationOptimizer`] steps each member as Burn's Adam steps one network
 //! (per-member clipping); then each member's target follows by the soft update. So member p
@@ -53,8 +57,8 @@ use burn_comm_envs::EnvRng;
 
 use crate::checkpoint::{load_module, save_module};
 use crate::comm::{
-    Comm, MemberInput, PopulationAgents, act_members, no_custom_unit, send_members, unit_at,
-    with_values_of,
+    Comm, Draws, LearningPass, MemberInput, PopulationAgents, Tape, act_members, no_custom_unit,
+    pass_members, send_members, unit_at, with_values_of,
 };
 use crate::error::TrainError;
 use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
@@ -169,31 +173,63 @@ impl Dial {
     /// Plays the next iteration's batch and computes its loss on the networks without
     /// autodiff, changing nothing (the training-step benchmark's forward part); Σ_p L_p.
     pub fn forward_only(&mut self) -> f32 {
-        let it = self.iteration;
+        let (losses, _) = self.losses(self.iteration, None);
+        read_host(losses.sum())[0]
+    }
+
+    /// Iteration `it`'s batch of every member and its TD losses `[P]`, each member's mean
+    /// (y − Q)²: in the graph through the learning pass `pass`, or without a graph (None).
+    fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> (Tensor<1>, Played) {
+        // ---- seeding: each member's streams of this iteration ----
         let (mut rngs, mut explore) = train_streams(&self.configs, it);
-        let (agents, target) = (self.agents.valid(), self.target.as_ref().map(|t| t.valid()));
+        // ---- play: without a graph unless it is the learning pass ----
+        let valid = self.agents.valid();
+        let agents = match pass {
+            Some(LearningPass::StepByStep) => &self.agents,
+            _ => &valid,
+        };
+        let nets = Nets {
+            roles: &self.roles,
+            comm: &self.comm,
+            agents,
+            disc: &self.disc,
+        };
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        let played = play_members(
-            Nets {
-                roles: &self.roles,
-                comm: &self.comm,
-                agents: &agents,
-                disc: &self.disc,
-                target: target.as_ref(),
-            },
+        let explore = Some((self.hp.epsilon, explore.as_mut_slice()));
+        let record = pass == Some(LearningPass::OverSteps);
+        let mut played = nets.play(
             &mut self.train_env,
             &episode_seeds,
             Mode::Train,
-            Some((self.hp.epsilon, &mut explore)),
-            &mut rngs,
+            explore,
+            (&mut rngs, record),
         );
-        let losses = td_loss_members(
-            played.q_taken,
-            &played.target_max,
-            played.rewards,
-            self.hp.gamma,
-        );
-        read_host(losses.sum())[0]
+        // ---- the learning pass over all steps: the play's draws replayed in one graph ----
+        let n = self.configs.len();
+        if let Some(tape) = played.tape.take() {
+            let nets = Nets {
+                agents: &self.agents,
+                ..nets
+            };
+            played.q = nets.pass(&played, &mut tape.over_steps(n));
+        }
+        // ---- θ⁻'s max_u Q⁻ over all steps at once, with its own draws ----
+        let target = self.target.as_ref().map(|t| {
+            let target = t.valid();
+            let nets = Nets {
+                agents: &target,
+                ..nets
+            };
+            let q = nets.pass(&played, &mut Draws::streams(&mut rngs));
+            q.into_iter()
+                .map(|q| {
+                    let [p, rows, _] = q.dims();
+                    q.max_dim(2).reshape([p, rows]).detach()
+                })
+                .collect::<Vec<_>>()
+        });
+        let losses = td_loss_members(&played, target.as_deref(), self.hp.gamma);
+        (losses, played)
     }
 }
 
@@ -203,9 +239,7 @@ impl PopulationTrainer for Dial {
     /// One training iteration of every member: a batch of ε-greedy episodes, the loss, one
     /// optimizer step, the target network's soft update.
     fn train_iteration(&mut self) -> Vec<IterationStats> {
-        // ---- seeding: each member's streams of this iteration ----
         let it = self.iteration;
-        let (mut rngs, mut explore) = train_streams(&self.configs, it);
         seed_own_noise(
             self.own_noise,
             &self.device,
@@ -215,30 +249,10 @@ impl PopulationTrainer for Dial {
         self.fresh = false;
         // ---- the unit at this iteration ----
         self.disc = unit_at(&self.configs[0], &self.disc, it);
-        // ---- play ----
-        let target = self.target.as_ref().map(Module::valid);
-        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        let played = play_members(
-            Nets {
-                roles: &self.roles,
-                comm: &self.comm,
-                agents: &self.agents,
-                disc: &self.disc,
-                target: target.as_ref(),
-            },
-            &mut self.train_env,
-            &episode_seeds,
-            Mode::Train,
-            Some((self.hp.epsilon, &mut explore)),
-            &mut rngs,
-        );
-        // ---- loss: Σ_p of each member's mean (y − Q)² ----
-        let losses = td_loss_members(
-            played.q_taken,
-            &played.target_max,
-            played.rewards,
-            self.hp.gamma,
-        );
+        // ---- play and loss: Σ_p of each member's mean (y − Q)² ----
+        let steps = self.train_env.spec().episode_length;
+        let pass = self.comm.learning_pass(&self.disc, steps);
+        let (losses, played) = self.losses(it, Some(pass));
         let n = self.configs.len();
         let stats = vec![
             losses.clone().detach(),
@@ -272,19 +286,18 @@ impl PopulationTrainer for Dial {
         let mut rngs = eval_streams(&self.configs, it, fresh);
         let agents = self.agents.valid();
         let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
-        let played = play_members(
-            Nets {
-                roles: &self.roles,
-                comm: &self.comm,
-                agents: &agents,
-                disc: &self.disc,
-                target: None,
-            },
+        let nets = Nets {
+            roles: &self.roles,
+            comm: &self.comm,
+            agents: &agents,
+            disc: &self.disc,
+        };
+        let played = nets.play(
             &mut self.eval_env,
             &episode_seeds,
             Mode::Eval,
             None,
-            &mut rngs,
+            (&mut rngs, false),
         );
         let n = self.configs.len();
         let amplitudes = read_host(amplitude_members(played.logits, n, &self.device));
@@ -418,84 +431,137 @@ fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
 /// ε and each member's exploration stream, while training (None: greedy).
 type Explore<'a> = Option<(f64, &'a mut [EnvRng])>;
 
-/// What one population step reads: the roles, the message path, the networks and the unit.
+/// What a play or a pass reads: the roles, the message path, the networks and the unit.
+#[derive(Clone, Copy)]
 struct Nets<'a> {
     roles: &'a Roles,
     comm: &'a Comm,
     agents: &'a PopulationAgents,
     disc: &'a Discretizer,
-    target: Option<&'a PopulationAgents>,
 }
 
-/// One played batch of every member, per step, `[P, rows]` (rows: every acting role's, in
-/// role order, side by side).
+/// One played batch of every member. Rows: per member, step after step, each step's E
+/// episodes, each episode's agents of the role (`[P, T · E · k]`).
 struct Played {
-    q_taken: Vec<Tensor<2>>,
-    target_max: Vec<Tensor<2>>,
+    /// Per acting role: Q(o, m, ·) of every row, `[P, rows, A]` (in the graph when it is the
+    /// learning pass).
+    q: Vec<Tensor<3>>,
+    /// Per acting role: the actions taken, `[P, rows, 1]`.
+    taken: Vec<Tensor<3, Int>>,
+    /// Per acting role: the rewards, `[P, rows]`.
     rewards: Vec<Tensor<2>>,
     /// `[P · E, N]` returns, member-major.
     returns: Vec<f32>,
     /// Per step and sending role: the unit inputs, `[P, E · k, bits]`.
     logits: Vec<Tensor<3>>,
+    /// Per role: every step's inputs, `[P, rows, ..]`.
+    inputs: Vec<MemberInput>,
+    /// T.
+    steps: usize,
+    /// The draws of every step, where kept for the learning pass.
+    tape: Option<Tape>,
 }
 
-/// Plays one batch of every member: `episode_seeds[p]` starts member p's block of episodes; member p draws from `rngs[p]` (device draws) and its exploration stream.
-fn play_members(
-    nets: Nets<'_>,
-    env: &mut TrainEnv,
-    episode_seeds: &[u64],
-    mode: Mode,
-    mut explore: Explore<'_>,
-    rngs: &mut [MemberRng],
-) -> Played {
-    let Nets {
-        roles,
-        comm,
-        agents,
-        disc,
-        target,
-    } = nets;
-    let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
-    let p = episode_seeds.len();
-    let mut obs = env.reset_members(episode_seeds).to_vec();
-    let (mut in_flight, mut in_flight_target) = (comm.in_flight(pe), comm.in_flight(pe));
-    let mut played = Played {
-        q_taken: Vec::new(),
-        target_max: Vec::new(),
-        rewards: Vec::new(),
-        returns: vec![0.0; pe * n],
-        logits: Vec::new(),
-    };
-    for _t in 0..env.spec().episode_length {
-        let inputs: Vec<MemberInput> = roles
-            .observe(&obs, pe, width)
-            .into_iter()
-            .map(|x| MemberInput::split(x, p))
-            .collect();
-        let (sent, logits) = send_members(comm, agents, disc, &inputs, mode, rngs);
-        played.logits.extend(logits);
-        let q = act_members(comm, agents, &inputs, in_flight.exchange(sent), mode, rngs);
-        if let Some(target) = target {
-            let (sent, _) = send_members(comm, target, disc, &inputs, mode, rngs);
-            let heard = in_flight_target.exchange(sent);
-            let q_target = act_members(comm, target, &inputs, heard, mode, rngs);
-            if let Some(max) = max_q(q_target) {
-                played.target_max.push(max);
+impl Nets<'_> {
+    /// Plays one batch of every member: `episode_seeds[p]` starts member p's block of
+    /// episodes; member p draws from `rngs[p]` (unit noise and channel flips, onto a tape
+    /// where `record`) and its exploration stream.
+    fn play(
+        &self,
+        env: &mut TrainEnv,
+        episode_seeds: &[u64],
+        mode: Mode,
+        mut explore: Explore<'_>,
+        (rngs, record): (&mut [MemberRng], bool),
+    ) -> Played {
+        let Nets {
+            roles,
+            comm,
+            agents,
+            disc,
+        } = *self;
+        let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
+        let p = episode_seeds.len();
+        let steps = env.spec().episode_length;
+        let mut obs = env.reset_members(episode_seeds).to_vec();
+        let mut in_flight = comm.in_flight(pe);
+        let mut tape = record.then(Tape::default);
+        let n_roles = roles.all.len();
+        let mut inputs: Vec<Vec<MemberInput>> = (0..n_roles).map(|_| Vec::new()).collect();
+        let (mut q, mut taken, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
+        let mut played = Played {
+            q: Vec::new(),
+            taken: Vec::new(),
+            rewards: Vec::new(),
+            returns: vec![0.0; pe * n],
+            logits: Vec::new(),
+            inputs: Vec::new(),
+            steps,
+            tape: None,
+        };
+        for _t in 0..steps {
+            let step_inputs: Vec<MemberInput> = roles
+                .observe(&obs, pe, width)
+                .into_iter()
+                .map(|x| MemberInput::split(x, p))
+                .collect();
+            let mut draws = Draws::Streams {
+                rngs: &mut *rngs,
+                tape: tape.as_mut().map(Tape::step),
+            };
+            let (sent, logits) = send_members(comm, agents, disc, &step_inputs, mode, &mut draws);
+            played.logits.extend(logits);
+            let heard = in_flight.exchange(sent);
+            let step_q = act_members(comm, agents, &step_inputs, heard, mode, &mut draws);
+            let step_q: Vec<Tensor<3>> = step_q.into_iter().flatten().collect();
+            let (actions, step_taken) =
+                epsilon_greedy_members(roles, &step_q, &mut explore, comm.device());
+            let step = env.step(&actions);
+            rewards.push(role_rewards(roles, step.rewards, p, comm.device()));
+            for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
+                *ret += rew;
+            }
+            obs.copy_from_slice(step.observations);
+            q.push(step_q);
+            taken.push(step_taken);
+            for (all, x) in inputs.iter_mut().zip(step_inputs) {
+                all.push(x);
             }
         }
-        let (actions, taken) = epsilon_greedy_members(roles, &q, &mut explore, comm.device());
-        let step = env.step(&actions);
-        let rewards = role_rewards(roles, step.rewards, p, comm.device());
-        for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
-            *ret += rew;
-        }
-        obs.copy_from_slice(step.observations);
-        if !taken.is_empty() {
-            played.q_taken.push(Tensor::cat(taken, 1));
-            played.rewards.push(Tensor::cat(rewards, 1));
+        played.q = steps_side_by_side(q);
+        played.taken = steps_side_by_side(taken);
+        played.rewards = steps_side_by_side(rewards);
+        played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();
+        played.tape = tape;
+        played
+    }
+
+    /// Every acting role's Q over all rows of `played` in one pass with `draws`, `[P, rows, A]`.
+    fn pass(&self, played: &Played, draws: &mut Draws<'_>) -> Vec<Tensor<3>> {
+        let Nets {
+            comm, agents, disc, ..
+        } = *self;
+        let inputs = (played.inputs.as_slice(), played.steps);
+        let (q, _) = pass_members(comm, agents, disc, inputs, Mode::Train, draws);
+        q.into_iter().flatten().collect()
+    }
+}
+
+/// Per role, its steps' tensors side by side along the rows (`[P, T · rows, ..]`).
+fn steps_side_by_side<const D: usize, K: burn::tensor::kind::Basic>(
+    steps: Vec<Vec<Tensor<D, K>>>,
+) -> Vec<Tensor<D, K>>
+where
+    Tensor<D, K>: Clone,
+{
+    let n_roles = steps.first().map_or(0, Vec::len);
+    let mut roles: Vec<Vec<Tensor<D, K>>> = (0..n_roles).map(|_| Vec::new()).collect();
+    for step in steps {
+        for (all, x) in roles.iter_mut().zip(step) {
+            all.push(x);
         }
     }
-    played
+    roles.into_iter().map(|r| Tensor::cat(r, 1)).collect()
 }
 
 /// Each member's statistics of an iteration from the read `[loss; amplitude]` (P each) and the
@@ -517,20 +583,6 @@ fn member_stats(stats: &[f32], returns: &[f32], n_agents: usize) -> Vec<Iteratio
         .collect()
 }
 
-/// max_u Q⁻ of every acting role's rows, side by side, `[P, rows]` (detached); none without an
-/// acting role.
-fn max_q(q_target: Vec<Option<Tensor<3>>>) -> Option<Tensor<2>> {
-    let maxes: Vec<Tensor<2>> = q_target
-        .into_iter()
-        .flatten()
-        .map(|q| {
-            let [p, rows, _] = q.dims();
-            q.max_dim(2).reshape([p, rows])
-        })
-        .collect();
-    (!maxes.is_empty()).then(|| Tensor::cat(maxes, 1).detach())
-}
-
 /// Each acting role's rewards of a step, `[P, rows]`, from the `[P · E, N]` rewards.
 fn role_rewards(roles: &Roles, rewards: &[f32], p: usize, device: &Device) -> Vec<Tensor<2>> {
     roles
@@ -543,24 +595,22 @@ fn role_rewards(roles: &Roles, rewards: &[f32], p: usize, device: &Device) -> Ve
         .collect()
 }
 
-/// ε-greedy for every member: the `[P · E, N]` joint actions (member p's
-/// random draws from its own stream, role by role, row by row) and
-/// Q of the taken actions per acting role, `[P, rows]`.
+/// ε-greedy for every member: the `[P · E, N]` joint actions (member p's random draws from
+/// its own stream, role by role, row by row) and the actions taken per acting role.
 ///
 /// # Shapes
-/// - `q`: per role, `[P, E·k, actions]` (`None`: a role that does not act)
-/// - output: `[P·E·N]` actions; per acting role, `[P, E·k]`
+/// - `q`: per acting role, `[P, E·k, actions]`
+/// - output: `[P·E·N]` actions; per acting role, `[P, E·k, 1]`
 fn epsilon_greedy_members(
     roles: &Roles,
-    q: &[Option<Tensor<3>>],
+    q: &[Tensor<3>],
     explore: &mut Explore<'_>,
     device: &Device,
-) -> (Vec<usize>, Vec<Tensor<2>>) {
+) -> (Vec<usize>, Vec<Tensor<3, Int>>) {
     let n = roles.n_agents;
     let mut actions = Vec::new();
     let mut taken = Vec::new();
-    for (r, q) in roles.all.iter().zip(q) {
-        let Some(q) = q else { continue };
+    for ((_, r), q) in roles.acting().zip(q) {
         let [p, rows, n_actions] = q.dims();
         if actions.is_empty() {
             let episodes = p * rows / r.members.len();
@@ -580,41 +630,51 @@ fn epsilon_greedy_members(
             actions[r.slot_of_row(row, n)] = a;
             idx.push(a as i64);
         }
-        let idx = Tensor::<3, Int>::from_data(TensorData::new(idx, [p, rows, 1]), device);
-        taken.push(q.clone().gather(2, idx).reshape([p, rows]));
+        taken.push(Tensor::from_data(
+            TensorData::new(idx, [p, rows, 1]),
+            device,
+        ));
     }
     (actions, taken)
 }
 
 /// The TD loss (Eq. dqn_loss) of every member: member p's mean over its steps and rows of
-/// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at the last step), `[P]`.
-///
-/// # Shapes
-/// - `q_taken`, `target_max`, `rewards`: per step, `[P, rows]`
-/// - output: `[P]`
-fn td_loss_members(
-    q_taken: Vec<Tensor<2>>,
-    target_max: &[Tensor<2>],
-    rewards: Vec<Tensor<2>>,
-    gamma: f64,
-) -> Tensor<1> {
-    let targets: Vec<Tensor<2>> = rewards
-        .into_iter()
+/// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at the last step), `[P]`. `target_max`:
+/// per acting role, max_u Q⁻ of every row, `[P, rows]` (none for one-step episodes).
+fn td_loss_members(played: &Played, target_max: Option<&[Tensor<2>]>, gamma: f64) -> Tensor<1> {
+    let steps = played.steps;
+    let errors = played
+        .q
+        .iter()
+        .zip(&played.taken)
+        .zip(&played.rewards)
         .enumerate()
-        .map(|(t, r)| match target_max.get(t + 1) {
-            Some(next) => r + next.clone() * gamma,
-            None => r,
-        })
-        .collect();
-    let q = Tensor::cat(q_taken, 1);
-    let y = Tensor::cat(targets, 1);
-    member_means((q - y).powi_scalar(2))
+        .map(|(i, ((q, taken), r))| {
+            let [p, rows, _] = q.dims();
+            let q = q.clone().gather(2, taken.clone()).reshape([p, rows]);
+            let y = match target_max {
+                Some(max) if steps > 1 => {
+                    // max Q⁻ of the next step, zeros after the last.
+                    let per_step = rows / steps;
+                    let next = max[i]
+                        .clone()
+                        .reshape([p, steps, per_step])
+                        .narrow(1, 1, steps - 1);
+                    let last = Tensor::zeros([p, 1, per_step], &q.device());
+                    let next = Tensor::cat(vec![next, last], 1).reshape([p, rows]);
+                    r.clone() + next * gamma
+                }
+                _ => r.clone(),
+            };
+            (q - y).powi_scalar(2)
+        });
+    member_means(Tensor::cat(errors.collect(), 1))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::flat_params;
+    use crate::test_support::{assert_gradients_close, cpu_devices, flat_grads, flat_params};
 
     fn device() -> Device {
         burn_comm::device::default_cpu_device().autodiff()
@@ -658,21 +718,15 @@ mod tests {
         let q = |dial: &mut Dial, mode: Mode| {
             let mut rngs = vec![MemberRng::seeded(3)];
             let agents = dial.agents.valid();
-            let played = play_members(
-                Nets {
-                    roles: &dial.roles,
-                    comm: &dial.comm,
-                    agents: &agents,
-                    disc: &dial.disc,
-                    target: None,
-                },
-                &mut dial.train_env,
-                &[11],
-                mode,
-                None,
-                &mut rngs,
-            );
-            read_host(Tensor::cat(played.q_taken, 1))
+            let nets = Nets {
+                roles: &dial.roles,
+                comm: &dial.comm,
+                agents: &agents,
+                disc: &dial.disc,
+            };
+            let played = nets.play(&mut dial.train_env, &[11], mode, None, (&mut rngs, false));
+            let q = played.q[0].clone().gather(2, played.taken[0].clone());
+            read_host(q)
         };
         assert_eq!(q(&mut eval_only, Mode::Train), q(&mut clean, Mode::Train));
         // p = 1: every evaluation message has one bit flipped, so the receivers' Q differ.
@@ -752,5 +806,66 @@ mod tests {
             (loss - trained).abs() <= 1e-6 * trained.abs().max(1.0),
             "{loss} vs {trained}"
         );
+    }
+
+    /// The learning pass over all steps against the step-by-step graph, on each CPU backend:
+    /// speaker listener (25 steps, next-step delivery, a target network) with ST-DRU's noise
+    /// and the per-bit channel, three members.
+    #[test]
+    fn the_pass_over_all_steps_gives_the_plays_q_values_and_the_step_by_step_gradients() {
+        let _turn = burn_comm::device::rng_lock();
+        let sets = ["dial.episodes_per_iteration=8", "method=\"st-dru\""];
+        let mut base = preset_with("speaker-listener-dial", &sets);
+        let mut channel = RunConfig::preset("error-correction").unwrap().channel;
+        if let Some(c) = channel.as_mut() {
+            (c.error_prob, c.per_bit) = (0.1, true);
+        }
+        base.channel = channel;
+        let configs: Vec<RunConfig> = (0..3)
+            .map(|s| RunConfig {
+                seed: s,
+                ..base.clone()
+            })
+            .collect();
+        for (kind, device) in cpu_devices() {
+            let mut dial = Dial::population(configs.clone(), &device).unwrap();
+            assert_eq!(
+                dial.comm.learning_pass(&dial.disc, 25),
+                LearningPass::OverSteps
+            );
+            // Q of play (no graph) and of the pass, from the same streams.
+            let (_, played) = dial.losses(0, None);
+            let (over_steps, replayed) = dial.losses(0, Some(LearningPass::OverSteps));
+            for (a, b) in played.q.iter().zip(&replayed.q) {
+                let (a, b) = (read_host(a.clone()), read_host(b.clone().detach()));
+                let worst = a
+                    .iter()
+                    .zip(&b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f32::max);
+                assert!(
+                    worst <= 1e-5,
+                    "{kind:?}: Q of play and pass differ by {worst}"
+                );
+            }
+            let (step_by_step, _) = dial.losses(0, Some(LearningPass::StepByStep));
+            let (a, b) = (
+                read_host(over_steps.clone()),
+                read_host(step_by_step.clone()),
+            );
+            for (x, y) in a.iter().zip(&b) {
+                assert!(
+                    (x - y).abs() <= 1e-6 * y.abs().max(1.0),
+                    "{kind:?}: loss {x} vs {y}"
+                );
+            }
+            let grads = |loss: Tensor<1>| {
+                let g = GradientsParams::from_grads(loss.sum().backward(), &dial.agents);
+                flat_grads(&dial.agents, &g)
+            };
+            let (a, b) = (grads(over_steps), grads(step_by_step));
+            assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
+            assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
+        }
     }
 }

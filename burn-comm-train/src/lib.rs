@@ -77,4 +77,50 @@ pub(crate) mod test_support {
         module.visit(&mut all);
         all.0
     }
+
+    /// Every float parameter's gradient in `grads` (zeros where it has none), in `module`'s
+    /// visiting order.
+    pub(crate) fn flat_grads<M: Module>(
+        module: &M,
+        grads: &burn::optim::GradientsParams,
+    ) -> Vec<Vec<f32>> {
+        struct All<'a>(&'a burn::optim::GradientsParams, Vec<Vec<f32>>);
+        impl ModuleVisitor for All<'_> {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let g = match self.0.get::<D>(param.id) {
+                    Some(g) => g.into_data().try_into_vec_as::<f32>().unwrap(),
+                    None => vec![0.0; param.val().shape().num_elements()],
+                };
+                self.1.push(g);
+            }
+        }
+        let mut all = All(grads, Vec::new());
+        module.visit(&mut all);
+        all.1
+    }
+
+    /// Asserts that every parameter's gradient in `a` equals its gradient in `b` within
+    /// `rel` relative to the gradient's norm: ‖a − b‖₂ ≤ rel · ‖b‖₂ (a norm of 0 asks for
+    /// equality to within 1e-12).
+    pub(crate) fn assert_gradients_close(a: &[Vec<f32>], b: &[Vec<f32>], rel: f64, what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: parameters");
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|d| d * d).sum::<f64>().sqrt();
+            let diff = norm(&mut x.iter().zip(y).map(|(x, y)| (*x - *y) as f64));
+            let scale = norm(&mut y.iter().map(|&y| y as f64));
+            assert!(
+                diff <= rel * scale || diff <= 1e-12,
+                "{what}: parameter {i}: ‖Δ∇‖ = {diff:e}, ‖∇‖ = {scale:e}"
+            );
+        }
+    }
+
+    /// The CPU backends compiled in, with autodiff.
+    pub(crate) fn cpu_devices() -> Vec<(burn_comm::device::BackendKind, burn::tensor::Device)> {
+        burn_comm::device::BackendKind::compiled()
+            .into_iter()
+            .filter(|b| *b != burn_comm::device::BackendKind::Wgpu)
+            .map(|b| (b, b.device().unwrap().autodiff()))
+            .collect()
+    }
 }

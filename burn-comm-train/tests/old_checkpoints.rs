@@ -3,7 +3,9 @@
 //! COMA-DIAL run directory, each stopped after its checkpoint by `train --stop-after` with the
 //! `burn-comm` binary of commit bc612d7, then resumed here to the end, against the metrics of
 //! the same run trained without a stop by that binary (`tests/fixtures/old-checkpoints/`,
-//! written by `tests/fixtures/old-checkpoints/make.sh`).
+//! written by `tests/fixtures/old-checkpoints/make.sh`): COMA-DIAL row for row; DIAL, whose
+//! target network now draws its noise after the online networks' instead of between them, up
+//! to the checkpoint and in the loaded networks' evaluation there.
 //!
 //! The fixtures were written on another machine than the test may run on, so the rows compare
 //! as the results test compares a cell trained elsewhere: every number within 1e-5 relative
@@ -58,19 +60,39 @@ fn close(a: &str, b: &str) -> bool {
     }
 }
 
-fn resumes_to_the_uninterrupted_rows(name: &str, checkpoint: usize, iterations: usize) {
+/// Resumes fixture `name` from its checkpoint at `checkpoint` to `iterations`. The rows
+/// before the checkpoint stay the file's own and the loaded networks evaluate as the
+/// uninterrupted run did at the checkpoint; with `same_draws` (today's trainer draws in the
+/// earlier order) every later row matches the uninterrupted run's as well.
+fn resumes_from_the_checkpoint(name: &str, checkpoint: usize, iterations: usize, same_draws: bool) {
     let dir = tempdir(&format!("old-checkpoint-{name}"));
     copy_dir(&Path::new(FIXTURES).join(name), &dir);
     let device = burn_comm::device::default_cpu_device().autodiff();
+    let want = rows(&Path::new(FIXTURES).join(format!("{name}-uninterrupted.csv")));
     let mut run = Run::resume(&dir, &device).unwrap();
     assert_eq!(run.trainer().iteration(), checkpoint);
+    let at_checkpoint = run.trainer().evaluate().team_mean as f64;
+    let row = want
+        .iter()
+        .find(|r| r[0].1 == checkpoint.to_string())
+        .expect("the checkpoint's row");
+    let (_, wanted) = row.iter().find(|(c, _)| c == "eval_return_mean").unwrap();
+    assert!(
+        close(&at_checkpoint.to_string(), wanted),
+        "{name}: the loaded networks evaluate to {at_checkpoint}, uninterrupted {wanted}"
+    );
     let summary = run.train(None, |_| {}).unwrap().expect("to the end");
     assert_eq!(summary.completed_iterations, Some(iterations));
     let got = rows(&dir.join("metrics.csv"));
-    let want = rows(&Path::new(FIXTURES).join(format!("{name}-uninterrupted.csv")));
     assert_eq!(got.len(), want.len(), "{name}: rows");
     for (g, w) in got.iter().zip(&want) {
+        let later = g[0].1.parse::<usize>().unwrap() > checkpoint;
         for ((column, a), (_, b)) in g.iter().zip(w) {
+            if later && !same_draws {
+                let number = a.parse::<f64>().map(f64::is_finite);
+                assert!(number.unwrap_or(true), "{name}: {column} is {a}");
+                continue;
+            }
             assert!(
                 close(a, b),
                 "{name}: {column} is {a}, uninterrupted {b} (row {g:?})"
@@ -83,14 +105,17 @@ fn resumes_to_the_uninterrupted_rows(name: &str, checkpoint: usize, iterations: 
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// DIAL's target network now runs once over all steps after the play, so it draws its noise
+/// after the online networks' instead of step by step between them: the rows after the
+/// checkpoint are another draw of the same training.
 #[test]
-fn a_dial_checkpoint_of_the_single_run_trainer_resumes_to_its_uninterrupted_rows() {
+fn a_dial_checkpoint_of_the_single_run_trainer_resumes_from_its_networks() {
     let _turn = burn_comm::device::rng_lock();
-    resumes_to_the_uninterrupted_rows("dial", 20, 40);
+    resumes_from_the_checkpoint("dial", 20, 40, false);
 }
 
 #[test]
 fn a_coma_dial_checkpoint_of_the_single_run_trainer_resumes_to_its_uninterrupted_rows() {
     let _turn = burn_comm::device::rng_lock();
-    resumes_to_the_uninterrupted_rows("coma-dial", 20, 40);
+    resumes_from_the_checkpoint("coma-dial", 20, 40, true);
 }
