@@ -33,12 +33,14 @@ mod extension;
 #[cfg(feature = "flex")]
 mod flex;
 pub(crate) mod kernels;
+mod linear;
 #[cfg(feature = "ndarray")]
 mod ndarray;
 pub(crate) mod noise;
 mod optim;
 
 pub use extension::DiscretizeBackend;
+pub use linear::{LinearBackend, linear, linear_composite};
 pub use noise::LOGISTIC_EPS;
 pub use optim::{OptimBackend, adam_step, adam_step_composite};
 

@@ -85,10 +85,9 @@ impl PopulationLinear {
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let w = self.weight.val();
         crate::flops::count(&x, &w);
-        let y = x.matmul(w);
         match &self.bias {
-            Some(b) => y + b.val(),
-            None => y,
+            Some(b) => crate::backend::linear(x, w, b.val()),
+            None => x.matmul(w),
         }
     }
 }
