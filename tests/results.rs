@@ -1,11 +1,14 @@
 //! `results/` comes from the code at HEAD: re-running the first iterations of committed cells
 //! gives their `metrics.csv` rows again, every column but the wall time.
 //!
-//! The committed grid was trained on flex (the default CPU backend), single-threaded, one
-//! process per run. Flex picks its SIMD reduction kernels at run time by the CPU's level
-//! (`burn_comm::device::cpu_simd_level`), and a wider vector sums in another order; its matrix
-//! products block their inner dimension by the CPU's L1 cache (`burn_comm::device::cpu_caches`),
-//! and two x86-64-v4 machines have given bits that differ (results/DIFFERENCES.md). So:
+//! The committed grid was trained on flex (the default CPU backend), single-threaded, each
+//! cell's five seeds as one population (`burn-comm reproduce --seeds 5 --population 5 --jobs
+//! 2`), and each cell is re-run here the same way: a member's bits are its population's (its
+//! mean columns reduce a row of `[P, n]`), not quite its single run's. Flex picks its SIMD
+//! reduction kernels at run time by the CPU's level (`burn_comm::device::cpu_simd_level`), and
+//! a wider vector sums in another order; its matrix products block their inner dimension by
+//! the CPU's L1 cache (`burn_comm::device::cpu_caches`), and two x86-64-v4 machines have given
+//! bits that differ (results/DIFFERENCES.md). So:
 //! - a cell whose `summary.json` records this machine's level and cache geometry must match to
 //!   the last printed digit (Rust prints the shortest decimal that reads back as the same
 //!   float, so equal text is equal bits);
@@ -17,10 +20,10 @@
 //!   orders of magnitude more (the test prints the largest difference it saw: 0 where the
 //!   machine gives the training machine's bits).
 //!
-//! The committed cells predate the cache geometry's record, so today every comparison is the
-//! second kind; a cell regenerated now records both and is compared exactly on a machine like
-//! its own. A change that alters results on purpose regenerates `results/` in the same
-//! submission (`burn-comm reproduce`, then `burn-comm report`), and this test with it.
+//! The committed cells record the level and cache geometry of the machine that trained them,
+//! so on a machine like it every comparison is exact. A change that alters results on purpose
+//! regenerates `results/` in the same submission (`burn-comm reproduce`, then `burn-comm
+//! report`), and this test with it.
 //!
 //! Each test runs in a process of its own (`in_own_process!`), so that they go side by
 //! side instead of taking turns on the process's one CPU RNG (`rng_lock`).
@@ -36,22 +39,21 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use burn_comm::device::{cpu_caches, cpu_simd_level};
 use burn_comm_train::RunConfig;
-use burn_comm_train::run::{Run, Summary};
+use burn_comm_train::population::PopulationRun;
+use burn_comm_train::run::Summary;
 
-/// (experiment, method, seed, iterations re-run): one cell per code path — a one-step matrix
-/// game, the bit-flip channel, DIAL over 25 steps with a target network, COMA-DIAL with one
-/// listener, COMA-DIAL with two agents sharing networks and talking both ways, and COMA-DIAL
-/// with two speaker-listener pairs. The last one was trained on an
-/// x86-64-v4 CPU (its `summary.json` says so), the others on earlier machines (not recorded);
-/// none records its cache geometry.
-/// The first three are DIAL's, the last three COMA-DIAL's: a test each.
-const CELLS: [(&str, &str, u64, usize); 6] = [
-    ("simple-matrix", "ste", 0, 300),
-    ("error-correction", "st-dru", 1, 200),
-    ("speaker-listener-dial", "dru", 2, 200),
-    ("speaker-listener-coma", "ste", 1, 100),
-    ("simple-reference-coma", "gs", 4, 50),
-    ("parallel-speaker-listener-coma", "gs", 3, 50),
+/// (experiment, method, iterations re-run), every seed: one cell per code path — a one-step
+/// matrix game, the bit-flip channel, DIAL over 25 steps with a target network, COMA-DIAL with
+/// one listener, COMA-DIAL with two agents sharing networks and talking both ways, and
+/// COMA-DIAL with two speaker-listener pairs. The first three are DIAL's, the last three
+/// COMA-DIAL's: a test each.
+const CELLS: [(&str, &str, usize); 6] = [
+    ("simple-matrix", "ste", 300),
+    ("error-correction", "st-dru", 200),
+    ("speaker-listener-dial", "dru", 200),
+    ("speaker-listener-coma", "ste", 100),
+    ("simple-reference-coma", "gs", 50),
+    ("parallel-speaker-listener-coma", "gs", 50),
 ];
 
 fn committed(experiment: &str, method: &str, seed: u64) -> PathBuf {
@@ -137,49 +139,71 @@ fn difference(a: &str, b: &str) -> Option<f64> {
     Some((a - b).abs() / a.abs().max(b.abs()).max(1.0))
 }
 
-/// Re-runs a cell, compares, and prints the largest difference seen (0 when bit-equal).
-fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, iterations: usize) {
-    let dir = committed(experiment, method, seed);
-    let how = comparison(&dir);
-    let mut config = RunConfig::load(&dir.join("config.toml"), &[]).unwrap();
-    assert_eq!(
-        (config.experiment.as_str(), config.seed),
-        (experiment, seed)
-    );
-    assert_eq!(config.method.to_string(), method);
-    assert!(iterations.is_multiple_of(config.eval_every));
-    config.iterations = iterations;
-    config.checkpoint_every = 0;
-    let out = std::env::temp_dir().join(format!(
-        "burn-comm-results-{experiment}-{method}-{seed}-{}",
-        std::process::id()
-    ));
+/// The seeds of a cell that the grid trained as one population (`reproduce --seeds 5
+/// --population 5`): a member's mean columns round as a row of the population's `[P, n]`, so it
+/// is re-run in its population to give its bits again.
+const SEEDS: std::ops::Range<u64> = 0..5;
+
+/// Re-runs a cell's population, compares every member with its committed run, and prints the
+/// largest difference seen (0 when bit-equal).
+fn rerun_matches_the_committed_rows(experiment: &str, method: &str, iterations: usize) {
+    let dirs: Vec<PathBuf> = SEEDS.map(|s| committed(experiment, method, s)).collect();
+    let configs: Vec<RunConfig> = dirs
+        .iter()
+        .zip(SEEDS)
+        .map(|(dir, seed)| {
+            let mut config = RunConfig::load(&dir.join("config.toml"), &[]).unwrap();
+            assert_eq!(
+                (config.experiment.as_str(), config.seed),
+                (experiment, seed)
+            );
+            assert_eq!(config.method.to_string(), method);
+            assert!(iterations.is_multiple_of(config.eval_every));
+            config.iterations = iterations;
+            config.checkpoint_every = 0;
+            config
+        })
+        .collect();
+    let outs: Vec<PathBuf> = SEEDS
+        .map(|seed| {
+            std::env::temp_dir().join(format!(
+                "burn-comm-results-{experiment}-{method}-{seed}-{}",
+                std::process::id()
+            ))
+        })
+        .collect();
     let device = Device::flex().autodiff();
-    let mut run = Run::create(config, &out, true, &device).unwrap();
-    run.train(None, |_| {}).unwrap();
-    let want = rows(&dir.join("metrics.csv"), iterations);
-    let got = rows(&out.join("metrics.csv"), iterations);
-    let _ = std::fs::remove_dir_all(&out);
-    assert_eq!(
-        got.len(),
-        want.len(),
-        "{experiment}/{method}/seed-{seed}: rows"
-    );
+    let mut run = PopulationRun::create(configs, &outs, true, &device).unwrap();
+    run.train(None, |_, _| {}).unwrap();
+    for ((dir, out), seed) in dirs.iter().zip(&outs).zip(SEEDS) {
+        let cell = format!("{experiment}/{method}/seed-{seed}");
+        let want = rows(&dir.join("metrics.csv"), iterations);
+        let got = rows(&out.join("metrics.csv"), iterations);
+        let _ = std::fs::remove_dir_all(out);
+        compare(&cell, comparison(dir), (&want, &got), iterations);
+    }
+}
+
+/// Asserts that the re-run rows `got` are the committed rows `want` as `how` says.
+fn compare(
+    cell: &str,
+    how: Comparison,
+    (want, got): (&[HashMap<String, String>], &[HashMap<String, String>]),
+    iterations: usize,
+) {
+    assert_eq!(got.len(), want.len(), "{cell}: rows");
     assert_eq!(
         want.len(),
         iterations / want[1]["iteration"].parse::<usize>().unwrap() + 1
     );
     let mut largest = (0.0_f64, String::new());
-    for (w, g) in want.iter().zip(&got) {
+    for (w, g) in want.iter().zip(got) {
         for (column, value) in w {
-            if column == "wall_time_s" {
-                continue;
-            }
-            if g.get(column) == Some(value) {
+            if column == "wall_time_s" || g.get(column) == Some(value) {
                 continue;
             }
             let here = format!(
-                "{experiment}/{method}/seed-{seed} ({how}), iteration {}: column {column}",
+                "{cell} ({how}), iteration {}: column {column}",
                 w["iteration"]
             );
             let Some(other) = g.get(column) else {
@@ -200,7 +224,7 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, seed: u64, i
         }
     }
     eprintln!(
-        "{experiment}/{method}/seed-{seed}: {how}, {iterations} iterations, largest difference {:e}{}",
+        "{cell}: {how}, {iterations} iterations, largest difference {:e}{}",
         largest.0, largest.1
     );
 }
@@ -227,8 +251,8 @@ fn the_committed_table_is_what_report_writes_from_the_committed_runs() {
 #[test]
 fn the_committed_dial_results_come_from_this_code() {
     in_own_process!({
-        for (experiment, method, seed, iterations) in &CELLS[..3] {
-            rerun_matches_the_committed_rows(experiment, method, *seed, *iterations);
+        for (experiment, method, iterations) in &CELLS[..3] {
+            rerun_matches_the_committed_rows(experiment, method, *iterations);
         }
     });
 }
@@ -236,8 +260,8 @@ fn the_committed_dial_results_come_from_this_code() {
 #[test]
 fn the_committed_coma_dial_results_come_from_this_code() {
     in_own_process!({
-        for (experiment, method, seed, iterations) in &CELLS[3..] {
-            rerun_matches_the_committed_rows(experiment, method, *seed, *iterations);
+        for (experiment, method, iterations) in &CELLS[3..] {
+            rerun_matches_the_committed_rows(experiment, method, *iterations);
         }
     });
 }
