@@ -64,14 +64,17 @@ fn committed(experiment: &str, method: &str, seed: u64) -> PathBuf {
         .join(format!("seed-{seed}"))
 }
 
-/// Rows of a metrics file up to `iterations`, as column name → field.
-fn rows(path: &Path, iterations: usize) -> Vec<HashMap<String, String>> {
+/// One `metrics.csv` row: column name → field.
+type Row = HashMap<String, String>;
+
+/// Rows of a metrics file up to `iterations`.
+fn rows(path: &Path, iterations: usize) -> Vec<Row> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
     lines
         .map(|l| {
-            let row: HashMap<String, String> = header
+            let row: Row = header
                 .iter()
                 .cloned()
                 .zip(l.split(',').map(String::from))
@@ -185,12 +188,7 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, iterations: 
 }
 
 /// Asserts that the re-run rows `got` are the committed rows `want` as `how` says.
-fn compare(
-    cell: &str,
-    how: Comparison,
-    (want, got): (&[HashMap<String, String>], &[HashMap<String, String>]),
-    iterations: usize,
-) {
+fn compare(cell: &str, how: Comparison, (want, got): (&[Row], &[Row]), iterations: usize) {
     assert_eq!(got.len(), want.len(), "{cell}: rows");
     assert_eq!(
         want.len(),
