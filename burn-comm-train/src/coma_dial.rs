@@ -71,8 +71,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{load_json, load_module, save_json, save_module};
 use crate::comm::{
-    Comm, Draws, LearningPass, MemberInput, PopulationAgents, Tape, act_members, no_custom_unit,
-    pass_members, send_members, unit_at, with_values_of,
+    Comm, LearningPass, MemberInput, Nets, PopulationAgents, Tape, no_custom_unit, with_values_of,
 };
 use crate::error::TrainError;
 pub use crate::experiment::config::ComaDialConfig;
@@ -80,13 +79,13 @@ use crate::experiment::config::RunConfig;
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, amplitude_members, eval_streams, member_accessors, member_constructors, member_means,
-    member_streams, same_but_seeds, seed_own_noise, train_streams,
+    Members, amplitude_members, evaluation_streams, iteration_start, member_accessors,
+    member_constructors, member_means, member_streams, same_but_seeds, train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
 use crate::roles::{Agents, Role, Roles, argmax};
-use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES};
+use crate::seeding::{TRAIN_DEVICE, TRAIN_EPISODES};
 use crate::stats::{EvalResult, IterationStats, team_mean};
 use crate::target::soft_update;
 use crate::trainer::PopulationTrainer;
@@ -682,20 +681,15 @@ impl PopulationTrainer for ComaDial {
     member_accessors!();
 
     fn train_iteration(&mut self) -> Vec<IterationStats> {
-        // ---- seeding: each member's streams of this iteration ----
+        // ---- the unit at this iteration, its learning pass; each member's streams ----
         let it = self.iteration;
-        let (mut rngs, mut explore) = train_streams(&self.configs, it);
-        seed_own_noise(
-            self.own_noise,
-            &self.device,
-            &self.configs,
-            (TRAIN_DEVICE, it),
-        );
-        self.fresh = false;
-        self.disc = unit_at(&self.configs[0], &self.disc, it);
-        // ---- play: without a graph where the learning pass replays it ----
         let steps = self.train_env.spec().episode_length;
-        let pass = self.comm.learning_pass(&self.disc, steps);
+        let own_noise = (self.own_noise, &self.device);
+        let nets = (&self.comm, &self.disc, steps);
+        let (disc, pass) = iteration_start(&self.configs, own_noise, nets, it);
+        (self.disc, self.fresh) = (disc, false);
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
+        // ---- play: without a graph where the learning pass replays it ----
         let played = self.play_to_learn(it, pass, &mut rngs, &mut explore);
         if self.critics.is_none() {
             self.draw_critics(&rngs, it);
@@ -724,26 +718,15 @@ impl PopulationTrainer for ComaDial {
     }
 
     fn evaluate(&mut self) -> Vec<EvalResult> {
-        let it = self.iteration;
-        seed_own_noise(
-            self.own_noise,
-            &self.device,
-            &self.configs,
-            (EVAL_DEVICE, it),
-        );
-        let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
-        let mut rngs = eval_streams(&self.configs, it, fresh);
+        let fresh = (self.templates.as_slice(), std::mem::take(&mut self.fresh));
+        let noise = (self.own_noise, &self.device);
+        let (mut rngs, episode_seeds) =
+            evaluation_streams(&self.configs, fresh, noise, self.iteration);
         let agents = self.agents.valid();
-        let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
-        let nets = Nets {
-            roles: &self.roles,
-            comm: &self.comm,
-            agents: &agents,
-            disc: &self.disc,
-        };
-        let played = nets.play(
-            &mut self.eval_env,
-            &episode_seeds,
+        let nets = Nets::of(&self.roles, &self.comm, &agents, &self.disc);
+        let played = play(
+            &nets,
+            (&mut self.eval_env, &episode_seeds),
             (Mode::Eval, None),
             (&mut rngs, false),
         );
@@ -897,15 +880,6 @@ struct Played {
 /// ε and each member's exploration stream (None: greedy).
 type Explore<'a> = Option<(f64, &'a mut [EnvRng])>;
 
-/// What a play or a pass reads: the roles, the message path, the agents and the unit.
-#[derive(Clone, Copy)]
-struct Nets<'a> {
-    roles: &'a Roles,
-    comm: &'a Comm,
-    agents: &'a PopulationAgents,
-    disc: &'a burn_comm::Discretizer,
-}
-
 impl ComaDial {
     /// Iteration `it`'s training play, its A-Net logits in the graph through `pass`.
     fn play_to_learn(
@@ -916,39 +890,25 @@ impl ComaDial {
         explore: &mut [EnvRng],
     ) -> Played {
         let valid = self.agents.valid();
-        let nets = Nets {
-            roles: &self.roles,
-            comm: &self.comm,
-            agents: match pass {
-                LearningPass::StepByStep => &self.agents,
-                LearningPass::OverSteps => &valid,
-            },
-            disc: &self.disc,
+        let agents = match pass {
+            LearningPass::StepByStep => &self.agents,
+            LearningPass::OverSteps => &valid,
         };
+        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        let mut played = nets.play(
-            &mut self.train_env,
-            &episode_seeds,
+        let mut played = play(
+            &nets,
+            (&mut self.train_env, &episode_seeds),
             (Mode::Train, Some((self.hp.epsilon, explore))),
             (rngs, pass == LearningPass::OverSteps),
         );
         if let Some(tape) = played.tape.take() {
             // The learning pass over all steps: the play's draws replayed in one graph.
-            let nets = Nets {
-                agents: &self.agents,
-                ..nets
-            };
+            let nets = nets.with(&self.agents);
             let steps = played.obs.len();
             let mut draws = tape.over_steps(self.configs.len());
             let inputs = (played.inputs.as_slice(), steps);
-            let (outputs, _) = pass_members(
-                nets.comm,
-                nets.agents,
-                nets.disc,
-                inputs,
-                Mode::Train,
-                &mut draws,
-            );
+            let (outputs, _) = nets.pass(inputs, Mode::Train, &mut draws);
             for (trace, (g, _)) in played.roles.iter_mut().zip(self.roles.acting()) {
                 trace.logits = outputs[g].clone().expect("acting roles have an A-Net");
             }
@@ -957,71 +917,52 @@ impl ComaDial {
     }
 }
 
-impl Nets<'_> {
-    /// Plays one batch of every member on-policy (member p's draws from `rngs[p]`, onto a tape
-    /// where `record`, and its exploration stream).
-    fn play(
-        &self,
-        env: &mut TrainEnv,
-        episode_seeds: &[u64],
-        (mode, mut explore): (Mode, Explore<'_>),
-        (rngs, record): (&mut [MemberRng], bool),
-    ) -> Played {
-        let Nets {
-            roles,
-            comm,
-            agents,
-            disc,
-        } = *self;
-        let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
-        let p = episode_seeds.len();
-        let mut obs = env.reset_members(episode_seeds).to_vec();
-        let mut in_flight = comm.in_flight(pe);
-        let mut played = Played::new(roles, p, pe * n, comm.device());
-        let mut tape = record.then(Tape::default);
-        let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
-        for _t in 0..env.spec().episode_length {
-            let step_inputs: Vec<MemberInput> = roles
-                .observe(&obs, pe, width)
-                .into_iter()
-                .map(|x| MemberInput::split(x, p))
-                .collect();
-            let mut draws = Draws::Streams {
-                rngs: &mut *rngs,
-                tape: tape.as_mut().map(Tape::step),
-            };
-            let (sent, logits) = send_members(comm, agents, disc, &step_inputs, mode, &mut draws);
-            played.logits.extend(logits);
-            let heard = in_flight.exchange(sent);
-            let mut outputs = act_members(comm, agents, &step_inputs, heard, mode, &mut draws);
-            let mut joint = vec![0usize; pe * n];
-            for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
-                let logits = outputs[g].take().expect("acting roles have an A-Net");
-                sample_actions(r, logits, &mut joint, n, &mut explore, trace);
-            }
-            let step = env.step(&joint);
-            for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
-                trace.rewards.push(r.rows_of(step.rewards, n));
-            }
-            played.rewards.push(step.rewards.to_vec());
-            for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
-                *ret += rew;
-            }
-            played
-                .obs
-                .push(std::mem::replace(&mut obs, step.observations.to_vec()));
-            played.joint.push(joint);
-            for (all, x) in inputs.iter_mut().zip(step_inputs) {
-                all.push(x);
-            }
+/// Plays one batch of every member on-policy with `nets` (member p's draws from `rngs[p]`, onto
+/// a tape where `record`, and its exploration stream).
+fn play(
+    nets: &Nets<'_>,
+    (env, episode_seeds): (&mut TrainEnv, &[u64]),
+    (mode, mut explore): (Mode, Explore<'_>),
+    (rngs, record): (&mut [MemberRng], bool),
+) -> Played {
+    let roles = nets.roles;
+    let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
+    let p = episode_seeds.len();
+    let mut obs = env.reset_members(episode_seeds).to_vec();
+    let mut in_flight = nets.comm.in_flight(pe);
+    let mut played = Played::new(roles, p, pe * n, nets.comm.device());
+    let mut tape = record.then(Tape::default);
+    let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
+    for _t in 0..env.spec().episode_length {
+        let into = (&mut *rngs, tape.as_mut());
+        let logits = &mut played.logits;
+        let mut step = nets.step((&obs, pe, width), &mut in_flight, mode, into, logits);
+        let mut joint = vec![0usize; pe * n];
+        for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
+            let logits = step.outputs[g].take().expect("acting roles have an A-Net");
+            sample_actions(r, logits, &mut joint, n, &mut explore, trace);
         }
-        for trace in &mut played.roles {
-            trace.logits = Tensor::cat(std::mem::take(&mut trace.step_logits), 1);
+        let env_step = env.step(&joint);
+        for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
+            trace.rewards.push(r.rows_of(env_step.rewards, n));
         }
-        played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();
-        played.tape = tape;
-        played
+        played.rewards.push(env_step.rewards.to_vec());
+        for (ret, &rew) in played.returns.iter_mut().zip(env_step.rewards) {
+            *ret += rew;
+        }
+        let next = env_step.observations.to_vec();
+        played.obs.push(std::mem::replace(&mut obs, next));
+        played.joint.push(joint);
+        for (all, x) in inputs.iter_mut().zip(step.inputs) {
+            all.push(x);
+        }
     }
+    for trace in &mut played.roles {
+        trace.logits = Tensor::cat(std::mem::take(&mut trace.step_logits), 1);
+    }
+    played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();
+    played.tape = tape;
+    played
 }
 
 impl Played {
@@ -1133,11 +1074,7 @@ fn l1_members(agents: &PopulationAgents) -> Tensor<1> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::{assert_gradients_close, cpu_devices, flat_grads, flat_params};
-
-    fn device() -> Device {
-        burn_comm::device::default_cpu_device().autodiff()
-    }
+    use crate::test_support::*;
 
     #[test]
     fn the_actor_learning_rate_follows_the_three_regimes() {
@@ -1323,25 +1260,13 @@ mod tests {
         let mut base = RunConfig::preset("simple-reference-coma").unwrap();
         base.set_episodes_per_iteration(4);
         base.coma_dial_mut().unwrap().entropy_coefficient = 0.01;
-        let mut channel = RunConfig::preset("error-correction").unwrap().channel;
-        if let Some(c) = channel.as_mut() {
-            (c.error_prob, c.per_bit) = (0.1, true);
-        }
-        base.channel = channel;
         let text = base.to_toml();
         let base = RunConfig::from_toml(&text, &["method=\"gs\"".to_string()], "t").unwrap();
-        let configs: Vec<RunConfig> = (0..3)
-            .map(|s| RunConfig {
-                seed: s,
-                ..base.clone()
-            })
-            .collect();
+        let configs = seeds_with_a_channel(&base, 3);
         for (kind, device) in cpu_devices() {
             let mut coma = ComaDial::population(configs.clone(), &device).unwrap();
-            assert_eq!(
-                coma.comm.learning_pass(&coma.disc, 25),
-                LearningPass::OverSteps
-            );
+            let pass = coma.comm.learning_pass(&coma.disc, 25);
+            assert_eq!(pass, LearningPass::OverSteps);
             let mut losses = |pass| {
                 let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
                 let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
@@ -1357,15 +1282,8 @@ mod tests {
             for (a, b) in step_by_step.roles.iter().zip(&over_steps.roles) {
                 let a = read_host(a.logits.clone().detach());
                 let b = read_host(b.logits.clone().detach());
-                let worst = a
-                    .iter()
-                    .zip(&b)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0, f32::max);
-                assert!(
-                    worst <= 1e-5,
-                    "{kind:?}: logits of play and pass differ by {worst}"
-                );
+                let worst = largest_difference(&a, &b);
+                assert!(worst <= 1e-5, "{kind:?}: logits of play and pass: {worst}");
             }
             let read = |t: &Tensor<1>| read_host(t.clone().detach());
             for (x, y) in read(&critic_b).iter().zip(read(&critic_a)) {
@@ -1374,14 +1292,13 @@ mod tests {
             for (x, y) in read(&actor_b).iter().zip(read(&actor_a)) {
                 assert!(
                     (x - y).abs() <= 1e-5 * y.abs().max(1.0),
-                    "{kind:?}: actor loss {x} vs {y}"
+                    "{kind:?}: {x} vs {y}"
                 );
             }
-            let grads = |loss: Tensor<1>| {
-                let g = GradientsParams::from_grads(loss.sum().backward(), &coma.agents);
-                flat_grads(&coma.agents, &g)
-            };
-            let (a, b) = (grads(actor_b), grads(actor_a));
+            let (a, b) = (
+                gradients_of(actor_b, &coma.agents),
+                gradients_of(actor_a, &coma.agents),
+            );
             assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
             assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
         }

@@ -803,6 +803,89 @@ pub(crate) fn pass_members(
     (outputs, logits)
 }
 
+/// What a play or a pass reads: the roles, the message path, the networks and the unit.
+#[derive(Clone, Copy)]
+pub(crate) struct Nets<'a> {
+    pub(crate) roles: &'a Roles,
+    pub(crate) comm: &'a Comm,
+    pub(crate) agents: &'a PopulationAgents,
+    pub(crate) disc: &'a Discretizer,
+}
+
+/// One step of a play: every role's inputs and every role's A-Net outputs (`None`: a silent
+/// role), `[P, E · k, ..]`.
+pub(crate) struct Step {
+    pub(crate) inputs: Vec<MemberInput>,
+    pub(crate) outputs: Vec<Option<Tensor<3>>>,
+}
+
+impl<'a> Nets<'a> {
+    /// The roles, the message path, the networks and the unit of a play or a pass.
+    pub(crate) fn of(
+        roles: &'a Roles,
+        comm: &'a Comm,
+        agents: &'a PopulationAgents,
+        disc: &'a Discretizer,
+    ) -> Self {
+        Nets {
+            roles,
+            comm,
+            agents,
+            disc,
+        }
+    }
+
+    /// These networks' roles, message path and unit with `agents`.
+    pub(crate) fn with(self, agents: &'a PopulationAgents) -> Self {
+        Nets { agents, ..self }
+    }
+
+    /// One step of a play of `pe` episodes (`P · E`) from their `[P · E, N, W]` observations
+    /// `obs` (row width `width`): every role's inputs, the senders' messages (their unit inputs
+    /// appended to `logits`) into `in_flight`, what the receivers read through the channel, the
+    /// A-Nets; member p's draws from `rngs[p]`, written to `tape` where one is given.
+    pub(crate) fn step(
+        &self,
+        (obs, pe, width): (&[f32], usize, usize),
+        in_flight: &mut InFlight,
+        mode: Mode,
+        (rngs, tape): (&mut [MemberRng], Option<&mut Tape>),
+        logits: &mut Vec<Tensor<3>>,
+    ) -> Step {
+        let Nets {
+            roles,
+            comm,
+            agents,
+            disc,
+        } = *self;
+        let p = rngs.len();
+        let inputs: Vec<MemberInput> = roles
+            .observe(obs, pe, width)
+            .into_iter()
+            .map(|x| MemberInput::split(x, p))
+            .collect();
+        let mut draws = Draws::Streams {
+            rngs,
+            tape: tape.map(Tape::step),
+        };
+        let (sent, sent_logits) = send_members(comm, agents, disc, &inputs, mode, &mut draws);
+        logits.extend(sent_logits);
+        let heard = in_flight.exchange(sent);
+        let outputs = act_members(comm, agents, &inputs, heard, mode, &mut draws);
+        Step { inputs, outputs }
+    }
+
+    /// [`pass_members`] on these networks.
+    pub(crate) fn pass(
+        &self,
+        inputs: (&[MemberInput], usize),
+        mode: Mode,
+        draws: &mut Draws<'_>,
+    ) -> (Vec<Option<Tensor<3>>>, Vec<Tensor<3>>) {
+        pass_members(self.comm, self.agents, self.disc, inputs, mode, draws)
+    }
+}
+
 /// How a training iteration builds its graph.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub(crate) enum LearningPass {

@@ -57,21 +57,21 @@ use burn_comm_envs::EnvRng;
 
 use crate::checkpoint::{load_module, save_module};
 use crate::comm::{
-    Comm, Draws, LearningPass, MemberInput, PopulationAgents, Tape, act_members, no_custom_unit,
-    pass_members, send_members, unit_at, with_values_of,
+    Comm, Draws, LearningPass, MemberInput, Nets, PopulationAgents, Tape, no_custom_unit,
+    with_values_of,
 };
 use crate::error::TrainError;
 use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, amplitude_members, eval_streams, member_accessors, member_constructors, member_means,
-    member_streams, same_but_seeds, seed_own_noise, train_streams,
+    Members, amplitude_members, evaluation_streams, iteration_start, member_accessors,
+    member_constructors, member_means, member_streams, same_but_seeds, train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
 use crate::roles::{Agents, Roles, argmax};
-use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES, stream};
+use crate::seeding::{EVAL_DEVICE, TRAIN_EPISODES, stream};
 use crate::stats::{EvalResult, IterationStats, Protocol, team_mean};
 use crate::target::soft_update;
 use crate::trainer::PopulationTrainer;
@@ -188,39 +188,29 @@ impl Dial {
             Some(LearningPass::StepByStep) => &self.agents,
             _ => &valid,
         };
-        let nets = Nets {
-            roles: &self.roles,
-            comm: &self.comm,
-            agents,
-            disc: &self.disc,
-        };
+        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
         let explore = Some((self.hp.epsilon, explore.as_mut_slice()));
         let record = pass == Some(LearningPass::OverSteps);
-        let mut played = nets.play(
+        let train = (&episode_seeds[..], Mode::Train);
+        let mut played = play(
+            &nets,
             &mut self.train_env,
-            &episode_seeds,
-            Mode::Train,
+            train,
             explore,
             (&mut rngs, record),
         );
         // ---- the learning pass over all steps: the play's draws replayed in one graph ----
         let n = self.configs.len();
         if let Some(tape) = played.tape.take() {
-            let nets = Nets {
-                agents: &self.agents,
-                ..nets
-            };
-            played.q = nets.pass(&played, &mut tape.over_steps(n));
+            let nets = nets.with(&self.agents);
+            played.q = q_over_steps(&nets, &played, &mut tape.over_steps(n));
         }
         // ---- θ⁻'s max_u Q⁻ over all steps at once, with its own draws ----
         let target = self.target.as_ref().map(|t| {
             let target = t.valid();
-            let nets = Nets {
-                agents: &target,
-                ..nets
-            };
-            let q = nets.pass(&played, &mut Draws::streams(&mut rngs));
+            let nets = nets.with(&target);
+            let q = q_over_steps(&nets, &played, &mut Draws::streams(&mut rngs));
             q.into_iter()
                 .map(|q| {
                     let [p, rows, _] = q.dims();
@@ -239,19 +229,14 @@ impl PopulationTrainer for Dial {
     /// One training iteration of every member: a batch of ε-greedy episodes, the loss, one
     /// optimizer step, the target network's soft update.
     fn train_iteration(&mut self) -> Vec<IterationStats> {
+        // ---- the unit at this iteration, its learning pass ----
         let it = self.iteration;
-        seed_own_noise(
-            self.own_noise,
-            &self.device,
-            &self.configs,
-            (TRAIN_DEVICE, it),
-        );
-        self.fresh = false;
-        // ---- the unit at this iteration ----
-        self.disc = unit_at(&self.configs[0], &self.disc, it);
-        // ---- play and loss: Σ_p of each member's mean (y − Q)² ----
         let steps = self.train_env.spec().episode_length;
-        let pass = self.comm.learning_pass(&self.disc, steps);
+        let nets = (&self.comm, &self.disc, steps);
+        let own_noise = (self.own_noise, &self.device);
+        let (disc, pass) = iteration_start(&self.configs, own_noise, nets, it);
+        (self.disc, self.fresh) = (disc, false);
+        // ---- play and loss: Σ_p of each member's mean (y − Q)² ----
         let (losses, played) = self.losses(it, Some(pass));
         let n = self.configs.len();
         let stats = vec![
@@ -275,30 +260,14 @@ impl PopulationTrainer for Dial {
     /// Every member's evaluation: fresh greedy episodes, the unit in evaluation mode, member
     /// p's from its own streams.
     fn evaluate(&mut self) -> Vec<EvalResult> {
-        let it = self.iteration;
-        seed_own_noise(
-            self.own_noise,
-            &self.device,
-            &self.configs,
-            (EVAL_DEVICE, it),
-        );
-        let fresh = std::mem::take(&mut self.fresh).then_some(self.templates.as_slice());
-        let mut rngs = eval_streams(&self.configs, it, fresh);
+        let fresh = (self.templates.as_slice(), std::mem::take(&mut self.fresh));
+        let noise = (self.own_noise, &self.device);
+        let (mut rngs, episode_seeds) =
+            evaluation_streams(&self.configs, fresh, noise, self.iteration);
         let agents = self.agents.valid();
-        let episode_seeds = member_streams(&self.configs, EVAL_EPISODES, it);
-        let nets = Nets {
-            roles: &self.roles,
-            comm: &self.comm,
-            agents: &agents,
-            disc: &self.disc,
-        };
-        let played = nets.play(
-            &mut self.eval_env,
-            &episode_seeds,
-            Mode::Eval,
-            None,
-            (&mut rngs, false),
-        );
+        let nets = Nets::of(&self.roles, &self.comm, &agents, &self.disc);
+        let eval = (&episode_seeds[..], Mode::Eval);
+        let played = play(&nets, &mut self.eval_env, eval, None, (&mut rngs, false));
         let n = self.configs.len();
         let amplitudes = read_host(amplitude_members(played.logits, n, &self.device));
         let per_member = played.returns.len() / n;
@@ -431,15 +400,6 @@ fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
 /// ε and each member's exploration stream, while training (None: greedy).
 type Explore<'a> = Option<(f64, &'a mut [EnvRng])>;
 
-/// What a play or a pass reads: the roles, the message path, the networks and the unit.
-#[derive(Clone, Copy)]
-struct Nets<'a> {
-    roles: &'a Roles,
-    comm: &'a Comm,
-    agents: &'a PopulationAgents,
-    disc: &'a Discretizer,
-}
-
 /// One played batch of every member. Rows: per member, step after step, each step's E
 /// episodes, each episode's agents of the role (`[P, T · E · k]`).
 struct Played {
@@ -462,89 +422,61 @@ struct Played {
     tape: Option<Tape>,
 }
 
-impl Nets<'_> {
-    /// Plays one batch of every member: `episode_seeds[p]` starts member p's block of
-    /// episodes; member p draws from `rngs[p]` (unit noise and channel flips, onto a tape
-    /// where `record`) and its exploration stream.
-    fn play(
-        &self,
-        env: &mut TrainEnv,
-        episode_seeds: &[u64],
-        mode: Mode,
-        mut explore: Explore<'_>,
-        (rngs, record): (&mut [MemberRng], bool),
-    ) -> Played {
-        let Nets {
-            roles,
-            comm,
-            agents,
-            disc,
-        } = *self;
-        let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
-        let p = episode_seeds.len();
-        let steps = env.spec().episode_length;
-        let mut obs = env.reset_members(episode_seeds).to_vec();
-        let mut in_flight = comm.in_flight(pe);
-        let mut tape = record.then(Tape::default);
-        let n_roles = roles.all.len();
-        let mut inputs: Vec<Vec<MemberInput>> = (0..n_roles).map(|_| Vec::new()).collect();
-        let (mut q, mut taken, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
-        let mut played = Played {
-            q: Vec::new(),
-            taken: Vec::new(),
-            rewards: Vec::new(),
-            returns: vec![0.0; pe * n],
-            logits: Vec::new(),
-            inputs: Vec::new(),
-            steps,
-            tape: None,
-        };
-        for _t in 0..steps {
-            let step_inputs: Vec<MemberInput> = roles
-                .observe(&obs, pe, width)
-                .into_iter()
-                .map(|x| MemberInput::split(x, p))
-                .collect();
-            let mut draws = Draws::Streams {
-                rngs: &mut *rngs,
-                tape: tape.as_mut().map(Tape::step),
-            };
-            let (sent, logits) = send_members(comm, agents, disc, &step_inputs, mode, &mut draws);
-            played.logits.extend(logits);
-            let heard = in_flight.exchange(sent);
-            let step_q = act_members(comm, agents, &step_inputs, heard, mode, &mut draws);
-            let step_q: Vec<Tensor<3>> = step_q.into_iter().flatten().collect();
-            let (actions, step_taken) =
-                epsilon_greedy_members(roles, &step_q, &mut explore, comm.device());
-            let step = env.step(&actions);
-            rewards.push(role_rewards(roles, step.rewards, p, comm.device()));
-            for (ret, &rew) in played.returns.iter_mut().zip(step.rewards) {
-                *ret += rew;
-            }
-            obs.copy_from_slice(step.observations);
-            q.push(step_q);
-            taken.push(step_taken);
-            for (all, x) in inputs.iter_mut().zip(step_inputs) {
-                all.push(x);
-            }
+/// Plays one batch of every member with `nets`: `episode_seeds[p]` starts member p's block of
+/// episodes; member p draws from `rngs[p]` (unit noise and channel flips, onto a tape where
+/// `record`) and its exploration stream.
+fn play(
+    nets: &Nets<'_>,
+    env: &mut TrainEnv,
+    (episode_seeds, mode): (&[u64], Mode),
+    mut explore: Explore<'_>,
+    (rngs, record): (&mut [MemberRng], bool),
+) -> Played {
+    let (roles, device) = (nets.roles, nets.comm.device());
+    let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
+    let p = episode_seeds.len();
+    let steps = env.spec().episode_length;
+    let mut obs = env.reset_members(episode_seeds).to_vec();
+    let mut in_flight = nets.comm.in_flight(pe);
+    let mut tape = record.then(Tape::default);
+    let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
+    let (mut q, mut taken, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut returns, mut logits) = (vec![0.0; pe * n], Vec::new());
+    for _t in 0..steps {
+        let into = (&mut *rngs, tape.as_mut());
+        let step = nets.step((&obs, pe, width), &mut in_flight, mode, into, &mut logits);
+        let step_q: Vec<Tensor<3>> = step.outputs.into_iter().flatten().collect();
+        let (actions, step_taken) = epsilon_greedy_members(roles, &step_q, &mut explore, device);
+        let env_step = env.step(&actions);
+        rewards.push(role_rewards(roles, env_step.rewards, p, device));
+        for (ret, &rew) in returns.iter_mut().zip(env_step.rewards) {
+            *ret += rew;
         }
-        played.q = steps_side_by_side(q);
-        played.taken = steps_side_by_side(taken);
-        played.rewards = steps_side_by_side(rewards);
-        played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();
-        played.tape = tape;
-        played
+        obs.copy_from_slice(env_step.observations);
+        q.push(step_q);
+        taken.push(step_taken);
+        for (all, x) in inputs.iter_mut().zip(step.inputs) {
+            all.push(x);
+        }
     }
+    Played {
+        q: steps_side_by_side(q),
+        taken: steps_side_by_side(taken),
+        rewards: steps_side_by_side(rewards),
+        returns,
+        logits,
+        inputs: inputs.into_iter().map(MemberInput::cat_steps).collect(),
+        steps,
+        tape,
+    }
+}
 
-    /// Every acting role's Q over all rows of `played` in one pass with `draws`, `[P, rows, A]`.
-    fn pass(&self, played: &Played, draws: &mut Draws<'_>) -> Vec<Tensor<3>> {
-        let Nets {
-            comm, agents, disc, ..
-        } = *self;
-        let inputs = (played.inputs.as_slice(), played.steps);
-        let (q, _) = pass_members(comm, agents, disc, inputs, Mode::Train, draws);
-        q.into_iter().flatten().collect()
-    }
+/// Every acting role's Q over all rows of `played` with `nets` in one pass with `draws`,
+/// `[P, rows, A]`.
+fn q_over_steps(nets: &Nets<'_>, played: &Played, draws: &mut Draws<'_>) -> Vec<Tensor<3>> {
+    let inputs = (played.inputs.as_slice(), played.steps);
+    let (q, _) = nets.pass(inputs, Mode::Train, draws);
+    q.into_iter().flatten().collect()
 }
 
 /// Per role, its steps' tensors side by side along the rows (`[P, T · rows, ..]`).
@@ -674,11 +606,7 @@ fn td_loss_members(played: &Played, target_max: Option<&[Tensor<2>]>, gamma: f64
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::{assert_gradients_close, cpu_devices, flat_grads, flat_params};
-
-    fn device() -> Device {
-        burn_comm::device::default_cpu_device().autodiff()
-    }
+    use crate::test_support::*;
 
     fn preset_with(experiment: &str, sets: &[&str]) -> RunConfig {
         let text = RunConfig::preset(experiment).unwrap().to_toml();
@@ -718,13 +646,14 @@ mod tests {
         let q = |dial: &mut Dial, mode: Mode| {
             let mut rngs = vec![MemberRng::seeded(3)];
             let agents = dial.agents.valid();
-            let nets = Nets {
-                roles: &dial.roles,
-                comm: &dial.comm,
-                agents: &agents,
-                disc: &dial.disc,
-            };
-            let played = nets.play(&mut dial.train_env, &[11], mode, None, (&mut rngs, false));
+            let nets = Nets::of(&dial.roles, &dial.comm, &agents, &dial.disc);
+            let played = play(
+                &nets,
+                &mut dial.train_env,
+                (&[11], mode),
+                None,
+                (&mut rngs, false),
+            );
             let q = played.q[0].clone().gather(2, played.taken[0].clone());
             read_host(q)
         };
@@ -815,38 +744,18 @@ mod tests {
     fn the_pass_over_all_steps_gives_the_plays_q_values_and_the_step_by_step_gradients() {
         let _turn = burn_comm::device::rng_lock();
         let sets = ["dial.episodes_per_iteration=8", "method=\"st-dru\""];
-        let mut base = preset_with("speaker-listener-dial", &sets);
-        let mut channel = RunConfig::preset("error-correction").unwrap().channel;
-        if let Some(c) = channel.as_mut() {
-            (c.error_prob, c.per_bit) = (0.1, true);
-        }
-        base.channel = channel;
-        let configs: Vec<RunConfig> = (0..3)
-            .map(|s| RunConfig {
-                seed: s,
-                ..base.clone()
-            })
-            .collect();
+        let configs = seeds_with_a_channel(&preset_with("speaker-listener-dial", &sets), 3);
         for (kind, device) in cpu_devices() {
             let mut dial = Dial::population(configs.clone(), &device).unwrap();
-            assert_eq!(
-                dial.comm.learning_pass(&dial.disc, 25),
-                LearningPass::OverSteps
-            );
+            let pass = dial.comm.learning_pass(&dial.disc, 25);
+            assert_eq!(pass, LearningPass::OverSteps);
             // Q of play (no graph) and of the pass, from the same streams.
             let (_, played) = dial.losses(0, None);
             let (over_steps, replayed) = dial.losses(0, Some(LearningPass::OverSteps));
             for (a, b) in played.q.iter().zip(&replayed.q) {
                 let (a, b) = (read_host(a.clone()), read_host(b.clone().detach()));
-                let worst = a
-                    .iter()
-                    .zip(&b)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0, f32::max);
-                assert!(
-                    worst <= 1e-5,
-                    "{kind:?}: Q of play and pass differ by {worst}"
-                );
+                let worst = largest_difference(&a, &b);
+                assert!(worst <= 1e-5, "{kind:?}: Q of play and pass: {worst}");
             }
             let (step_by_step, _) = dial.losses(0, Some(LearningPass::StepByStep));
             let (a, b) = (
@@ -856,14 +765,11 @@ mod tests {
             for (x, y) in a.iter().zip(&b) {
                 assert!(
                     (x - y).abs() <= 1e-6 * y.abs().max(1.0),
-                    "{kind:?}: loss {x} vs {y}"
+                    "{kind:?}: {x} vs {y}"
                 );
             }
-            let grads = |loss: Tensor<1>| {
-                let g = GradientsParams::from_grads(loss.sum().backward(), &dial.agents);
-                flat_grads(&dial.agents, &g)
-            };
-            let (a, b) = (grads(over_steps), grads(step_by_step));
+            let a = gradients_of(over_steps, &dial.agents);
+            let b = gradients_of(step_by_step, &dial.agents);
             assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
             assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
         }

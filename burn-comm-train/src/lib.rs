@@ -115,6 +115,43 @@ pub(crate) mod test_support {
         }
     }
 
+    /// Every float parameter's gradient of Σ `loss` (see [`flat_grads`]).
+    pub(crate) fn gradients_of<M: Module>(loss: Tensor<1>, module: &M) -> Vec<Vec<f32>> {
+        let grads = burn::optim::GradientsParams::from_grads(loss.sum().backward(), module);
+        flat_grads(module, &grads)
+    }
+
+    /// The largest |a − b| of two equally long slices.
+    pub(crate) fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max)
+    }
+
+    /// `n` members of `base`, seeds 0..n, each with the error-correction preset's channel where
+    /// every bit flips with p = 0.1 (both trainers' tests of the pass over all steps).
+    pub(crate) fn seeds_with_a_channel(base: &crate::RunConfig, n: u64) -> Vec<crate::RunConfig> {
+        let mut channel = crate::RunConfig::preset("error-correction")
+            .unwrap()
+            .channel;
+        if let Some(c) = channel.as_mut() {
+            (c.error_prob, c.per_bit) = (0.1, true);
+        }
+        (0..n)
+            .map(|seed| crate::RunConfig {
+                seed,
+                channel: channel.clone(),
+                ..base.clone()
+            })
+            .collect()
+    }
+
+    /// The default CPU device, with autodiff.
+    pub(crate) fn device() -> burn::tensor::Device {
+        burn_comm::device::default_cpu_device().autodiff()
+    }
+
     /// The CPU backends compiled in, with autodiff.
     pub(crate) fn cpu_devices() -> Vec<(burn_comm::device::BackendKind, burn::tensor::Device)> {
         burn_comm::device::BackendKind::compiled()

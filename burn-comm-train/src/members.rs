@@ -6,16 +6,18 @@ use std::sync::Arc;
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
-use burn_comm::Unit;
 use burn_comm::population::MemberRng;
+use burn_comm::{Discretizer, Unit};
 use burn_comm_envs::EnvRng;
 
-use crate::comm::{Comm, PopulationAgents, adopt_population_unit, put_unit, wire_agents};
+use crate::comm::{
+    Comm, LearningPass, PopulationAgents, adopt_population_unit, put_unit, unit_at, wire_agents,
+};
 use crate::error::TrainError;
 use crate::experiment::config::{ComaDialConfig, DialConfig, RunConfig};
 use crate::experiment::env::TrainEnv;
 use crate::roles::{Agents, Roles};
-use crate::seeding::{EVAL_DEVICE, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
+use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
 
 /// The networks' sizes a trainer's table gives.
 pub(crate) struct NetSizes<'a> {
@@ -203,6 +205,35 @@ pub(crate) fn seed_own_noise(
     if own_noise {
         device.seed(stream(configs[0].seed, purpose, it));
     }
+}
+
+/// What training iteration `it` starts from, for every member: the device seeded where the
+/// unit draws its own noise (`own_noise`), the unit of `current` at `it` (σ_G and τ from the
+/// schedules, [`unit_at`]) and the learning pass of `comm`'s plays of `steps` steps with it.
+pub(crate) fn iteration_start(
+    configs: &[RunConfig],
+    (own_noise, device): (bool, &Device),
+    (comm, current, steps): (&Comm, &Discretizer, usize),
+    it: usize,
+) -> (Discretizer, LearningPass) {
+    seed_own_noise(own_noise, device, configs, (TRAIN_DEVICE, it));
+    let disc = unit_at(&configs[0], current, it);
+    let pass = comm.learning_pass(&disc, steps);
+    (disc, pass)
+}
+
+/// What the evaluation at `it` draws from, for every member: the device seeded where the unit
+/// draws its own noise (`own_noise`), each member's device RNG replica (past the networks'
+/// draws at the first evaluation, `fresh`: [`eval_streams`]) and the seeds of its episodes.
+pub(crate) fn evaluation_streams(
+    configs: &[RunConfig],
+    (templates, fresh): (&[Agents], bool),
+    (own_noise, device): (bool, &Device),
+    it: usize,
+) -> (Vec<MemberRng>, Vec<u64>) {
+    seed_own_noise(own_noise, device, configs, (EVAL_DEVICE, it));
+    let rngs = eval_streams(configs, it, fresh.then_some(templates));
+    (rngs, member_streams(configs, EVAL_EPISODES, it))
 }
 
 /// Each member's device RNG replica of the evaluation at `it`; with `fresh` (the members'
