@@ -889,10 +889,14 @@ impl ComaDial {
         rngs: &mut [MemberRng],
         explore: &mut [EnvRng],
     ) -> Played {
-        let valid = self.agents.valid();
+        // The networks without autodiff only where the play runs on them.
+        let valid;
         let agents = match pass {
             LearningPass::StepByStep => &self.agents,
-            LearningPass::OverSteps => &valid,
+            LearningPass::OverSteps => {
+                valid = self.agents.valid();
+                &valid
+            }
         };
         let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);

@@ -183,10 +183,14 @@ impl Dial {
         // ---- seeding: each member's streams of this iteration ----
         let (mut rngs, mut explore) = train_streams(&self.configs, it);
         // ---- play: without a graph unless it is the learning pass ----
-        let valid = self.agents.valid();
+        // The networks without autodiff only where the play runs on them.
+        let valid;
         let agents = match pass {
             Some(LearningPass::StepByStep) => &self.agents,
-            _ => &valid,
+            _ => {
+                valid = self.agents.valid();
+                &valid
+            }
         };
         let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
