@@ -13,10 +13,13 @@
 //! alignment before gemm overwrites it; the forward then adds the bias in one more pass. The
 //! kernels here fill a fresh buffer with the bias and let gemm add the product into it, and
 //! write ∂x and ∂W into fresh buffers gemm writes without reading. They call the same gemm as
-//! Flex's product, with the same operands, strides and parallelism: ∂x and ∂W are Flex's bit
-//! for bit, and so is y wherever the inner dimension fits in one of gemm's blocks of it (kc,
-//! 512 or more), since Σ + b is then one rounding either way (tested; the trainers' layers have
-//! at most a few hundred inputs). ∂b is Flex's own reduction, as Burn's autodiff takes it.
+//! Flex's product, with the same operands and strides, one member after another on the calling
+//! thread (as Flex runs its products when built without its threads, as here; with them, as
+//! burn-train builds it, Flex would split large products across threads where these do not):
+//! ∂x and ∂W are Flex's bit for bit, and so is y wherever the inner dimension fits in one of
+//! gemm's blocks of it (kc: 512 with a 32 KiB 8-way L1d, 1024 with a 48 KiB 12-way one), since
+//! Σ + b is then one rounding either way (tested; the trainers' layers have at most a few
+//! hundred inputs). ∂b is Flex's own reduction, as Burn's autodiff takes it.
 #![allow(deprecated)] // the `NdArray` selector names Burn's deprecated NdArray backend
 
 use burn::backend::autodiff::{
