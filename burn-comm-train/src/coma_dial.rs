@@ -961,7 +961,8 @@ fn play(
             all.push(x);
         }
     }
-    for trace in &mut played.roles {
+    // A play kept for the learning pass gets its logits from that pass.
+    for trace in played.roles.iter_mut().filter(|_| tape.is_none()) {
         trace.logits = Tensor::cat(std::mem::take(&mut trace.step_logits), 1);
     }
     played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();

@@ -464,7 +464,12 @@ fn play(
         }
     }
     Played {
-        q: steps_side_by_side(q),
+        // A play kept for the learning pass gets its Q-values from that pass.
+        q: if tape.is_some() {
+            Vec::new()
+        } else {
+            steps_side_by_side(q)
+        },
         taken: steps_side_by_side(taken),
         rewards: steps_side_by_side(rewards),
         returns,

@@ -246,14 +246,17 @@ impl PopulationOptimizer {
             .iter()
             .map(|&t| i32::try_from(t).expect("fewer than 2³¹ steps"))
             .collect();
-        self.states.insert(
-            id,
-            Moments {
-                time,
-                moment_1,
-                moment_2,
-            },
-        );
+        self.keep(id, time, (moment_1, moment_2));
+    }
+
+    /// Keeps parameter `id`'s steps taken and moments.
+    fn keep(&mut self, id: ParamId, time: Vec<i32>, (moment_1, moment_2): (Tensor<2>, Tensor<2>)) {
+        let moments = Moments {
+            time,
+            moment_1,
+            moment_2,
+        };
+        self.states.insert(id, moments);
     }
 
     /// One parameter's step; `lr` is `[P, 1]`, the members' learning rates (`lr_host` on the
@@ -294,25 +297,11 @@ impl PopulationOptimizer {
         if let (true, Rule::Adam { beta_1, beta_2, .. }) = (all, self.rule) {
             // Every member steps: one pass over the buffers (burn_comm::backend::adam_step),
             // the same f32 operations as the tensor ops below.
-            let columns = match &self.adam_columns {
-                Some((made_for, columns)) if *made_for == time => columns.clone(),
-                _ => {
-                    let columns = self.adam_columns(&time, &device);
-                    self.adam_columns = Some((time.clone(), columns.clone()));
-                    columns
-                }
-            };
+            let columns = self.step_columns(&time, &device);
             let moments = m_old.zip(v_old);
             let (updated, moment_1, moment_2) =
                 adam_step(flat, grad, moments, columns, (beta_1, beta_2));
-            self.states.insert(
-                id,
-                Moments {
-                    time,
-                    moment_1,
-                    moment_2,
-                },
-            );
+            self.keep(id, time, (moment_1, moment_2));
             return updated.reshape(dims);
         }
         let (moment_1, moment_2, direction) =
@@ -322,27 +311,23 @@ impl PopulationOptimizer {
         let (moment_1, moment_2, updated) = if all {
             (moment_1, moment_2, stepped)
         } else {
-            // Keep the members that do not step: x · 1 + y · 0 is x exactly (finite values).
-            let mask: Vec<f32> = stepping.iter().map(|&b| f32::from(u8::from(b))).collect();
-            let keep = Tensor::<2>::from_data(TensorData::new(mask, [n_members, 1]), &device);
-            let skip = keep.clone().neg().add_scalar(1.0);
-            let blend = |new: Tensor<2>, old: Tensor<2>| new * keep.clone() + old * skip.clone();
-            let zeros = || moment_1.zeros_like();
-            (
-                blend(moment_1.clone(), m_old.unwrap_or_else(zeros)),
-                blend(moment_2.clone(), v_old.unwrap_or_else(zeros)),
-                blend(stepped, flat),
-            )
+            let old = (m_old, v_old, flat);
+            hold_still(&stepping, (moment_1, moment_2, stepped), old)
         };
-        self.states.insert(
-            id,
-            Moments {
-                time,
-                moment_1,
-                moment_2,
-            },
-        );
+        self.keep(id, time, (moment_1, moment_2));
         updated.reshape(dims)
+    }
+
+    /// Adam's `[P, 3]` constants of steps `time` on `device`, made once per step.
+    fn step_columns(&mut self, time: &[i32], device: &Device) -> Tensor<2> {
+        if let Some((made_for, columns)) = &self.adam_columns
+            && made_for.as_slice() == time
+        {
+            return columns.clone();
+        }
+        let columns = self.adam_columns(time, device);
+        self.adam_columns = Some((time.to_vec(), columns.clone()));
+        columns
     }
 
     /// The current step's `[P, 1]` learning rates on `device` (made once per step).
@@ -516,6 +501,30 @@ impl ModuleMapper for Stepper<'_> {
         }
         Param::from_mapped_value(id, updated, mapper)
     }
+}
+
+/// The new moments and parameters `new` where a member steps (`stepping`), its old ones `old`
+/// where it does not (moments of zeros before its first step): x · 1 + y · 0 is x exactly for
+/// finite values.
+///
+/// # Shapes
+/// - every tensor `[P, n]`
+fn hold_still(
+    stepping: &[bool],
+    (moment_1, moment_2, stepped): (Tensor<2>, Tensor<2>, Tensor<2>),
+    (m_old, v_old, flat): (Option<Tensor<2>>, Option<Tensor<2>>, Tensor<2>),
+) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+    let mask: Vec<f32> = stepping.iter().map(|&b| f32::from(u8::from(b))).collect();
+    let device = flat.device();
+    let keep = Tensor::<2>::from_data(TensorData::new(mask, [stepping.len(), 1]), &device);
+    let skip = keep.clone().neg().add_scalar(1.0);
+    let blend = |new: Tensor<2>, old: Tensor<2>| new * keep.clone() + old * skip.clone();
+    let zeros = || moment_1.zeros_like();
+    (
+        blend(moment_1.clone(), m_old.unwrap_or_else(zeros)),
+        blend(moment_2.clone(), v_old.unwrap_or_else(zeros)),
+        blend(stepped, flat),
+    )
 }
 
 #[cfg(test)]

@@ -250,9 +250,8 @@ mod flex_kernels {
             bias: FloatTensor<Self>,
         ) -> FloatTensor<Self> {
             let (lhs, rhs) = (Operand::of(&x, false), Operand::of(&weight, false));
-            let bias_rows = bias
-                .as_slice::<f32>()
-                .filter(|_| bias.dtype() == DType::F32);
+            let f32_bias = bias.dtype() == DType::F32;
+            let bias_rows = f32_bias.then(|| bias.as_slice::<f32>()).flatten();
             let (Some(lhs), Some(rhs), Some(b)) = (lhs, rhs, bias_rows) else {
                 return Self::float_add(Self::float_matmul(x, weight), bias);
             };
