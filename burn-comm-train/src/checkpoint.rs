@@ -47,6 +47,9 @@ pub(crate) struct TrainedOn {
     /// The cache geometries ([`burn_comm::device::cpu_caches`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) cpu_caches: Option<String>,
+    /// The machines ([`burn_comm::device::machine`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) machine: Option<String>,
 }
 
 impl TrainedOn {
@@ -64,6 +67,7 @@ impl TrainedOn {
         TrainedOn {
             cpu_simd: join(&self.cpu_simd, &now.cpu_simd),
             cpu_caches: join(&self.cpu_caches, &now.cpu_caches),
+            machine: join(&self.machine, &now.machine),
         }
     }
 }
@@ -171,7 +175,27 @@ mod tests {
         TrainedOn {
             cpu_simd: simd.map(str::to_string),
             cpu_caches: caches.map(str::to_string),
+            machine: None,
         }
+    }
+
+    #[test]
+    fn the_machines_are_joined_as_the_cpus_are() {
+        let named = |machine: &str| TrainedOn {
+            machine: Some(machine.to_string()),
+            ..on(Some("x86-64-v3"), Some("L1d 32"))
+        };
+        let (a, b) = (
+            named("AMD EPYC, 2 CPUs, linux x86_64"),
+            named("Intel Xeon, 8 CPUs, linux x86_64"),
+        );
+        let both = a.then(&b);
+        assert_eq!(
+            both.machine.as_deref(),
+            Some("AMD EPYC, 2 CPUs, linux x86_64+Intel Xeon, 8 CPUs, linux x86_64")
+        );
+        assert_eq!(both.then(&a), both);
+        assert_eq!(b.then(&TrainedOn::default()).machine, None, "then on a GPU");
     }
 
     #[test]

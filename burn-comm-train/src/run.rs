@@ -92,6 +92,11 @@ pub struct Summary {
     /// recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpu_caches: Option<String>,
+    /// The machine that trained the run ([`burn_comm::device::machine`]: CPU model, logical
+    /// CPUs, system), joined by `+` as `cpu_simd` is; absent where `cpu_simd` is, and in runs
+    /// trained (in part) before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub machine: Option<String>,
     /// [`RunConfig::hash`] of `config.toml`.
     #[serde(default)]
     pub config_hash: Option<String>,
@@ -127,6 +132,7 @@ fn current_cpu(device: &Device) -> TrainedOn {
     TrainedOn {
         cpu_simd: Some(burn_comm::device::cpu_simd_level().to_string()),
         cpu_caches: burn_comm::device::cpu_caches(),
+        machine: Some(burn_comm::device::machine()),
     }
 }
 
@@ -138,6 +144,7 @@ fn legacy_trained_on(dir: &Path, now: &TrainedOn) -> TrainedOn {
     let before = Summary::read(dir).map(|s| TrainedOn {
         cpu_simd: s.cpu_simd,
         cpu_caches: s.cpu_caches,
+        machine: s.machine,
     });
     before.unwrap_or_default().then(now)
 }
@@ -584,6 +591,7 @@ impl Run {
             git_commit: option_env!("BURN_COMM_GIT_COMMIT").map(str::to_string),
             cpu_simd: self.trained_on.cpu_simd.clone(),
             cpu_caches: self.trained_on.cpu_caches.clone(),
+            machine: self.trained_on.machine.clone(),
             config_hash: Some(cfg.hash()),
             metrics_schema: Some(METRICS_SCHEMA),
             final_evaluations: finals.len(),

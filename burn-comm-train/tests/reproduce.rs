@@ -306,6 +306,7 @@ fn a_run_records_its_provenance_and_logs_each_evaluation_off_a_terminal() {
         s["cpu_caches"].as_str(),
         burn_comm::device::cpu_caches().as_deref()
     );
+    assert_eq!(s["machine"], burn_comm::device::machine().as_str());
     assert_eq!(
         s["metrics_schema"],
         burn_comm_train::experiment::metrics::METRICS_SCHEMA

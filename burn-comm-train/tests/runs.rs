@@ -155,6 +155,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let device = burn_comm::device::default_cpu_device().autodiff();
         let simd = burn_comm::device::cpu_simd_level();
         let caches = burn_comm::device::cpu_caches().expect("flex reads gemm's caches");
+        let machine = burn_comm::device::machine();
         let crash = |dir: &Path| {
             let mut run = Run::create(config("simple-matrix", 5, 50), dir, true, &device).unwrap();
             assert!(run.train(Some(30), |_| {}).unwrap().is_none());
@@ -168,20 +169,24 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         edit_json(&checkpoint_state(&dir), |state| {
             assert_eq!(state["trained_on"]["cpu_simd"], simd);
             assert_eq!(state["trained_on"]["cpu_caches"], caches.as_str());
+            assert_eq!(state["trained_on"]["machine"], machine.as_str());
             // As if the first 20 iterations had run on another machine.
-            state["trained_on"] =
-                serde_json::json!({"cpu_simd": "elsewhere", "cpu_caches": "L1d 1 KiB"});
+            state["trained_on"] = serde_json::json!({
+                "cpu_simd": "elsewhere", "cpu_caches": "L1d 1 KiB", "machine": "a cluster node"
+            });
         });
         let mut resumed = Run::resume(&dir, &device).unwrap();
         resumed.train(None, |_| {}).unwrap().unwrap();
         let (summary, last) = records(&dir);
         assert_eq!(summary["cpu_simd"], format!("elsewhere+{simd}"));
         assert_eq!(summary["cpu_caches"], format!("L1d 1 KiB+{caches}"));
+        assert_eq!(summary["machine"], format!("a cluster node+{machine}"));
         assert_eq!(
             last["trained_on"],
             serde_json::json!({
                 "cpu_simd": format!("elsewhere+{simd}"),
                 "cpu_caches": format!("L1d 1 KiB+{caches}"),
+                "machine": format!("a cluster node+{machine}"),
             }),
             "the final checkpoint carries it on"
         );
@@ -194,6 +199,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let (summary, _) = records(&dir);
         assert_eq!(summary["cpu_simd"], simd);
         assert_eq!(summary["cpu_caches"], caches.as_str());
+        assert_eq!(summary["machine"], machine.as_str());
 
         // A checkpoint written before the record: its iterations' machines are not known.
         let dir = tmp.join("older");
@@ -207,6 +213,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let (summary, _) = records(&dir);
         assert!(summary.get("cpu_simd").is_none(), "{summary}");
         assert!(summary.get("cpu_caches").is_none(), "{summary}");
+        assert!(summary.get("machine").is_none(), "{summary}");
 
         // A finished run of that age, opened again: its summary.json names the machine that
         // trained it, the caches it did not record stay unknown.

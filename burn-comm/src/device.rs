@@ -159,6 +159,29 @@ pub fn cpu_caches() -> Option<String> {
     }
 }
 
+/// The machine a run trains on, as `summary.json` records it: the CPU's model name (Linux's
+/// `/proc/cpuinfo`; `unknown CPU` elsewhere), the logical CPUs this process may use, and the
+/// operating system and architecture: `AMD EPYC, 2 CPUs, linux x86_64`. With
+/// [`cpu_simd_level`] and [`cpu_caches`] it says which machines can give a run's bits again.
+pub fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find_map(|l| l.strip_prefix("model name")?.split_once(':'))
+                .map(|(_, name)| name.split_whitespace().collect::<Vec<_>>().join(" "))
+        })
+        .filter(|name| !name.is_empty())
+        .unwrap_or_else(|| "unknown CPU".to_string());
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!(
+        "{model}, {cpus} CPU{}, {} {}",
+        if cpus == 1 { "" } else { "s" },
+        std::env::consts::OS,
+        std::env::consts::ARCH
+    )
+}
+
 impl fmt::Display for BackendKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -206,6 +229,23 @@ mod tests {
         #[cfg(not(target_arch = "x86_64"))]
         assert_eq!(level, std::env::consts::ARCH);
         assert_eq!(level, cpu_simd_level(), "stable within a process");
+    }
+
+    #[test]
+    fn the_machine_names_a_cpu_a_count_of_cpus_and_the_system() {
+        let machine = machine();
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert!(machine.contains(&format!(", {cpus} CPU")), "{machine}");
+        assert!(
+            machine.ends_with(&format!(
+                " {} {}",
+                std::env::consts::OS,
+                std::env::consts::ARCH
+            )),
+            "{machine}"
+        );
+        assert!(!machine.contains('+'), "`+` joins machines in summary.json");
+        assert_eq!(machine, super::machine(), "stable within a process");
     }
 
     #[test]
