@@ -57,6 +57,13 @@ pub enum TrainError {
     /// The experiment's environment or topology is not supported by this trainer.
     #[error("{0}")]
     Unsupported(String),
+    /// `reproduce` from a binary built with uncommitted changes, without `--allow-dirty`.
+    #[error(
+        "this burn-comm was built from a checkout with uncommitted changes (commit {0}), so its runs \
+         could not be traced to a commit; commit them and rebuild, or pass --allow-dirty (the report \
+         marks such runs)"
+    )]
+    DirtyBuild(String),
     /// A command line that does not parse (clap's message, with the usage).
     #[error("{0}")]
     Usage(String),

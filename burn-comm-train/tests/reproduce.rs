@@ -3,6 +3,9 @@
 //! `--emit-jobs` lines run as written; sweeps; the report groups any run directories into
 //! cells and lists what it skipped; `plot` draws any runs; resume never appends rows of
 //! another shape; off a terminal, training logs one line per evaluation.
+//!
+//! Every grid here passes `--allow-dirty`: the binary under test is built from whatever the
+//! checkout holds, changes included (the refusal itself: `cli::reproduce`'s unit test).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -63,6 +66,7 @@ fn the_grid_skips_finished_runs_resumes_interrupted_ones_and_emits_runnable_jobs
 
     let grid = [
         "reproduce",
+        "--allow-dirty",
         "--experiments",
         "simple-matrix",
         "--methods",
@@ -194,17 +198,42 @@ fn the_report_renders_the_table_and_valid_figures_from_run_directories() {
     let out = root.join("report");
     let files = write_report(&root, &out, 25).unwrap();
     let table = std::fs::read_to_string(out.join("TABLE.md")).unwrap();
-    // ST-DRU: mean of 2.9, 3.0, 3.0, 3.1 = 3.0, population std √0.005 ≈ 0.071; paper 2.944 ± 0.112.
+    // ST-DRU: mean of 2.9, 3.0, 3.0, 3.1 = 3.0, population std √0.005 ≈ 0.071; the seeds'
+    // means 2.95 and 3.05, whose resampled means span [2.95, 3.05]: inside the paper's
+    // 2.944 ± 0.112.
     assert!(table.contains("| Simple Matrix (DIAL) |"), "{table}");
     assert!(
-        table.contains("3.000 ± 0.071 (n = 2) / 2.944 ± 0.112"),
+        table.contains("3.000 ± 0.071 [2.950, 3.050] (n = 2) / 2.944 ± 0.112"),
         "{table}"
     );
-    // STE: 2.0 is outside the paper's 2.999 ± 0.005.
+    // STE: one seed at 2.0, wholly below the paper's 2.999 ± 0.005.
     assert!(
-        table.contains("2.000 ± 0.000 † (n = 1) / 2.999 ± 0.005"),
+        table.contains("2.000 ± 0.000 [2.000, 2.000] †↓ (n = 1) / 2.999 ± 0.005"),
         "{table}"
     );
+    assert!(
+        table.contains("Of 2 cells: 1 inside the paper's band, 0 above, 1 below."),
+        "{table}"
+    );
+    // The claims read the same runs. "STE faster": the 90 % level is r₀ + 0.9 (r_max − r₀)
+    // with r₀ = (1.0 + 1.2 + 1.0) / 3 and r_max = 3.0, so 2.807; ST-DRU reaches it at 90 in
+    // both seeds, STE never (counted at its budget, 100): ST-DRU − STE = −10 on seed 0.
+    let faster = table
+        .lines()
+        .find(|l| l.starts_with("| “the STE method is faster at the beginning"))
+        .expect("the claim's row");
+    assert!(
+        faster.contains(
+            "STE: 100 [100, 100] iterations to the level 2.807; 1 of its runs never reaches it \
+             (counted at the budget); closest: ST-DRU − STE -10 [-10, -10] | **does not hold** |"
+        ),
+        "{faster}"
+    );
+    let gs_worst = table
+        .lines()
+        .find(|l| l.starts_with("| “the agents using the GS perform"))
+        .expect("the claim's row");
+    assert!(gs_worst.ends_with("| — | **no runs** |"), "{gs_worst}");
     assert!(
         table.contains("— / 9.904 ± 0.051"),
         "cells without runs show the paper's value"
@@ -327,6 +356,7 @@ fn a_finished_grid_is_skipped_and_another_budget_is_refused_naming_the_differenc
     let grid = |budget: &str| -> Vec<String> {
         [
             "reproduce",
+            "--allow-dirty",
             "--experiments",
             "simple-matrix",
             "--methods",
@@ -362,6 +392,7 @@ fn a_sweep_runs_every_combination_and_the_report_shows_each_cell_with_its_label(
     let out = tempdir("repro-sweep");
     let o = burn_comm(&[
         "reproduce",
+        "--allow-dirty",
         "--experiments",
         "simple-matrix",
         "--methods",
@@ -397,6 +428,7 @@ fn a_sweep_runs_every_combination_and_the_report_shows_each_cell_with_its_label(
     let before = snapshot(&out);
     let err = fails(&burn_comm(&[
         "reproduce",
+        "--allow-dirty",
         "--experiments",
         "simple-matrix",
         "--methods",
@@ -608,6 +640,7 @@ fn a_grid_trained_as_populations_writes_the_run_directories_of_one_by_one() {
         let d = dir.display().to_string();
         ok(&burn_comm(&[
             "reproduce",
+            "--allow-dirty",
             "--experiments",
             "simple-matrix,error-correction",
             "--methods",

@@ -110,6 +110,11 @@ enum Command {
         /// Retrain runs whose directory holds another configuration or a finished run.
         #[arg(long)]
         force: bool,
+        /// Run (or emit) the grid although this binary was built from a checkout with
+        /// uncommitted changes: its runs record the commit marked `-dirty`, which no one can
+        /// check out again, and the report marks them.
+        #[arg(long)]
+        allow_dirty: bool,
     },
     /// Write TABLE.md, the figures and REPORT.md from the run directories below DIR, grouped
     /// by (experiment, method, label) as their config.toml says.
@@ -260,6 +265,7 @@ fn dispatch(cli: Cli) -> Result<(), TrainError> {
             sweeps,
             sets,
             force,
+            allow_dirty,
         } => reproduce::reproduce(reproduce::ReproduceArgs {
             experiments: &experiments,
             methods: &methods,
@@ -272,6 +278,7 @@ fn dispatch(cli: Cli) -> Result<(), TrainError> {
             sweeps: &sweeps,
             sets: &sets,
             force,
+            allow_dirty,
         }),
         Command::Report {
             dir,

@@ -24,10 +24,25 @@ pub(super) struct ReproduceArgs<'a> {
     pub(super) sweeps: &'a [String],
     pub(super) sets: &'a [String],
     pub(super) force: bool,
+    pub(super) allow_dirty: bool,
+}
+
+/// This binary's commit (`BURN_COMM_GIT_COMMIT`, marked `-dirty` when built with uncommitted
+/// changes to tracked files).
+const BUILT_FROM: Option<&str> = option_env!("BURN_COMM_GIT_COMMIT");
+
+/// Refuses a grid from a binary built with uncommitted changes (`commit` marked `-dirty`)
+/// unless `allow_dirty`: a results directory should name commits one can check out again.
+fn check_clean(commit: Option<&str>, allow_dirty: bool) -> Result<(), TrainError> {
+    match commit {
+        Some(c) if c.ends_with("-dirty") && !allow_dirty => Err(TrainError::DirtyBuild(c.into())),
+        _ => Ok(()),
+    }
 }
 
 pub(super) fn reproduce(args: ReproduceArgs<'_>) -> Result<(), TrainError> {
     let grid = planned_grid(&args)?;
+    check_clean(BUILT_FROM, args.allow_dirty)?;
     let exe = std::env::current_exe()
         .map_err(|e| TrainError::Io("the burn-comm binary".into(), e.to_string()))?;
     let finished = grid
@@ -182,5 +197,30 @@ fn outcome_line(job: &Job, outcome: &Outcome, took: std::time::Duration) -> Stri
             took.as_secs_f64()
         ),
         Outcome::Failed(e) => format!("FAILED  {name}: {e}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_clean;
+    use crate::TrainError;
+
+    #[test]
+    fn a_grid_from_a_dirty_build_is_refused_with_exit_code_2_unless_allowed() {
+        let dirty = "0123456789abcdef0123456789abcdef01234567-dirty";
+        let err = check_clean(Some(dirty), false).unwrap_err();
+        assert!(matches!(&err, TrainError::DirtyBuild(c) if c == dirty));
+        assert_eq!(err.exit_code(), 2);
+        let message = err.to_string();
+        assert!(
+            message.contains(dirty) && message.contains("--allow-dirty"),
+            "{message}"
+        );
+        assert!(check_clean(Some(dirty), true).is_ok());
+        assert!(check_clean(Some("0123456789abcdef0123456789abcdef01234567"), false).is_ok());
+        assert!(
+            check_clean(None, false).is_ok(),
+            "not built from a checkout"
+        );
     }
 }

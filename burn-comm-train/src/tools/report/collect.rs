@@ -50,10 +50,45 @@ pub struct Skipped {
 impl RunRecord {
     /// The evaluations of the final 10 % of training iterations.
     pub fn finals(&self) -> Vec<&Point> {
-        let from = ((1.0 - FINAL_FRACTION) * self.config.iterations as f64).ceil() as usize;
+        self.finals_of(self.config.iterations)
+    }
+
+    /// The evaluations of the final 10 % of the first `budget` iterations: those at
+    /// ⌈0.9 · budget⌉ ≤ iteration ≤ budget (a longer run's window at a shorter budget).
+    pub fn finals_of(&self, budget: usize) -> Vec<&Point> {
+        let from = ((1.0 - FINAL_FRACTION) * budget as f64).ceil() as usize;
         self.points
             .iter()
-            .filter(|p| p.iteration >= from && p.iteration > 0)
+            .filter(|p| p.iteration >= from && p.iteration > 0 && p.iteration <= budget)
+            .collect()
+    }
+
+    /// What the run's provenance lacks, by field name: `summary.json` itself, or any of
+    /// `git_commit`, `budget`, `burn_comm_version`, `cpu_simd`, `cpu_caches` and `machine`;
+    /// and `clean commit` where its commit is marked `-dirty` (built with uncommitted
+    /// changes). Empty: one can say which code and which machine trained it.
+    pub fn provenance_gaps(&self) -> Vec<&'static str> {
+        let Some(s) = &self.summary else {
+            return vec!["summary.json"];
+        };
+        let fields = [
+            ("git_commit", s.git_commit.is_some()),
+            ("budget", s.budget.is_some()),
+            ("burn_comm_version", s.burn_comm_version.is_some()),
+            ("cpu_simd", s.cpu_simd.is_some()),
+            ("cpu_caches", s.cpu_caches.is_some()),
+            ("machine", s.machine.is_some()),
+            (
+                "clean commit",
+                !s.git_commit
+                    .as_deref()
+                    .is_some_and(|c| c.ends_with("-dirty")),
+            ),
+        ];
+        fields
+            .into_iter()
+            .filter(|(_, present)| !present)
+            .map(|(name, _)| name)
             .collect()
     }
 

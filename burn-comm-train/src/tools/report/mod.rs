@@ -6,10 +6,12 @@
 //! communication amplitude and the error-correction protocols; directories it cannot use are
 //! listed with the reason.
 //!
-//! Four parts: [`mod@collect`] (the runs below the directory), [`statistics`] (final-10 % means,
-//! bootstrap intervals), [`tables`] (TABLE.md) and [`figures`] (curves, protocols); this file
-//! writes REPORT.md from them.
+//! Five parts: [`mod@collect`] (the runs below the directory), [`statistics`] (final-10 % means,
+//! bootstrap intervals, the judgement against the paper's band), [`tables`] (TABLE.md),
+//! `claims` (the paper's claims tested, in TABLE.md and REPORT.md) and [`figures`] (curves,
+//! protocols); this file writes REPORT.md from them.
 
+mod claims;
 pub mod collect;
 pub mod figures;
 pub mod statistics;
@@ -119,6 +121,7 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
         cells.entry(key).or_default().push(r);
     }
     let mut written = Vec::new();
+    let claims = claims::claims_markdown(&paper, &cells);
     let table = table_markdown(&paper, &cells, &skipped);
     let path = out.join("TABLE.md");
     write_atomic(&path, table.as_bytes())?;
@@ -141,6 +144,9 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
         section.experiment(&paper, exp)?;
     }
     section.responses(out)?;
+    // The claims' section as TABLE.md has it.
+    report.push_str(claims.trim_start());
+    report.push('\n');
     included_sections(&mut report, out, root, &skipped)?;
     let path = out.join("REPORT.md");
     write_atomic(&path, report.as_bytes())?;

@@ -1,0 +1,1078 @@
+//! "Claims of the paper": each claim of Vanneste et al. that the grid's runs can test, with the
+//! paper's words, the rule that tests it, our statistic with its 95 % interval over seeds, and
+//! the verdict the rule gives on the runs. No verdict is written by hand: the section
+//! regenerates with the grid. Then each experiment's best and worst method, and the iterations
+//! each cell takes to reach the experiment's 90 % level (the speed claims' statistic).
+//!
+//! The rules, on the unlabelled runs of the paper's presets, each seed's final-10 % mean team
+//! return (or its iterations to the level):
+//! - **A > B**: the mean over seeds of the paired difference A − B (same seed); holds when its
+//!   interval lies wholly above 0, does not hold when wholly below, inconclusive otherwise.
+//! - **best / worst**: every method of the set against every other method, as A > B; holds when
+//!   every pair holds, does not hold when any pair goes the other way.
+//! - **the 90 % level** of an experiment: r₀ + 0.9 (r_max − r₀), with r₀ the mean return at
+//!   iteration 0 over all its runs and r_max its best cell's mean over seeds. A method **fails**
+//!   when its interval lies wholly below the level, and does not when wholly at or above it.
+//! - **fastest**: the first evaluation at or above the level, per run (a run that never reaches
+//!   it counts its budget); the others' iterations minus the method's, paired, as A > B.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use super::collect::{CellKey, RunRecord};
+use super::statistics::{OverSeeds, seed_finals};
+use super::tables::PaperTable;
+use super::{METHODS, experiment_order};
+
+/// What a claim asserts, as a rule on the runs (the module's rules).
+enum Assertion {
+    /// `a` returns more than `b` in `experiment`.
+    Better {
+        experiment: &'static str,
+        a: &'static str,
+        b: &'static str,
+    },
+    /// Every method of `set` returns more than every other method in `experiment`.
+    Best {
+        experiment: &'static str,
+        set: &'static [&'static str],
+    },
+    /// Every method of `set` returns less than every other method in `experiment`.
+    Worst {
+        experiment: &'static str,
+        set: &'static [&'static str],
+    },
+    /// `method` reaches `experiment`'s 90 % level in fewer iterations than every other method.
+    Fastest {
+        experiment: &'static str,
+        method: &'static str,
+    },
+    /// `method`'s final return lies below `experiment`'s 90 % level.
+    Fails {
+        experiment: &'static str,
+        method: &'static str,
+    },
+    /// In no experiment does `method`'s final return lie below the 90 % level.
+    NeverFails { method: &'static str },
+    /// In no experiment does `method` return less than that experiment's best other method.
+    AmongBest { method: &'static str },
+    /// Experiment `better` returns more than `worse`, paired by method and seed.
+    Algorithm {
+        better: &'static str,
+        worse: &'static str,
+    },
+    /// The mean of `set` returns less than the mean of `than` (paired by seed) in at least
+    /// `several` experiments.
+    WorseIn {
+        set: &'static [&'static str],
+        than: &'static [&'static str],
+        several: usize,
+    },
+}
+
+/// A claim: the paper's words and the rule that tests them.
+struct Claim {
+    quote: &'static str,
+    assertion: Assertion,
+}
+
+use Assertion::*;
+
+/// The claims of the paper that the grid tests, in the paper's order.
+const CLAIMS: &[Claim] = &[
+    Claim {
+        quote: "the agents using the GS perform significantly worse than all the other methods",
+        assertion: Worst {
+            experiment: "simple-matrix",
+            set: &["gs"],
+        },
+    },
+    Claim {
+        quote: "the STE method is faster at the beginning of the training",
+        assertion: Fastest {
+            experiment: "simple-matrix",
+            method: "ste",
+        },
+    },
+    Claim {
+        quote: "It [the STE] reaches a reward close to the maximum reward after only 5k training \
+                iterations. The other methods only start improving after 15k",
+        assertion: Fastest {
+            experiment: "complex-matrix",
+            method: "ste",
+        },
+    },
+    Claim {
+        quote: "The ST-DRU has an average reward that is 0.072 higher than the DRU",
+        assertion: Better {
+            experiment: "complex-matrix",
+            a: "st-dru",
+            b: "dru",
+        },
+    },
+    Claim {
+        quote: "the ST-GS has an average reward that is 0.176 higher than the GS",
+        assertion: Better {
+            experiment: "complex-matrix",
+            a: "st-gs",
+            b: "gs",
+        },
+    },
+    Claim {
+        quote: "the STE is not able to correct the errors that occur. Therefore, it is not able \
+                to achieve good results",
+        assertion: Fails {
+            experiment: "error-correction",
+            method: "ste",
+        },
+    },
+    Claim {
+        quote: "the DRU and ST-DRU are best suited to deal with environments where communication \
+                errors can occur",
+        assertion: Best {
+            experiment: "error-correction",
+            set: &["dru", "st-dru"],
+        },
+    },
+    Claim {
+        quote: "[the STE] results in the worst result",
+        assertion: Worst {
+            experiment: "speaker-listener-dial",
+            set: &["ste"],
+        },
+    },
+    Claim {
+        quote: "the GS and DRU provide the best results",
+        assertion: Best {
+            experiment: "speaker-listener-dial",
+            set: &["gs", "dru"],
+        },
+    },
+    Claim {
+        quote: "COMA-DIAL is able to achieve better results [than the Q-learning DIAL variant]",
+        assertion: Algorithm {
+            better: "speaker-listener-coma",
+            worse: "speaker-listener-dial",
+        },
+    },
+    Claim {
+        quote: "The DRU and ST-DRU achieve the best results in this experiment",
+        assertion: Best {
+            experiment: "speaker-listener-coma",
+            set: &["dru", "st-dru"],
+        },
+    },
+    Claim {
+        quote: "In the beginning of training we see that the STE learns a lot faster",
+        assertion: Fastest {
+            experiment: "simple-reference-coma",
+            method: "ste",
+        },
+    },
+    Claim {
+        quote: "the ST-DRU and DRU reach the best performance among all methods",
+        assertion: Best {
+            experiment: "simple-reference-coma",
+            set: &["dru", "st-dru"],
+        },
+    },
+    Claim {
+        quote: "The GS and ST-GS achieve the worst results in this environment",
+        assertion: Worst {
+            experiment: "simple-reference-coma",
+            set: &["gs", "st-gs"],
+        },
+    },
+    Claim {
+        quote: "The GS and ST-DRU methods perform significantly better than the other methods",
+        assertion: Best {
+            experiment: "parallel-speaker-listener-coma",
+            set: &["gs", "st-dru"],
+        },
+    },
+    Claim {
+        quote: "In the parallel speaker listener environment, the GS significantly outperforms \
+                the ST-GS",
+        assertion: Better {
+            experiment: "parallel-speaker-listener-coma",
+            a: "gs",
+            b: "st-gs",
+        },
+    },
+    Claim {
+        quote: "the ST-DRU achieves the best performance of all methods, while the DRU performs \
+                the worst",
+        assertion: Worst {
+            experiment: "parallel-speaker-listener-coma",
+            set: &["dru"],
+        },
+    },
+    Claim {
+        quote: "in several environments, the GS and ST-GS perform slightly worse than the DRU and \
+                ST-DRU",
+        assertion: WorseIn {
+            set: &["gs", "st-gs"],
+            than: &["dru", "st-dru"],
+            several: 2,
+        },
+    },
+    Claim {
+        quote: "the ST-DRU is the only method that consistently ranks among the best performing \
+                methods",
+        assertion: AmongBest { method: "st-dru" },
+    },
+    Claim {
+        quote: "the ST-DRU did not fail in any of the environments",
+        assertion: NeverFails { method: "st-dru" },
+    },
+];
+
+/// A rule's outcome on the runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Verdict {
+    Holds,
+    DoesNotHold,
+    Inconclusive,
+    /// The runs the rule needs are not there.
+    NoRuns,
+}
+
+impl Verdict {
+    fn name(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::DoesNotHold => "does not hold",
+            Verdict::Inconclusive => "inconclusive",
+            Verdict::NoRuns => "no runs",
+        }
+    }
+
+    /// A > B from the interval of A − B.
+    fn above_zero(d: &OverSeeds) -> Verdict {
+        if d.lo > 0.0 {
+            Verdict::Holds
+        } else if d.hi < 0.0 {
+            Verdict::DoesNotHold
+        } else {
+            Verdict::Inconclusive
+        }
+    }
+
+    /// All of several A > B at once: holds when each holds, does not hold when any does not.
+    fn all(verdicts: impl IntoIterator<Item = Verdict>) -> Verdict {
+        let v: Vec<Verdict> = verdicts.into_iter().collect();
+        if v.is_empty() || v.contains(&Verdict::NoRuns) {
+            Verdict::NoRuns
+        } else if v.contains(&Verdict::DoesNotHold) {
+            Verdict::DoesNotHold
+        } else if v.iter().all(|x| *x == Verdict::Holds) {
+            Verdict::Holds
+        } else {
+            Verdict::Inconclusive
+        }
+    }
+}
+
+/// The runs the claims read: the unlabelled cells, by experiment and method.
+struct Grid<'a, 'r> {
+    cells: &'a BTreeMap<CellKey, Vec<&'r RunRecord>>,
+    paper: &'a PaperTable,
+}
+
+/// Per seed: a value.
+type BySeed = BTreeMap<u64, f64>;
+
+impl Grid<'_, '_> {
+    fn runs(&self, experiment: &str, method: &str) -> Option<&[&RunRecord]> {
+        self.cells
+            .get(&(experiment.to_string(), method.to_string(), None))
+            .map(|r| r.as_slice())
+    }
+
+    /// Each seed's final-10 % mean team return.
+    fn finals(&self, experiment: &str, method: &str) -> Option<BySeed> {
+        let runs = self.runs(experiment, method)?;
+        Some(seed_finals(runs, None).into_iter().collect())
+    }
+
+    /// The paper's methods that `experiment` has runs of.
+    fn methods(&self, experiment: &str) -> Vec<&'static str> {
+        METHODS
+            .iter()
+            .map(|m| m.name())
+            .filter(|m| self.runs(experiment, m).is_some())
+            .collect()
+    }
+
+    /// The paper's experiments with runs, in its order.
+    fn experiments(&self) -> Vec<String> {
+        let mut v: Vec<String> = self
+            .paper
+            .experiment
+            .iter()
+            .map(|e| e.name.clone())
+            .filter(|e| !self.methods(e).is_empty())
+            .collect();
+        v.sort_by_key(|e| experiment_order(self.paper, e));
+        v
+    }
+
+    fn title(&self, experiment: &str) -> String {
+        self.paper
+            .experiment
+            .iter()
+            .find(|e| e.name == experiment)
+            .map_or_else(|| experiment.to_string(), |e| e.title.clone())
+    }
+
+    /// Each method's final return over seeds.
+    fn over_seeds(&self, experiment: &str, method: &str) -> Option<OverSeeds> {
+        let f = self.finals(experiment, method)?;
+        OverSeeds::of(&f.values().copied().collect::<Vec<_>>())
+    }
+
+    /// a − b over the seeds both have.
+    fn paired(&self, experiment: &str, a: &str, b: &str) -> Option<OverSeeds> {
+        paired(&self.finals(experiment, a)?, &self.finals(experiment, b)?)
+    }
+
+    /// The experiment's 90 % level, r₀ + 0.9 (r_max − r₀).
+    fn level(&self, experiment: &str) -> Option<f64> {
+        let methods = self.methods(experiment);
+        let starts: Vec<f64> = methods
+            .iter()
+            .flat_map(|m| self.runs(experiment, m).unwrap_or_default())
+            .filter_map(|r| r.points.iter().find(|p| p.iteration == 0).map(|p| p.team))
+            .collect();
+        if starts.is_empty() {
+            return None;
+        }
+        let r0 = starts.iter().sum::<f64>() / starts.len() as f64;
+        let r_max = methods
+            .iter()
+            .filter_map(|m| self.over_seeds(experiment, m))
+            .map(|s| s.mean)
+            .fold(f64::NEG_INFINITY, f64::max);
+        r_max.is_finite().then_some(r0 + 0.9 * (r_max - r0))
+    }
+
+    /// Per seed, the iterations to the first evaluation at or above `level` (the run's budget
+    /// where none is), and how many runs never reach it.
+    fn to_level(&self, experiment: &str, method: &str, level: f64) -> Option<(BySeed, usize)> {
+        let runs = self.runs(experiment, method)?;
+        let mut never = 0;
+        let by_seed = runs
+            .iter()
+            .map(|r| {
+                let first = r.points.iter().find(|p| p.team >= level);
+                never += usize::from(first.is_none());
+                let at = first.map_or(r.config.iterations, |p| p.iteration);
+                (r.config.seed, at as f64)
+            })
+            .collect();
+        Some((by_seed, never))
+    }
+}
+
+/// a − b over the seeds both have, as a statistic over seeds.
+fn paired(a: &BySeed, b: &BySeed) -> Option<OverSeeds> {
+    let d: Vec<f64> = a.iter().filter_map(|(s, x)| Some(x - b.get(s)?)).collect();
+    OverSeeds::of(&d)
+}
+
+/// `+0.123 [0.050, 0.200]`, signed.
+fn signed(d: &OverSeeds, digits: usize) -> String {
+    format!("{:+.d$} [{:.d$}, {:.d$}]", d.mean, d.lo, d.hi, d = digits)
+}
+
+/// Each pair of `set` × the other methods, as `(x, y, x − y)`.
+fn pairs(grid: &Grid, experiment: &str, set: &[&str]) -> Option<Vec<(String, String, OverSeeds)>> {
+    let methods = grid.methods(experiment);
+    if set.iter().any(|m| !methods.contains(m)) || methods.len() <= set.len() {
+        return None;
+    }
+    let mut v = Vec::new();
+    for x in set {
+        for y in methods.iter().filter(|m| !set.contains(m)) {
+            v.push((x.to_string(), y.to_string(), grid.paired(experiment, x, y)?));
+        }
+    }
+    Some(v)
+}
+
+/// Upper-case method names joined: `GS and ST-GS`.
+fn names(set: &[&str]) -> String {
+    let v: Vec<String> = set.iter().map(|m| m.to_uppercase()).collect();
+    v.join(" and ")
+}
+
+/// A judged claim: where (the experiment), the rule, our statistic, the verdict.
+type Judged = (String, String, String, Verdict);
+
+/// Where and a rule without the runs it needs.
+fn no_runs(where_: String, rule: String) -> Judged {
+    (where_, rule, "—".to_string(), Verdict::NoRuns)
+}
+
+/// The rule's text, our statistic and the verdict of one assertion.
+fn judge(grid: &Grid, a: &Assertion) -> Judged {
+    match a {
+        Better { experiment, a, b } => better(grid, experiment, a, b),
+        Best { experiment, set } => ranked(grid, experiment, set, true),
+        Worst { experiment, set } => ranked(grid, experiment, set, false),
+        Fastest { experiment, method } => fastest(grid, experiment, method),
+        Fails { experiment, method } => fails(grid, experiment, method),
+        NeverFails { method } => never_fails(grid, method),
+        AmongBest { method } => among_best(grid, method),
+        Algorithm { better, worse } => algorithm(grid, better, worse),
+        WorseIn { set, than, several } => worse_in(grid, set, than, *several),
+    }
+}
+
+fn better(grid: &Grid, experiment: &str, a: &str, b: &str) -> Judged {
+    let rule = format!(
+        "{} − {} > 0, paired by seed",
+        a.to_uppercase(),
+        b.to_uppercase()
+    );
+    match grid.paired(experiment, a, b) {
+        Some(d) => (
+            grid.title(experiment),
+            rule,
+            format!("{} (n = {})", signed(&d, 3), d.n),
+            Verdict::above_zero(&d),
+        ),
+        None => no_runs(grid.title(experiment), rule),
+    }
+}
+
+/// Best (`best`) or worst: every pair of `set` against the other methods.
+fn ranked(grid: &Grid, experiment: &str, set: &[&str], best: bool) -> Judged {
+    let rule = format!(
+        "{} {} every other method, paired by seed",
+        names(set),
+        if best { ">" } else { "<" }
+    );
+    let Some(pairs) = pairs(grid, experiment, set) else {
+        return no_runs(grid.title(experiment), rule);
+    };
+    // Worst is best of the negated differences.
+    let oriented = |d: &OverSeeds| {
+        if best {
+            *d
+        } else {
+            OverSeeds {
+                mean: -d.mean,
+                lo: -d.hi,
+                hi: -d.lo,
+                ..*d
+            }
+        }
+    };
+    let verdict = Verdict::all(
+        pairs
+            .iter()
+            .map(|(_, _, d)| Verdict::above_zero(&oriented(d))),
+    );
+    // The pair that decides: the one furthest the wrong way, else the least clear.
+    let key = |d: &OverSeeds| {
+        let d = oriented(d);
+        if verdict == Verdict::DoesNotHold {
+            d.hi
+        } else {
+            d.lo
+        }
+    };
+    let (x, y, d) = pairs
+        .iter()
+        .min_by(|p, q| key(&p.2).total_cmp(&key(&q.2)))
+        .expect("at least one pair");
+    (
+        grid.title(experiment),
+        rule,
+        format!(
+            "closest pair: {} − {} {} (n = {})",
+            x.to_uppercase(),
+            y.to_uppercase(),
+            signed(d, 3),
+            d.n
+        ),
+        verdict,
+    )
+}
+
+fn fails(grid: &Grid, experiment: &str, method: &str) -> Judged {
+    let rule = format!(
+        "{} below the 90 % level (its interval wholly below)",
+        method.to_uppercase()
+    );
+    let (Some(s), Some(level)) = (grid.over_seeds(experiment, method), grid.level(experiment))
+    else {
+        return no_runs(grid.title(experiment), rule);
+    };
+    let verdict = if s.hi < level {
+        Verdict::Holds
+    } else if s.lo >= level {
+        Verdict::DoesNotHold
+    } else {
+        Verdict::Inconclusive
+    };
+    (
+        grid.title(experiment),
+        rule,
+        format!("{} against the level {level:.3}", s.interval(3)),
+        verdict,
+    )
+}
+
+fn algorithm(grid: &Grid, better: &str, worse: &str) -> Judged {
+    let rule = format!(
+        "{} − {} > 0, paired by method and seed",
+        grid.title(better),
+        grid.title(worse)
+    );
+    let mut d = Vec::new();
+    for m in METHODS.iter().map(|m| m.name()) {
+        if let (Some(a), Some(b)) = (grid.finals(better, m), grid.finals(worse, m)) {
+            d.extend(a.iter().filter_map(|(s, x)| Some(x - b.get(s)?)));
+        }
+    }
+    let where_ = format!("{} / {}", grid.title(better), grid.title(worse));
+    match OverSeeds::of(&d) {
+        Some(d) => (
+            where_,
+            rule,
+            format!("{} (n = {} pairs)", signed(&d, 3), d.n),
+            Verdict::above_zero(&d),
+        ),
+        None => no_runs(where_, rule),
+    }
+}
+
+fn fastest(grid: &Grid, experiment: &str, method: &str) -> Judged {
+    let rule = format!(
+        "every other method's iterations to the 90 % level − {}'s > 0, paired by seed",
+        method.to_uppercase()
+    );
+    let title = grid.title(experiment);
+    let Some(level) = grid.level(experiment) else {
+        return (title, rule, "—".into(), Verdict::NoRuns);
+    };
+    let Some((mine, never)) = grid.to_level(experiment, method, level) else {
+        return (title, rule, "—".into(), Verdict::NoRuns);
+    };
+    let mut diffs = Vec::new();
+    for other in grid
+        .methods(experiment)
+        .into_iter()
+        .filter(|m| *m != method)
+    {
+        if let Some((theirs, _)) = grid.to_level(experiment, other, level)
+            && let Some(d) = paired(&theirs, &mine)
+        {
+            diffs.push((other, d));
+        }
+    }
+    let own = OverSeeds::of(&mine.values().copied().collect::<Vec<_>>());
+    let (Some(own), false) = (own, diffs.is_empty()) else {
+        return (title, rule, "—".into(), Verdict::NoRuns);
+    };
+    let verdict = Verdict::all(diffs.iter().map(|(_, d)| Verdict::above_zero(d)));
+    let (other, d) = diffs
+        .iter()
+        .min_by(|p, q| p.1.lo.total_cmp(&q.1.lo))
+        .expect("at least one other method");
+    let unreached = if never > 0 {
+        let verb = if never == 1 { "reaches" } else { "reach" };
+        format!("; {never} of its runs never {verb} it (counted at the budget)")
+    } else {
+        String::new()
+    };
+    (
+        title,
+        rule,
+        format!(
+            "{}: {} iterations to the level {level:.3}{unreached}; closest: {} − {} {}",
+            method.to_uppercase(),
+            own.interval(0),
+            other.to_uppercase(),
+            method.to_uppercase(),
+            signed(d, 0)
+        ),
+        verdict,
+    )
+}
+
+fn never_fails(grid: &Grid, method: &str) -> Judged {
+    let rule = format!(
+        "in no experiment {} below the 90 % level (its interval wholly below)",
+        method.to_uppercase()
+    );
+    let mut verdicts = Vec::new();
+    let mut closest: Option<(f64, String)> = None;
+    for e in grid.experiments() {
+        let (Some(s), Some(level)) = (grid.over_seeds(&e, method), grid.level(&e)) else {
+            continue;
+        };
+        verdicts.push(if s.hi < level {
+            Verdict::DoesNotHold
+        } else if s.lo >= level {
+            Verdict::Holds
+        } else {
+            Verdict::Inconclusive
+        });
+        let margin = s.lo - level;
+        if closest.as_ref().is_none_or(|c| margin < c.0) {
+            closest = Some((
+                margin,
+                format!("{}: {} against {level:.3}", grid.title(&e), s.interval(3)),
+            ));
+        }
+    }
+    let n = verdicts.len();
+    let failed = verdicts
+        .iter()
+        .filter(|v| **v == Verdict::DoesNotHold)
+        .count();
+    match closest {
+        Some((_, c)) => (
+            format!("all {n}"),
+            rule,
+            format!("below in {failed} of {n}; closest: {c}"),
+            Verdict::all(verdicts),
+        ),
+        None => ("all".into(), rule, "—".into(), Verdict::NoRuns),
+    }
+}
+
+fn among_best(grid: &Grid, method: &str) -> Judged {
+    let rule = format!(
+        "in no experiment {} − the best other method < 0 (interval wholly below 0), paired by seed",
+        method.to_uppercase()
+    );
+    let mut below = Vec::new();
+    let mut worst: Option<(f64, String)> = None;
+    let mut n = 0;
+    for e in grid.experiments() {
+        let best = grid
+            .methods(&e)
+            .into_iter()
+            .filter(|m| *m != method)
+            .filter_map(|m| Some((m, grid.over_seeds(&e, m)?.mean)))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((best, _)) = best else { continue };
+        let Some(d) = grid.paired(&e, method, best) else {
+            continue;
+        };
+        n += 1;
+        if d.hi < 0.0 {
+            below.push(grid.title(&e));
+        }
+        if worst.as_ref().is_none_or(|w| d.hi < w.0) {
+            worst = Some((
+                d.hi,
+                format!(
+                    "{}: {} − {} {}",
+                    grid.title(&e),
+                    method.to_uppercase(),
+                    best.to_uppercase(),
+                    signed(&d, 3)
+                ),
+            ));
+        }
+    }
+    let Some((_, w)) = worst else {
+        return ("all".into(), rule, "—".into(), Verdict::NoRuns);
+    };
+    let verdict = if below.is_empty() {
+        Verdict::Holds
+    } else {
+        Verdict::DoesNotHold
+    };
+    (
+        format!("all {n}"),
+        rule,
+        format!("below the best in {} of {n}; furthest: {w}", below.len()),
+        verdict,
+    )
+}
+
+fn worse_in(grid: &Grid, set: &[&str], than: &[&str], several: usize) -> Judged {
+    let rule = format!(
+        "mean of {} − mean of {} < 0 (paired by seed) in at least {several} experiments",
+        names(set),
+        names(than)
+    );
+    let mean_of = |e: &str, ms: &[&str]| -> Option<BySeed> {
+        let each: Vec<BySeed> = ms
+            .iter()
+            .map(|m| grid.finals(e, m))
+            .collect::<Option<_>>()?;
+        let seeds = each[0]
+            .keys()
+            .filter(|s| each.iter().all(|f| f.contains_key(s)));
+        Some(
+            seeds
+                .map(|s| {
+                    (
+                        *s,
+                        each.iter().map(|f| f[s]).sum::<f64>() / each.len() as f64,
+                    )
+                })
+                .collect(),
+        )
+    };
+    let (mut worse, mut n) = (Vec::new(), 0);
+    for e in grid.experiments() {
+        let (Some(a), Some(b)) = (mean_of(&e, set), mean_of(&e, than)) else {
+            continue;
+        };
+        let Some(d) = paired(&a, &b) else { continue };
+        n += 1;
+        if d.hi < 0.0 {
+            worse.push(format!("{} {}", grid.title(&e), signed(&d, 3)));
+        }
+    }
+    if n == 0 {
+        return ("all".into(), rule, "—".into(), Verdict::NoRuns);
+    }
+    let verdict = match worse.len() {
+        k if k >= several => Verdict::Holds,
+        0 => Verdict::DoesNotHold,
+        _ => Verdict::Inconclusive,
+    };
+    let list = if worse.is_empty() {
+        String::new()
+    } else {
+        format!(": {}", worse.join("; "))
+    };
+    (
+        format!("all {n}"),
+        rule,
+        format!("below in {} of {n}{list}", worse.len()),
+        verdict,
+    )
+}
+
+/// The section "Claims of the paper": the rules, one row per claim, the verdicts counted, each
+/// experiment's best and worst method, and the iterations to the 90 % level.
+pub(super) fn claims_markdown(
+    paper: &PaperTable,
+    cells: &BTreeMap<CellKey, Vec<&RunRecord>>,
+) -> String {
+    let grid = Grid { cells, paper };
+    if grid.experiments().is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n## Claims of the paper\n\nEach claim of the paper that the grid can test, in the \
+         paper's words, with the rule that tests it on the unlabelled runs of the paper's \
+         presets and the verdict the rule gives; nothing here is written by hand. A statistic is \
+         over each seed's final-10 % mean team return (or its iterations to the level): the mean \
+         over seeds [95 % bootstrap interval]. **A > B**: the paired difference A − B (same \
+         seed) holds when its interval lies wholly above 0, does not hold when wholly below, and \
+         is inconclusive otherwise; **best / worst**: every pair of the set against each other \
+         method so (the closest pair shown). **The 90 % level** of an experiment: r₀ + 0.9 \
+         (r_max − r₀), with r₀ the mean return at iteration 0 over its runs and r_max its best \
+         cell's mean; a method **fails** when its interval lies wholly below the level. \
+         **Fastest**: per run, the first evaluation at or above the level (the budget where none \
+         is); the others' iterations minus the method's, paired.\n\n\
+         | the paper | experiment | rule | ours | verdict |\n|---|---|---|---|---|\n",
+    );
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for c in CLAIMS {
+        let (where_, rule, ours, verdict) = judge(&grid, &c.assertion);
+        *counts.entry(verdict.name()).or_default() += 1;
+        let _ = writeln!(
+            s,
+            "| “{}” | {where_} | {rule} | {ours} | **{}** |",
+            c.quote,
+            verdict.name()
+        );
+    }
+    let count = |v: Verdict| counts.get(v.name()).copied().unwrap_or(0);
+    let _ = writeln!(
+        s,
+        "\nOf {} claims: {} hold, {} do not hold, {} are inconclusive{}.",
+        CLAIMS.len(),
+        count(Verdict::Holds),
+        count(Verdict::DoesNotHold),
+        count(Verdict::Inconclusive),
+        match count(Verdict::NoRuns) {
+            0 => String::new(),
+            k => format!(", {k} have no runs"),
+        }
+    );
+    s.push_str(&rankings_markdown(&grid));
+    s.push_str(&speed_markdown(&grid));
+    s
+}
+
+/// Each experiment's best and worst method, ours (mean over seeds [95 % interval]) and the
+/// paper's (its Table 5 means).
+fn rankings_markdown(grid: &Grid) -> String {
+    let mut s = String::from(
+        "\n### Rankings\n\nThe best and worst method of each experiment by the mean over seeds of \
+         the final-10 % team return [95 % interval], and the paper's by its Table 5 means.\n\n\
+         | experiment | best | worst | the paper's best | the paper's worst |\n|---|---|---|---|---|\n",
+    );
+    for e in grid.experiments() {
+        let ours: Vec<(&str, OverSeeds)> = grid
+            .methods(&e)
+            .into_iter()
+            .filter_map(|m| Some((m, grid.over_seeds(&e, m)?)))
+            .collect();
+        let by = |v: &[(&str, OverSeeds)], max: bool| {
+            let pick = v.iter().max_by(|a, b| {
+                let o = a.1.mean.total_cmp(&b.1.mean);
+                if max { o } else { o.reverse() }
+            });
+            pick.map_or("—".into(), |(m, s)| {
+                format!("{} {}", m.to_uppercase(), s.interval(3))
+            })
+        };
+        let row = grid.paper.experiment.iter().find(|r| r.name == e);
+        let paper = |max: bool| {
+            row.and_then(|r| {
+                let i = (0..r.mean.len()).max_by(|a, b| {
+                    let o = r.mean[*a].total_cmp(&r.mean[*b]);
+                    if max { o } else { o.reverse() }
+                })?;
+                Some(format!(
+                    "{} {:.3}",
+                    METHODS[i].name().to_uppercase(),
+                    r.mean[i]
+                ))
+            })
+            .unwrap_or_else(|| "—".into())
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            grid.title(&e),
+            by(&ours, true),
+            by(&ours, false),
+            paper(true),
+            paper(false)
+        );
+    }
+    s
+}
+
+/// Per experiment and method, the iterations to the 90 % level: the mean over seeds [95 %
+/// interval], and how many runs never reach it.
+fn speed_markdown(grid: &Grid) -> String {
+    let mut s = String::from(
+        "\n### Iterations to the 90 % level\n\nPer run, the first evaluation at or above the \
+         experiment's 90 % level (a run that never reaches it counts its budget, and is counted \
+         in brackets): the mean over seeds [95 % interval].\n\n| experiment | level |",
+    );
+    for m in METHODS {
+        let _ = write!(s, " {} |", m.name().to_uppercase());
+    }
+    s.push_str("\n|---|---|");
+    for _ in METHODS {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    for e in grid.experiments() {
+        let Some(level) = grid.level(&e) else {
+            continue;
+        };
+        let _ = write!(s, "| {} | {level:.3} |", grid.title(&e));
+        for m in METHODS.iter().map(|m| m.name()) {
+            let cell = grid.to_level(&e, m, level).and_then(|(by_seed, never)| {
+                let st = OverSeeds::of(&by_seed.values().copied().collect::<Vec<_>>())?;
+                let never = if never > 0 {
+                    format!(" ({never} never)")
+                } else {
+                    String::new()
+                };
+                Some(format!("{}{never}", st.interval(0)))
+            });
+            let _ = write!(s, " {} |", cell.unwrap_or_else(|| "—".into()));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tools::report::collect::Point;
+
+    /// Runs of one experiment whose returns are 0 at iteration 0 and `finals[method][seed]`
+    /// from iteration `rise[method]` on (0 before it), 1 000 iterations evaluated every 100.
+    fn cells(
+        experiment: &str,
+        finals: &[(&str, &[f64], usize)],
+    ) -> BTreeMap<CellKey, Vec<RunRecord>> {
+        let base = crate::experiment::config::RunConfig::preset("simple-matrix").unwrap();
+        let mut cells = BTreeMap::new();
+        for (method, seeds, rise) in finals {
+            let runs = seeds
+                .iter()
+                .enumerate()
+                .map(|(seed, v)| {
+                    let mut config = base.clone();
+                    config.experiment = experiment.to_string();
+                    config.seed = seed as u64;
+                    config.iterations = 1000;
+                    let points = (0..=10)
+                        .map(|i| Point {
+                            iteration: i * 100,
+                            team: if i > 0 && i * 100 >= *rise { *v } else { 0.0 },
+                            sum: 0.0,
+                            train_amplitude: f64::NAN,
+                        })
+                        .collect();
+                    RunRecord {
+                        dir: format!("{method}/{seed}").into(),
+                        config,
+                        points,
+                        summary: None,
+                    }
+                })
+                .collect();
+            cells.insert((experiment.to_string(), method.to_string(), None), runs);
+        }
+        cells
+    }
+
+    fn verdict_of(
+        cells: &BTreeMap<CellKey, Vec<RunRecord>>,
+        assertion: &Assertion,
+    ) -> (String, Verdict) {
+        let refs: BTreeMap<CellKey, Vec<&RunRecord>> = cells
+            .iter()
+            .map(|(k, v)| (k.clone(), v.iter().collect()))
+            .collect();
+        let paper: PaperTable = toml::from_str(super::super::PAPER_TABLE).unwrap();
+        let grid = Grid {
+            cells: &refs,
+            paper: &paper,
+        };
+        let (_, _, ours, v) = judge(&grid, assertion);
+        (ours, v)
+    }
+
+    #[test]
+    fn a_difference_clear_of_zero_holds_one_the_other_way_does_not_and_noise_is_inconclusive() {
+        let cells = cells(
+            "simple-matrix",
+            &[
+                ("st-dru", &[3.0, 3.1, 2.9, 3.0, 3.05], 0),
+                ("dru", &[2.0, 2.1, 1.9, 2.0, 2.05], 0),
+                ("gs", &[2.0, 3.5, 1.5, 3.9, 2.4], 0),
+            ],
+        );
+        let better = |a, b| Better {
+            experiment: "simple-matrix",
+            a,
+            b,
+        };
+        let (ours, v) = verdict_of(&cells, &better("st-dru", "dru"));
+        assert_eq!(v, Verdict::Holds);
+        assert!(ours.starts_with("+1.000 [1.000, 1.000]"), "{ours}");
+        assert_eq!(
+            verdict_of(&cells, &better("dru", "st-dru")).1,
+            Verdict::DoesNotHold
+        );
+        assert_eq!(
+            verdict_of(&cells, &better("gs", "dru")).1,
+            Verdict::Inconclusive
+        );
+        assert_eq!(verdict_of(&cells, &better("ste", "dru")).1, Verdict::NoRuns);
+    }
+
+    #[test]
+    fn best_needs_every_pair_and_worst_is_its_mirror() {
+        let cells = cells(
+            "simple-matrix",
+            &[
+                ("st-dru", &[3.0, 3.1, 2.9], 0),
+                ("dru", &[2.0, 2.1, 1.9], 0),
+                ("gs", &[1.0, 1.1, 0.9], 0),
+            ],
+        );
+        let best = |set| Best {
+            experiment: "simple-matrix",
+            set,
+        };
+        let worst = |set| Worst {
+            experiment: "simple-matrix",
+            set,
+        };
+        assert_eq!(verdict_of(&cells, &best(&["st-dru"])).1, Verdict::Holds);
+        assert_eq!(
+            verdict_of(&cells, &best(&["st-dru", "dru"])).1,
+            Verdict::Holds
+        );
+        let (ours, v) = verdict_of(&cells, &best(&["dru"]));
+        assert_eq!(v, Verdict::DoesNotHold);
+        assert!(ours.contains("DRU − ST-DRU -1.000"), "{ours}");
+        assert_eq!(verdict_of(&cells, &worst(&["gs"])).1, Verdict::Holds);
+        assert_eq!(
+            verdict_of(&cells, &worst(&["st-dru"])).1,
+            Verdict::DoesNotHold
+        );
+    }
+
+    #[test]
+    fn the_fastest_method_reaches_the_level_first_in_every_pair() {
+        // Every run starts at 0 and ends at 3: the level is 2.7 for all; STE reaches it at
+        // 200, the others at 600 and 700.
+        let cells = cells(
+            "simple-matrix",
+            &[
+                ("ste", &[3.0, 3.0, 3.0], 200),
+                ("dru", &[3.0, 3.0, 3.0], 600),
+                ("gs", &[3.0, 3.0, 3.0], 700),
+            ],
+        );
+        let fastest = |method| Fastest {
+            experiment: "simple-matrix",
+            method,
+        };
+        let (ours, v) = verdict_of(&cells, &fastest("ste"));
+        assert_eq!(v, Verdict::Holds);
+        assert!(
+            ours.starts_with("STE: 200 [200, 200] iterations to the level 2.700"),
+            "{ours}"
+        );
+        assert!(ours.contains("DRU − STE +400"), "{ours}");
+        assert_eq!(verdict_of(&cells, &fastest("gs")).1, Verdict::DoesNotHold);
+    }
+
+    #[test]
+    fn a_method_fails_only_with_its_interval_below_the_level() {
+        // r₀ = 0, r_max = 10: the level is 9.
+        let cells = cells(
+            "error-correction",
+            &[
+                ("dru", &[10.0, 10.0, 10.0], 0),
+                ("ste", &[5.0, 5.5, 4.5], 0),
+                ("gs", &[9.5, 9.0, 9.9], 0),
+                ("st-gs", &[8.0, 10.0, 9.0], 0),
+            ],
+        );
+        let fails = |method| Fails {
+            experiment: "error-correction",
+            method,
+        };
+        let (ours, v) = verdict_of(&cells, &fails("ste"));
+        assert_eq!(v, Verdict::Holds);
+        assert!(ours.ends_with("against the level 9.000"), "{ours}");
+        assert_eq!(verdict_of(&cells, &fails("gs")).1, Verdict::DoesNotHold);
+        assert_eq!(verdict_of(&cells, &fails("st-gs")).1, Verdict::Inconclusive);
+        assert_eq!(
+            verdict_of(&cells, &NeverFails { method: "dru" }).1,
+            Verdict::Holds
+        );
+        assert_eq!(
+            verdict_of(&cells, &NeverFails { method: "ste" }).1,
+            Verdict::DoesNotHold
+        );
+    }
+}
