@@ -15,14 +15,22 @@
 //!   when its interval lies wholly below the level, and does not when wholly at or above it.
 //! - **fastest**: the first evaluation at or above the level, per run (a run that never reaches
 //!   it counts its budget); the others' iterations minus the method's, paired, as A > B.
+//! - **evaluation noise**: the GS and ST-GS agents of `ablations/gs-evaluation-noise`, trained
+//!   as the preset's (same seeds, same bits: the option acts in evaluation only) and evaluated
+//!   without the Gumbel noise, against the preset's runs: paired by experiment, method and seed,
+//!   as A > B.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::collect::{CellKey, RunRecord};
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use super::collect::{ABLATIONS, CellKey, RunRecord, collect};
 use super::statistics::{OverSeeds, seed_finals};
 use super::tables::PaperTable;
 use super::{METHODS, experiment_order};
+use crate::error::TrainError;
 
 /// What a claim asserts, as a rule on the runs (the module's rules).
 enum Assertion {
@@ -67,6 +75,13 @@ enum Assertion {
         set: &'static [&'static str],
         than: &'static [&'static str],
         several: usize,
+    },
+    /// The runs of `ablations/ABLATION` labelled `label` (the same agents, evaluated with the
+    /// units' evaluation noise off) return more than the preset's runs of the same experiment,
+    /// method and seed.
+    EvaluationNoise {
+        ablation: &'static str,
+        label: &'static str,
     },
 }
 
@@ -217,6 +232,14 @@ const CLAIMS: &[Claim] = &[
         },
     },
     Claim {
+        quote: "The Gumbel noise used in the GS and ST-GS during evaluation makes the output \
+                stochastic which results in mistakes",
+        assertion: EvaluationNoise {
+            ablation: "gs-evaluation-noise",
+            label: "unit.gs_eval_noise=false",
+        },
+    },
+    Claim {
         quote: "the ST-DRU is the only method that consistently ranks among the best performing \
                 methods",
         assertion: AmongBest { method: "st-dru" },
@@ -273,10 +296,33 @@ impl Verdict {
     }
 }
 
-/// The runs the claims read: the unlabelled cells, by experiment and method.
+/// The runs the claims read: the unlabelled cells, by experiment and method, and the
+/// ablations some claims compare them with.
 struct Grid<'a, 'r> {
     cells: &'a BTreeMap<CellKey, Vec<&'r RunRecord>>,
     paper: &'a PaperTable,
+    ablations: &'a Ablations,
+}
+
+/// The finished runs of the ablations the claims read, by folder name below `ablations/`.
+pub(super) type Ablations = BTreeMap<&'static str, Vec<RunRecord>>;
+
+/// The ablations the claims read, from `root/ablations/` (an absent folder: no runs).
+pub(super) fn ablation_runs(root: &Path) -> Result<Ablations, TrainError> {
+    let mut found = Ablations::new();
+    for c in CLAIMS {
+        if let EvaluationNoise { ablation, .. } = c.assertion {
+            let dir = root.join(ABLATIONS).join(ablation);
+            if dir.is_dir() {
+                let (runs, _) = collect(&dir)?;
+                found.insert(
+                    ablation,
+                    runs.into_iter().filter(|r| r.finished()).collect(),
+                );
+            }
+        }
+    }
+    Ok(found)
 }
 
 /// Per seed: a value.
@@ -426,6 +472,41 @@ fn judge(grid: &Grid, a: &Assertion) -> Judged {
         AmongBest { method } => among_best(grid, method),
         Algorithm { better, worse } => algorithm(grid, better, worse),
         WorseIn { set, than, several } => worse_in(grid, set, than, *several),
+        EvaluationNoise { ablation, label } => evaluation_noise(grid, ablation, label),
+    }
+}
+
+fn evaluation_noise(grid: &Grid, ablation: &str, label: &str) -> Judged {
+    let rule = format!(
+        "without the noise − with it > 0, paired by experiment, method and seed: the same \
+         trained agents (`ablations/{ablation}`, `{label}`)"
+    );
+    let (mut d, mut experiments) = (Vec::new(), BTreeSet::new());
+    for r in grid.ablations.get(ablation).into_iter().flatten() {
+        if r.config.label.as_deref() != Some(label) {
+            continue;
+        }
+        let (e, m) = (&r.config.experiment, r.config.unit_name());
+        let preset = grid
+            .runs(e, &m)
+            .and_then(|runs| runs.iter().find(|p| p.config.seed == r.config.seed));
+        let (Some(preset), Some(&(_, off))) = (preset, seed_finals(&[r], None).first()) else {
+            continue;
+        };
+        if let Some(&(_, on)) = seed_finals(&[preset], None).first() {
+            d.push(off - on);
+            experiments.insert(grid.title(e));
+        }
+    }
+    let where_ = experiments.into_iter().collect::<Vec<_>>().join(", ");
+    match OverSeeds::of(&d) {
+        Some(d) => (
+            where_,
+            rule,
+            format!("{} (n = {} runs)", signed(&d, 3), d.n),
+            Verdict::above_zero(&d),
+        ),
+        None => no_runs("—".into(), rule),
     }
 }
 
@@ -759,8 +840,13 @@ fn worse_in(grid: &Grid, set: &[&str], than: &[&str], several: usize) -> Judged 
 pub(super) fn claims_markdown(
     paper: &PaperTable,
     cells: &BTreeMap<CellKey, Vec<&RunRecord>>,
+    ablations: &Ablations,
 ) -> String {
-    let grid = Grid { cells, paper };
+    let grid = Grid {
+        cells,
+        paper,
+        ablations,
+    };
     if grid.experiments().is_empty() {
         return String::new();
     }
@@ -776,7 +862,10 @@ pub(super) fn claims_markdown(
          (r_max − r₀), with r₀ the mean return at iteration 0 over its runs and r_max its best \
          cell's mean; a method **fails** when its interval lies wholly below the level. \
          **Fastest**: per run, the first evaluation at or above the level (the budget where none \
-         is); the others' iterations minus the method's, paired.\n\n\
+         is); the others' iterations minus the method's, paired. **Evaluation noise**: the same \
+         trained GS and ST-GS agents evaluated without the Gumbel noise \
+         (`ablations/gs-evaluation-noise`, whose training is the preset's bit for bit) against \
+         the preset's runs.\n\n\
          | the paper | experiment | rule | ours | verdict |\n|---|---|---|---|---|\n",
     );
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
@@ -800,6 +889,7 @@ pub(super) fn claims_markdown(
         count(Verdict::Inconclusive),
         match count(Verdict::NoRuns) {
             0 => String::new(),
+            1 => ", 1 has no runs".to_string(),
             k => format!(", {k} have no runs"),
         }
     );
@@ -917,6 +1007,7 @@ mod tests {
                 .map(|(seed, v)| {
                     let mut config = base.clone();
                     config.experiment = experiment.to_string();
+                    config.method = method.parse().unwrap();
                     config.seed = seed as u64;
                     config.iterations = 1000;
                     let points = (0..=10)
@@ -952,6 +1043,7 @@ mod tests {
         let grid = Grid {
             cells: &refs,
             paper: &paper,
+            ablations: &Ablations::new(),
         };
         let (_, _, ours, v) = judge(&grid, assertion);
         (ours, v)
@@ -1043,6 +1135,48 @@ mod tests {
         );
         assert!(ours.contains("DRU − STE +400"), "{ours}");
         assert_eq!(verdict_of(&cells, &fastest("gs")).1, Verdict::DoesNotHold);
+    }
+
+    #[test]
+    fn the_evaluation_noise_claim_pairs_each_ablation_run_with_the_preset_run_of_its_seed() {
+        let preset = cells(
+            "error-correction",
+            &[("gs", &[9.0, 9.2, 9.1], 0), ("dru", &[9.9, 9.9, 9.9], 0)],
+        );
+        let mut off = cells("error-correction", &[("gs", &[9.5, 9.6, 9.4], 0)]);
+        for r in off.values_mut().flatten() {
+            r.config.label = Some("unit.gs_eval_noise=false".into());
+        }
+        let refs: BTreeMap<CellKey, Vec<&RunRecord>> = preset
+            .iter()
+            .map(|(k, v)| (k.clone(), v.iter().collect()))
+            .collect();
+        let paper: PaperTable = toml::from_str(super::super::PAPER_TABLE).unwrap();
+        let mut ablations = Ablations::new();
+        ablations.insert("gs-evaluation-noise", off.into_values().flatten().collect());
+        let grid = Grid {
+            cells: &refs,
+            paper: &paper,
+            ablations: &ablations,
+        };
+        let noise = EvaluationNoise {
+            ablation: "gs-evaluation-noise",
+            label: "unit.gs_eval_noise=false",
+        };
+        // Per seed 9.5 − 9.0, 9.6 − 9.2, 9.4 − 9.1: 0.5, 0.4, 0.3.
+        let (where_, _, ours, verdict) = judge(&grid, &noise);
+        assert_eq!(verdict, Verdict::Holds);
+        assert_eq!(where_, "Error Correction (DIAL)");
+        assert!(
+            ours.starts_with("+0.400 [0.300, 0.500] (n = 3 runs)"),
+            "{ours}"
+        );
+        let empty = Ablations::new();
+        let without = Grid {
+            ablations: &empty,
+            ..grid
+        };
+        assert_eq!(judge(&without, &noise).3, Verdict::NoRuns);
     }
 
     #[test]

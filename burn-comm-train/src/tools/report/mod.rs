@@ -121,8 +121,9 @@ pub fn write_report(root: &Path, out: &Path, resamples: usize) -> Result<ReportF
         cells.entry(key).or_default().push(r);
     }
     let mut written = Vec::new();
-    let claims = claims::claims_markdown(&paper, &cells);
-    let table = table_markdown(&paper, &cells, &skipped);
+    let ablations = claims::ablation_runs(root)?;
+    let claims = claims::claims_markdown(&paper, &cells, &ablations);
+    let table = table_markdown(&paper, &cells, &skipped, &claims);
     let path = out.join("TABLE.md");
     write_atomic(&path, table.as_bytes())?;
     written.push(path);

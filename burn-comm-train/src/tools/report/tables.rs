@@ -181,12 +181,13 @@ pub(super) fn paper_cells<'c, 'r>(
 
 /// TABLE.md: the paper's Table 5 for its cells (unlabelled runs of the paper's experiments),
 /// ours beside the paper's, judged; where seeds 0–4 alone judge otherwise; the earlier budgets'
-/// windows; the claims of the paper (`claims`); then every cell found, with its provenance;
+/// windows; `claims`, the claims of the paper; then every cell found, with its provenance;
 /// then the directories left out.
 pub(super) fn table_markdown(
     paper: &PaperTable,
     cells: &BTreeMap<CellKey, Vec<&RunRecord>>,
     skipped: &[Skipped],
+    claims: &str,
 ) -> String {
     let mut s = String::from("# Results: return over the final 10 % of training iterations\n\n");
     let ours = paper_cells(paper, cells);
@@ -194,7 +195,7 @@ pub(super) fn table_markdown(
         s.push_str(&table5_markdown(paper, cells));
         s.push_str(&first_seeds_markdown(&ours));
         s.push_str(&earlier_budgets_markdown(&ours));
-        s.push_str(&super::claims::claims_markdown(paper, cells));
+        s.push_str(claims);
     }
     s.push_str(&every_cell_markdown(paper, cells));
     if !skipped.is_empty() {
