@@ -990,7 +990,7 @@ fn speed_markdown(grid: &Grid) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tools::report::collect::Point;
+    use crate::tools::report::collect::test_run;
 
     /// Runs of one experiment whose returns are 0 at iteration 0 and `finals[method][seed]`
     /// from iteration `rise[method]` on (0 before it), 1 000 iterations evaluated every 100.
@@ -998,32 +998,14 @@ mod tests {
         experiment: &str,
         finals: &[(&str, &[f64], usize)],
     ) -> BTreeMap<CellKey, Vec<RunRecord>> {
-        let base = crate::experiment::config::RunConfig::preset("simple-matrix").unwrap();
         let mut cells = BTreeMap::new();
         for (method, seeds, rise) in finals {
             let runs = seeds
                 .iter()
                 .enumerate()
                 .map(|(seed, v)| {
-                    let mut config = base.clone();
-                    config.experiment = experiment.to_string();
-                    config.method = method.parse().unwrap();
-                    config.seed = seed as u64;
-                    config.iterations = 1000;
-                    let points = (0..=10)
-                        .map(|i| Point {
-                            iteration: i * 100,
-                            team: if i > 0 && i * 100 >= *rise { *v } else { 0.0 },
-                            sum: 0.0,
-                            train_amplitude: f64::NAN,
-                        })
-                        .collect();
-                    RunRecord {
-                        dir: format!("{method}/{seed}").into(),
-                        config,
-                        points,
-                        summary: None,
-                    }
+                    let team = |it: usize| if it > 0 && it >= *rise { *v } else { 0.0 };
+                    test_run((experiment, method, seed as u64), (1000, 100), team)
                 })
                 .collect();
             cells.insert((experiment.to_string(), method.to_string(), None), runs);

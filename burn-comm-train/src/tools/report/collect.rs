@@ -160,3 +160,33 @@ pub(super) fn points(m: &Metrics) -> Result<Vec<Point>, String> {
         })
         .collect())
 }
+
+/// A run of the simple-matrix preset's configuration renamed to `experiment` and `method`, for
+/// the report's tests: `iterations` long, evaluated every `every` iterations with team return
+/// `team(iteration)`, without a `summary.json`.
+#[cfg(test)]
+pub(crate) fn test_run(
+    (experiment, method, seed): (&str, &str, u64),
+    (iterations, every): (usize, usize),
+    team: impl Fn(usize) -> f64,
+) -> RunRecord {
+    let mut config = RunConfig::preset("simple-matrix").expect("a preset");
+    config.experiment = experiment.to_string();
+    config.method = method.parse().expect("a method");
+    config.seed = seed;
+    config.iterations = iterations;
+    let points = (0..=iterations / every)
+        .map(|i| Point {
+            iteration: i * every,
+            team: team(i * every),
+            sum: 0.0,
+            train_amplitude: f64::NAN,
+        })
+        .collect();
+    RunRecord {
+        dir: format!("{experiment}/{method}/seed-{seed}").into(),
+        config,
+        points,
+        summary: None,
+    }
+}

@@ -373,8 +373,13 @@ pub(super) fn table5_markdown(
     let count = |j: Judgement| counts.get(&j).copied().unwrap_or(0);
     let _ = write!(
         s,
-        "\nOf {} cells: {} inside the paper's band, {} above, {} below.\n",
+        "\nOf {} cell{}: {} inside the paper's band, {} above, {} below.\n",
         counts.values().sum::<usize>(),
+        if counts.values().sum::<usize>() == 1 {
+            ""
+        } else {
+            "s"
+        },
         count(Judgement::Inside),
         count(Judgement::Above),
         count(Judgement::Below)

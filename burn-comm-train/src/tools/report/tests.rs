@@ -1,6 +1,6 @@
 //! The report's tests.
 
-use super::tables::short_commit;
+use super::tables::{PaperTable, short_commit, table_markdown};
 use super::*;
 
 #[test]
@@ -69,4 +69,48 @@ fn the_paper_table_is_complete() {
             .all(|e| e.mean.len() == 5 && e.std.len() == 5)
     );
     assert_eq!(t.experiment[2].mean[1], 5.140, "error correction, STE");
+}
+
+#[test]
+fn seeds_0_to_4_are_shown_where_they_judge_otherwise_and_a_longer_budget_gives_both_windows() {
+    // Parallel speaker listener GS, the paper's −19.581 ± 4.129: seeds 0–4 end at −30 (below
+    // the band alone), seeds 5–9 at −18, so all ten meet the band. Every run is at −40 up to
+    // iteration 5 000, the earlier budget, whose final 10 % (4 500–5 000) is below the band.
+    let runs: Vec<RunRecord> = (0..10)
+        .map(|seed| {
+            let last = if seed < 5 { -30.0 } else { -18.0 };
+            let team = move |it: usize| if it <= 5000 { -40.0 } else { last };
+            collect::test_run(
+                ("parallel-speaker-listener-coma", "gs", seed),
+                (10_000, 500),
+                team,
+            )
+        })
+        .collect();
+    let key = (
+        "parallel-speaker-listener-coma".to_string(),
+        "gs".to_string(),
+        None,
+    );
+    let cells: BTreeMap<CellKey, Vec<&RunRecord>> = [(key, runs.iter().collect())].into();
+    let paper: PaperTable = toml::from_str(PAPER_TABLE).unwrap();
+    let table = table_markdown(&paper, &cells, &[], "");
+    let line = |start: &str| {
+        table
+            .lines()
+            .find(|l| l.starts_with(start))
+            .unwrap_or_else(|| panic!("no row {start} in {table}"))
+            .to_string()
+    };
+    let first = line("| parallel-speaker-listener-coma | GS | -24.000 [");
+    assert!(
+        first.contains("(inside) | -30.000 [-30.000, -30.000] (below) | -19.581 ± 4.129 |"),
+        "{first}"
+    );
+    let earlier = line("| parallel-speaker-listener-coma | GS | 9000–10000 |");
+    assert!(
+        earlier.contains("| 4500–5000 | -40.000 ± 0.000 [-40.000, -40.000] †↓ |"),
+        "{earlier}"
+    );
+    assert!(table.contains("Of 1 cell: 1 inside the paper's band, 0 above, 0 below."));
 }
