@@ -229,11 +229,11 @@ fn the_report_renders_the_table_and_valid_figures_from_run_directories() {
         ),
         "{faster}"
     );
-    let gs_worst = table
-        .lines()
-        .find(|l| l.starts_with("| “the agents using the GS perform"))
-        .expect("the claim's row");
-    assert!(gs_worst.ends_with("| — | **no runs** |"), "{gs_worst}");
+    assert!(
+        !table.contains("| “the agents using the GS perform"),
+        "a claim without runs (no GS here) is counted, not listed"
+    );
+    assert!(table.contains("have no runs here (not listed)."), "{table}");
     assert!(
         table.contains("— / 9.904 ± 0.051"),
         "cells without runs show the paper's value"

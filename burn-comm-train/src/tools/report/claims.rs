@@ -23,7 +23,6 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use std::collections::BTreeSet;
 use std::path::Path;
 
 use super::collect::{ABLATIONS, CellKey, RunRecord, collect};
@@ -78,10 +77,11 @@ enum Assertion {
     },
     /// The runs of `ablations/ABLATION` labelled `label` (the same agents, evaluated with the
     /// units' evaluation noise off) return more than the preset's runs of the same experiment,
-    /// method and seed.
+    /// method and seed: in `experiment`, or in each experiment of the ablation (None).
     EvaluationNoise {
         ablation: &'static str,
         label: &'static str,
+        experiment: Option<&'static str>,
     },
 }
 
@@ -150,6 +150,15 @@ const CLAIMS: &[Claim] = &[
         },
     },
     Claim {
+        quote: "This is due to the fact that the (ST-)GS still uses the Gumbel noise during \
+                evaluation which results in stochasticity in the output",
+        assertion: EvaluationNoise {
+            ablation: "gs-evaluation-noise",
+            label: "unit.gs_eval_noise=false",
+            experiment: Some("error-correction"),
+        },
+    },
+    Claim {
         quote: "[the STE] results in the worst result",
         assertion: Worst {
             experiment: "speaker-listener-dial",
@@ -175,6 +184,15 @@ const CLAIMS: &[Claim] = &[
         assertion: Best {
             experiment: "speaker-listener-coma",
             set: &["dru", "st-dru"],
+        },
+    },
+    Claim {
+        quote: "The GS and ST-GS are not able to match the performance of the DRU and ST-DRU. \
+                This is due to the fact that during evaluation the (ST-)GS still uses noise",
+        assertion: EvaluationNoise {
+            ablation: "gs-evaluation-noise",
+            label: "unit.gs_eval_noise=false",
+            experiment: Some("speaker-listener-coma"),
         },
     },
     Claim {
@@ -237,6 +255,7 @@ const CLAIMS: &[Claim] = &[
         assertion: EvaluationNoise {
             ablation: "gs-evaluation-noise",
             label: "unit.gs_eval_noise=false",
+            experiment: None,
         },
     },
     Claim {
@@ -472,42 +491,69 @@ fn judge(grid: &Grid, a: &Assertion) -> Judged {
         AmongBest { method } => among_best(grid, method),
         Algorithm { better, worse } => algorithm(grid, better, worse),
         WorseIn { set, than, several } => worse_in(grid, set, than, *several),
-        EvaluationNoise { ablation, label } => evaluation_noise(grid, ablation, label),
+        EvaluationNoise {
+            ablation,
+            label,
+            experiment,
+        } => evaluation_noise(grid, (ablation, label), *experiment),
     }
 }
 
-fn evaluation_noise(grid: &Grid, ablation: &str, label: &str) -> Judged {
+/// Without the evaluation noise − with it, per experiment of the ablation (or `only` that one):
+/// each ablation run against the preset run of its experiment, method and seed.
+fn evaluation_noise(grid: &Grid, (ablation, label): (&str, &str), only: Option<&str>) -> Judged {
     let rule = format!(
-        "without the noise − with it > 0, paired by experiment, method and seed: the same \
-         trained agents (`ablations/{ablation}`, `{label}`)"
+        "without the noise − with it > 0{}, paired by method and seed: the same trained agents \
+         (`ablations/{ablation}`, `{label}`)",
+        if only.is_some() {
+            ""
+        } else {
+            " in each experiment"
+        }
     );
-    let (mut d, mut experiments) = (Vec::new(), BTreeSet::new());
+    let mut by_experiment: BTreeMap<(usize, String), Vec<f64>> = BTreeMap::new();
     for r in grid.ablations.get(ablation).into_iter().flatten() {
-        if r.config.label.as_deref() != Some(label) {
+        let e = &r.config.experiment;
+        if r.config.label.as_deref() != Some(label) || only.is_some_and(|o| o != e) {
             continue;
         }
-        let (e, m) = (&r.config.experiment, r.config.unit_name());
         let preset = grid
-            .runs(e, &m)
+            .runs(e, &r.config.unit_name())
             .and_then(|runs| runs.iter().find(|p| p.config.seed == r.config.seed));
         let (Some(preset), Some(&(_, off))) = (preset, seed_finals(&[r], None).first()) else {
             continue;
         };
         if let Some(&(_, on)) = seed_finals(&[preset], None).first() {
-            d.push(off - on);
-            experiments.insert(grid.title(e));
+            let key = (experiment_order(grid.paper, e).0, e.clone());
+            by_experiment.entry(key).or_default().push(off - on);
         }
     }
-    let where_ = experiments.into_iter().collect::<Vec<_>>().join(", ");
-    match OverSeeds::of(&d) {
-        Some(d) => (
-            where_,
-            rule,
-            format!("{} (n = {} runs)", signed(&d, 3), d.n),
-            Verdict::above_zero(&d),
-        ),
-        None => no_runs("—".into(), rule),
+    let stats: Vec<(String, OverSeeds)> = by_experiment
+        .into_iter()
+        .filter_map(|((_, e), d)| Some((grid.title(&e), OverSeeds::of(&d)?)))
+        .collect();
+    if stats.is_empty() {
+        return no_runs(only.map_or_else(|| "—".into(), |e| grid.title(e)), rule);
     }
+    let where_ = stats
+        .iter()
+        .map(|(t, _)| t.clone())
+        .collect::<Vec<_>>()
+        .join(", ");
+    let ours = stats
+        .iter()
+        .map(|(t, d)| {
+            let at = if only.is_some() {
+                String::new()
+            } else {
+                format!("{t}: ")
+            };
+            format!("{at}{} (n = {} runs)", signed(d, 3), d.n)
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    let verdict = Verdict::all(stats.iter().map(|(_, d)| Verdict::above_zero(d)));
+    (where_, rule, ours, verdict)
 }
 
 fn better(grid: &Grid, experiment: &str, a: &str, b: &str) -> Judged {
@@ -872,6 +918,11 @@ pub(super) fn claims_markdown(
     for c in CLAIMS {
         let (where_, rule, ours, verdict) = judge(&grid, &c.assertion);
         *counts.entry(verdict.name()).or_default() += 1;
+        // A results directory with a few of the paper's cells (an ablation's) tests a few
+        // claims: the others are counted, not listed.
+        if verdict == Verdict::NoRuns {
+            continue;
+        }
         let _ = writeln!(
             s,
             "| “{}” | {where_} | {rule} | {ours} | **{}** |",
@@ -889,8 +940,8 @@ pub(super) fn claims_markdown(
         count(Verdict::Inconclusive),
         match count(Verdict::NoRuns) {
             0 => String::new(),
-            1 => ", 1 has no runs".to_string(),
-            k => format!(", {k} have no runs"),
+            1 => ", 1 has no runs here (not listed)".to_string(),
+            k => format!(", {k} have no runs here (not listed)"),
         }
     );
     s.push_str(&rankings_markdown(&grid));
@@ -1144,6 +1195,7 @@ mod tests {
         let noise = EvaluationNoise {
             ablation: "gs-evaluation-noise",
             label: "unit.gs_eval_noise=false",
+            experiment: Some("error-correction"),
         };
         // Per seed 9.5 − 9.0, 9.6 − 9.2, 9.4 − 9.1: 0.5, 0.4, 0.3.
         let (where_, _, ours, verdict) = judge(&grid, &noise);
@@ -1153,6 +1205,23 @@ mod tests {
             ours.starts_with("+0.400 [0.300, 0.500] (n = 3 runs)"),
             "{ours}"
         );
+        let everywhere = EvaluationNoise {
+            ablation: "gs-evaluation-noise",
+            label: "unit.gs_eval_noise=false",
+            experiment: None,
+        };
+        let (_, _, ours, verdict) = judge(&grid, &everywhere);
+        assert_eq!(verdict, Verdict::Holds, "the one experiment it has");
+        assert!(
+            ours.starts_with("Error Correction (DIAL): +0.400"),
+            "{ours}"
+        );
+        let elsewhere = EvaluationNoise {
+            ablation: "gs-evaluation-noise",
+            label: "unit.gs_eval_noise=false",
+            experiment: Some("speaker-listener-coma"),
+        };
+        assert_eq!(judge(&grid, &elsewhere).3, Verdict::NoRuns);
         let empty = Ablations::new();
         let without = Grid {
             ablations: &empty,
