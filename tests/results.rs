@@ -2,9 +2,10 @@
 //! gives their `metrics.csv` rows again, every column but the wall time.
 //!
 //! The committed grid was trained on flex (the default CPU backend), single-threaded, each
-//! cell's five seeds as one population (`burn-comm reproduce --seeds 5 --population 5 --jobs
-//! 2`), and each cell is re-run here the same way: a member's bits are its population's (its
-//! mean columns reduce a row of `[P, n]`), not quite its single run's. Flex picks its SIMD
+//! cell's ten seeds as two populations, seeds 0–4 and 5–9 (`burn-comm reproduce --seeds 10
+//! --population 5 --jobs 2`), and each cell's seeds 0–4 are re-run here the same way: a
+//! member's bits are its population's (its mean columns reduce a row of `[P, n]`), not quite
+//! its single run's. Flex picks its SIMD
 //! reduction kernels at run time by the CPU's level (`burn_comm::device::cpu_simd_level`), and
 //! a wider vector sums in another order; its matrix products block their inner dimension by
 //! the CPU's L1 cache (`burn_comm::device::cpu_caches`), and two x86-64-v4 machines have given
@@ -142,7 +143,7 @@ fn difference(a: &str, b: &str) -> Option<f64> {
     Some((a - b).abs() / a.abs().max(b.abs()).max(1.0))
 }
 
-/// The seeds of a cell that the grid trained as one population (`reproduce --seeds 5
+/// The seeds of a cell that the grid trained as its first population (`reproduce --seeds 10
 /// --population 5`): a member's mean columns round as a row of the population's `[P, n]`, so it
 /// is re-run in its population to give its bits again.
 const SEEDS: std::ops::Range<u64> = 0..5;
@@ -262,4 +263,37 @@ fn the_committed_coma_dial_results_come_from_this_code() {
             rerun_matches_the_committed_rows(experiment, method, *iterations);
         }
     });
+}
+
+/// Every committed run names the clean commit, budget, version, CPU and machine that trained it
+/// (`summary.json`), and the committed grid comes from one commit.
+#[test]
+fn every_committed_run_records_a_clean_commit_its_budget_version_cpu_and_machine() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
+    let (runs, skipped) = burn_comm_train::tools::report::collect(&root).unwrap();
+    assert!(skipped.is_empty(), "{skipped:?}");
+    assert!(!runs.is_empty(), "no runs under {}", root.display());
+    let gaps: Vec<String> = runs
+        .iter()
+        .filter_map(|r| {
+            let gaps = r.provenance_gaps();
+            (!gaps.is_empty()).then(|| format!("{}: {}", r.dir.display(), gaps.join(", ")))
+        })
+        .collect();
+    assert!(
+        gaps.is_empty(),
+        "{} of {} runs lack provenance:\n{}",
+        gaps.len(),
+        runs.len(),
+        gaps.join("\n")
+    );
+    let commits: std::collections::BTreeSet<&str> = runs
+        .iter()
+        .filter_map(|r| r.summary.as_ref()?.git_commit.as_deref())
+        .collect();
+    assert_eq!(
+        commits.len(),
+        1,
+        "the committed grid comes from one commit: {commits:?}"
+    );
 }
