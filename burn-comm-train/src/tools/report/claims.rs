@@ -1192,11 +1192,12 @@ mod tests {
             paper: &paper,
             ablations: &ablations,
         };
-        let noise = EvaluationNoise {
+        let noise_in = |experiment| EvaluationNoise {
             ablation: "gs-evaluation-noise",
             label: "unit.gs_eval_noise=false",
-            experiment: Some("error-correction"),
+            experiment,
         };
+        let noise = noise_in(Some("error-correction"));
         // Per seed 9.5 − 9.0, 9.6 − 9.2, 9.4 − 9.1: 0.5, 0.4, 0.3.
         let (where_, _, ours, verdict) = judge(&grid, &noise);
         assert_eq!(verdict, Verdict::Holds);
@@ -1205,22 +1206,13 @@ mod tests {
             ours.starts_with("+0.400 [0.300, 0.500] (n = 3 runs)"),
             "{ours}"
         );
-        let everywhere = EvaluationNoise {
-            ablation: "gs-evaluation-noise",
-            label: "unit.gs_eval_noise=false",
-            experiment: None,
-        };
-        let (_, _, ours, verdict) = judge(&grid, &everywhere);
+        let (_, _, ours, verdict) = judge(&grid, &noise_in(None));
         assert_eq!(verdict, Verdict::Holds, "the one experiment it has");
         assert!(
             ours.starts_with("Error Correction (DIAL): +0.400"),
             "{ours}"
         );
-        let elsewhere = EvaluationNoise {
-            ablation: "gs-evaluation-noise",
-            label: "unit.gs_eval_noise=false",
-            experiment: Some("speaker-listener-coma"),
-        };
+        let elsewhere = noise_in(Some("speaker-listener-coma"));
         assert_eq!(judge(&grid, &elsewhere).3, Verdict::NoRuns);
         let empty = Ablations::new();
         let without = Grid {
