@@ -9,19 +9,30 @@ use crate::spec::EnvSpec;
 ///
 /// Buffers are laid out `[episode, agent, feature]` and allocated once:
 /// - observations: `E × N × W` f32, W = the largest physical observation, rows zero-padded;
-/// - rewards, terminations, truncations: `E × N`.
+/// - rewards, terminations, truncations: `E × N`;
+/// - available actions: `E × N × A` ([`VecEnv::action_width`], the largest action count; an
+///   agent's actions past its own count are unavailable);
+/// - links: `E × L`, whether each link of the spec carries a message at this step;
+/// - the global state, on demand: `E × S` ([`Environment::state_size`]).
 ///
 /// Episode e has its own RNG, seeded from `(seed, e)`, so a batch is reproducible and each
-/// episode's stream does not depend on E.
+/// episode's stream does not depend on E. An episode that has ended (terminated, or truncated
+/// at its length) is not stepped again until the next reset: its rewards are 0 and its
+/// observations stay those of its last step.
 #[derive(Clone, Debug)]
 pub struct VecEnv<E: Environment> {
     envs: Vec<E>,
     rngs: Vec<EnvRng>,
     width: usize,
+    action_width: usize,
     obs: Vec<f32>,
     rewards: Vec<f32>,
     terminations: Vec<bool>,
     truncations: Vec<bool>,
+    ended: Vec<bool>,
+    available: Vec<bool>,
+    links: Vec<bool>,
+    state: Vec<f32>,
     scratch_obs: Vec<f64>,
     scratch_rewards: Vec<f64>,
 }
@@ -31,12 +42,54 @@ pub struct VecEnv<E: Environment> {
 pub struct BatchStep<'a> {
     /// `[E, N, W]` physical observations.
     pub observations: &'a [f32],
-    /// `[E, N]` rewards.
+    /// `[E, N]` rewards (0 in an episode that had ended before this step).
     pub rewards: &'a [f32],
-    /// `[E, N]` terminations (always false here).
+    /// `[E, N]` terminations ([`Environment::terminated`]).
     pub terminations: &'a [bool],
     /// `[E, N]` truncations (true at the episode length).
     pub truncations: &'a [bool],
+}
+
+/// E episodes of an environment, stepped at once into flat buffers: what the trainers drive.
+/// [`VecEnv`] is one for any [`Environment`]; a batched simulator of your own can implement it
+/// directly.
+///
+/// The buffers' layouts are [`VecEnv`]'s. Between a reset and the end of its episodes the
+/// trainers call [`BatchEnv::step`] with every episode's actions (those of an ended episode are
+/// ignored) until [`BatchEnv::ended`] is true for all.
+pub trait BatchEnv: Send {
+    /// The static description.
+    fn spec(&self) -> &EnvSpec;
+    /// E.
+    fn n_episodes(&self) -> usize;
+    /// W, the row width of the `[E, N, W]` observations.
+    fn obs_width(&self) -> usize;
+    /// A, the row width of the `[E, N, A]` available actions: the largest action count.
+    fn action_width(&self) -> usize;
+    /// Starts the episodes of a population: `seeds.len()` blocks of E / P, member p's block
+    /// seeded from `seeds[p]` as a batch of E / P episodes reset with that seed would be
+    /// ([`VecEnv::seed_members`]); returns the `[E, N, W]` observations.
+    fn reset_members(&mut self, seeds: &[u64]) -> &[f32];
+    /// One step of every episode that has not ended, with `[E, N]` actions.
+    fn step(&mut self, actions: &[usize]) -> BatchStep<'_>;
+    /// `[E]`: whether each episode has ended (terminated or truncated).
+    fn ended(&self) -> &[bool];
+    /// `[E, N, A]`: the actions available now ([`Environment::available_actions`]).
+    fn available_actions(&self) -> &[bool];
+    /// `[E, L]`: whether each link of `spec().comm.links` carries a message now
+    /// ([`Environment::hears`]).
+    fn links(&self) -> &[bool];
+    /// S, the global state's size ([`Environment::state_size`]).
+    fn state_size(&self) -> usize;
+    /// `[E, S]`: every episode's global state now ([`Environment::state`]).
+    fn states(&mut self) -> &[f32];
+    /// Which agents share networks ([`Environment::role_groups`]).
+    fn role_groups(&self) -> Option<Vec<usize>>;
+    /// Whether every observation is one-hot ([`Environment::one_hot_observations`]).
+    fn one_hot_observations(&self) -> bool;
+    /// Checks the environment against its contract ([`crate::check_env`]); every problem
+    /// found, each naming its check.
+    fn check(&self) -> Result<(), Vec<String>>;
 }
 
 /// RNG seed of episode `e` of a batch reset with `seed`.
@@ -53,16 +106,23 @@ impl<E: Environment> VecEnv<E> {
         }
         let spec = env.spec();
         let (n, width) = (spec.n_agents(), spec.max_obs_size());
+        let action_width = spec.action_counts.iter().copied().max().unwrap_or(0);
+        let n_links = spec.comm.links.len();
         Ok(Self {
             rngs: (0..n_episodes)
                 .map(|e| EnvRng::new(episode_seed(0, e)))
                 .collect(),
             width,
+            action_width,
             obs: vec![0.0; n_episodes * n * width],
             rewards: vec![0.0; n_episodes * n],
             terminations: vec![false; n_episodes * n],
             truncations: vec![false; n_episodes * n],
-            scratch_obs: vec![0.0; width],
+            ended: vec![false; n_episodes],
+            available: vec![false; n_episodes * n * action_width],
+            links: vec![true; n_episodes * n_links],
+            state: vec![0.0; n_episodes * env.state_size()],
+            scratch_obs: vec![0.0; width.max(env.state_size())],
             scratch_rewards: vec![0.0; n],
             envs: vec![env; n_episodes],
         })
@@ -81,6 +141,11 @@ impl<E: Environment> VecEnv<E> {
     /// W, the row width of the observation buffer.
     pub fn obs_width(&self) -> usize {
         self.width
+    }
+
+    /// A, the row width of the available-actions buffer (the largest action count).
+    pub fn action_width(&self) -> usize {
+        self.action_width
     }
 
     /// The episodes.
@@ -124,12 +189,15 @@ impl<E: Environment> VecEnv<E> {
         }
         self.terminations.fill(false);
         self.truncations.fill(false);
+        self.ended.fill(false);
         self.rewards.fill(0.0);
         self.write_observations();
+        self.write_masks();
         &self.obs
     }
 
-    /// One step of every episode; `actions` is `[E, N]`, one discrete action per agent.
+    /// One step of every episode that has not ended; `actions` is `[E, N]`, one discrete
+    /// action per agent (those of an ended episode are ignored).
     ///
     /// # Panics
     /// If `actions` has the wrong length.
@@ -141,21 +209,62 @@ impl<E: Environment> VecEnv<E> {
             "VecEnv::step: expected E·N = {} actions",
             self.envs.len() * n
         );
-        for (e, (env, rng)) in self.envs.iter_mut().zip(&mut self.rngs).enumerate() {
-            env.step(&actions[e * n..(e + 1) * n], rng, &mut self.scratch_rewards);
-            let truncated = env.truncated();
-            for a in 0..n {
-                self.rewards[e * n + a] = self.scratch_rewards[a] as f32;
-                self.truncations[e * n + a] = truncated;
+        let episodes = self
+            .envs
+            .iter_mut()
+            .zip(&mut self.rngs)
+            .zip(&mut self.ended);
+        for (e, ((env, rng), ended)) in episodes.enumerate() {
+            let rewards = &mut self.rewards[e * n..(e + 1) * n];
+            if *ended {
+                rewards.fill(0.0);
+                continue;
             }
+            env.step(&actions[e * n..(e + 1) * n], rng, &mut self.scratch_rewards);
+            let (terminated, truncated) = (env.terminated(), env.truncated());
+            for (dst, &src) in rewards.iter_mut().zip(&self.scratch_rewards) {
+                *dst = src as f32;
+            }
+            self.terminations[e * n..(e + 1) * n].fill(terminated);
+            self.truncations[e * n..(e + 1) * n].fill(truncated);
+            *ended = terminated || truncated;
         }
         self.write_observations();
+        self.write_masks();
         BatchStep {
             observations: &self.obs,
             rewards: &self.rewards,
             terminations: &self.terminations,
             truncations: &self.truncations,
         }
+    }
+
+    /// `[E]`: whether each episode has ended (terminated or truncated).
+    pub fn ended(&self) -> &[bool] {
+        &self.ended
+    }
+
+    /// `[E, N, A]`: the actions available now.
+    pub fn available_actions(&self) -> &[bool] {
+        &self.available
+    }
+
+    /// `[E, L]`: whether each link of the spec carries a message now.
+    pub fn links(&self) -> &[bool] {
+        &self.links
+    }
+
+    /// `[E, S]`: every episode's global state now ([`Environment::state`]).
+    pub fn states(&mut self) -> &[f32] {
+        let size = self.envs[0].state_size();
+        let scratch = &mut self.scratch_obs[..size];
+        for (env, row) in self.envs.iter().zip(self.state.chunks_mut(size.max(1))) {
+            env.state(scratch);
+            for (dst, &src) in row.iter_mut().zip(scratch.iter()) {
+                *dst = src as f32;
+            }
+        }
+        &self.state
     }
 
     fn write_observations(&mut self) {
@@ -171,6 +280,89 @@ impl<E: Environment> VecEnv<E> {
                 row[size..].fill(0.0);
             }
         }
+    }
+
+    /// The available actions and the links of this step, of every episode that has not ended
+    /// (an ended one keeps those of its last step).
+    fn write_masks(&mut self) {
+        let spec = self.envs[0].spec();
+        let (n, width, n_links) = (spec.n_agents(), self.action_width, spec.comm.links.len());
+        let counts = &spec.action_counts;
+        for (e, env) in self.envs.iter().enumerate() {
+            if self.ended[e] {
+                continue;
+            }
+            for (a, &count) in counts.iter().enumerate() {
+                let row = &mut self.available[(e * n + a) * width..(e * n + a + 1) * width];
+                row[count..].fill(false);
+                env.available_actions(a, &mut row[..count]);
+            }
+            for (l, hears) in self.links[e * n_links..(e + 1) * n_links]
+                .iter_mut()
+                .enumerate()
+            {
+                *hears = env.hears(l);
+            }
+        }
+    }
+}
+
+impl<E: Environment> BatchEnv for VecEnv<E> {
+    fn spec(&self) -> &EnvSpec {
+        VecEnv::spec(self)
+    }
+
+    fn n_episodes(&self) -> usize {
+        VecEnv::n_episodes(self)
+    }
+
+    fn obs_width(&self) -> usize {
+        self.width
+    }
+
+    fn action_width(&self) -> usize {
+        self.action_width
+    }
+
+    fn reset_members(&mut self, seeds: &[u64]) -> &[f32] {
+        self.seed_members(seeds);
+        self.reset(None)
+    }
+
+    fn step(&mut self, actions: &[usize]) -> BatchStep<'_> {
+        VecEnv::step(self, actions)
+    }
+
+    fn ended(&self) -> &[bool] {
+        &self.ended
+    }
+
+    fn available_actions(&self) -> &[bool] {
+        &self.available
+    }
+
+    fn links(&self) -> &[bool] {
+        &self.links
+    }
+
+    fn state_size(&self) -> usize {
+        self.envs[0].state_size()
+    }
+
+    fn states(&mut self) -> &[f32] {
+        VecEnv::states(self)
+    }
+
+    fn role_groups(&self) -> Option<Vec<usize>> {
+        self.envs[0].role_groups()
+    }
+
+    fn one_hot_observations(&self) -> bool {
+        self.envs[0].one_hot_observations()
+    }
+
+    fn check(&self) -> Result<(), Vec<String>> {
+        crate::check_env(&self.envs[0])
     }
 }
 

@@ -7,7 +7,14 @@ use crate::spec::EnvSpec;
 ///
 /// State is kept in f64; observations and rewards are written in f64 so that they can be
 /// compared bit for bit with the reference implementation (the batched [`crate::VecEnv`] writes
-/// f32). All agents act at every step (parallel API).
+/// f32). All agents act at every step (parallel API) until the episode ends: truncated at its
+/// length, or terminated before ([`Environment::terminated`]).
+///
+/// The four required methods are PettingZoo's `reset`, `step` and `observe` with the step
+/// count; the others have defaults that describe the paper's environments, and say what a
+/// task of your own may need beyond them: an early end, actions that are not always available,
+/// links that change from step to step, a global state for a centralised critic, which agents
+/// share networks. [`crate::check_env`] checks an implementation against this contract.
 pub trait Environment: Clone + Send {
     /// The static description.
     fn spec(&self) -> &EnvSpec;
@@ -32,6 +39,62 @@ pub trait Environment: Clone + Send {
     fn truncated(&self) -> bool {
         self.t() >= self.spec().episode_length
     }
+
+    /// Whether the episode has ended in a terminal state, at or before its length (PettingZoo's
+    /// termination, apart from truncation). Once true it stays true until the next reset, and
+    /// the episode is not stepped again. Default: never (every episode runs to its length).
+    fn terminated(&self) -> bool {
+        false
+    }
+
+    /// Which of agent `agent`'s `spec().action_counts[agent]` actions it may take now: writes
+    /// `mask[u]` for each action u (at least one must be available). Default: every action.
+    fn available_actions(&self, agent: usize, mask: &mut [bool]) {
+        let _ = agent;
+        mask.fill(true);
+    }
+
+    /// Whether link `link` (an index into `spec().comm.links`) carries a message to its
+    /// receiver now, before the agents act: the links of this step (with
+    /// [`crate::Delivery::NextStep`], the receiver reads what the sender sent at the previous
+    /// step; a link that does not carry it delivers zeros). Default: every link, every step.
+    fn hears(&self, link: usize) -> bool {
+        let _ = link;
+        true
+    }
+
+    /// The size of the global state ([`Environment::state`]), a centralised critic's input.
+    /// Default: the sum of the observation sizes.
+    fn state_size(&self) -> usize {
+        self.spec().obs_sizes.iter().sum()
+    }
+
+    /// Writes the global state (length [`Environment::state_size`]) now. Default: every
+    /// agent's physical observation, in agent order (what COMA-DIAL's critic reads: it holds
+    /// what each agent does not see, e.g. the speaker's goal).
+    fn state(&self, out: &mut [f64]) {
+        let mut start = 0;
+        for (agent, &size) in self.spec().obs_sizes.iter().enumerate() {
+            self.observe(agent, &mut out[start..start + size]);
+            start += size;
+        }
+    }
+
+    /// Which agents share networks: a group index per agent, numbered 0, 1, … in the order of
+    /// each group's first agent. The agents of a group must have the same observation size,
+    /// message bits, action count and number of incoming links. Default (None): agents alike
+    /// in those four share (the paper's roles: all agents of the matrix game, the two of simple
+    /// reference, the listeners of the parallel speaker listener).
+    fn role_groups(&self) -> Option<Vec<usize>> {
+        None
+    }
+
+    /// Whether every observation is a one-hot vector (one entry 1, every other 0), so that
+    /// the trainers look up the first layer's weight rows instead of multiplying (the matrix
+    /// games). Default: false.
+    fn one_hot_observations(&self) -> bool {
+        false
+    }
 }
 
 /// The result of one parallel step: per-agent arrays in agent order.
@@ -41,7 +104,8 @@ pub struct StepResult {
     pub observations: Vec<Vec<f64>>,
     /// Rewards of the step.
     pub rewards: Vec<f64>,
-    /// Whether each agent's episode ended by reaching a terminal state (never, here).
+    /// Whether each agent's episode ended by reaching a terminal state
+    /// ([`Environment::terminated`]).
     pub terminations: Vec<bool>,
     /// Whether each agent's episode was cut at the episode length.
     pub truncations: Vec<bool>,
@@ -84,6 +148,10 @@ impl<E: Environment> ParallelEnv<E> {
     }
 
     /// One step with one action per agent.
+    ///
+    /// # Panics
+    /// If the number of actions is not N, or the episode has ended (terminated or truncated:
+    /// reset first).
     pub fn step(&mut self, actions: &[usize]) -> StepResult {
         let n = self.spec().n_agents();
         assert_eq!(
@@ -92,15 +160,39 @@ impl<E: Environment> ParallelEnv<E> {
             "step: expected {n} actions, got {}",
             actions.len()
         );
+        assert!(
+            !(self.env.terminated() || self.env.truncated()),
+            "step: the episode ended at t = {} ({}); reset it first",
+            self.env.t(),
+            if self.env.terminated() {
+                "terminated"
+            } else {
+                "truncated"
+            }
+        );
         let mut rewards = vec![0.0; n];
         self.env.step(actions, &mut self.rng, &mut rewards);
-        let truncated = self.env.truncated();
+        let (terminated, truncated) = (self.env.terminated(), self.env.truncated());
         StepResult {
             observations: self.observations(),
             rewards,
-            terminations: vec![false; n],
+            terminations: vec![terminated; n],
             truncations: vec![truncated; n],
         }
+    }
+
+    /// Agent `agent`'s available actions now ([`Environment::available_actions`]).
+    pub fn available_actions(&self, agent: usize) -> Vec<bool> {
+        let mut mask = vec![false; self.spec().action_counts[agent]];
+        self.env.available_actions(agent, &mut mask);
+        mask
+    }
+
+    /// The global state now ([`Environment::state`]).
+    pub fn state(&self) -> Vec<f64> {
+        let mut s = vec![0.0; self.env.state_size()];
+        self.env.state(&mut s);
+        s
     }
 
     fn observations(&self) -> Vec<Vec<f64>> {

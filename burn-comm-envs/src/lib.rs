@@ -34,7 +34,7 @@ mod rng;
 mod spec;
 pub mod trace;
 
-pub use batched::{BatchStep, VecEnv, episode_seed};
+pub use batched::{BatchEnv, BatchStep, VecEnv, episode_seed};
 pub use checker::check_env;
 pub use env::{Environment, ParallelEnv, StepResult};
 pub use error::EnvError;

@@ -204,6 +204,10 @@ impl Environment for MatrixGame {
     fn t(&self) -> usize {
         self.t
     }
+
+    fn one_hot_observations(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

@@ -40,7 +40,7 @@ use burn_comm::population::{
     MemberRng, PopulationGru, PopulationMlp, member_categorical_noise, member_noise,
 };
 use burn_comm::{BitFlipChannel, Discretizer, Mode, Unit};
-use burn_comm_envs::{Delivery, EnvSpec};
+use burn_comm_envs::{BatchEnv, Delivery, EnvSpec};
 
 use crate::error::TrainError;
 use crate::experiment::config::RunConfig;
@@ -53,6 +53,11 @@ pub(crate) struct Comm {
     pub(crate) ranges: Vec<Option<(usize, usize, usize)>>,
     /// Every link's sender slot, all acting roles in order (None: nobody reads).
     pub(crate) links: Option<Tensor<1, Int>>,
+    /// Each entry of `links`: its index in the spec's links (whose step masks say whether it
+    /// carries a message: [`LinkMasks`]).
+    link_entries: Vec<usize>,
+    /// L, the links of the spec.
+    n_spec_links: usize,
     /// Members per role.
     pub(crate) role_sizes: Vec<usize>,
     /// Sender slots.
@@ -98,18 +103,24 @@ impl Comm {
             }
         }
         let mut links: Vec<i64> = Vec::new();
+        let mut link_entries = Vec::new();
         let ranges = roles
             .all
             .iter()
             .map(|r| {
                 (r.acts() && r.n_in > 0).then(|| {
                     let start = links.len();
-                    links.extend(
-                        r.members
+                    for &a in &r.members {
+                        let incoming = comm
+                            .links
                             .iter()
-                            .flat_map(|&a| comm.senders_of(a))
-                            .map(|s| slot_of[s] as i64),
-                    );
+                            .enumerate()
+                            .filter(|(_, l)| l.receiver == a);
+                        for (i, l) in incoming {
+                            links.push(slot_of[l.sender] as i64);
+                            link_entries.push(i);
+                        }
+                    }
                     (start, links.len() - start, r.n_in)
                 })
             })
@@ -118,6 +129,8 @@ impl Comm {
         Ok(Self {
             ranges,
             links: (len > 0).then(|| Tensor::from_data(TensorData::new(links, [len]), device)),
+            link_entries,
+            n_spec_links: comm.links.len(),
             role_sizes: roles.all.iter().map(|r| r.members.len()).collect(),
             n_slots,
             bits,
@@ -172,6 +185,65 @@ impl InFlight {
             Delivery::SameRound => sent,
             Delivery::NextStep => std::mem::replace(&mut self.pending, sent),
         }
+    }
+}
+
+/// The links a play's receivers heard at each step, where some link was silent (an
+/// environment whose links change from step to step: [`burn_comm_envs::Environment::hears`]).
+#[derive(Default)]
+pub(crate) struct LinkMasks {
+    /// Per step: `[P · E, entries]` (1: heard, 0: silent) where some entry was silent.
+    steps: Vec<Option<Vec<f32>>>,
+    /// P and P · E.
+    members: usize,
+    episodes: usize,
+}
+
+impl LinkMasks {
+    /// Records the links of a step from the environment's `[P · E, L]` `links` and returns the
+    /// step's mask of the delivered messages, `[P · E, entries, 1]`; None where every entry is
+    /// heard.
+    pub(crate) fn push(&mut self, comm: &Comm, links: &[bool], p: usize) -> Option<Tensor<3>> {
+        let (entries, n_links) = (&comm.link_entries, comm.n_spec_links);
+        if entries.is_empty() {
+            return None;
+        }
+        let pe = links.len() / n_links;
+        (self.members, self.episodes) = (p, pe);
+        let mask: Vec<f32> = (0..pe)
+            .flat_map(|e| entries.iter().map(move |&l| (e, l)))
+            .map(|(e, l)| if links[e * n_links + l] { 1.0 } else { 0.0 })
+            .collect();
+        let silent = mask.contains(&0.0);
+        let tensor = silent.then(|| {
+            let data = TensorData::new(mask.clone(), [pe, entries.len(), 1]);
+            Tensor::from_data(data, comm.device())
+        });
+        self.steps.push(silent.then_some(mask));
+        tensor
+    }
+
+    /// Every step's mask side by side, `[P · T · E, entries, 1]` (member-major, then step,
+    /// then episode: the rows of a pass over all steps); None where every link was heard.
+    pub(crate) fn over_steps(&self, comm: &Comm) -> Option<Tensor<3>> {
+        if self.steps.iter().all(Option::is_none) {
+            return None;
+        }
+        let (p, pe, n) = (self.members, self.episodes, comm.link_entries.len());
+        let heard = vec![1.0; pe * n];
+        let e = pe / p;
+        let mut all = Vec::with_capacity(self.steps.len() * pe * n);
+        for m in 0..p {
+            for step in &self.steps {
+                let step = step.as_ref().unwrap_or(&heard);
+                all.extend_from_slice(&step[m * e * n..(m + 1) * e * n]);
+            }
+        }
+        let rows = all.len() / n;
+        Some(Tensor::from_data(
+            TensorData::new(all, [rows, n, 1]),
+            comm.device(),
+        ))
     }
 }
 
@@ -264,17 +336,20 @@ pub(crate) fn no_custom_unit(config: &RunConfig) -> Result<(), TrainError> {
     }
 }
 
-/// The roles of `spec`, the message path between them and fresh networks, as `config` and a
+/// The roles of `env`, the message path between them and fresh networks, as `config` and a
 /// trainer's network sizes say (both trainers start this way).
 pub(crate) fn wire_agents(
     config: &RunConfig,
-    spec: &EnvSpec,
+    env: &dyn BatchEnv,
     agent_index: bool,
     cnet_hidden: &[usize],
     anet_hidden: &[usize],
     device: &Device,
 ) -> Result<(Roles, Comm, Agents), TrainError> {
-    let roles = Roles::new(spec, agent_index, config.matrix().is_some(), device);
+    let spec = env.spec();
+    let groups = env.role_groups();
+    let one_hot = env.one_hot_observations();
+    let roles = Roles::new(spec, groups.as_deref(), agent_index, one_hot, device);
     let channel = config.channel_config().map(|c| c.try_init()).transpose()?;
     let vocab = config.message().vocab();
     let eval_only = config.channel.as_ref().is_some_and(|c| c.eval_only);
@@ -705,41 +780,26 @@ pub(crate) fn send_members(
 }
 
 /// Every acting role's A-Net outputs, `[P, E · k, actions]`, from the messages `heard`
-/// (`[P · E, slots, bits]`), member p's channel flips from `draws`.
+/// (`[P · E, slots, bits]`), member p's channel flips from `draws`; on a link that `links`
+/// silences (0) the receiver reads zeros.
 ///
 /// # Shapes
-/// - `heard`: `[P·E, slots, bits]`
+/// - `heard`: `[P·E, slots, bits]`; `links`: `[P·E, entries, 1]`
 /// - output: per role, `[P, E·k, actions]` for an acting role, `None` for a silent one
 pub(crate) fn act_members(
     comm: &Comm,
     agents: &PopulationAgents,
     inputs: &[MemberInput],
-    heard: Tensor<3>,
+    (heard, links): (Tensor<3>, Option<Tensor<3>>),
     mode: Mode,
     draws: &mut Draws<'_>,
 ) -> Vec<Option<Tensor<3>>> {
     let p = draws.n_members();
-    let delivered = comm.links.as_ref().map(|links| {
-        let links = links.clone();
-        let Some(c) = comm.channel_in(mode) else {
-            return heard.select(1, links);
-        };
-        if let Some(k) = comm.vocab {
-            let Draws::Streams { rngs, .. } = draws else {
-                unreachable!("symbol channels are not replayed (Comm::replays)")
-            };
-            return c.route_symbols_members(heard, links, k, rngs);
-        }
-        // Per receiver: one mask over the routed copies; shared: one per sender's message.
-        let mut corrupt = |m: Tensor<3>| {
-            let mask = draws.flip_mask(c, &m);
-            c.forward_with_mask(m, mask)
-        };
-        match c.per_receiver() {
-            true => corrupt(heard.select(1, links)),
-            false => corrupt(heard).select(1, links),
-        }
-    });
+    let delivered = delivered_members(comm, heard, mode, draws);
+    let delivered = match (delivered, links) {
+        (Some(d), Some(mask)) => Some(d * mask),
+        (d, _) => d,
+    };
     agents
         .roles
         .iter()
@@ -764,6 +824,38 @@ pub(crate) fn act_members(
         .collect()
 }
 
+/// What every link delivers of the messages `heard`: routed to its receiver, through the
+/// channel in `mode` (member p's flips from `draws`), `[P · E, entries, bits]`; None where
+/// nobody reads.
+fn delivered_members(
+    comm: &Comm,
+    heard: Tensor<3>,
+    mode: Mode,
+    draws: &mut Draws<'_>,
+) -> Option<Tensor<3>> {
+    comm.links.as_ref().map(|links| {
+        let links = links.clone();
+        let Some(c) = comm.channel_in(mode) else {
+            return heard.select(1, links);
+        };
+        if let Some(k) = comm.vocab {
+            let Draws::Streams { rngs, .. } = draws else {
+                unreachable!("symbol channels are not replayed (Comm::replays)")
+            };
+            return c.route_symbols_members(heard, links, k, rngs);
+        }
+        // Per receiver: one mask over the routed copies; shared: one per sender's message.
+        let mut corrupt = |m: Tensor<3>| {
+            let mask = draws.flip_mask(c, &m);
+            c.forward_with_mask(m, mask)
+        };
+        match c.per_receiver() {
+            true => corrupt(heard.select(1, links)),
+            false => corrupt(heard).select(1, links),
+        }
+    })
+}
+
 /// One pass over all `steps` steps of a played batch at once: every sending role's C-Net on
 /// every step's observations, the unit, the delivery (a step's messages into the next step's
 /// A-Nets, zeros into the first; or the same step's), the channel and every acting role's
@@ -779,7 +871,7 @@ pub(crate) fn pass_members(
     comm: &Comm,
     agents: &PopulationAgents,
     disc: &Discretizer,
-    (inputs, steps): (&[MemberInput], usize),
+    (inputs, steps, links): (&[MemberInput], usize, Option<Tensor<3>>),
     mode: Mode,
     draws: &mut Draws<'_>,
 ) -> (Vec<Option<Tensor<3>>>, Vec<Tensor<3>>) {
@@ -799,7 +891,7 @@ pub(crate) fn pass_members(
             }
         }
     };
-    let outputs = act_members(comm, agents, inputs, heard, mode, draws);
+    let outputs = act_members(comm, agents, inputs, (heard, links), mode, draws);
     (outputs, logits)
 }
 
@@ -848,6 +940,7 @@ impl<'a> Nets<'a> {
         &self,
         (obs, pe, width): (&[f32], usize, usize),
         in_flight: &mut InFlight,
+        links: Option<Tensor<3>>,
         mode: Mode,
         (rngs, tape): (&mut [MemberRng], Option<&mut Tape>),
         logits: &mut Vec<Tensor<3>>,
@@ -871,17 +964,19 @@ impl<'a> Nets<'a> {
         let (sent, sent_logits) = send_members(comm, agents, disc, &inputs, mode, &mut draws);
         logits.extend(sent_logits);
         let heard = in_flight.exchange(sent);
-        let outputs = act_members(comm, agents, &inputs, heard, mode, &mut draws);
+        let outputs = act_members(comm, agents, &inputs, (heard, links), mode, &mut draws);
         Step { inputs, outputs }
     }
 
-    /// [`pass_members`] on these networks.
+    /// [`pass_members`] on these networks, with every step's link masks (`links`).
     pub(crate) fn pass(
         &self,
-        inputs: (&[MemberInput], usize),
+        (inputs, steps): (&[MemberInput], usize),
+        links: Option<Tensor<3>>,
         mode: Mode,
         draws: &mut Draws<'_>,
     ) -> (Vec<Option<Tensor<3>>>, Vec<Tensor<3>>) {
+        let inputs = (inputs, steps, links);
         pass_members(self.comm, self.agents, self.disc, inputs, mode, draws)
     }
 }

@@ -1,40 +1,41 @@
 //! DIAL — Differentiable Inter-Agent Learning (Foerster et al., 2016) with deep Q-learning.
 //!
-//! One training iteration plays a batch of E parallel episodes of T steps (T = 1 in the matrix
-//! games, 25 in MPE) and takes one optimizer step on their loss:
+//! One training iteration plays a batch of E parallel episodes (up to T steps: T = 1 in the
+//! matrix games, 25 in MPE) and takes one optimizer step on their loss:
 //!
 //! - every sender's C-Net turns its observation into message logits; the discretization unit
 //!   (training mode) makes the message; the bit-flip channel corrupts it where the experiment
 //!   has one; each receiver's A-Net reads the messages of its senders — in the same round in
 //!   the matrix game, at the next step in MPE (zeros at t = 0) — and gives one Q-value per
-//!   action; actions are ε-greedy;
+//!   action; actions are ε-greedy among the available ones;
 //! - the loss is the paper's Eq. dqn_loss, mean over steps, episodes and acting agents of
 //!   (y_t − Q(o_t, m_t, u_t; θ))², with y_t = r_t + γ max_u Q(o_{t+1}, m_{t+1}, u; θ⁻) and
-//!   y_{T−1} = r_{T−1}; the target network θ⁻ plays along on the same observations with its own
-//!   messages and follows θ by the soft update θ⁻ ← τθ + (1 − τ)θ⁻ after every iteration (Eq.
-//!   target_network_update). One-step episodes have y = r, so they need no target network;
+//!   y_t = r_t at an episode's last step; the target network θ⁻ plays along on the same
+//!   observations with its own messages and follows θ by the soft update
+//!   θ⁻ ← τθ + (1 − τ)θ⁻ after every iteration (Eq. target_network_update). One-step
+//!   episodes have y = r, so they need no target network. The steps after an episode's end
+//!   (an environment that terminates episodes early) count in no mean;
 //! - the loss is back-propagated through the whole episode (no replay, as in the original
 //!   DIAL): from every receiver's A-Net through the channel and the unit into the senders'
 //!   C-Nets. This is what makes it DIAL.
 //!
-//! One iteration, top to bottom in [`Dial`]'s `train_iteration` (`losses`): seeding → play →
-//! learning pass → `td_loss_members` → optimizer step → target update. Over several steps the
-//! play runs without autodiff, keeping its inputs and draws, and the learning pass computes the
-//! same episode again as one graph over all its steps (`comm::pass_members`; the agents
-//! carry nothing from one step to the next but the messages); one-step episodes play in the
-//! graph. The target network runs once over all steps after the play. Roles (who shares which
-//! networks) are in [`crate::roles`], the message path in [`crate::comm`], the random streams in
-//! [`crate::seeding`]. Evaluation plays fresh episodes greedily with the unit in evaluation
-//! mode.
+//! Read top to bottom: [`Dial`], its `train_iteration` (seeding → play → learning pass → TD
+//! loss → optimizer step → target update), then what that calls in order. The play and the
+//! learning pass are [`crate::play`]'s, shared with COMA-DIAL: over several steps the play
+//! runs without autodiff, keeping its inputs and draws, and the learning pass computes the
+//! same episode again as one graph over all its steps; one-step episodes play in the graph.
+//! The message path is [`crate::comm`], the roles [`crate::roles`], the random streams
+//! [`crate::members`] and [`crate::seeding`]. Evaluation plays fresh episodes greedily with the
+//! unit in evaluation mode.
 //!
 //! # Members
 //!
 //! A [`Dial`] trains P ≥ 1 runs of one configuration, differing only in their seeds, as one
 //! computation: a single run is P = 1 ([`Dial::new`]), seeds side by side P > 1
 //! ([`Dial::population`]). Member p plays its own episodes (`VecEnv::seed_members`), explores
-//! from its own stream and draws its unit noise and channel flips from its own [`MemberRng`]
-//! (online send, online act, step by step; then the target's over all steps); its loss is the mean
-//! (y − Q)² over its own rows. The optimizer minimizes Σ_p L_p: member p's parameters get
+//! from its own stream and draws its unit noise and channel flips from its own [`MemberRng`](burn_comm::population::MemberRng)
+//! (online send, online act, step by step; then the target's over all steps); its loss is the
+//! mean (y − Q)² over its own rows. The optimizer minimizes Σ_p L_p: member p's parameters get
 //! ∂L_p/∂θ_p, and [`PopulationOptimizer`] steps each member as Burn's Adam steps one network
 //! (per-member clipping); then each member's target follows by the soft update. So member p
 //! is, within rounding, the run of its seed alone (tested): the same ops on the same values,
@@ -43,34 +44,32 @@
 //!
 //! A member's networks are drawn on the device at construction, right after seeding it with
 //! `stream(seed, EVAL_DEVICE, 0)` ([`crate::seeding`]); the first evaluation, which uses that
-//! stream, skips those draws in the member's stream ([`MemberRng::skip`]).
+//! stream, skips those draws in the member's stream ([`MemberRng::skip`](burn_comm::population::MemberRng::skip)).
 
 use std::path::Path;
 use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
-use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn_comm::population::MemberRng;
+use burn::tensor::{Device, Tensor, TensorData};
 use burn_comm::{Discretizer, Mode, Unit};
-use burn_comm_envs::EnvRng;
+use burn_comm_envs::BatchEnv;
 
 use crate::checkpoint::{load_module, save_module};
 use crate::comm::{
-    Comm, Draws, LearningPass, MemberInput, Nets, PopulationAgents, Tape, no_custom_unit,
-    with_values_of,
+    Comm, Draws, LearningPass, Nets, PopulationAgents, no_custom_unit, with_values_of,
 };
 use crate::error::TrainError;
 use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
-use crate::experiment::env::TrainEnv;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, amplitude_members, evaluation_streams, iteration_start, member_accessors,
-    member_constructors, member_means, member_streams, same_but_seeds, train_streams,
+    Members, Setup, amplitude_members, evaluation_streams, iteration_start, masked_member_means,
+    member_accessors, member_constructors, member_streams, same_but_seeds, train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
-use crate::roles::{Agents, Roles, argmax};
+use crate::play::{PlaySetup, Played, Policy, mask_logits, play};
+use crate::roles::{Agents, Roles};
 use crate::seeding::{EVAL_DEVICE, TRAIN_EPISODES, stream};
 use crate::stats::{EvalResult, IterationStats, Protocol, team_mean};
 use crate::target::soft_update;
@@ -104,8 +103,8 @@ pub struct Dial {
     /// θ⁻ of every member (multi-step episodes only).
     target: Option<PopulationAgents>,
     optim: PopulationOptimizer,
-    train_env: TrainEnv,
-    eval_env: TrainEnv,
+    train_env: Box<dyn BatchEnv>,
+    eval_env: Box<dyn BatchEnv>,
     device: Device,
     iteration: usize,
     /// The networks were drawn from the members' first evaluation streams and nothing has
@@ -114,117 +113,6 @@ pub struct Dial {
     /// A user's unit that draws its own noise (a single run): the device RNG is seeded with
     /// the run's device streams for it.
     own_noise: bool,
-}
-
-impl Dial {
-    member_constructors!(Dial);
-
-    fn build(
-        configs: Vec<RunConfig>,
-        device: &Device,
-        unit: Option<Arc<dyn Unit>>,
-    ) -> Result<Self, TrainError> {
-        let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let m = Members::new(configs, unit.as_ref(), (&hp).into(), device)?;
-        let target = (m.train_env.spec().episode_length > 1).then(|| m.agents.clone());
-        Ok(Self {
-            disc: m.templates[0].disc.clone(),
-            configs: m.configs,
-            roles: m.roles,
-            comm: m.comm,
-            templates: m.templates,
-            agents: m.agents,
-            target,
-            optim: fresh_optim(&hp),
-            hp,
-            train_env: m.train_env,
-            eval_env: m.eval_env,
-            device: device.clone(),
-            iteration: 0,
-            fresh: true,
-            own_noise: m.own_noise,
-        })
-    }
-
-    /// Whether the CLI can train `config`'s runs (else the reason): DIAL (Adam or RMSprop, MLP
-    /// or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own unit
-    /// through [`Dial::with_unit`].
-    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        Self::check_tables(config)?;
-        no_custom_unit(config)
-    }
-
-    fn check_tables(config: &RunConfig) -> Result<&DialConfig, TrainError> {
-        config.dial().ok_or_else(|| {
-            TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
-        })
-    }
-
-    /// Member `p`'s networks now, as one run's networks.
-    pub fn member_agents(&self, p: usize) -> Agents {
-        self.agents.member(p, &self.templates[p])
-    }
-
-    /// The roles: who shares which networks.
-    pub fn roles(&self) -> &[crate::roles::Role] {
-        &self.roles.all
-    }
-
-    /// Plays the next iteration's batch and computes its loss on the networks without
-    /// autodiff, changing nothing (the training-step benchmark's forward part); Σ_p L_p.
-    pub fn forward_only(&mut self) -> f32 {
-        let (losses, _) = self.losses(self.iteration, None);
-        read_host(losses.sum())[0]
-    }
-
-    /// Iteration `it`'s batch of every member and its TD losses `[P]`, each member's mean
-    /// (y − Q)²: in the graph through the learning pass `pass`, or without a graph (None).
-    fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> (Tensor<1>, Played) {
-        // ---- seeding: each member's streams of this iteration ----
-        let (mut rngs, mut explore) = train_streams(&self.configs, it);
-        // ---- play: without a graph unless it is the learning pass ----
-        // The networks without autodiff only where the play runs on them.
-        let valid;
-        let agents = match pass {
-            Some(LearningPass::StepByStep) => &self.agents,
-            _ => {
-                valid = self.agents.valid();
-                &valid
-            }
-        };
-        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
-        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        let explore = Some((self.hp.epsilon, explore.as_mut_slice()));
-        let record = pass == Some(LearningPass::OverSteps);
-        let train = (&episode_seeds[..], Mode::Train);
-        let mut played = play(
-            &nets,
-            &mut self.train_env,
-            train,
-            explore,
-            (&mut rngs, record),
-        );
-        // ---- the learning pass over all steps: the play's draws replayed in one graph ----
-        let n = self.configs.len();
-        if let Some(tape) = played.tape.take() {
-            let nets = nets.with(&self.agents);
-            played.q = q_over_steps(&nets, &played, &mut tape.over_steps(n));
-        }
-        // ---- θ⁻'s max_u Q⁻ over all steps at once, with its own draws ----
-        let target = self.target.as_ref().map(|t| {
-            let target = t.valid();
-            let nets = nets.with(&target);
-            let q = q_over_steps(&nets, &played, &mut Draws::streams(&mut rngs));
-            q.into_iter()
-                .map(|q| {
-                    let [p, rows, _] = q.dims();
-                    q.max_dim(2).reshape([p, rows]).detach()
-                })
-                .collect::<Vec<_>>()
-        });
-        let losses = td_loss_members(&played, target.as_deref(), self.hp.gamma);
-        (losses, played)
-    }
 }
 
 impl PopulationTrainer for Dial {
@@ -243,9 +131,10 @@ impl PopulationTrainer for Dial {
         // ---- play and loss: Σ_p of each member's mean (y − Q)² ----
         let (losses, played) = self.losses(it, Some(pass));
         let n = self.configs.len();
+        let alive = played.alive.as_deref();
         let stats = vec![
             losses.clone().detach(),
-            amplitude_members(played.logits, n, &self.device),
+            amplitude_members(played.logits, alive, n, &self.device),
         ];
         // ---- step: each member's gradient, each member's Adam ----
         let grads = GradientsParams::from_grads(losses.sum().backward(), &self.agents);
@@ -270,14 +159,21 @@ impl PopulationTrainer for Dial {
             evaluation_streams(&self.configs, fresh, noise, self.iteration);
         let agents = self.agents.valid();
         let nets = Nets::of(&self.roles, &self.comm, &agents, &self.disc);
-        let eval = (&episode_seeds[..], Mode::Eval);
-        let played = play(&nets, &mut self.eval_env, eval, None, (&mut rngs, false));
+        let setup = PlaySetup {
+            episode_seeds: &episode_seeds,
+            rngs: &mut rngs,
+            mode: Mode::Eval,
+            record: false,
+            keep_states: false,
+        };
+        let played = play(&nets, self.eval_env.as_mut(), setup, Policy::Greedy);
         let n = self.configs.len();
-        let amplitudes = read_host(amplitude_members(played.logits, n, &self.device));
-        let per_member = played.returns.len() / n;
+        let alive = played.alive.as_deref();
+        let logits = played.logits.clone();
+        let amplitudes = read_host(amplitude_members(logits, alive, n, &self.device));
         (0..n)
             .map(|p| {
-                let returns = &played.returns[p * per_member..(p + 1) * per_member];
+                let returns = played.member_returns(p, n);
                 EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p])
             })
             .collect()
@@ -343,6 +239,187 @@ impl PopulationTrainer for Dial {
     }
 }
 
+impl Dial {
+    /// Iteration `it`'s batch of every member and its TD losses `[P]`, each member's mean
+    /// (y − Q)²: in the graph through the learning pass `pass`, or without a graph (None).
+    fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> (Tensor<1>, Played) {
+        // ---- seeding: each member's streams of this iteration ----
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
+        // ---- play: without a graph unless it is the learning pass ----
+        // The networks without autodiff only where the play runs on them.
+        let valid;
+        let agents = match pass {
+            Some(LearningPass::StepByStep) => &self.agents,
+            _ => {
+                valid = self.agents.valid();
+                &valid
+            }
+        };
+        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
+        let setup = PlaySetup {
+            episode_seeds: &episode_seeds,
+            rngs: &mut rngs,
+            mode: Mode::Train,
+            record: pass == Some(LearningPass::OverSteps),
+            keep_states: false,
+        };
+        let policy = Policy::EpsilonGreedy {
+            epsilon: self.hp.epsilon,
+            explore: &mut explore,
+        };
+        let mut played = play(&nets, self.train_env.as_mut(), setup, policy);
+        // ---- the learning pass over all steps: the play's draws replayed in one graph ----
+        let n = self.configs.len();
+        played.replay(&nets.with(&self.agents), n);
+        // ---- θ⁻'s max_u Q⁻ over all steps at once, with its own draws ----
+        let target = self.target.as_ref().map(|t| {
+            let target = t.valid();
+            let nets = nets.with(&target);
+            let q = played.outputs_over_steps(&nets, &mut Draws::streams(&mut rngs));
+            self.target_max(&played, q)
+        });
+        let losses = self.td_loss_members(&played, target.as_deref());
+        (losses, played)
+    }
+
+    /// Per acting role, max_u Q⁻ over the available actions of every row, `[P, rows]`, from
+    /// the target network's `q` (`[P, rows, A]`).
+    fn target_max(&self, played: &Played, q: Vec<Tensor<3>>) -> Vec<Tensor<2>> {
+        let n = self.configs.len();
+        q.into_iter()
+            .zip(self.roles.acting())
+            .map(|(q, (_, r))| {
+                let [p, rows, _] = q.dims();
+                let q = match played.unavailable_rows(r, self.roles.n_agents, n, &self.device) {
+                    Some(unavailable) => mask_logits(q, unavailable),
+                    None => q,
+                };
+                q.max_dim(2).reshape([p, rows]).detach()
+            })
+            .collect()
+    }
+
+    /// The TD loss (Eq. dqn_loss) of every member: member p's mean over its steps and rows of
+    /// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at an episode's last step), over the
+    /// rows of running episodes, `[P]`. `target_max`: per acting role, max_u Q⁻ of every row,
+    /// `[P, rows]` (none for one-step episodes).
+    fn td_loss_members(&self, played: &Played, target_max: Option<&[Tensor<2>]>) -> Tensor<1> {
+        let (steps, n, device) = (played.steps, self.configs.len(), &self.device);
+        let (mut errors, mut alive) = (Vec::new(), Vec::new());
+        for (i, (_, r)) in self.roles.acting().enumerate() {
+            let q = played.roles[i].outputs.clone();
+            let [p, rows, _] = q.dims();
+            let q = q.gather(2, played.taken(i, n, device)).reshape([p, rows]);
+            let reward = played.role_rewards(i, n, device);
+            let running = played.alive_rows(r, n, device);
+            let y = match target_max {
+                Some(max) if steps > 1 => {
+                    // max Q⁻ of the next step, zeros after the last (and after an episode's end).
+                    let per_step = rows / steps;
+                    let next_step = |x: Tensor<2>| {
+                        let next = x.reshape([p, steps, per_step]).narrow(1, 1, steps - 1);
+                        let last = Tensor::zeros([p, 1, per_step], device);
+                        Tensor::cat(vec![next, last], 1).reshape([p, rows])
+                    };
+                    let next = next_step(max[i].clone());
+                    let next = match &running {
+                        Some(alive) => next * next_step(alive.clone()),
+                        None => next,
+                    };
+                    reward + next * self.hp.gamma
+                }
+                _ => reward,
+            };
+            errors.push((q - y).powi_scalar(2));
+            alive.extend(running);
+        }
+        let alive = (!alive.is_empty()).then(|| Tensor::cat(alive, 1));
+        masked_member_means(Tensor::cat(errors, 1), alive)
+    }
+
+    member_constructors!(Dial);
+
+    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit,
+    /// on an autodiff `device`.
+    pub fn build(
+        configs: Vec<RunConfig>,
+        device: &Device,
+        setup: &Setup,
+    ) -> Result<Self, TrainError> {
+        let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
+        let m = Members::new(configs, setup, (&hp).into(), device)?;
+        let target = (m.train_env.spec().episode_length > 1).then(|| m.agents.clone());
+        Ok(Self {
+            disc: m.templates[0].disc.clone(),
+            configs: m.configs,
+            roles: m.roles,
+            comm: m.comm,
+            templates: m.templates,
+            agents: m.agents,
+            target,
+            optim: fresh_optim(&hp),
+            hp,
+            train_env: m.train_env,
+            eval_env: m.eval_env,
+            device: device.clone(),
+            iteration: 0,
+            fresh: true,
+            own_noise: m.own_noise,
+        })
+    }
+
+    /// Whether the CLI can train `config`'s runs (else the reason): DIAL (Adam or RMSprop, MLP
+    /// or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own unit
+    /// through [`Dial::with_unit`].
+    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
+    }
+
+    fn check_tables(config: &RunConfig) -> Result<&DialConfig, TrainError> {
+        config.dial().ok_or_else(|| {
+            TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
+        })
+    }
+
+    /// Member `p`'s networks now, as one run's networks.
+    pub fn member_agents(&self, p: usize) -> Agents {
+        self.agents.member(p, &self.templates[p])
+    }
+
+    /// The roles: who shares which networks.
+    pub fn roles(&self) -> &[crate::roles::Role] {
+        &self.roles.all
+    }
+
+    /// Plays the next iteration's batch and computes its loss on the networks without
+    /// autodiff, changing nothing (the training-step benchmark's forward part); Σ_p L_p.
+    pub fn forward_only(&mut self) -> f32 {
+        let (losses, _) = self.losses(self.iteration, None);
+        read_host(losses.sum())[0]
+    }
+}
+
+/// Each member's statistics of an iteration from the read `[loss; amplitude]` (P each) and the
+/// `[P · E, N]` returns.
+fn member_stats(stats: &[f32], returns: &[f32], n_agents: usize) -> Vec<IterationStats> {
+    let n = stats.len() / 2;
+    let per_member = returns.len() / n;
+    (0..n)
+        .map(|p| IterationStats {
+            loss: stats[p],
+            team_return: team_mean(&returns[p * per_member..(p + 1) * per_member], n_agents),
+            comm_amplitude: stats[n + p],
+            critic_loss: None,
+            actor_lr: None,
+            critic_loss_early: None,
+            critic_loss_late: None,
+            q_spread: None,
+        })
+        .collect()
+}
+
 /// A matrix game's learned protocol (see [`PopulationTrainer::protocol`]) of `agents`: for each input
 /// value, `samples` eval-mode messages of the first role's C-Net and what the receivers get
 /// after `comm`'s channel, from the device RNG seeded with the run's protocol stream.
@@ -401,221 +478,11 @@ fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
     }
 }
 
-/// ε and each member's exploration stream, while training (None: greedy).
-type Explore<'a> = Option<(f64, &'a mut [EnvRng])>;
-
-/// One played batch of every member. Rows: per member, step after step, each step's E
-/// episodes, each episode's agents of the role (`[P, T · E · k]`).
-struct Played {
-    /// Per acting role: Q(o, m, ·) of every row, `[P, rows, A]` (in the graph when it is the
-    /// learning pass).
-    q: Vec<Tensor<3>>,
-    /// Per acting role: the actions taken, `[P, rows, 1]`.
-    taken: Vec<Tensor<3, Int>>,
-    /// Per acting role: the rewards, `[P, rows]`.
-    rewards: Vec<Tensor<2>>,
-    /// `[P · E, N]` returns, member-major.
-    returns: Vec<f32>,
-    /// Per step and sending role: the unit inputs, `[P, E · k, bits]`.
-    logits: Vec<Tensor<3>>,
-    /// Per role: every step's inputs, `[P, rows, ..]`.
-    inputs: Vec<MemberInput>,
-    /// T.
-    steps: usize,
-    /// The draws of every step, where kept for the learning pass.
-    tape: Option<Tape>,
-}
-
-/// Plays one batch of every member with `nets`: `episode_seeds[p]` starts member p's block of
-/// episodes; member p draws from `rngs[p]` (unit noise and channel flips, onto a tape where
-/// `record`) and its exploration stream.
-fn play(
-    nets: &Nets<'_>,
-    env: &mut TrainEnv,
-    (episode_seeds, mode): (&[u64], Mode),
-    mut explore: Explore<'_>,
-    (rngs, record): (&mut [MemberRng], bool),
-) -> Played {
-    let (roles, device) = (nets.roles, nets.comm.device());
-    let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
-    let p = episode_seeds.len();
-    let steps = env.spec().episode_length;
-    let mut obs = env.reset_members(episode_seeds).to_vec();
-    let mut in_flight = nets.comm.in_flight(pe);
-    let mut tape = record.then(Tape::default);
-    let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
-    let (mut q, mut taken, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut returns, mut logits) = (vec![0.0; pe * n], Vec::new());
-    for _t in 0..steps {
-        let into = (&mut *rngs, tape.as_mut());
-        let step = nets.step((&obs, pe, width), &mut in_flight, mode, into, &mut logits);
-        let step_q: Vec<Tensor<3>> = step.outputs.into_iter().flatten().collect();
-        let (actions, step_taken) = epsilon_greedy_members(roles, &step_q, &mut explore, device);
-        let env_step = env.step(&actions);
-        rewards.push(role_rewards(roles, env_step.rewards, p, device));
-        for (ret, &rew) in returns.iter_mut().zip(env_step.rewards) {
-            *ret += rew;
-        }
-        obs.copy_from_slice(env_step.observations);
-        q.push(step_q);
-        taken.push(step_taken);
-        for (all, x) in inputs.iter_mut().zip(step.inputs) {
-            all.push(x);
-        }
-    }
-    Played {
-        // A play kept for the learning pass gets its Q-values from that pass.
-        q: if tape.is_some() {
-            Vec::new()
-        } else {
-            steps_side_by_side(q)
-        },
-        taken: steps_side_by_side(taken),
-        rewards: steps_side_by_side(rewards),
-        returns,
-        logits,
-        inputs: inputs.into_iter().map(MemberInput::cat_steps).collect(),
-        steps,
-        tape,
-    }
-}
-
-/// Every acting role's Q over all rows of `played` with `nets` in one pass with `draws`,
-/// `[P, rows, A]`.
-fn q_over_steps(nets: &Nets<'_>, played: &Played, draws: &mut Draws<'_>) -> Vec<Tensor<3>> {
-    let inputs = (played.inputs.as_slice(), played.steps);
-    let (q, _) = nets.pass(inputs, Mode::Train, draws);
-    q.into_iter().flatten().collect()
-}
-
-/// Per role, its steps' tensors side by side along the rows (`[P, T · rows, ..]`).
-fn steps_side_by_side<const D: usize, K: burn::tensor::kind::Basic>(
-    steps: Vec<Vec<Tensor<D, K>>>,
-) -> Vec<Tensor<D, K>>
-where
-    Tensor<D, K>: Clone,
-{
-    let n_roles = steps.first().map_or(0, Vec::len);
-    let mut roles: Vec<Vec<Tensor<D, K>>> = (0..n_roles).map(|_| Vec::new()).collect();
-    for step in steps {
-        for (all, x) in roles.iter_mut().zip(step) {
-            all.push(x);
-        }
-    }
-    roles.into_iter().map(|r| Tensor::cat(r, 1)).collect()
-}
-
-/// Each member's statistics of an iteration from the read `[loss; amplitude]` (P each) and the
-/// `[P · E, N]` returns.
-fn member_stats(stats: &[f32], returns: &[f32], n_agents: usize) -> Vec<IterationStats> {
-    let n = stats.len() / 2;
-    let per_member = returns.len() / n;
-    (0..n)
-        .map(|p| IterationStats {
-            loss: stats[p],
-            team_return: team_mean(&returns[p * per_member..(p + 1) * per_member], n_agents),
-            comm_amplitude: stats[n + p],
-            critic_loss: None,
-            actor_lr: None,
-            critic_loss_early: None,
-            critic_loss_late: None,
-            q_spread: None,
-        })
-        .collect()
-}
-
-/// Each acting role's rewards of a step, `[P, rows]`, from the `[P · E, N]` rewards.
-fn role_rewards(roles: &Roles, rewards: &[f32], p: usize, device: &Device) -> Vec<Tensor<2>> {
-    roles
-        .acting()
-        .map(|(_, r)| {
-            let rows = r.rows_of(rewards, roles.n_agents);
-            let len = rows.len();
-            Tensor::from_data(TensorData::new(rows, [p, len / p]), device)
-        })
-        .collect()
-}
-
-/// ε-greedy for every member: the `[P · E, N]` joint actions (member p's random draws from
-/// its own stream, role by role, row by row) and the actions taken per acting role.
-///
-/// # Shapes
-/// - `q`: per acting role, `[P, E·k, actions]`
-/// - output: `[P·E·N]` actions; per acting role, `[P, E·k, 1]`
-fn epsilon_greedy_members(
-    roles: &Roles,
-    q: &[Tensor<3>],
-    explore: &mut Explore<'_>,
-    device: &Device,
-) -> (Vec<usize>, Vec<Tensor<3, Int>>) {
-    let n = roles.n_agents;
-    let mut actions = Vec::new();
-    let mut taken = Vec::new();
-    for ((_, r), q) in roles.acting().zip(q) {
-        let [p, rows, n_actions] = q.dims();
-        if actions.is_empty() {
-            let episodes = p * rows / r.members.len();
-            actions = vec![0usize; episodes * n];
-        }
-        let values = read_host(q.clone().detach());
-        let mut idx = Vec::with_capacity(p * rows);
-        for (row, qa) in values.chunks(n_actions).enumerate() {
-            let random = match explore.as_mut() {
-                Some((eps, rngs)) if *eps > 0.0 => {
-                    let rng = &mut rngs[row / rows];
-                    rng.bernoulli(*eps).then(|| rng.below(n_actions))
-                }
-                _ => None,
-            };
-            let a = random.unwrap_or_else(|| argmax(qa));
-            actions[r.slot_of_row(row, n)] = a;
-            idx.push(a as i64);
-        }
-        taken.push(Tensor::from_data(
-            TensorData::new(idx, [p, rows, 1]),
-            device,
-        ));
-    }
-    (actions, taken)
-}
-
-/// The TD loss (Eq. dqn_loss) of every member: member p's mean over its steps and rows of
-/// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at the last step), `[P]`. `target_max`:
-/// per acting role, max_u Q⁻ of every row, `[P, rows]` (none for one-step episodes).
-fn td_loss_members(played: &Played, target_max: Option<&[Tensor<2>]>, gamma: f64) -> Tensor<1> {
-    let steps = played.steps;
-    let errors = played
-        .q
-        .iter()
-        .zip(&played.taken)
-        .zip(&played.rewards)
-        .enumerate()
-        .map(|(i, ((q, taken), r))| {
-            let [p, rows, _] = q.dims();
-            let q = q.clone().gather(2, taken.clone()).reshape([p, rows]);
-            let y = match target_max {
-                Some(max) if steps > 1 => {
-                    // max Q⁻ of the next step, zeros after the last.
-                    let per_step = rows / steps;
-                    let next = max[i]
-                        .clone()
-                        .reshape([p, steps, per_step])
-                        .narrow(1, 1, steps - 1);
-                    let last = Tensor::zeros([p, 1, per_step], &q.device());
-                    let next = Tensor::cat(vec![next, last], 1).reshape([p, rows]);
-                    r.clone() + next * gamma
-                }
-                _ => r.clone(),
-            };
-            (q - y).powi_scalar(2)
-        });
-    member_means(Tensor::cat(errors.collect(), 1))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::test_support::*;
+    use burn_comm::population::MemberRng;
 
     fn preset_with(experiment: &str, sets: &[&str]) -> RunConfig {
         let text = RunConfig::preset(experiment).unwrap().to_toml();
@@ -656,15 +523,16 @@ mod tests {
             let mut rngs = vec![MemberRng::seeded(3)];
             let agents = dial.agents.valid();
             let nets = Nets::of(&dial.roles, &dial.comm, &agents, &dial.disc);
-            let played = play(
-                &nets,
-                &mut dial.train_env,
-                (&[11], mode),
-                None,
-                (&mut rngs, false),
-            );
-            let q = played.q[0].clone().gather(2, played.taken[0].clone());
-            read_host(q)
+            let setup = PlaySetup {
+                episode_seeds: &[11],
+                rngs: &mut rngs,
+                mode,
+                record: false,
+                keep_states: false,
+            };
+            let played = play(&nets, dial.train_env.as_mut(), setup, Policy::Greedy);
+            let taken = played.taken(0, 1, &dial.device);
+            read_host(played.roles[0].outputs.clone().gather(2, taken))
         };
         assert_eq!(q(&mut eval_only, Mode::Train), q(&mut clean, Mode::Train));
         // p = 1: every evaluation message has one bit flipped, so the receivers' Q differ.
@@ -761,8 +629,9 @@ mod tests {
             // Q of play (no graph) and of the pass, from the same streams.
             let (_, played) = dial.losses(0, None);
             let (over_steps, replayed) = dial.losses(0, Some(LearningPass::OverSteps));
-            for (a, b) in played.q.iter().zip(&replayed.q) {
-                let (a, b) = (read_host(a.clone()), read_host(b.clone().detach()));
+            for (a, b) in played.roles.iter().zip(&replayed.roles) {
+                let a = read_host(a.outputs.clone());
+                let b = read_host(b.outputs.clone().detach());
                 let worst = largest_difference(&a, &b);
                 assert!(worst <= 1e-5, "{kind:?}: Q of play and pass: {worst}");
             }

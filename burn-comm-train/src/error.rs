@@ -27,6 +27,33 @@ pub enum TrainError {
         /// What came in.
         value: String,
     },
+    /// An `[env] kind` that no registered environment has.
+    #[error(
+        "env.kind: unknown environment `{kind}`{}; registered: {registered}",
+        closest_of(closest)
+    )]
+    UnknownEnv {
+        /// The kind asked for.
+        kind: String,
+        /// The closest registered names.
+        closest: Vec<String>,
+        /// Every registered name, comma-separated.
+        registered: String,
+    },
+    /// A registered environment's constructor refused its `[env]` table.
+    #[error("environment `{0}`: {1}")]
+    EnvTable(String, String),
+    /// A registered environment that breaks its contract (`check_env`'s problems).
+    #[error(
+        "environment `{kind}` breaks the environment contract (burn_comm_envs::check_env): {}",
+        problems.join("; ")
+    )]
+    EnvContract {
+        /// The environment.
+        kind: String,
+        /// Each problem, starting with the check that found it.
+        problems: Vec<String>,
+    },
     /// No preset of that name.
     #[error("unknown experiment `{0}` (run `burn-comm list` for the experiments)")]
     UnknownExperiment(String),
@@ -77,6 +104,21 @@ impl TrainError {
             TrainError::Io(..) | TrainError::RunFailed(..) => 1,
             _ => 2,
         }
+    }
+}
+
+/// ` (did you mean `a` or `b`?)` for the closest names, or nothing.
+fn closest_of(closest: &[String]) -> String {
+    match closest {
+        [] => String::new(),
+        names => format!(
+            " (did you mean {}?)",
+            names
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(" or ")
+        ),
     }
 }
 

@@ -45,6 +45,7 @@ pub mod experiment;
 pub mod host;
 pub(crate) mod members;
 pub mod optim;
+pub(crate) mod play;
 pub mod population;
 #[cfg(feature = "burn-rl")]
 pub mod rl;
@@ -58,6 +59,7 @@ pub mod trainer;
 
 pub use error::TrainError;
 pub use experiment::config::RunConfig;
+pub use members::Setup;
 
 #[cfg(test)]
 pub(crate) mod test_support {

@@ -5,17 +5,17 @@
 use std::sync::Arc;
 
 use burn::module::Module;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 use burn_comm::population::MemberRng;
 use burn_comm::{Discretizer, Unit};
-use burn_comm_envs::EnvRng;
+use burn_comm_envs::{BatchEnv, EnvRng};
 
 use crate::comm::{
     Comm, LearningPass, PopulationAgents, adopt_population_unit, put_unit, unit_at, wire_agents,
 };
 use crate::error::TrainError;
 use crate::experiment::config::{ComaDialConfig, DialConfig, RunConfig};
-use crate::experiment::env::TrainEnv;
+use crate::experiment::registry::Registry;
 use crate::roles::{Agents, Roles};
 use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
 
@@ -25,6 +25,8 @@ pub(crate) struct NetSizes<'a> {
     pub(crate) agent_index: bool,
     pub(crate) cnet_hidden: &'a [usize],
     pub(crate) anet_hidden: &'a [usize],
+    /// DIAL's recurrent A-Net.
+    pub(crate) recurrent_anet: bool,
 }
 
 impl<'a> From<&'a DialConfig> for NetSizes<'a> {
@@ -33,6 +35,7 @@ impl<'a> From<&'a DialConfig> for NetSizes<'a> {
             agent_index: hp.agent_index,
             cnet_hidden: &hp.cnet_hidden,
             anet_hidden: &hp.anet_hidden,
+            recurrent_anet: hp.recurrent_anet,
         }
     }
 }
@@ -43,17 +46,40 @@ impl<'a> From<&'a ComaDialConfig> for NetSizes<'a> {
             agent_index: hp.agent_index,
             cnet_hidden: &hp.cnet_hidden,
             anet_hidden: &hp.anet_hidden,
+            recurrent_anet: false,
+        }
+    }
+}
+
+/// What a trainer is built with beside its members' configurations: the environments their
+/// `[env] kind` can name, and a user's own unit in place of the method.
+#[derive(Clone, Default)]
+pub struct Setup {
+    /// The environments (default: the paper's).
+    pub registry: Registry,
+    /// A unit of your own, recorded as the runs' `unit.custom` (None: the configuration's
+    /// method). With more than one member it must take its noise
+    /// ([`burn_comm::Unit::noise_kind`]): each member's is drawn from the member's own stream.
+    pub unit: Option<Arc<dyn Unit>>,
+}
+
+impl Setup {
+    /// The paper's environments and `unit` where given.
+    pub fn with_unit(unit: Option<Arc<dyn Unit>>) -> Self {
+        Self {
+            unit,
+            ..Self::default()
         }
     }
 }
 
 /// A trainer's four constructors (one run or a population, with or without a user's unit),
-/// each calling its `build(configs, device, unit)`.
+/// each calling its `build(configs, device, setup)` with the paper's environments.
 macro_rules! member_constructors {
     ($trainer:ident) => {
         /// One run of `config` (a population of one) on an autodiff `device`.
         pub fn new(config: RunConfig, device: &Device) -> Result<Self, TrainError> {
-            Self::build(vec![config], device, None)
+            Self::build(vec![config], device, &Setup::default())
         }
 
         #[doc = concat!("[`", stringify!($trainer), "::new`] with a user's own unit in place of the method")]
@@ -63,13 +89,13 @@ macro_rules! member_constructors {
             unit: Arc<dyn Unit>,
             device: &Device,
         ) -> Result<Self, TrainError> {
-            Self::build(vec![config], device, Some(unit))
+            Self::build(vec![config], device, &Setup::with_unit(Some(unit)))
         }
 
         /// A population of `configs.len()` members on an autodiff `device`; the configs must
         /// be equal but for their seeds.
         pub fn population(configs: Vec<RunConfig>, device: &Device) -> Result<Self, TrainError> {
-            Self::build(configs, device, None)
+            Self::build(configs, device, &Setup::default())
         }
 
         #[doc = concat!("[`", stringify!($trainer), "::population`] with a user's own unit.")]
@@ -81,7 +107,7 @@ macro_rules! member_constructors {
             unit: Arc<dyn Unit>,
             device: &Device,
         ) -> Result<Self, TrainError> {
-            Self::build(configs, device, Some(unit))
+            Self::build(configs, device, &Setup::with_unit(Some(unit)))
         }
     };
 }
@@ -122,8 +148,8 @@ pub(crate) struct Members {
     /// The same networks stacked.
     pub(crate) agents: PopulationAgents,
     /// P · E training and P · (evaluation episodes) evaluation episodes.
-    pub(crate) train_env: TrainEnv,
-    pub(crate) eval_env: TrainEnv,
+    pub(crate) train_env: Box<dyn BatchEnv>,
+    pub(crate) eval_env: Box<dyn BatchEnv>,
     /// A user's unit that draws its own noise (then P = 1).
     pub(crate) own_noise: bool,
 }
@@ -135,21 +161,35 @@ impl Members {
     /// [`eval_streams`]).
     pub(crate) fn new(
         mut configs: Vec<RunConfig>,
-        unit: Option<&Arc<dyn Unit>>,
+        setup: &Setup,
         sizes: NetSizes<'_>,
         device: &Device,
     ) -> Result<Self, TrainError> {
+        let unit = setup.unit.as_ref();
         let own_noise = adopt_population_unit(&mut configs, unit)?;
         let first = same_but_seeds(&configs)?;
         let n = configs.len();
-        let train_env = TrainEnv::new(&first.env, n * first.episodes_per_iteration())?;
-        let eval_env = TrainEnv::new(&first.env, n * first.eval_episodes)?;
+        let registry = &setup.registry;
+        let train_env = registry.batch_env(&first.env, n * first.episodes_per_iteration())?;
+        let eval_env = registry.batch_env(&first.env, n * first.eval_episodes)?;
+        if sizes.recurrent_anet && train_env.spec().episode_length > 1 {
+            // Each call is one step from the zero state: no hidden state is carried.
+            return Err(TrainError::Value {
+                field: "dial.recurrent_anet".into(),
+                expected: format!(
+                    "false for episodes of more than one step (`{}` has {})",
+                    first.env.kind(),
+                    train_env.spec().episode_length
+                ),
+                value: "true".into(),
+            });
+        }
         let mut wired = None;
         let mut templates = Vec::with_capacity(n);
         for c in &configs {
             let (roles, comm, agents) = wire_agents(
                 c,
-                train_env.spec(),
+                train_env.as_ref(),
                 sizes.agent_index,
                 sizes.cnet_hidden,
                 sizes.anet_hidden,
@@ -304,20 +344,67 @@ pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
     Tensor::cat(means, 0)
 }
 
-/// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages).
+/// Each member's mean of `x` over the rows `alive` marks (1: counted, 0: not): Σ x · alive
+/// / Σ alive, `[P]`; the plain [`member_means`] without a mask.
 ///
 /// # Shapes
-/// - `logits`: any number of `[P, rows, bits]`; output: `[P]`
-pub(crate) fn amplitude_members(logits: Vec<Tensor<3>>, p: usize, device: &Device) -> Tensor<1> {
+/// - `x`, `alive`: `[P, n]`; output: `[P]`
+pub(crate) fn masked_member_means(x: Tensor<2>, alive: Option<Tensor<2>>) -> Tensor<1> {
+    match alive {
+        None => member_means(x),
+        Some(alive) => {
+            let count = alive
+                .clone()
+                .sum_dim(1)
+                .clamp_min(1.0)
+                .reshape([alive.dims()[0]]);
+            (x * alive).sum_dim(1).reshape([count.dims()[0]]) / count
+        }
+    }
+}
+
+/// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages); with `alive`
+/// (per step, whether each of the P · E episodes was still running), over the running
+/// episodes' rows only.
+///
+/// # Shapes
+/// - `logits`: per step, per sending role `[P, E·k, bits]`; output: `[P]`
+pub(crate) fn amplitude_members(
+    logits: Vec<Tensor<3>>,
+    alive: Option<&[Vec<bool>]>,
+    p: usize,
+    device: &Device,
+) -> Tensor<1> {
     if logits.is_empty() {
         return Tensor::zeros([p], device);
     }
-    let flat: Vec<Tensor<2>> = logits
+    let per_step = logits.len() / alive.map_or(1, |a| a.len().max(1));
+    let (flat, masks): (Vec<Tensor<2>>, Vec<Tensor<2>>) = logits
         .into_iter()
-        .map(|l| {
-            let len = l.shape().num_elements();
-            l.detach().reshape([p, len / p])
+        .enumerate()
+        .map(|(i, l)| {
+            let [_, rows, bits] = l.dims();
+            let mask = alive.map(|a| row_mask(&a[i / per_step], rows, bits, p, device));
+            let len = rows * bits;
+            let ones = || Tensor::ones([p, len], device);
+            (l.detach().reshape([p, len]), mask.unwrap_or_else(ones))
         })
+        .unzip();
+    let x = Tensor::cat(flat, 1).abs();
+    match alive {
+        None => member_means(x),
+        Some(_) => masked_member_means(x, Some(Tensor::cat(masks, 1))),
+    }
+}
+
+/// 1 / 0 for every entry of a step's `[P, rows, width]` rows by whether their episode (of the
+/// `P · E` in `alive`) was still running, as `[P, rows · width]`.
+fn row_mask(alive: &[bool], rows: usize, width: usize, p: usize, device: &Device) -> Tensor<2> {
+    let e = alive.len() / p;
+    let k = rows / e.max(1);
+    let values: Vec<f32> = alive
+        .iter()
+        .flat_map(|&a| std::iter::repeat_n(if a { 1.0 } else { 0.0 }, k * width))
         .collect();
-    member_means(Tensor::cat(flat, 1).abs())
+    Tensor::from_data(TensorData::new(values, [p, rows * width]), device)
 }

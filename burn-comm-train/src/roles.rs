@@ -71,6 +71,20 @@ impl Role {
         rows
     }
 
+    /// Each row's available actions (its first `n_actions` of `width`) from the `[E, N, width]`
+    /// mask of `n` agents, in the role's row order: `[E · k, n_actions]` flat.
+    pub(crate) fn rows_of_actions(&self, mask: &[bool], n: usize, width: usize) -> Vec<bool> {
+        let e = mask.len() / (n * width).max(1);
+        let mut rows = Vec::with_capacity(e * self.members.len() * self.n_actions);
+        for ep in 0..e {
+            for &a in &self.members {
+                let start = (ep * n + a) * width;
+                rows.extend_from_slice(&mask[start..start + self.n_actions]);
+            }
+        }
+        rows
+    }
+
     /// The `[E, N]` slot of row `row` (`n` agents).
     pub(crate) fn slot_of_row(&self, row: usize, n: usize) -> usize {
         let k = self.members.len();
@@ -104,9 +118,18 @@ pub struct Roles {
 }
 
 impl Roles {
-    /// Groups the agents of `spec` into roles; with `agent_index`, networks shared by several
-    /// agents read a one-hot agent index too.
-    pub fn new(spec: &EnvSpec, agent_index: bool, one_hot: bool, device: &Device) -> Self {
+    /// Groups the agents of `spec` into roles: by `groups` (a group index per agent, numbered
+    /// in order of first agent: [`burn_comm_envs::Environment::role_groups`]) where given,
+    /// otherwise the agents alike in observation size, bits, actions and incoming links share;
+    /// with `agent_index`, networks shared by several agents read a one-hot agent index too;
+    /// `one_hot`: the observations are one-hot.
+    pub fn new(
+        spec: &EnvSpec,
+        groups: Option<&[usize]>,
+        agent_index: bool,
+        one_hot: bool,
+        device: &Device,
+    ) -> Self {
         let comm = &spec.comm;
         let key = |a: usize| {
             (
@@ -116,10 +139,14 @@ impl Roles {
                 comm.senders_of(a).len(),
             )
         };
+        let same = |a: usize, b: usize| match groups {
+            Some(g) => g[a] == g[b],
+            None => key(a) == key(b),
+        };
         let mut all: Vec<Role> = Vec::new();
         for a in 0..spec.n_agents() {
             let (obs_size, bits, n_actions, n_in) = key(a);
-            match all.iter_mut().find(|r| key(r.members[0]) == key(a)) {
+            match all.iter_mut().find(|r| same(r.members[0], a)) {
                 Some(r) => r.members.push(a),
                 None => all.push(Role {
                     members: vec![a],

@@ -34,6 +34,7 @@ use crate::experiment::metrics::{
     Accumulator, METRICS_SCHEMA, Metrics, mean_std, metrics_header, metrics_row, parse_metrics,
     unit_field,
 };
+use crate::members::Setup;
 use crate::stats::EvalResult;
 use crate::trainer::{MemberTrainer, PopulationTrainer, Trainer};
 
@@ -193,14 +194,21 @@ pub fn build_population_with(
     device: &Device,
     unit: Option<Arc<dyn Unit>>,
 ) -> Result<Box<dyn PopulationTrainer>, TrainError> {
+    build_population_in(configs, device, &Setup::with_unit(unit))
+}
+
+/// The trainer `configs` name for their P members, with `setup`'s environments and unit.
+pub fn build_population_in(
+    configs: Vec<RunConfig>,
+    device: &Device,
+    setup: &Setup,
+) -> Result<Box<dyn PopulationTrainer>, TrainError> {
     let coma = configs
         .first()
         .is_some_and(|c| matches!(c.algorithm, Algorithm::ComaDial(_)));
-    Ok(match (coma, unit) {
-        (true, None) => Box::new(ComaDial::population(configs, device)?),
-        (true, Some(u)) => Box::new(ComaDial::population_with_unit(configs, u, device)?),
-        (_, None) => Box::new(Dial::population(configs, device)?),
-        (_, Some(u)) => Box::new(Dial::population_with_unit(configs, u, device)?),
+    Ok(match coma {
+        true => Box::new(ComaDial::build(configs, device, setup)?),
+        false => Box::new(Dial::build(configs, device, setup)?),
     })
 }
 

@@ -1,9 +1,9 @@
-//! What a run is made of: its resolved configuration ([`config`]), the batched environment it
-//! names ([`mod@env`]), the schedules of the unit's σ_G and τ ([`schedule`]) and the metrics it
-//! records ([`metrics`]). The bottom layer: nothing here imports a trainer; the run directory
-//! and loop that train a configuration are [`crate::run`].
+//! What a run is made of: its resolved configuration ([`config`]), the environments and
+//! presets it can name ([`registry`]), the schedules of the unit's σ_G and τ ([`schedule`])
+//! and the metrics it records ([`metrics`]). The bottom layer: nothing here imports a trainer;
+//! the run directory and loop that train a configuration are [`crate::run`].
 
 pub mod config;
-pub mod env;
 pub mod metrics;
+pub mod registry;
 pub mod schedule;

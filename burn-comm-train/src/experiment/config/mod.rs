@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 
 pub use self::coma_dial::ComaDialConfig;
 pub use self::dial::{DialConfig, OptimizerKind};
-pub use self::env::{EnvConfig, Message};
+pub use self::env::{CustomEnv, EnvConfig, Message, PAPER_KINDS, PaperEnv};
 pub use self::presets::{Budget, PRESETS};
 pub use self::unit::{ChannelConfig, UnitConfig};
 use crate::error::TrainError;
@@ -303,9 +303,9 @@ impl RunConfig {
     /// The matrix game's configuration, if the environment is one.
     pub fn matrix(&self) -> Option<MatrixConfig> {
         match self.env {
-            EnvConfig::Matrix {
+            EnvConfig::Paper(PaperEnv::Matrix {
                 n_agents, n_values, ..
-            } => Some(MatrixConfig::new(n_agents, n_values).with_bits(self.env.message().width())),
+            }) => Some(MatrixConfig::new(n_agents, n_values).with_bits(self.env.message().width())),
             _ => None,
         }
     }
@@ -340,7 +340,9 @@ impl RunConfig {
         match &self.algorithm {
             Algorithm::Dial(d) => {
                 d.validate()?;
-                if d.recurrent_anet && self.matrix().is_none() {
+                // A registered environment's episode length is its own: checked when built.
+                let custom = matches!(self.env, EnvConfig::Custom(_));
+                if d.recurrent_anet && self.matrix().is_none() && !custom {
                     // Each call is one step from the zero state: no hidden state is carried.
                     return Err(bad(
                         "dial.recurrent_anet",

@@ -1,0 +1,828 @@
+//! COMA-DIAL: a centralized counterfactual critic (COMA, Foerster et al., 2018) trains the
+//! agents' policies, and the policy loss flows back through the discrete channel into the
+//! senders' C-Nets, as in DIAL.
+//!
+//! One training iteration plays E parallel episodes (of up to T = 25 steps in MPE) on-policy
+//! and takes one optimizer step for the critic and one for the agents:
+//!
+//! - messages as in DIAL ([`crate::comm`]): C-Net → unit (training mode) → the receivers'
+//!   A-Nets at the next step (zeros at t = 0); the A-Net gives action logits, π = softmax
+//!   (over the available actions);
+//! - acting: the behaviour policy π_b = (1 − ε)π + ε/|U| (Eq. behaviour_policy); greedy argmax π
+//!   in evaluation;
+//! - the reward the critic learns: with `team_reward` (the presets) the team reward, the mean
+//!   over agents of their rewards, as COMA assumes one global reward; otherwise each agent's own
+//!   (they differ only in simple reference, where an agent's local reward is the other agent's
+//!   distance to the landmark it sees, so its own moves would get no credit for it);
+//! - the critic Q(s, u) in COMA's form ([`critic`]): for acting agent a, input = the global
+//!   state (the environment's [`burn_comm_envs::Environment::state`]; by default the
+//!   concatenation of every agent's physical observation: it holds what each agent does not
+//!   see, e.g. the speaker's goal colour), a one-hot index among agents that share the critic,
+//!   and the other acting agents' current actions (one-hot); output = one Q-value per action of
+//!   a. Loss (Eq. action_critic_loss): mean (y_t − Q(s_t, u_t))² with y_t = r_t + γ Q⁻(s_{t+1},
+//!   u_{t+1}) — the next joint action actually taken, Q⁻ the target critic — and y_t = r_t at
+//!   an episode's last step; with `td_lambda` = λ > 0 the TD(λ) return
+//!   G_t = r_t + γ((1 − λ) Q⁻_{t+1} + λ G_{t+1}) instead. The target follows by the soft update
+//!   θ⁻ ← τθ + (1 − τ)θ⁻ after every iteration;
+//! - the counterfactual advantage (Eqs. action_advantage, action_advantage_v;
+//!   [`counterfactual_advantage`]), from the critic before its update:
+//!   A^a = Q(s, u) − Σ_{u'} π^a(u' | o^a) Q(s, (u'^a, u^{−a})), divided by its batch standard
+//!   deviation when `normalize_advantage` (not in the paper; on by default);
+//! - the actor loss (Eq. actor_loss; [`actor`]): mean −A · (π/π_b) · ln π(u), the importance
+//!   ratio π/π_b a constant weight (off-policy actor-critic), plus `l1_coefficient` · Σ|θ` over
+//!   the A-Nets' weights — our reading of the paper's "+|θ|" (default 0: off);
+//! - the actor learning-rate scaling (Eq. lr_scaling) on L̄, an exponential moving average of
+//!   the critic loss (factor `critic_loss_smoothing`, initialized with the first loss):
+//!   α = 0 when L̄ > η_max, α_max(1 − (L̄ − η_min)/(η_max − η_min)) in between, and α_max below
+//!   η_min (the paper prints 1 there, a typo for α_max). The C-Nets share the actors' optimizer
+//!   and α; with α = 0 the agents' step is skipped.
+//!
+//! Steps after an episode's end (an environment that terminates episodes early) count in no
+//! mean. Read top to bottom: [`ComaDial`], its `train_iteration` (seeding → play → learning
+//! pass, [`crate::play`] as in DIAL → per acting role the critic's TD loss and the actor's
+//! loss → critic step → actor step at the scaled learning rate → target update), then what it
+//! calls in order.
+//!
+//! # Members
+//!
+//! A [`ComaDial`] trains P ≥ 1 runs of one configuration, seeds apart, as one computation
+//! (a single run is P = 1; the streams and the message path as in [`crate::dial`]): per
+//! acting role, each member's critic inputs, TD targets (from its target critic),
+//! counterfactual advantages (normalized over its own rows) and actor loss. Σ_p of the
+//! members' critic losses takes one critic step; then each member's actor steps at its own
+//! scaled learning rate α_p (from its own smoothed critic loss L̄_p), and a member at α_p = 0
+//! does not step at all: its networks, its Adam moments and its step count stay
+//! ([`PopulationOptimizer::step_members`]). Member p is, within rounding, the run of its seed
+//! alone (tested).
+//!
+//! Where the networks start: the agents as DIAL's; each member's critic (and the target
+//! critic, a copy) is drawn at the first iteration, on the device, after seeding it with the
+//! member's `stream(seed, TRAIN_DEVICE, 0)` and drawing as many words as the member's
+//! [`MemberRng`] has drawn in that iteration's play ([`MemberRng::drawn`]).
+
+mod actor;
+pub mod critic;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Distribution, Tensor};
+use burn_comm::population::MemberRng;
+use burn_comm::{Mode, Unit};
+use burn_comm_envs::{BatchEnv, Delivery, EnvRng};
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{load_json, load_module, save_json, save_module};
+use crate::comm::{Comm, LearningPass, Nets, PopulationAgents, no_custom_unit, with_values_of};
+use crate::error::TrainError;
+pub use crate::experiment::config::ComaDialConfig;
+use crate::experiment::config::RunConfig;
+use crate::host::{read_host, read_scalars};
+use crate::members::{
+    Members, Setup, amplitude_members, evaluation_streams, iteration_start, masked_member_means,
+    member_accessors, member_constructors, member_streams, same_but_seeds, train_streams,
+};
+use crate::optim::{PopulationAdamConfig, PopulationOptimizer};
+use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
+use crate::play::{PlaySetup, Played, Policy, play};
+use crate::roles::{Agents, Role, Roles};
+use crate::seeding::{TRAIN_DEVICE, TRAIN_EPISODES};
+use crate::stats::{EvalResult, IterationStats, team_mean};
+use crate::target::soft_update;
+use crate::trainer::PopulationTrainer;
+
+pub use crate::play::{behaviour_policy, behaviour_policy_among};
+use actor::{actor_losses, l1_members};
+pub use actor::{counterfactual_advantage, scaled_actor_lr};
+use critic::{BatchOf, CriticLosses, critic_config, critic_losses};
+pub use critic::{Critics, PopulationCritics, td_targets, td_targets_ending};
+
+/// COMA-DIAL for P ≥ 1 runs of one configuration trained as one.
+///
+/// ```no_run
+/// use burn_comm_train::{RunConfig, coma_dial::ComaDial, trainer::PopulationTrainer};
+///
+/// let device = burn_comm::device::default_cpu_device().autodiff();
+/// let mut coma = ComaDial::new(RunConfig::preset("speaker-listener-coma")?, &device)?;
+/// let stats = coma.train_iteration();
+/// println!("critic loss {:?}", stats[0].critic_loss);
+/// # Ok::<(), burn_comm_train::TrainError>(())
+/// ```
+pub struct ComaDial {
+    configs: Vec<RunConfig>,
+    hp: ComaDialConfig,
+    roles: Roles,
+    comm: Comm,
+    templates: Vec<Agents>,
+    agents: PopulationAgents,
+    disc: burn_comm::Discretizer,
+    /// The critics and target critics, once drawn (iteration 0) or loaded.
+    critics: Option<(PopulationCritics, PopulationCritics)>,
+    actor_optim: PopulationOptimizer,
+    critic_optim: PopulationOptimizer,
+    train_env: Box<dyn BatchEnv>,
+    eval_env: Box<dyn BatchEnv>,
+    smoothed_critic_loss: Vec<Option<f64>>,
+    device: Device,
+    iteration: usize,
+    fresh: bool,
+    /// A user's unit that draws its own noise (a single run): the device RNG is seeded with
+    /// the run's device streams for it.
+    own_noise: bool,
+}
+
+impl PopulationTrainer for ComaDial {
+    member_accessors!();
+
+    fn train_iteration(&mut self) -> Vec<IterationStats> {
+        // ---- the unit at this iteration, its learning pass; each member's streams ----
+        let it = self.iteration;
+        let steps = self.train_env.spec().episode_length;
+        let own_noise = (self.own_noise, &self.device);
+        let nets = (&self.comm, &self.disc, steps);
+        let (disc, pass) = iteration_start(&self.configs, own_noise, nets, it);
+        (self.disc, self.fresh) = (disc, false);
+        let (mut rngs, mut explore) = train_streams(&self.configs, it);
+        // ---- play: without a graph where the learning pass replays it ----
+        let played = self.play_to_learn(it, pass, &mut rngs, &mut explore);
+        if self.critics.is_none() {
+            self.draw_critics(&rngs, it);
+        }
+        let (critics, target) = self.critics.take().expect("drawn above");
+        let target_valid = target.valid();
+        // ---- losses, each member's summed over the acting roles ----
+        let losses = self.summed_losses(&played, &critics, &target_valid);
+        let n = self.configs.len();
+        // ---- critic step ----
+        let grads = GradientsParams::from_grads(losses.critic.sum().backward(), &critics);
+        let lrs = vec![self.hp.critic_lr; n];
+        let critics = self.critic_optim.step(&lrs, critics, grads);
+        let stats = read_scalars(losses.stats);
+        // ---- actor step: member p at its own α_p, not at all at α_p = 0 ----
+        let alphas: Vec<f64> = (0..n).map(|p| self.scaled_lr(p, stats[p])).collect();
+        let grads = GradientsParams::from_grads(losses.actor.sum().backward(), &self.agents);
+        let lrs: Vec<Option<f64>> = alphas.iter().map(|&a| (a > 0.0).then_some(a)).collect();
+        let agents = self.agents.clone();
+        self.agents = self.actor_optim.step_members(&lrs, agents, grads);
+        // ---- target update ----
+        let target = soft_update(target, &critics, self.hp.target_update);
+        self.critics = Some((critics, target));
+        self.iteration += 1;
+        member_stats(&stats, &alphas, &played.returns, self.roles.n_agents)
+    }
+
+    fn evaluate(&mut self) -> Vec<EvalResult> {
+        let fresh = (self.templates.as_slice(), std::mem::take(&mut self.fresh));
+        let noise = (self.own_noise, &self.device);
+        let (mut rngs, episode_seeds) =
+            evaluation_streams(&self.configs, fresh, noise, self.iteration);
+        let agents = self.agents.valid();
+        let nets = Nets::of(&self.roles, &self.comm, &agents, &self.disc);
+        let setup = PlaySetup {
+            episode_seeds: &episode_seeds,
+            rngs: &mut rngs,
+            mode: Mode::Eval,
+            record: false,
+            keep_states: false,
+        };
+        let played = play(&nets, self.eval_env.as_mut(), setup, Policy::GreedyPi);
+        let n = self.configs.len();
+        let alive = played.alive.as_deref();
+        let logits = played.logits.clone();
+        let amplitudes = read_host(amplitude_members(logits, alive, n, &self.device));
+        (0..n)
+            .map(|p| {
+                let (entropy, rows) = played.roles.iter().fold((0.0, 0), |(h, r), t| {
+                    (h + t.entropy_sum[p], r + t.entropy_rows[p])
+                });
+                let greedy = self.greedy_actions(&played, p);
+                let returns = played.member_returns(p, n);
+                EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p])
+                    .with_policy((entropy / rows.max(1) as f64) as f32, greedy)
+            })
+            .collect()
+    }
+
+    /// Member `member`'s files as one run's (`agents.bpk`, `critic.bpk`,
+    /// `target_critic.bpk`, `actor_optimizer.bpk`, `critic_optimizer.bpk`, `coma_state.json`).
+    fn save(&self, member: usize, dir: &Path) -> Result<(), TrainError> {
+        let agents = self.member_agents(member);
+        save_module(&agents, dir, "agents.bpk")?;
+        let (online, target) = self.critics.as_ref().ok_or_else(|| {
+            TrainError::Unsupported("a checkpoint before the first iteration".into())
+        })?;
+        let critics = online.member(member);
+        save_module(&critics, dir, "critic.bpk")?;
+        // The target shares the critic's ids, as a clone does.
+        let target = with_values_of(critics.clone(), &target.member(member));
+        save_module(&target, dir, "target_critic.bpk")?;
+        let (agents_file, critic_file) = (dir.join("agents.bpk"), dir.join("critic.bpk"));
+        save_member_optim(
+            &self.actor_optim,
+            &self.agents,
+            &agents,
+            member,
+            &agents_file,
+            dir,
+            "actor_optimizer.bpk",
+        )?;
+        save_member_optim(
+            &self.critic_optim,
+            online,
+            &critics,
+            member,
+            &critic_file,
+            dir,
+            "critic_optimizer.bpk",
+        )?;
+        let state = ComaState {
+            smoothed_critic_loss: self.smoothed_critic_loss[member],
+        };
+        save_json(&state, dir, "coma_state.json")
+    }
+
+    fn load(&mut self, dirs: &[&Path], iteration: usize) -> Result<(), TrainError> {
+        let (mut agents, mut critics, mut targets) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut actor_moments, mut critic_moments) = (Vec::new(), Vec::new());
+        for (p, dir) in dirs.iter().enumerate() {
+            let a = load_module(self.templates[p].clone(), dir, "agents.bpk")?;
+            let c = load_module(self.fresh_critics(), dir, "critic.bpk")?;
+            targets.push(load_module(self.fresh_critics(), dir, "target_critic.bpk")?);
+            let rule = self.actor_optim.rule();
+            actor_moments.push(load_member_optim(&a, rule, dir, "actor_optimizer.bpk")?);
+            critic_moments.push(load_member_optim(&c, rule, dir, "critic_optimizer.bpk")?);
+            let state: ComaState = load_json(dir, "coma_state.json")?;
+            self.smoothed_critic_loss[p] = state.smoothed_critic_loss;
+            agents.push(a);
+            critics.push(c);
+        }
+        self.agents = PopulationAgents::from_members(&agents)?;
+        let online = PopulationCritics::from_members(&critics);
+        let target = with_values_of(online.clone(), &PopulationCritics::from_members(&targets));
+        self.actor_optim = fresh_optim(&self.hp);
+        self.critic_optim = fresh_optim(&self.hp);
+        set_population_optim(&mut self.actor_optim, &self.agents, &actor_moments);
+        set_population_optim(&mut self.critic_optim, &online, &critic_moments);
+        self.critics = Some((online, target));
+        self.iteration = iteration;
+        self.fresh = false;
+        Ok(())
+    }
+}
+
+/// Every member's losses of an iteration, summed over the acting roles, and the statistics to
+/// read.
+struct Losses {
+    /// The critics' TD losses, `[P]`.
+    critic: Tensor<1>,
+    /// The actors' losses (with the L1 penalty), `[P]`.
+    actor: Tensor<1>,
+    /// `[P]` each: both losses, the communication amplitude, the Q spread and, for episodes of
+    /// more than one step, the critic loss of the first and the second half of the steps.
+    stats: Vec<Tensor<1>>,
+}
+
+impl ComaDial {
+    /// Iteration `it`'s training play, its A-Net logits in the graph through `pass`.
+    fn play_to_learn(
+        &mut self,
+        it: usize,
+        pass: LearningPass,
+        rngs: &mut [MemberRng],
+        explore: &mut [EnvRng],
+    ) -> Played {
+        // The networks without autodiff only where the play runs on them.
+        let valid;
+        let agents = match pass {
+            LearningPass::StepByStep => &self.agents,
+            LearningPass::OverSteps => {
+                valid = self.agents.valid();
+                &valid
+            }
+        };
+        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
+        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
+        let setup = PlaySetup {
+            episode_seeds: &episode_seeds,
+            rngs,
+            mode: Mode::Train,
+            record: pass == LearningPass::OverSteps,
+            keep_states: true,
+        };
+        let policy = Policy::Behaviour {
+            epsilon: self.hp.epsilon,
+            explore,
+        };
+        let mut played = play(&nets, self.train_env.as_mut(), setup, policy);
+        played.replay(&nets.with(&self.agents), self.configs.len());
+        played
+    }
+
+    /// Each member's critics drawn at its first iteration: on the device, seeded
+    /// with the member's `stream(seed, TRAIN_DEVICE, it)` and advanced past the `rngs[p]`'s
+    /// draws of this iteration's play.
+    fn draw_critics(&mut self, rngs: &[MemberRng], it: usize) {
+        let seeds = member_streams(&self.configs, TRAIN_DEVICE, it);
+        let members: Vec<Critics> = seeds
+            .iter()
+            .zip(rngs)
+            .map(|(&seed, rng)| {
+                self.device.seed(seed);
+                if rng.drawn() > 0 {
+                    let past: Tensor<1> =
+                        Tensor::random([rng.drawn()], Distribution::Default, &self.device);
+                    drop(past);
+                }
+                let critics = self.fresh_critics();
+                let _drawn = critics.valid();
+                critics
+            })
+            .collect();
+        let online = PopulationCritics::from_members(&members);
+        let target = online.clone();
+        self.critics = Some((online, target));
+    }
+
+    /// Fresh (lazy) critics of one member.
+    fn fresh_critics(&self) -> Critics {
+        let (spec, state) = (self.train_env.spec(), self.train_env.state_size());
+        Critics {
+            nets: self
+                .roles
+                .acting()
+                .map(|(_, r)| critic_config(spec, state, r, &self.hp).init(&self.device))
+                .collect(),
+        }
+    }
+
+    /// The critics' and the actors' losses of every member summed over the acting roles (the
+    /// actors' with the L1 penalty), `[P]` each, and the statistics to read.
+    fn summed_losses(
+        &self,
+        played: &Played,
+        critics: &PopulationCritics,
+        target_valid: &PopulationCritics,
+    ) -> Losses {
+        let losses: Vec<RoleLosses> = self
+            .roles
+            .acting()
+            .enumerate()
+            .map(|(slot, (_, role))| {
+                let nets = (&critics.nets[slot], &target_valid.nets[slot]);
+                self.role_losses(slot, role, played, nets)
+            })
+            .collect();
+        let halves: Option<Vec<(Tensor<1>, Tensor<1>)>> =
+            losses.iter().map(|l| l.critic_halves.clone()).collect();
+        let n_roles = losses.len();
+        let q_spread = sum(losses.iter().map(|l| l.q_spread.clone()).collect()) / n_roles as f32;
+        let (critic_losses, actor_losses): (Vec<_>, Vec<_>) =
+            losses.into_iter().map(|l| (l.critic, l.actor)).unzip();
+        let critic = sum(critic_losses);
+        let mut actor = sum(actor_losses);
+        if self.hp.l1_coefficient > 0.0 {
+            actor = actor + l1_members(&self.agents) * self.hp.l1_coefficient;
+        }
+        let n = self.configs.len();
+        let alive = played.alive.as_deref();
+        let mut stats = vec![
+            critic.clone().detach(),
+            actor.clone().detach(),
+            amplitude_members(played.logits.clone(), alive, n, &self.device),
+            q_spread,
+        ];
+        if let Some(halves) = halves {
+            let (early, late): (Vec<_>, Vec<_>) = halves.into_iter().unzip();
+            stats.push(sum(early));
+            stats.push(sum(late));
+        }
+        Losses {
+            critic,
+            actor,
+            stats,
+        }
+    }
+
+    /// The critic's and the actor's losses of acting role `role` (`slot`-th) for every
+    /// member, `[P]` each, with its critic and target critic `nets`.
+    fn role_losses(
+        &self,
+        slot: usize,
+        role: &Role,
+        played: &Played,
+        nets: (
+            &burn_comm::population::PopulationMlp,
+            &burn_comm::population::PopulationMlp,
+        ),
+    ) -> RoleLosses {
+        let trace = &played.roles[slot];
+        let (n_members, n_agents) = (self.configs.len(), self.roles.n_agents);
+        let of = BatchOf {
+            spec: self.train_env.spec(),
+            role,
+            played,
+            trace,
+            n_members,
+            n_agents,
+        };
+        let batch = of.member_batch(&self.hp, &self.device);
+        let CriticLosses { q, loss, halves } = critic_losses(nets, &batch, &self.hp, &self.device);
+        let q = q.detach();
+        let spread = (q.clone().max_dim(2) - q.clone().min_dim(2)).reshape([n_members, batch.rows]);
+        let q_spread = masked_member_means(spread, batch.alive.clone());
+        let unavailable = played.unavailable_rows(role, n_agents, n_members, &self.device);
+        let logits = (trace.outputs.clone(), unavailable);
+        let actor = actor_losses(logits, q, batch, &self.hp, &self.device);
+        RoleLosses {
+            critic: loss,
+            actor,
+            critic_halves: halves,
+            q_spread,
+        }
+    }
+
+    /// Member p's smoothed critic loss and α of Eq. lr_scaling after this iteration's loss.
+    fn scaled_lr(&mut self, p: usize, critic_loss: f32) -> f64 {
+        let hp = &self.hp;
+        let smoothed = match self.smoothed_critic_loss[p] {
+            Some(s) => {
+                hp.critic_loss_smoothing * s + (1.0 - hp.critic_loss_smoothing) * critic_loss as f64
+            }
+            None => critic_loss as f64,
+        };
+        self.smoothed_critic_loss[p] = Some(smoothed);
+        scaled_actor_lr(smoothed, hp.actor_lr_max, hp.eta_min, hp.eta_max)
+    }
+
+    /// Per acting role, member `p`'s fraction of the evaluation's greedy actions that were each
+    /// action (over the rows of running episodes).
+    fn greedy_actions(&self, played: &Played, p: usize) -> Vec<Vec<f32>> {
+        let n = self.configs.len();
+        played
+            .roles
+            .iter()
+            .zip(self.roles.acting())
+            .map(|(t, (_, r))| {
+                let mut counts = vec![0usize; r.n_actions];
+                let k = r.members.len();
+                for (step, actions) in t.actions.iter().enumerate() {
+                    let span = actions.len() / n;
+                    let alive = played.alive.as_ref().map(|a| &a[step]);
+                    let e = span / k;
+                    for (i, &a) in actions[p * span..(p + 1) * span].iter().enumerate() {
+                        if alive.is_none_or(|alive| alive[p * e + i / k]) {
+                            counts[a] += 1;
+                        }
+                    }
+                }
+                let total = counts.iter().sum::<usize>().max(1) as f32;
+                counts.into_iter().map(|c| c as f32 / total).collect()
+            })
+            .collect()
+    }
+
+    /// Whether the CLI can train `config`'s runs (else the reason).
+    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
+    }
+
+    fn check_tables(config: &RunConfig) -> Result<&ComaDialConfig, TrainError> {
+        config.coma_dial().ok_or_else(|| {
+            TrainError::Unsupported("a COMA-DIAL population needs a [coma_dial] table".into())
+        })
+    }
+
+    member_constructors!(ComaDial);
+
+    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit,
+    /// on an autodiff `device`.
+    pub fn build(
+        configs: Vec<RunConfig>,
+        device: &Device,
+        setup: &Setup,
+    ) -> Result<Self, TrainError> {
+        let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
+        let m = Members::new(configs, setup, (&hp).into(), device)?;
+        if m.comm.delivery != Delivery::NextStep {
+            return Err(TrainError::Unsupported(
+                "COMA-DIAL is for multi-step environments with next-step delivery (MPE); use \
+                 DIAL for the matrix games"
+                    .to_string(),
+            ));
+        }
+        Ok(Self {
+            disc: m.templates[0].disc.clone(),
+            actor_optim: fresh_optim(&hp),
+            critic_optim: fresh_optim(&hp),
+            smoothed_critic_loss: vec![None; m.configs.len()],
+            configs: m.configs,
+            hp,
+            roles: m.roles,
+            comm: m.comm,
+            templates: m.templates,
+            agents: m.agents,
+            critics: None,
+            train_env: m.train_env,
+            eval_env: m.eval_env,
+            device: device.clone(),
+            iteration: 0,
+            fresh: true,
+            own_noise: m.own_noise,
+        })
+    }
+
+    /// Member `p`'s networks, as one run's networks.
+    pub fn member_agents(&self, p: usize) -> Agents {
+        self.agents.member(p, &self.templates[p])
+    }
+}
+
+/// One acting role's losses, `[P]` each.
+struct RoleLosses {
+    critic: Tensor<1>,
+    actor: Tensor<1>,
+    critic_halves: Option<(Tensor<1>, Tensor<1>)>,
+    q_spread: Tensor<1>,
+}
+
+/// Learned state beyond the modules and optimizers (`coma_state.json` in a checkpoint).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(crate) struct ComaState {
+    pub(crate) smoothed_critic_loss: Option<f64>,
+}
+
+/// Each member's statistics of an iteration from the read `[critic loss; actor loss; amplitude;
+/// Q spread; (critic loss early; late)]` (P each), the members' α and the `[P · E, N]` returns.
+fn member_stats(
+    stats: &[f32],
+    alphas: &[f64],
+    returns: &[f32],
+    n_agents: usize,
+) -> Vec<IterationStats> {
+    let n = alphas.len();
+    let per_member = returns.len() / n;
+    let field = |i: usize, p: usize| stats.get(i * n + p).copied();
+    (0..n)
+        .map(|p| IterationStats {
+            loss: stats[n + p],
+            team_return: team_mean(&returns[p * per_member..(p + 1) * per_member], n_agents),
+            comm_amplitude: stats[2 * n + p],
+            critic_loss: Some(stats[p]),
+            actor_lr: Some(alphas[p] as f32),
+            critic_loss_early: field(4, p),
+            critic_loss_late: field(5, p),
+            q_spread: Some(stats[3 * n + p]),
+        })
+        .collect()
+}
+
+fn fresh_optim(hp: &ComaDialConfig) -> PopulationOptimizer {
+    let clip = (hp.grad_clip_norm > 0.0).then_some(hp.grad_clip_norm as f32);
+    PopulationAdamConfig::new().with_grad_clip_norm(clip).init()
+}
+
+fn sum(losses: Vec<Tensor<1>>) -> Tensor<1> {
+    losses
+        .into_iter()
+        .reduce(|a, b| a + b)
+        .expect("at least one acting role")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::play::sample;
+    use crate::test_support::*;
+    use burn::tensor::{Int, TensorData};
+
+    #[test]
+    fn the_actor_learning_rate_follows_the_three_regimes() {
+        let lr = |l| scaled_actor_lr(l, 1e-3, 1.0, 10.0);
+        assert_eq!(lr(10.5), 0.0, "above η_max: frozen");
+        assert_eq!(
+            lr(0.5),
+            1e-3,
+            "below η_min: α_max (the paper's '1' is a typo)"
+        );
+        assert!((lr(5.5) - 0.5e-3).abs() < 1e-12, "half way: half of α_max");
+        assert!(
+            (lr(10.0) - 0.0).abs() < 1e-12 && (lr(1.0) - 1e-3).abs() < 1e-12,
+            "boundaries"
+        );
+    }
+
+    #[test]
+    fn the_behaviour_policy_sums_to_one_and_mixes_in_epsilon() {
+        let pb = behaviour_policy(&[0.7, 0.2, 0.1, 0.0, 0.0], 0.1);
+        assert!((pb.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert!((pb[0] - (0.9 * 0.7 + 0.02)).abs() < 1e-6);
+        assert!((pb[4] - 0.02).abs() < 1e-7, "every action keeps ε/|U|");
+        assert_eq!(sample(&pb, 0.0), 0);
+        assert_eq!(sample(&pb, 0.999_999), 4);
+    }
+
+    #[test]
+    fn the_advantage_matches_a_hand_computed_example_and_a_naive_loop() {
+        let d = device();
+        // Q = [1, 2, 4], π = [0.5, 0.25, 0.25], taken 2: A = 4 − (0.5 + 0.5 + 1) = 2.
+        let q = Tensor::<3>::from_floats([[[1.0, 2.0, 4.0]]], &d);
+        let pi = Tensor::<3>::from_floats([[[0.5, 0.25, 0.25]]], &d);
+        let taken = Tensor::<3, Int>::from_data(TensorData::new(vec![2i64], [1, 1, 1]), &d);
+        let a = counterfactual_advantage(q, pi, taken).into_scalar::<f32>();
+        assert_eq!(a, 2.0);
+        let mut rng = EnvRng::new(9);
+        let (rows, actions) = (7, 5);
+        let qv: Vec<f32> = (0..rows * actions)
+            .map(|_| rng.uniform_range(-3.0, 3.0) as f32)
+            .collect();
+        let mut pv: Vec<f32> = (0..rows * actions).map(|_| rng.uniform() as f32).collect();
+        for row in pv.chunks_mut(actions) {
+            let s: f32 = row.iter().sum();
+            row.iter_mut().for_each(|p| *p /= s);
+        }
+        let tv: Vec<i64> = (0..rows).map(|_| rng.below(actions) as i64).collect();
+        let got = counterfactual_advantage(
+            Tensor::from_data(TensorData::new(qv.clone(), [1, rows, actions]), &d),
+            Tensor::from_data(TensorData::new(pv.clone(), [1, rows, actions]), &d),
+            Tensor::from_data(TensorData::new(tv.clone(), [1, rows, 1]), &d),
+        )
+        .into_data()
+        .try_into_vec_as::<f32>()
+        .unwrap();
+        for r in 0..rows {
+            let mut baseline = 0.0;
+            for u in 0..actions {
+                baseline += pv[r * actions + u] * qv[r * actions + u];
+            }
+            let want = qv[r * actions + tv[r] as usize] - baseline;
+            assert!(
+                (got[r] - want).abs() < 1e-5,
+                "row {r}: {} vs {want}",
+                got[r]
+            );
+        }
+    }
+
+    #[test]
+    fn td_targets_bootstrap_from_the_next_taken_action_and_stop_at_the_end() {
+        let rewards = vec![vec![1.0, 0.0], vec![2.0, 1.0], vec![3.0, -1.0]];
+        let q = vec![vec![9.0, 9.0], vec![10.0, 20.0], vec![30.0, 40.0]];
+        let y = td_targets(&rewards, &q, 0.5, 0.0);
+        assert_eq!(y[2], vec![3.0, -1.0], "terminal: the reward alone");
+        assert_eq!(y[1], vec![2.0 + 0.5 * 30.0, 1.0 + 0.5 * 40.0]);
+        assert_eq!(y[0], vec![1.0 + 0.5 * 10.0, 0.5 * 20.0]);
+        // λ = 1: the discounted Monte-Carlo return.
+        let mc = td_targets(&rewards, &q, 0.5, 1.0);
+        assert_eq!(
+            mc[0],
+            vec![1.0 + 0.5 * (2.0 + 0.5 * 3.0), 0.5 * (1.0 - 0.5 * 1.0)]
+        );
+    }
+
+    /// A speaker-listener COMA-DIAL trainer at E = 4 with `edit` applied to its
+    /// hyperparameters.
+    fn speaker_listener(edit: impl Fn(&mut ComaDialConfig)) -> ComaDial {
+        let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
+        config.set_episodes_per_iteration(4);
+        edit(config.coma_dial_mut().unwrap());
+        ComaDial::new(config, &device()).unwrap()
+    }
+
+    /// One iteration's statistics of a population of one.
+    fn step(coma: &mut ComaDial) -> IterationStats {
+        coma.train_iteration()[0]
+    }
+
+    #[test]
+    fn the_time_feature_widens_the_critic_input_by_one_and_trains() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut coma = speaker_listener(|hp| hp.critic_time_feature = true);
+        let (_, role) = coma.roles.acting().next().unwrap();
+        let (spec, state) = (coma.train_env.spec(), coma.train_env.state_size());
+        let mut off = coma.hp.clone();
+        off.critic_time_feature = false;
+        assert_eq!(
+            critic_config(spec, state, role, &coma.hp).d_input,
+            critic_config(spec, state, role, &off).d_input + 1
+        );
+        assert!(step(&mut coma).critic_loss.unwrap().is_finite());
+    }
+
+    #[test]
+    fn the_entropy_bonus_lowers_the_actor_loss_by_beta_times_the_policy_entropy() {
+        let _turn = burn_comm::device::rng_lock();
+        // The same seed plays the same batch: the losses differ by β · mean H(π) of the one
+        // acting role (the listener, 5 actions), so 0 < H ≤ ln 5.
+        let beta = 0.1;
+        let plain = step(&mut speaker_listener(|_| {})).loss;
+        let bonus = step(&mut speaker_listener(|hp| hp.entropy_coefficient = beta)).loss;
+        let entropy = (plain - bonus) as f64 / beta;
+        assert!(
+            entropy > 0.0 && entropy <= 5f64.ln() + 1e-4,
+            "H = {entropy}"
+        );
+    }
+
+    #[test]
+    fn a_behaviour_weight_floor_changes_the_actor_loss_and_off_it_does_not() {
+        let _turn = burn_comm::device::rng_lock();
+        let plain = step(&mut speaker_listener(|_| {})).loss;
+        let zero = step(&mut speaker_listener(|hp| hp.behaviour_weight_floor = 0.0)).loss;
+        assert_eq!(plain, zero);
+        let floored = step(&mut speaker_listener(|hp| hp.behaviour_weight_floor = 1.0)).loss;
+        assert!(floored.is_finite() && floored != plain);
+    }
+
+    #[test]
+    fn the_listeners_actor_loss_reaches_the_speakers_c_net() {
+        let _turn = burn_comm::device::rng_lock();
+        let d = device();
+        let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
+        config.set_episodes_per_iteration(4);
+        let mut coma = ComaDial::new(config, &d).unwrap();
+        let before = coma.member_agents(0).roles[0].cnet.clone().unwrap();
+        // α > 0 needs a small critic loss; one step at α_max shows the C-Net moving.
+        coma.smoothed_critic_loss = vec![Some(0.0)];
+        coma.hp.critic_loss_smoothing = 1.0;
+        let s = step(&mut coma);
+        assert_eq!(s.actor_lr, Some(1e-3));
+        let after = coma.member_agents(0).roles[0].cnet.clone().unwrap();
+        assert_ne!(
+            flat_params(&before),
+            flat_params(&after),
+            "the speaker's C-Net learns from the listener's actor loss"
+        );
+    }
+
+    #[test]
+    fn the_actor_unfreezes_within_100_iterations_with_the_defaults() {
+        let _turn = burn_comm::device::rng_lock();
+        let d = device();
+        let mut coma =
+            ComaDial::new(RunConfig::preset("speaker-listener-coma").unwrap(), &d).unwrap();
+        let alpha = (0..100)
+            .map(|_| step(&mut coma).actor_lr.unwrap())
+            .fold(0.0f32, f32::max);
+        assert!(
+            alpha > 0.0,
+            "α stayed 0 (critic loss {:?})",
+            coma.smoothed_critic_loss[0]
+        );
+    }
+
+    /// The learning pass over all steps against the step-by-step graph, on each CPU backend:
+    /// simple reference (two agents sharing their networks, talking both ways, 25 steps) with
+    /// GS's noise, a per-bit channel and the entropy bonus, three members.
+    #[test]
+    fn the_pass_over_all_steps_gives_the_plays_policies_and_the_step_by_step_gradients() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut base = RunConfig::preset("simple-reference-coma").unwrap();
+        base.set_episodes_per_iteration(4);
+        base.coma_dial_mut().unwrap().entropy_coefficient = 0.01;
+        let text = base.to_toml();
+        let base = RunConfig::from_toml(&text, &["method=\"gs\"".to_string()], "t").unwrap();
+        let configs = seeds_with_a_channel(&base, 3);
+        for (kind, device) in cpu_devices() {
+            let mut coma = ComaDial::population(configs.clone(), &device).unwrap();
+            let pass = coma.comm.learning_pass(&coma.disc, 25);
+            assert_eq!(pass, LearningPass::OverSteps);
+            let mut losses = |pass| {
+                let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
+                let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
+                if coma.critics.is_none() {
+                    coma.draw_critics(&rngs, 0);
+                }
+                let (critics, target) = coma.critics.as_ref().unwrap();
+                let losses = coma.summed_losses(&played, critics, &target.valid());
+                (losses.critic, losses.actor, played)
+            };
+            let (critic_a, actor_a, step_by_step) = losses(LearningPass::StepByStep);
+            let (critic_b, actor_b, over_steps) = losses(LearningPass::OverSteps);
+            for (a, b) in step_by_step.roles.iter().zip(&over_steps.roles) {
+                let a = read_host(a.outputs.clone().detach());
+                let b = read_host(b.outputs.clone().detach());
+                let worst = largest_difference(&a, &b);
+                assert!(worst <= 1e-5, "{kind:?}: logits of play and pass: {worst}");
+            }
+            let read = |t: &Tensor<1>| read_host(t.clone().detach());
+            for (x, y) in read(&critic_b).iter().zip(read(&critic_a)) {
+                assert_eq!(*x, y, "{kind:?}: the critic reads no message");
+            }
+            for (x, y) in read(&actor_b).iter().zip(read(&actor_a)) {
+                assert!(
+                    (x - y).abs() <= 1e-5 * y.abs().max(1.0),
+                    "{kind:?}: {x} vs {y}"
+                );
+            }
+            let (a, b) = (
+                gradients_of(actor_b, &coma.agents),
+                gradients_of(actor_a, &coma.agents),
+            );
+            assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
+            assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
+        }
+    }
+}
