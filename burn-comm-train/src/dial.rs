@@ -129,7 +129,7 @@ impl PopulationTrainer for Dial {
         let (disc, pass) = iteration_start(&self.configs, own_noise, nets, it);
         (self.disc, self.fresh) = (disc, false);
         // ---- play and loss: Σ_p of each member's mean (y − Q)² ----
-        let (losses, played) = self.losses(it, Some(pass));
+        let TdBatch { losses, played, .. } = self.losses(it, Some(pass));
         let n = self.configs.len();
         let alive = played.alive.as_deref();
         let stats = vec![
@@ -242,7 +242,7 @@ impl PopulationTrainer for Dial {
 impl Dial {
     /// Iteration `it`'s batch of every member and its TD losses `[P]`, each member's mean
     /// (y − Q)²: in the graph through the learning pass `pass`, or without a graph (None).
-    fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> (Tensor<1>, Played) {
+    fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> TdBatch {
         // ---- seeding: each member's streams of this iteration ----
         let (mut rngs, mut explore) = train_streams(&self.configs, it);
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
@@ -280,7 +280,11 @@ impl Dial {
             self.target_max(&played, q)
         });
         let losses = self.td_loss_members(&played, target.as_deref());
-        (losses, played)
+        TdBatch {
+            losses,
+            played,
+            target_max: target,
+        }
     }
 
     /// Per acting role, max_u Q⁻ over the available actions of every row, `[P, rows]`, from
@@ -396,9 +400,18 @@ impl Dial {
     /// Plays the next iteration's batch and computes its loss on the networks without
     /// autodiff, changing nothing (the training-step benchmark's forward part); Σ_p L_p.
     pub fn forward_only(&mut self) -> f32 {
-        let (losses, _) = self.losses(self.iteration, None);
-        read_host(losses.sum())[0]
+        let batch = self.losses(self.iteration, None);
+        read_host(batch.losses.sum())[0]
     }
+}
+
+/// A played batch and its TD losses.
+struct TdBatch {
+    /// Each member's TD loss, `[P]`.
+    losses: Tensor<1>,
+    played: Played,
+    /// Per acting role, max_u Q⁻ of every row, `[P, rows]` (multi-step episodes).
+    target_max: Option<Vec<Tensor<2>>>,
 }
 
 /// Each member's statistics of an iteration from the read `[loss; amplitude]` (P each) and the
@@ -622,20 +635,38 @@ mod tests {
         let _turn = burn_comm::device::rng_lock();
         let sets = ["dial.episodes_per_iteration=8", "method=\"st-dru\""];
         let configs = seeds_with_a_channel(&preset_with("speaker-listener-dial", &sets), 3);
+        pass_against_step_by_step(configs, &Setup::default(), 25);
+    }
+
+    /// The same on the relay task: episodes that end early, links silent at some steps,
+    /// actions unavailable at the first.
+    #[test]
+    fn the_pass_over_all_steps_masks_silent_links_and_ended_episodes_as_the_play_does() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut base = Relay::config("speaker-listener-dial");
+        base.method = burn_comm::Method::Gs;
+        let configs = seeds_with_a_channel(&base, 3);
+        pass_against_step_by_step(configs, &Relay::setup(), 4);
+    }
+
+    /// The learning pass over all `steps` steps against the step-by-step graph on each CPU
+    /// backend: Q-values, losses and gradients.
+    fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {
         for (kind, device) in cpu_devices() {
-            let mut dial = Dial::population(configs.clone(), &device).unwrap();
-            let pass = dial.comm.learning_pass(&dial.disc, 25);
+            let mut dial = Dial::build(configs.clone(), &device, setup).unwrap();
+            let pass = dial.comm.learning_pass(&dial.disc, steps);
             assert_eq!(pass, LearningPass::OverSteps);
             // Q of play (no graph) and of the pass, from the same streams.
-            let (_, played) = dial.losses(0, None);
-            let (over_steps, replayed) = dial.losses(0, Some(LearningPass::OverSteps));
+            let played = dial.losses(0, None).played;
+            let batch = dial.losses(0, Some(LearningPass::OverSteps));
+            let (over_steps, replayed) = (batch.losses, batch.played);
             for (a, b) in played.roles.iter().zip(&replayed.roles) {
                 let a = read_host(a.outputs.clone());
                 let b = read_host(b.outputs.clone().detach());
                 let worst = largest_difference(&a, &b);
                 assert!(worst <= 1e-5, "{kind:?}: Q of play and pass: {worst}");
             }
-            let (step_by_step, _) = dial.losses(0, Some(LearningPass::StepByStep));
+            let step_by_step = dial.losses(0, Some(LearningPass::StepByStep)).losses;
             let (a, b) = (
                 read_host(over_steps.clone()),
                 read_host(step_by_step.clone()),
@@ -650,6 +681,116 @@ mod tests {
             let b = gradients_of(step_by_step, &dial.agents);
             assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
             assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
+        }
+    }
+
+    /// Member-major host values of a `[P, rows]` tensor.
+    fn host2(t: Tensor<2>) -> Vec<f32> {
+        read_host(t.detach())
+    }
+
+    #[test]
+    fn the_td_loss_counts_an_ended_episodes_running_steps_and_ends_its_target_at_the_last() {
+        let _turn = burn_comm::device::rng_lock();
+        let configs = seeds_with_a_channel(&Relay::config("speaker-listener-dial"), 2);
+        let mut dial = Dial::build(configs, &device(), &Relay::setup()).unwrap();
+        let batch = dial.losses(0, Some(LearningPass::OverSteps));
+        let played = &batch.played;
+        let alive = played.alive.clone().expect("some episode ended early");
+        let (n, steps, gamma) = (2, played.steps, dial.hp.gamma as f32);
+        let cut = (1..steps).any(|t| (0..16).any(|e| alive[t - 1][e] && !alive[t][e]));
+        assert!(cut, "an episode ends before the batch's last step");
+        let target = batch.target_max.as_ref().unwrap();
+        // By hand, per member: Σ over running rows of (Q(u) − y)², y = r + γ max Q⁻ of the
+        // row's next step while its episode runs on, divided by the running rows.
+        let (mut sums, mut counts) = (vec![0.0f64; n], vec![0usize; n]);
+        for (i, (_, r)) in dial.roles.acting().enumerate() {
+            let q = played.roles[i].outputs.clone().gather(2, played.taken(i, n, &dial.device));
+            let rows = q.dims()[1];
+            let q = host2(q.reshape([n, rows]));
+            let reward = host2(played.role_rewards(i, n, &dial.device));
+            let max = host2(target[i].clone());
+            let k = r.members.len();
+            let per_step = rows / steps;
+            for p in 0..n {
+                for row in 0..rows {
+                    let (t, within) = (row / per_step, row % per_step);
+                    let episode = p * (per_step / k) + within / k;
+                    if !alive[t][episode] {
+                        continue;
+                    }
+                    let goes_on = t + 1 < steps && alive[t + 1][episode];
+                    let next = if goes_on { max[p * rows + row + per_step] } else { 0.0 };
+                    let y = reward[p * rows + row] + gamma * next;
+                    sums[p] += ((q[p * rows + row] - y) as f64).powi(2);
+                    counts[p] += 1;
+                }
+            }
+        }
+        let loss = read_host(batch.losses);
+        for p in 0..n {
+            let want = sums[p] / counts[p] as f64;
+            assert!(
+                (loss[p] as f64 - want).abs() <= 1e-5 * want.max(1.0),
+                "member {p}: {} vs {want}",
+                loss[p]
+            );
+        }
+        let all_rows = n * 2 * steps * 8;
+        assert!(counts.iter().sum::<usize>() < all_rows, "no step was masked");
+    }
+
+    #[test]
+    fn exploration_takes_only_available_actions_and_every_agent_is_its_own_role() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut config = Relay::config("speaker-listener-dial");
+        config.dial_mut().unwrap().epsilon = 1.0;
+        let mut dial = Dial::build(vec![config], &device(), &Relay::setup()).unwrap();
+        assert_eq!(dial.roles().len(), 3, "role_groups [0, 1, 2]");
+        let played = dial.losses(0, None).played;
+        for trace in &played.roles {
+            assert!(!trace.actions[0].contains(&2), "pass is not available at t = 0");
+            let later: Vec<usize> = trace.actions[1..].iter().flatten().copied().collect();
+            assert!(later.contains(&2), "but is taken later: {later:?}");
+        }
+    }
+
+    #[test]
+    fn a_silent_link_carries_nothing_to_its_receiver() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut dial = Dial::build(
+            vec![Relay::config("speaker-listener-dial")],
+            &device(),
+            &Relay::setup(),
+        )
+        .unwrap();
+        let q = |dial: &mut Dial| -> Vec<Vec<f32>> {
+            let played = dial.losses(0, None).played;
+            played.roles.iter().map(|r| read_host(r.outputs.clone())).collect()
+        };
+        let before = q(&mut dial);
+        // Another speaker: every C-Net weight moved, so its messages change.
+        let moved = dial.agents.clone().map(&mut Shift);
+        let speaker = moved.roles[0].cnet.clone();
+        dial.agents.roles[0].cnet = speaker;
+        let after = q(&mut dial);
+        // Listener 1 (acting role 0) hears at t = 2, listener 2 at t = 1 and 3; t = 0 reads
+        // zeros. Greedy actions may end the episodes at other steps: compare the first two.
+        let per_step = before[0].len() / 4;
+        let (l1, l2) = ((&before[0], &after[0]), (&before[1], &after[1]));
+        assert_eq!(l1.0[..2 * per_step], l1.1[..2 * per_step], "listener 1, t ≤ 1");
+        assert_eq!(l2.0[..per_step], l2.1[..per_step], "listener 2, t = 0");
+        assert_ne!(l2.0[per_step..2 * per_step], l2.1[per_step..2 * per_step], "t = 1");
+    }
+
+    /// Adds 0.5 to every float parameter.
+    struct Shift;
+    impl burn::module::ModuleMapper for Shift {
+        fn map_float<const D: usize>(
+            &mut self,
+            param: burn::module::Param<Tensor<D>>,
+        ) -> burn::module::Param<Tensor<D>> {
+            param.map(|t| t.add_scalar(0.5))
         }
     }
 }

@@ -149,6 +149,117 @@ pub(crate) mod test_support {
             .collect()
     }
 
+    /// A small task with every optional part of the environment contract, for the trainers'
+    /// tests: a speaker (agent 0) sees a target bit and sends 1 bit; two listeners (agents 1,
+    /// 2) each earn 1 per step for naming the target (action 0 or 1) and may also pass
+    /// (action 2, unavailable at t = 0); the episode terminates early once both name it at
+    /// one step (else after 4 steps). Listener 1 hears the speaker at even steps only, listener
+    /// 2 at odd ones. The global state is (target, t / 4), and every agent is its own role.
+    #[derive(Clone, Debug)]
+    pub(crate) struct Relay {
+        spec: burn_comm_envs::EnvSpec,
+        target: usize,
+        t: usize,
+        done: bool,
+    }
+
+    impl Relay {
+        pub(crate) fn new() -> Self {
+            use burn_comm_envs::{CommSpec, Delivery, EnvSpec, Link};
+            let link = |receiver| Link {
+                sender: 0,
+                receiver,
+            };
+            Self {
+                spec: EnvSpec {
+                    name: "relay".into(),
+                    agents: vec!["speaker".into(), "left".into(), "right".into()],
+                    obs_sizes: vec![2, 2, 2],
+                    action_counts: vec![1, 3, 3],
+                    episode_length: 4,
+                    comm: CommSpec {
+                        bits: vec![1, 0, 0],
+                        links: vec![link(1), link(2)],
+                        delivery: Delivery::NextStep,
+                    },
+                },
+                target: 0,
+                t: 0,
+                done: false,
+            }
+        }
+
+        /// A run of the relay task with the speaker-listener preset's `[dial]` (or
+        /// `[coma_dial]`) table at E = 8.
+        pub(crate) fn config(preset: &str) -> crate::RunConfig {
+            let mut config = crate::RunConfig::preset(preset).unwrap();
+            config.experiment = "relay".into();
+            config.env = crate::experiment::config::EnvConfig::Custom(
+                crate::experiment::config::CustomEnv::new("relay", 1),
+            );
+            config.set_episodes_per_iteration(8);
+            config.eval_episodes = 6;
+            config
+        }
+
+        /// The paper's environments and this one.
+        pub(crate) fn setup() -> crate::Setup {
+            let registry = crate::experiment::registry::Registry::paper()
+                .env("relay", |_| Ok(Relay::new()));
+            crate::Setup {
+                registry,
+                unit: None,
+            }
+        }
+    }
+
+    impl burn_comm_envs::Environment for Relay {
+        fn spec(&self) -> &burn_comm_envs::EnvSpec {
+            &self.spec
+        }
+        fn reset(&mut self, rng: &mut burn_comm_envs::EnvRng) {
+            (self.t, self.done) = (0, false);
+            self.target = rng.below(2);
+        }
+        fn step(&mut self, actions: &[usize], _: &mut burn_comm_envs::EnvRng, rewards: &mut [f64]) {
+            assert!(self.t > 0 || (actions[1] != 2 && actions[2] != 2), "pass at t = 0");
+            let right = actions[1..].iter().filter(|&&a| a == self.target).count();
+            rewards.fill(right as f64);
+            self.done = right == 2;
+            self.t += 1;
+        }
+        fn observe(&self, agent: usize, out: &mut [f64]) {
+            match agent {
+                0 => out.copy_from_slice(&[1.0 - self.target as f64, self.target as f64]),
+                _ => out.copy_from_slice(&[self.t as f64 / 4.0, 1.0]),
+            }
+        }
+        fn t(&self) -> usize {
+            self.t
+        }
+        fn terminated(&self) -> bool {
+            self.done
+        }
+        fn available_actions(&self, agent: usize, mask: &mut [bool]) {
+            mask.fill(true);
+            if agent > 0 && self.t == 0 {
+                mask[2] = false;
+            }
+        }
+        fn hears(&self, link: usize) -> bool {
+            self.t % 2 == link
+        }
+        fn state_size(&self) -> usize {
+            2
+        }
+        fn state(&self, out: &mut [f64]) {
+            out.copy_from_slice(&[self.target as f64, self.t as f64 / 4.0]);
+        }
+        fn role_groups(&self) -> Option<Vec<usize>> {
+            Some(vec![0, 1, 2])
+        }
+    }
+
     /// The default CPU device, with autodiff.
     pub(crate) fn device() -> burn::tensor::Device {
         burn_comm::device::default_cpu_device().autodiff()

@@ -408,3 +408,19 @@ fn row_mask(alive: &[bool], rows: usize, width: usize, p: usize, device: &Device
         .collect();
     Tensor::from_data(TensorData::new(values, [p, rows * width]), device)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_masked_mean_counts_only_the_marked_rows_and_without_a_mask_is_the_mean() {
+        let d = crate::test_support::device();
+        let x = Tensor::<2>::from_floats([[1.0, 2.0, 6.0], [4.0, 4.0, 4.0]], &d);
+        let alive = Tensor::<2>::from_floats([[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]], &d);
+        let masked = masked_member_means(x.clone(), Some(alive));
+        assert_eq!(crate::host::read_host(masked), [1.5, 0.0], "no row counted: 0");
+        let plain = masked_member_means(x, None);
+        assert_eq!(crate::host::read_host(plain), [3.0, 4.0]);
+    }
+}

@@ -785,9 +785,27 @@ mod tests {
         let text = base.to_toml();
         let base = RunConfig::from_toml(&text, &["method=\"gs\"".to_string()], "t").unwrap();
         let configs = seeds_with_a_channel(&base, 3);
+        pass_against_step_by_step(configs, &Setup::default(), 25);
+    }
+
+    /// The same on the relay task (episodes that end early, silent links, actions unavailable
+    /// at the first step, a global state of its own) with the entropy bonus.
+    #[test]
+    fn the_pass_over_all_steps_masks_the_relay_tasks_links_episodes_and_actions() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut base = Relay::config("speaker-listener-coma");
+        base.method = burn_comm::Method::Gs;
+        base.coma_dial_mut().unwrap().entropy_coefficient = 0.01;
+        let configs = seeds_with_a_channel(&base, 3);
+        pass_against_step_by_step(configs, &Relay::setup(), 4);
+    }
+
+    /// The learning pass over all `steps` steps against the step-by-step graph on each CPU
+    /// backend: policies, losses and gradients.
+    fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {
         for (kind, device) in cpu_devices() {
-            let mut coma = ComaDial::population(configs.clone(), &device).unwrap();
-            let pass = coma.comm.learning_pass(&coma.disc, 25);
+            let mut coma = ComaDial::build(configs.clone(), &device, setup).unwrap();
+            let pass = coma.comm.learning_pass(&coma.disc, steps);
             assert_eq!(pass, LearningPass::OverSteps);
             let mut losses = |pass| {
                 let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
@@ -824,5 +842,42 @@ mod tests {
             assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
             assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
         }
+    }
+
+    #[test]
+    fn td_targets_end_at_an_episodes_last_step() {
+        let rewards = vec![vec![1.0, 0.0], vec![2.0, 1.0], vec![3.0, -1.0]];
+        let q = vec![vec![9.0, 9.0], vec![10.0, 20.0], vec![30.0, 40.0]];
+        // Row 1's episode ends at t = 1, row 0's runs on.
+        let last = vec![vec![false, false], vec![false, true], vec![false, false]];
+        let y = td_targets_ending(&rewards, &q, Some(&last), 0.5, 0.0);
+        assert_eq!(y[1], vec![2.0 + 0.5 * 30.0, 1.0], "its last step: the reward alone");
+        assert_eq!(y[0], vec![1.0 + 0.5 * 10.0, 0.5 * 20.0]);
+        assert_eq!(td_targets(&rewards, &q, 0.5, 0.0)[1][1], 1.0 + 0.5 * 40.0);
+    }
+
+    #[test]
+    fn the_critic_reads_the_environments_state_and_the_actors_take_available_actions() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut config = Relay::config("speaker-listener-coma");
+        config.coma_dial_mut().unwrap().epsilon = 1.0;
+        let mut coma = ComaDial::build(vec![config], &device(), &Relay::setup()).unwrap();
+        // The state (2), the other listener's action (3), the time left (1).
+        let (_, role) = coma.roles.acting().next().unwrap();
+        let (spec, state) = (coma.train_env.spec(), coma.train_env.state_size());
+        assert_eq!(critic_config(spec, state, role, &coma.hp).d_input, 2 + 3 + 1);
+        let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
+        let pass = LearningPass::OverSteps;
+        let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
+        assert_eq!(played.states[0].len(), 8 * 2, "E · S");
+        for trace in &played.roles {
+            assert!(!trace.actions[0].contains(&2), "pass is not available at t = 0");
+            let ratio: Vec<f32> = trace.ratio.iter().flatten().copied().collect();
+            assert!(ratio.iter().all(|w| w.is_finite() && *w >= 0.0), "{ratio:?}");
+        }
+        let stats = coma.train_iteration()[0];
+        assert!(stats.loss.is_finite() && stats.critic_loss.unwrap().is_finite());
+        let eval = coma.evaluate();
+        assert!(eval[0].team_mean.is_finite() && eval[0].policy_entropy.unwrap() > 0.0);
     }
 }
