@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use burn::tensor::{Tensor, activation::sigmoid};
 use burn_comm::{Mode, NoiseKind, Unit, UnitParams, reference};
-use burn_comm_train::{RunConfig, population::PopulationRun};
+use burn_comm_train::{RunConfig, Setup, run::Run};
 
 #[derive(Debug)]
 struct SlopeSte;
@@ -58,7 +58,8 @@ fn main() -> Result<(), burn_comm_train::TrainError> {
     let dirs: Vec<PathBuf> = seeds.map(|s| root.join(format!("seed-{s}"))).into();
     let device = burn_comm::device::default_cpu_device().autodiff();
     let unit: Arc<dyn Unit> = Arc::new(SlopeSte);
-    let mut run = PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit))?;
+    let mut run =
+        Run::create_members(configs, &dirs, true, &device, &Setup::with_unit(Some(unit)))?;
     for (s, summary) in seeds
         .iter()
         .zip(run.train(None, |_, _| {})?.expect("to the end"))

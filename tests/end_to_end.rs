@@ -201,7 +201,7 @@ fn a_trainer_run_from_a_users_own_config_is_logged_checkpointed_and_re_evaluated
         let dir = std::env::temp_dir().join(format!("burn-comm-e2e-{}", std::process::id()));
         let device = burn_comm::device::default_cpu_device().autodiff();
         let mut run = Run::create(config, &dir, true, &device).unwrap();
-        let summary = run.train(None, |_| {}).unwrap().unwrap();
+        let summary = run.train(None, |_, _| {}).unwrap().unwrap().remove(0);
         let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
         let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
         assert_eq!(
@@ -216,7 +216,7 @@ fn a_trainer_run_from_a_users_own_config_is_logged_checkpointed_and_re_evaluated
         // Re-opened from its checkpoint, the run evaluates to the logged row: the evaluation's
         // streams depend on (seed, iteration) only.
         let mut reopened = Run::open(&dir, &device).unwrap();
-        let eval = reopened.trainer().evaluate();
+        let eval = reopened.evaluate().remove(0);
         assert_eq!(eval.team_mean.to_string(), last[3]);
         assert_eq!(eval.comm_amplitude.to_string(), last[6]);
         let _ = std::fs::remove_dir_all(&dir);

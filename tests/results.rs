@@ -40,7 +40,8 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use burn_comm::device::{cpu_caches, cpu_simd_level};
 use burn_comm_train::RunConfig;
-use burn_comm_train::population::PopulationRun;
+use burn_comm_train::Setup;
+use burn_comm_train::run::Run;
 use burn_comm_train::run::Summary;
 
 /// (experiment, method, iterations re-run), every seed: one cell per code path — a one-step
@@ -177,7 +178,7 @@ fn rerun_matches_the_committed_rows(experiment: &str, method: &str, iterations: 
         })
         .collect();
     let device = Device::flex().autodiff();
-    let mut run = PopulationRun::create(configs, &outs, true, &device).unwrap();
+    let mut run = Run::create_members(configs, &outs, true, &device, &Setup::default()).unwrap();
     run.train(None, |_, _| {}).unwrap();
     for ((dir, out), seed) in dirs.iter().zip(&outs).zip(SEEDS) {
         let cell = format!("{experiment}/{method}/seed-{seed}");

@@ -410,7 +410,9 @@ struct TdBatch {
     /// Each member's TD loss, `[P]`.
     losses: Tensor<1>,
     played: Played,
-    /// Per acting role, max_u Q⁻ of every row, `[P, rows]` (multi-step episodes).
+    /// Per acting role, max_u Q⁻ of every row, `[P, rows]` (multi-step episodes): the tests
+    /// recompute the loss from it.
+    #[cfg_attr(not(test), allow(dead_code))]
     target_max: Option<Vec<Tensor<2>>>,
 }
 
@@ -705,7 +707,10 @@ mod tests {
         // row's next step while its episode runs on, divided by the running rows.
         let (mut sums, mut counts) = (vec![0.0f64; n], vec![0usize; n]);
         for (i, (_, r)) in dial.roles.acting().enumerate() {
-            let q = played.roles[i].outputs.clone().gather(2, played.taken(i, n, &dial.device));
+            let q = played.roles[i]
+                .outputs
+                .clone()
+                .gather(2, played.taken(i, n, &dial.device));
             let rows = q.dims()[1];
             let q = host2(q.reshape([n, rows]));
             let reward = host2(played.role_rewards(i, n, &dial.device));
@@ -720,7 +725,11 @@ mod tests {
                         continue;
                     }
                     let goes_on = t + 1 < steps && alive[t + 1][episode];
-                    let next = if goes_on { max[p * rows + row + per_step] } else { 0.0 };
+                    let next = if goes_on {
+                        max[p * rows + row + per_step]
+                    } else {
+                        0.0
+                    };
                     let y = reward[p * rows + row] + gamma * next;
                     sums[p] += ((q[p * rows + row] - y) as f64).powi(2);
                     counts[p] += 1;
@@ -737,7 +746,10 @@ mod tests {
             );
         }
         let all_rows = n * 2 * steps * 8;
-        assert!(counts.iter().sum::<usize>() < all_rows, "no step was masked");
+        assert!(
+            counts.iter().sum::<usize>() < all_rows,
+            "no step was masked"
+        );
     }
 
     #[test]
@@ -749,7 +761,10 @@ mod tests {
         assert_eq!(dial.roles().len(), 3, "role_groups [0, 1, 2]");
         let played = dial.losses(0, None).played;
         for trace in &played.roles {
-            assert!(!trace.actions[0].contains(&2), "pass is not available at t = 0");
+            assert!(
+                !trace.actions[0].contains(&2),
+                "pass is not available at t = 0"
+            );
             let later: Vec<usize> = trace.actions[1..].iter().flatten().copied().collect();
             assert!(later.contains(&2), "but is taken later: {later:?}");
         }
@@ -766,7 +781,11 @@ mod tests {
         .unwrap();
         let q = |dial: &mut Dial| -> Vec<Vec<f32>> {
             let played = dial.losses(0, None).played;
-            played.roles.iter().map(|r| read_host(r.outputs.clone())).collect()
+            played
+                .roles
+                .iter()
+                .map(|r| read_host(r.outputs.clone()))
+                .collect()
         };
         let before = q(&mut dial);
         // Another speaker: every C-Net weight moved, so its messages change.
@@ -778,9 +797,17 @@ mod tests {
         // zeros. Greedy actions may end the episodes at other steps: compare the first two.
         let per_step = before[0].len() / 4;
         let (l1, l2) = ((&before[0], &after[0]), (&before[1], &after[1]));
-        assert_eq!(l1.0[..2 * per_step], l1.1[..2 * per_step], "listener 1, t ≤ 1");
+        assert_eq!(
+            l1.0[..2 * per_step],
+            l1.1[..2 * per_step],
+            "listener 1, t ≤ 1"
+        );
         assert_eq!(l2.0[..per_step], l2.1[..per_step], "listener 2, t = 0");
-        assert_ne!(l2.0[per_step..2 * per_step], l2.1[per_step..2 * per_step], "t = 1");
+        assert_ne!(
+            l2.0[per_step..2 * per_step],
+            l2.1[per_step..2 * per_step],
+            "t = 1"
+        );
     }
 
     /// Adds 0.5 to every float parameter.

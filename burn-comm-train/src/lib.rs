@@ -34,6 +34,7 @@
 //! The dependencies point one way: `tools` → `population` → `run` → the algorithms → the
 //! shared pieces → `experiment`; `trainer` names neither algorithm.
 
+pub mod algorithms;
 pub mod allocator;
 pub mod checkpoint;
 pub mod cli;
@@ -46,11 +47,11 @@ pub mod host;
 pub(crate) mod members;
 pub mod optim;
 pub(crate) mod play;
-pub mod population;
 #[cfg(feature = "burn-rl")]
 pub mod rl;
 pub mod roles;
 pub mod run;
+pub(crate) mod run_dir;
 pub mod seeding;
 pub mod stats;
 pub mod target;
@@ -204,8 +205,8 @@ pub(crate) mod test_support {
 
         /// The paper's environments and this one.
         pub(crate) fn setup() -> crate::Setup {
-            let registry = crate::experiment::registry::Registry::paper()
-                .env("relay", |_| Ok(Relay::new()));
+            let registry =
+                crate::experiment::registry::Registry::paper().env("relay", |_| Ok(Relay::new()));
             crate::Setup {
                 registry,
                 unit: None,
@@ -222,7 +223,10 @@ pub(crate) mod test_support {
             self.target = rng.below(2);
         }
         fn step(&mut self, actions: &[usize], _: &mut burn_comm_envs::EnvRng, rewards: &mut [f64]) {
-            assert!(self.t > 0 || (actions[1] != 2 && actions[2] != 2), "pass at t = 0");
+            assert!(
+                self.t > 0 || (actions[1] != 2 && actions[2] != 2),
+                "pass at t = 0"
+            );
             let right = actions[1..].iter().filter(|&&a| a == self.target).count();
             rewards.fill(right as f64);
             self.done = right == 2;

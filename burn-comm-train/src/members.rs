@@ -419,7 +419,11 @@ mod tests {
         let x = Tensor::<2>::from_floats([[1.0, 2.0, 6.0], [4.0, 4.0, 4.0]], &d);
         let alive = Tensor::<2>::from_floats([[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]], &d);
         let masked = masked_member_means(x.clone(), Some(alive));
-        assert_eq!(crate::host::read_host(masked), [1.5, 0.0], "no row counted: 0");
+        assert_eq!(
+            crate::host::read_host(masked),
+            [1.5, 0.0],
+            "no row counted: 0"
+        );
         let plain = masked_member_means(x, None);
         assert_eq!(crate::host::read_host(plain), [3.0, 4.0]);
     }

@@ -32,7 +32,7 @@ fn a_users_unit_is_recorded_reported_by_name_and_resumed_only_with_the_unit() {
     ) = (200, 100, 100);
     let device = burn_comm::device::default_cpu_device().autodiff();
     let mut run = Run::create_with_unit(config, &dir, true, &device, unit()).unwrap();
-    let summary = run.train(None, |_| {}).unwrap().unwrap();
+    let summary = run.train(None, |_, _| {}).unwrap().unwrap().remove(0);
     assert_eq!(summary.method, "slope-ste");
     let toml = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     assert!(toml.contains("custom = \"slope-ste\""), "{toml}");
@@ -52,8 +52,8 @@ fn a_users_unit_is_recorded_reported_by_name_and_resumed_only_with_the_unit() {
     assert!(err.to_string().contains("`slope-ste`"), "{err}");
     assert_eq!(err.exit_code(), 2);
     // With it: resumed at the final checkpoint.
-    let mut run = Run::resume_with_unit(&dir, &device, unit()).unwrap();
-    assert_eq!(run.trainer().iteration(), 200);
+    let run = Run::resume_with_unit(&dir, &device, unit()).unwrap();
+    assert_eq!(run.iteration(), 200);
     std::fs::remove_dir_all(root).unwrap();
 }
 

@@ -8,15 +8,15 @@
 
 use burn::tensor::Device;
 use burn_comm_train::RunConfig;
+use burn_comm_train::algorithms::build_one;
 use burn_comm_train::host::host_reads;
-use burn_comm_train::run::build_trainer;
 
 /// Host reads of one training iteration and of one evaluation, after one iteration of warm-up.
 pub fn reads_of(experiment: &str, device: &Device) -> (u64, u64) {
     let mut config = RunConfig::preset(experiment).unwrap();
     config.set_episodes_per_iteration(8);
     config.eval_episodes = 4;
-    let mut trainer = build_trainer(config, device).unwrap();
+    let mut trainer = build_one(config, device).unwrap();
     trainer.train_iteration();
     let before = host_reads();
     trainer.train_iteration();

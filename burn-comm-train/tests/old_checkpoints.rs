@@ -70,8 +70,8 @@ fn resumes_from_the_checkpoint(name: &str, checkpoint: usize, iterations: usize,
     let device = burn_comm::device::default_cpu_device().autodiff();
     let want = rows(&Path::new(FIXTURES).join(format!("{name}-uninterrupted.csv")));
     let mut run = Run::resume(&dir, &device).unwrap();
-    assert_eq!(run.trainer().iteration(), checkpoint);
-    let at_checkpoint = run.trainer().evaluate().team_mean as f64;
+    assert_eq!(run.iteration(), checkpoint);
+    let at_checkpoint = run.evaluate().remove(0).team_mean as f64;
     let row = want
         .iter()
         .find(|r| r[0].1 == checkpoint.to_string())
@@ -81,7 +81,11 @@ fn resumes_from_the_checkpoint(name: &str, checkpoint: usize, iterations: usize,
         close(&at_checkpoint.to_string(), wanted),
         "{name}: the loaded networks evaluate to {at_checkpoint}, uninterrupted {wanted}"
     );
-    let summary = run.train(None, |_| {}).unwrap().expect("to the end");
+    let summary = run
+        .train(None, |_, _| {})
+        .unwrap()
+        .expect("to the end")
+        .remove(0);
     assert_eq!(summary.completed_iterations, Some(iterations));
     let got = rows(&dir.join("metrics.csv"));
     assert_eq!(got.len(), want.len(), "{name}: rows");
@@ -101,7 +105,7 @@ fn resumes_from_the_checkpoint(name: &str, checkpoint: usize, iterations: usize,
     }
     // A resumed run evaluates again, as `burn-comm eval` does.
     let mut run = Run::open(&dir, &device).unwrap();
-    assert!(run.trainer().evaluate().team_mean.is_finite());
+    assert!(run.evaluate().remove(0).team_mean.is_finite());
     std::fs::remove_dir_all(dir).unwrap();
 }
 

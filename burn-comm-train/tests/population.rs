@@ -20,7 +20,7 @@ use burn_comm::device::BackendKind;
 use burn_comm::unit::ReferenceUnit;
 use burn_comm::{Method, Unit};
 use burn_comm_train::RunConfig;
-use burn_comm_train::population::PopulationRun;
+use burn_comm_train::Setup;
 use burn_comm_train::run::Run;
 
 fn config(experiment: &str, seed: u64, iterations: usize) -> RunConfig {
@@ -65,7 +65,7 @@ fn single_with(
     unit: Option<Arc<dyn Unit>>,
 ) -> Vec<String> {
     let mut run = Run::create_with_unit(c, dir, true, device, unit).unwrap();
-    run.train(None, |_| {}).unwrap().unwrap();
+    run.train(None, |_, _| {}).unwrap().unwrap();
     metrics(dir)
 }
 
@@ -90,7 +90,8 @@ fn population_with(
     unit: Option<Arc<dyn Unit>>,
 ) -> Vec<Vec<String>> {
     let dirs = member_dirs(&configs, root);
-    let mut run = PopulationRun::create_with_unit(configs, &dirs, true, device, unit).unwrap();
+    let mut run =
+        Run::create_members(configs, &dirs, true, device, &Setup::with_unit(unit)).unwrap();
     run.train(None, |_, _| {}).unwrap().unwrap();
     dirs.iter().map(|d| metrics(d)).collect()
 }
@@ -327,17 +328,22 @@ fn members_with_a_users_unit_write_the_metrics_of_their_single_runs_with_it() {
             Some(unit.clone()),
         );
         let dirs = member_dirs(&configs, &tmp.join("resumed"));
-        let mut run =
-            PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit.clone()))
-                .unwrap();
+        let mut run = Run::create_members(
+            configs,
+            &dirs,
+            true,
+            &device,
+            &Setup::with_unit(Some(unit.clone())),
+        )
+        .unwrap();
         assert!(run.train(Some(20), |_, _| {}).unwrap().is_none());
         drop(run);
-        let err = PopulationRun::resume(&dirs, &device)
+        let err = Run::resume_members(&dirs, &device, &Setup::default())
             .err()
             .unwrap()
             .to_string();
         assert!(err.contains("`reference-st-dru`"), "{err}");
-        let mut run = PopulationRun::resume_with_unit(&dirs, &device, Some(unit)).unwrap();
+        let mut run = Run::resume_members(&dirs, &device, &Setup::with_unit(Some(unit))).unwrap();
         run.train(None, |_, _| {}).unwrap().unwrap();
         for (d, want) in dirs.iter().zip(&whole) {
             assert_eq!(&metrics(d), want, "{}", d.display());
@@ -360,7 +366,7 @@ fn a_unit_drawing_its_own_noise_is_refused_before_anything_is_written() {
         std::fs::write(d.join("notes.txt"), "mine").unwrap();
     }
     let unit: Arc<dyn Unit> = Arc::new(SlopeSte);
-    let err = PopulationRun::create_with_unit(configs, &dirs, true, &device, Some(unit))
+    let err = Run::create_members(configs, &dirs, true, &device, &Setup::with_unit(Some(unit)))
         .err()
         .unwrap()
         .to_string();
@@ -398,9 +404,9 @@ fn members_never_influence_each_other() {
 fn train_population(configs: Vec<RunConfig>, dirs: &[PathBuf], resume: bool, stop: Option<usize>) {
     let device = burn_comm::device::default_cpu_device().autodiff();
     let mut run = if resume {
-        PopulationRun::resume(dirs, &device).unwrap()
+        Run::resume_members(dirs, &device, &Setup::default()).unwrap()
     } else {
-        PopulationRun::create(configs, dirs, true, &device).unwrap()
+        Run::create_members(configs, dirs, true, &device, &Setup::default()).unwrap()
     };
     run.train(stop, |_, _| {}).unwrap();
 }
@@ -452,14 +458,14 @@ fn resume_both_ways(experiment: &str, sets: &[&str]) {
     train_population(configs.clone(), &as_single, false, Some(20));
     for (d, want) in as_single.iter().zip(&singles) {
         let mut run = Run::resume(d, &device).unwrap();
-        run.train(None, |_| {}).unwrap().unwrap();
+        run.train(None, |_, _| {}).unwrap().unwrap();
         assert_same_rows(&metrics(d), want, "member resumed as a single run");
     }
     // Single runs' checkpoints (Burn's optimizer files), resumed as one population.
     let as_population = dirs("as-population");
     for (c, d) in configs.iter().zip(&as_population) {
         let mut run = Run::create(c.clone(), d, true, &device).unwrap();
-        assert!(run.train(Some(20), |_| {}).unwrap().is_none());
+        assert!(run.train(Some(20), |_, _| {}).unwrap().is_none());
     }
     train_population(Vec::new(), &as_population, true, None);
     for (d, want) in as_population.iter().zip(&singles) {

@@ -45,7 +45,7 @@ fn metrics(dir: &Path) -> String {
 
 fn train(c: RunConfig, dir: &Path, device: &Device) -> String {
     let mut run = Run::create(c, dir, true, device).unwrap();
-    run.train(None, |_| {}).unwrap().unwrap();
+    run.train(None, |_, _| {}).unwrap().unwrap();
     metrics(dir)
 }
 
@@ -100,17 +100,17 @@ fn a_resumed_run_writes_the_rows_of_an_uninterrupted_one() {
             let dir = tmp.join("crashed");
             let mut run = Run::create(config(experiment, 5, 50), &dir, true, &device).unwrap();
             // Crash at iteration 30: rows up to 30 are written, the last checkpoint is at 20.
-            assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+            assert!(run.train(Some(30), |_, _| {}).unwrap().is_none());
             drop(run);
             assert_eq!(metrics(&dir).lines().count(), 1 + 4);
             let mut resumed = Run::resume(&dir, &device).unwrap();
-            assert_eq!(resumed.trainer().iteration(), 20);
+            assert_eq!(resumed.iteration(), 20);
             assert_eq!(
                 metrics(&dir).lines().count(),
                 1 + 3,
                 "rows after the checkpoint dropped"
             );
-            resumed.train(None, |_| {}).unwrap().unwrap();
+            resumed.train(None, |_, _| {}).unwrap().unwrap();
             assert_eq!(
                 metrics(&dir),
                 whole,
@@ -158,7 +158,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let machine = burn_comm::device::machine();
         let crash = |dir: &Path| {
             let mut run = Run::create(config("simple-matrix", 5, 50), dir, true, &device).unwrap();
-            assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+            assert!(run.train(Some(30), |_, _| {}).unwrap().is_none());
         };
         let checkpoint_state = |dir: &Path| dir.join("checkpoints/iter-00000020/state.json");
 
@@ -176,7 +176,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
             });
         });
         let mut resumed = Run::resume(&dir, &device).unwrap();
-        resumed.train(None, |_| {}).unwrap().unwrap();
+        resumed.train(None, |_, _| {}).unwrap().unwrap();
         let (summary, last) = records(&dir);
         assert_eq!(summary["cpu_simd"], format!("elsewhere+{simd}"));
         assert_eq!(summary["cpu_caches"], format!("L1d 1 KiB+{caches}"));
@@ -195,7 +195,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         let dir = tmp.join("stayed");
         crash(&dir);
         let mut resumed = Run::resume(&dir, &device).unwrap();
-        resumed.train(None, |_| {}).unwrap().unwrap();
+        resumed.train(None, |_, _| {}).unwrap().unwrap();
         let (summary, _) = records(&dir);
         assert_eq!(summary["cpu_simd"], simd);
         assert_eq!(summary["cpu_caches"], caches.as_str());
@@ -209,7 +209,7 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         };
         edit_json(&checkpoint_state(&dir), written_before_the_record);
         let mut resumed = Run::resume(&dir, &device).unwrap();
-        resumed.train(None, |_| {}).unwrap().unwrap();
+        resumed.train(None, |_, _| {}).unwrap().unwrap();
         let (summary, _) = records(&dir);
         assert!(summary.get("cpu_simd").is_none(), "{summary}");
         assert!(summary.get("cpu_caches").is_none(), "{summary}");
@@ -219,14 +219,14 @@ fn a_run_crashed_on_one_cpu_and_resumed_on_another_records_both() {
         // trained it, the caches it did not record stay unknown.
         let dir = tmp.join("finished-older");
         let mut run = Run::create(config("simple-matrix", 5, 20), &dir, true, &device).unwrap();
-        run.train(None, |_| {}).unwrap().unwrap();
+        run.train(None, |_, _| {}).unwrap().unwrap();
         edit_json(&checkpoint_state(&dir), written_before_the_record);
         edit_json(&dir.join("summary.json"), |summary| {
             summary["cpu_simd"] = "elsewhere".into();
             summary.as_object_mut().unwrap().remove("cpu_caches");
         });
         let mut resumed = Run::resume(&dir, &device).unwrap();
-        resumed.train(None, |_| {}).unwrap().unwrap();
+        resumed.train(None, |_, _| {}).unwrap().unwrap();
         let (summary, _) = records(&dir);
         assert_eq!(summary["cpu_simd"], format!("elsewhere+{simd}"));
         assert!(summary.get("cpu_caches").is_none(), "{summary}");
@@ -266,10 +266,10 @@ fn a_scheduled_noise_follows_its_schedule_through_a_resume() {
         assert_eq!(m.values("unit_temperature").unwrap(), [1.0; 6]);
         let dir = tmp.join("crashed");
         let mut run = Run::create(scheduled(6), &dir, true, &device).unwrap();
-        assert!(run.train(Some(30), |_| {}).unwrap().is_none());
+        assert!(run.train(Some(30), |_, _| {}).unwrap().is_none());
         drop(run);
         let mut resumed = Run::resume(&dir, &device).unwrap();
-        resumed.train(None, |_| {}).unwrap().unwrap();
+        resumed.train(None, |_, _| {}).unwrap().unwrap();
         assert_eq!(
             metrics(&dir),
             whole,

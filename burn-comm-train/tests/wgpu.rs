@@ -22,9 +22,8 @@ use burn_comm::Method;
 use burn_comm::device::BackendKind;
 use burn_comm::device::rng_lock;
 use burn_comm_train::RunConfig;
+use burn_comm_train::algorithms::{build, build_one};
 use burn_comm_train::dial::Dial;
-use burn_comm_train::run::build_population;
-use burn_comm_train::run::build_trainer;
 use burn_comm_train::trainer::PopulationTrainer;
 
 fn wgpu() -> Device {
@@ -51,14 +50,14 @@ fn ste_tracks_a_flex_run(preset: &str, iterations: usize) {
     config.method = Method::Ste;
     config.seed = 3;
     let dir = common::tempdir("wgpu-start");
-    let mut gpu = build_trainer(config.clone(), &wgpu()).unwrap();
+    let mut gpu = build_one(config.clone(), &wgpu()).unwrap();
     gpu.save(&dir).unwrap();
-    let mut cpu = build_trainer(config, &Device::flex().autodiff()).unwrap();
+    let mut cpu = build_one(config, &Device::flex().autodiff()).unwrap();
     // Burn reads a checkpoint lazily, at the tensors' first use: the files stay until the end.
     cpu.load(&dir, 0).unwrap();
     let (mut on_gpu, mut on_cpu) = (Vec::new(), Vec::new());
     for it in 0..iterations {
-        let (g, c) = (gpu.train_iteration().loss, cpu.train_iteration().loss);
+        let (g, c) = (gpu.train_iteration()[0].loss, cpu.train_iteration()[0].loss);
         on_gpu.push(g);
         on_cpu.push(c);
         assert!(
@@ -66,7 +65,7 @@ fn ste_tracks_a_flex_run(preset: &str, iterations: usize) {
             "{preset}, iteration {it}: loss {g} on wgpu, {c} on flex\nflex {on_cpu:?}\nwgpu {on_gpu:?}"
         );
     }
-    let (g, c) = (gpu.evaluate(), cpu.evaluate());
+    let (g, c) = (gpu.evaluate().remove(0), cpu.evaluate().remove(0));
     assert!(
         (g.team_mean - c.team_mean).abs() < 1e-6,
         "{preset}, greedy evaluation after {iterations} iterations: {} on wgpu, {} on flex",
@@ -120,12 +119,12 @@ fn wgpu_coma_dial_trains_on_speaker_listener() {
     let _turn = rng_lock();
     let mut config = RunConfig::preset("speaker-listener-coma").unwrap();
     config.set_episodes_per_iteration(8);
-    let mut trainer = build_trainer(config, &wgpu()).unwrap();
+    let mut trainer = build_one(config, &wgpu()).unwrap();
     for _ in 0..5 {
-        let s = trainer.train_iteration();
+        let s = trainer.train_iteration()[0];
         assert!(s.loss.is_finite() && s.critic_loss.is_some_and(f32::is_finite));
     }
-    assert!(trainer.evaluate().team_mean.is_finite());
+    assert!(trainer.evaluate()[0].team_mean.is_finite());
 }
 
 #[test]
@@ -143,7 +142,7 @@ fn wgpu_populations_of_dial_and_coma_dial_train() {
                 c
             })
             .collect();
-        let mut population = build_population(configs, &wgpu()).unwrap();
+        let mut population = build(configs, &wgpu(), &Default::default()).unwrap();
         assert_eq!(population.evaluate().len(), 2);
         for _ in 0..3 {
             let stats = population.train_iteration();

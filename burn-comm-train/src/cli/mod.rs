@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::TrainError;
+use crate::experiment::registry::Registry;
 use clap::{Parser, Subcommand};
 
 /// `println!` that ends the process quietly (exit 0) when stdout has been closed, as in
@@ -206,14 +207,29 @@ enum Command {
     },
 }
 
-/// The CLI: parses the process's arguments, runs the command, and turns an error into its
-/// message on stderr and its exit code (2 for bad input).
+/// The CLI of the paper's environments and presets: [`main_with`] with [`Registry::paper`].
 pub fn main() -> ExitCode {
+    main_with(Registry::paper())
+}
+
+/// The CLI with `registry`'s environments and presets (yours beside the paper's): parses the
+/// process's arguments, runs the command, and turns an error into its message on stderr and its
+/// exit code (2 for bad input). A binary of your own is one line:
+///
+/// ```no_run
+/// # use burn_comm_train::experiment::registry::Registry;
+/// # fn my_task(_: &burn_comm_train::experiment::registry::EnvTable)
+/// #     -> Result<burn_comm_envs::matrix::MatrixGame, burn_comm_train::experiment::registry::EnvTableError> { todo!() }
+/// fn main() -> std::process::ExitCode {
+///     burn_comm_train::cli::main_with(Registry::paper().env("my-task", my_task))
+/// }
+/// ```
+pub fn main_with(registry: Registry) -> ExitCode {
     // Before anything allocates: each iteration's freed buffers stay for the next one.
     crate::allocator::keep_freed_memory();
     let cli = Cli::parse();
     init_logs();
-    match dispatch(cli) {
+    match dispatch(cli, &registry) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
@@ -229,6 +245,15 @@ where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
+    run_with(&Registry::paper(), args)
+}
+
+/// [`run`] with `registry`'s environments and presets.
+pub fn run_with<I, T>(registry: &Registry, args: I) -> Result<(), TrainError>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {
@@ -238,19 +263,19 @@ where
         }
         Err(e) => return Err(TrainError::Usage(e.to_string())),
     };
-    dispatch(cli)
+    dispatch(cli, registry)
 }
 
-fn dispatch(cli: Cli) -> Result<(), TrainError> {
+fn dispatch(cli: Cli, registry: &Registry) -> Result<(), TrainError> {
     match cli.command {
-        Command::Train(args) => train::train(args),
+        Command::Train(args) => train::train(args, registry),
         Command::Eval {
             dir,
             episodes,
             device,
-        } => train::eval(&dir, episodes, &device),
+        } => train::eval(&dir, episodes, &device, registry),
         Command::List => {
-            train::list();
+            train::list(registry);
             Ok(())
         }
         Command::Reproduce {
@@ -267,6 +292,7 @@ fn dispatch(cli: Cli) -> Result<(), TrainError> {
             force,
             allow_dirty,
         } => reproduce::reproduce(reproduce::ReproduceArgs {
+            registry,
             experiments: &experiments,
             methods: &methods,
             seeds,

@@ -13,6 +13,7 @@ use crate::tools::reproduce::{
 
 /// What `burn-comm reproduce` was asked for.
 pub(super) struct ReproduceArgs<'a> {
+    pub(super) registry: &'a crate::experiment::registry::Registry,
     pub(super) experiments: &'a str,
     pub(super) methods: &'a str,
     pub(super) seeds: usize,
@@ -115,12 +116,13 @@ fn planned_grid(args: &ReproduceArgs<'_>) -> Result<Vec<Job>, TrainError> {
         }
     }
     let (experiments, methods) = (
-        parse_experiments(args.experiments)?,
+        parse_experiments(args.experiments, args.registry)?,
         parse_methods(args.methods)?,
     );
     let sweep = parse_sweeps(args.sweeps)?;
     let grid = plan(
         &Grid {
+            registry: args.registry,
             experiments: &experiments,
             methods: &methods,
             seeds: args.seeds,

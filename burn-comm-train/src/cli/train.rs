@@ -2,10 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::Setup;
 use crate::TrainError;
-use crate::experiment::config::PRESETS;
 use crate::experiment::config::RunConfig;
-use crate::population::PopulationRun;
+use crate::experiment::registry::Registry;
 use crate::run::{Event, Run, Summary};
 use burn_comm::Method;
 use burn_comm::device::BackendKind;
@@ -63,8 +63,9 @@ pub(super) struct TrainArgs {
     pub(super) stop_after: Option<usize>,
 }
 
-/// The configuration `args` name (a preset or a file, with the flags and --set applied).
-pub(super) fn train_config(args: &TrainArgs) -> Result<RunConfig, TrainError> {
+/// The configuration `args` name (a preset of `registry` or a file, with the flags and --set
+/// applied).
+pub(super) fn train_config(args: &TrainArgs, registry: &Registry) -> Result<RunConfig, TrainError> {
     let mut sets = args.sets.clone();
     if let Some(m) = args.method {
         sets.push(format!("method=\"{m}\""));
@@ -78,17 +79,15 @@ pub(super) fn train_config(args: &TrainArgs) -> Result<RunConfig, TrainError> {
     let mut config = match &args.config {
         Some(path) => RunConfig::load(path, &sets)?,
         None => {
-            let preset = PRESETS
-                .iter()
-                .find(|(n, _, _)| *n == args.experiment)
-                .ok_or_else(|| TrainError::UnknownExperiment(args.experiment.clone()))?;
-            RunConfig::from_toml(preset.2, &sets, &format!("preset {}", preset.0))?
+            let preset = registry.find_preset(&args.experiment)?;
+            RunConfig::from_toml(&preset.toml, &sets, &format!("preset {}", preset.name))?
         }
     };
     if args.label.is_some() {
         config.label = args.label.clone();
         config.validate()?;
     }
+    registry.check_kind(&config.env)?;
     Ok(config)
 }
 
@@ -187,91 +186,76 @@ pub(super) fn print_summary(s: &Summary, dir: &Path) {
     );
 }
 
-pub(super) fn train(args: TrainArgs) -> Result<(), TrainError> {
+pub(super) fn train(args: TrainArgs, registry: &Registry) -> Result<(), TrainError> {
     let dev = device(&args.device)?;
-    let population = match (&args.resume, &args.seeds) {
-        (Some(dir), _) if !dir.join("config.toml").is_file() && dir.is_dir() => {
-            Some(PopulationRun::resume(&member_dirs(dir)?, &dev)?)
-        }
-        (None, Some(seeds)) => {
-            let seeds = parse_seeds(seeds)?;
-            let config = train_config(&args)?;
-            let out = args.out.clone().unwrap_or_else(|| {
-                Path::new("runs").join(format!("{}-{}", config.experiment, config.method))
-            });
-            let configs: Vec<RunConfig> = seeds
-                .iter()
-                .map(|&s| {
-                    let mut c = config.clone();
-                    c.seed = s;
-                    c
-                })
-                .collect();
-            let dirs: Vec<PathBuf> = seeds
-                .iter()
-                .map(|s| out.join(format!("seed-{s}")))
-                .collect();
-            Some(PopulationRun::create(configs, &dirs, args.force, &dev)?)
-        }
-        _ => None,
+    let setup = Setup {
+        registry: registry.clone(),
+        unit: None,
     };
-    if let Some(run) = population {
-        return train_population(run, &args);
-    }
-    let mut run = if let Some(dir) = &args.resume {
-        Run::resume(dir, &dev)?
-    } else {
-        let config = train_config(&args)?;
-        let out = args.out.clone().unwrap_or_else(|| {
-            Path::new("runs").join(format!(
-                "{}-{}-s{}",
-                config.experiment, config.method, config.seed
-            ))
-        });
-        Run::create(config, &out, args.force, &dev)?
-    };
-    let cfg = run.trainer().config().clone();
-    let prefix = format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed);
-    let bar = progress_bar(args.quiet, cfg.iterations, prefix);
-    bar.set_position(run.trainer().iteration() as u64);
-    let mut lines = (!args.quiet && bar.is_hidden()).then(|| EvalLines {
-        name: format!("{} {} seed {}", cfg.experiment, cfg.method, cfg.seed),
-        iterations: cfg.iterations,
-        last: (run.trainer().iteration(), std::time::Instant::now()),
-    });
-    let summary = run.train(args.stop_after, |event| match event {
-        Event::Iteration(it) => bar.set_position(it as u64),
-        Event::Eval(it, r) => {
-            bar.set_message(format!("eval return {:.3}", r.team_mean));
-            if let Some(lines) = &mut lines {
-                lines.print(it, r.team_mean);
-            }
+    let run = match &args.resume {
+        // A run directory, or a --seeds directory of them (every seed, as one population).
+        Some(dir) => {
+            let dirs = match !dir.join("config.toml").is_file() && dir.is_dir() {
+                true => member_dirs(dir)?,
+                false => vec![dir.clone()],
+            };
+            Run::resume_members(&dirs, &dev, &setup)?
         }
-    })?;
-    bar.finish_and_clear();
-    if let Some(s) = summary
-        && !args.quiet
-    {
-        print_summary(&s, run.dir());
-    }
-    Ok(())
+        None => {
+            let config = train_config(&args, registry)?;
+            let (configs, dirs) = match &args.seeds {
+                Some(seeds) => {
+                    let out = args.out.clone().unwrap_or_else(|| {
+                        Path::new("runs").join(format!("{}-{}", config.experiment, config.method))
+                    });
+                    let seeds = parse_seeds(seeds)?;
+                    let configs = seeds
+                        .iter()
+                        .map(|&seed| RunConfig {
+                            seed,
+                            ..config.clone()
+                        })
+                        .collect();
+                    let dirs = seeds
+                        .iter()
+                        .map(|s| out.join(format!("seed-{s}")))
+                        .collect();
+                    (configs, dirs)
+                }
+                None => {
+                    let out = args.out.clone().unwrap_or_else(|| {
+                        Path::new("runs").join(format!(
+                            "{}-{}-s{}",
+                            config.experiment, config.method, config.seed
+                        ))
+                    });
+                    (vec![config], vec![out])
+                }
+            };
+            Run::create_members(configs, &dirs, args.force, &dev, &setup)?
+        }
+    };
+    train_members(run, &args)
 }
 
-/// `train --seeds`: the population's members in lock step, one bar for all.
-pub(super) fn train_population(mut run: PopulationRun, args: &TrainArgs) -> Result<(), TrainError> {
-    let configs: Vec<RunConfig> = (0..run.dirs().len())
-        .map(|p| run.member(p).config().clone())
-        .collect();
+/// Trains the run's members in lock step, one bar for all (off a terminal, a line per
+/// evaluation of each member), and prints each member's summary.
+fn train_members(mut run: Run, args: &TrainArgs) -> Result<(), TrainError> {
+    let configs = run.configs().to_vec();
     let cfg = &configs[0];
     let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
-    let prefix = format!(
-        "{} {} seeds {}",
-        cfg.experiment,
-        cfg.method,
-        seeds.join(",")
-    );
+    let single = configs.len() == 1;
+    let prefix = match single {
+        true => format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed),
+        false => format!(
+            "{} {} seeds {}",
+            cfg.experiment,
+            cfg.method,
+            seeds.join(",")
+        ),
+    };
     let bar = progress_bar(args.quiet, cfg.iterations, prefix);
-    let start = run.member(0).iteration();
+    let start = run.iteration();
     bar.set_position(start as u64);
     let mut lines: Vec<EvalLines> = configs
         .iter()
@@ -287,7 +271,10 @@ pub(super) fn train_population(mut run: PopulationRun, args: &TrainArgs) -> Resu
         Event::Iteration(_) => {}
         Event::Eval(it, r) => {
             if member == 0 {
-                bar.set_message(format!("seed {} eval return {:.3}", cfg.seed, r.team_mean));
+                bar.set_message(match single {
+                    true => format!("eval return {:.3}", r.team_mean),
+                    false => format!("seed {} eval return {:.3}", cfg.seed, r.team_mean),
+                });
             }
             if let Some(lines) = lines.get_mut(member) {
                 lines.print(it, r.team_mean);
@@ -309,29 +296,38 @@ pub(super) fn eval(
     dir: &Path,
     episodes: Option<usize>,
     device_name: &str,
+    registry: &Registry,
 ) -> Result<(), TrainError> {
     let dev = device(device_name)?;
-    let mut run = Run::open_with(dir, &dev, episodes)?;
-    let it = run.trainer().iteration();
-    let r = run.trainer().evaluate();
+    let setup = Setup {
+        registry: registry.clone(),
+        unit: None,
+    };
+    let mut run = Run::open_members(&[dir.to_path_buf()], &dev, episodes, &setup)?;
+    let it = run.iteration();
+    let r = run.evaluate().remove(0);
     say!(
         "{} at iteration {it}: team return {:.4} ± {:.4} (std over {} episodes), per agent {:?}, \
          communication amplitude {:.4}",
         dir.display(),
         r.team_mean,
         r.team_std,
-        run.trainer().config().eval_episodes,
+        run.configs()[0].eval_episodes,
         r.per_agent,
         r.comm_amplitude
     );
     Ok(())
 }
 
-pub(super) fn list() {
+pub(super) fn list(registry: &Registry) {
     say!("experiments (presets; burn-comm train --experiment NAME):");
-    for (name, what, _) in PRESETS {
-        say!("  {name:<24} {what}");
+    for preset in registry.presets() {
+        say!("  {:<24} {}", preset.name, preset.description);
     }
+    say!(
+        "environments ([env] kind = NAME): {}",
+        registry.names().join(", ")
+    );
     say!("methods (--method NAME):");
     for m in Method::ALL {
         say!("  {m}");

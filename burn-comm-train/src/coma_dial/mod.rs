@@ -851,7 +851,11 @@ mod tests {
         // Row 1's episode ends at t = 1, row 0's runs on.
         let last = vec![vec![false, false], vec![false, true], vec![false, false]];
         let y = td_targets_ending(&rewards, &q, Some(&last), 0.5, 0.0);
-        assert_eq!(y[1], vec![2.0 + 0.5 * 30.0, 1.0], "its last step: the reward alone");
+        assert_eq!(
+            y[1],
+            vec![2.0 + 0.5 * 30.0, 1.0],
+            "its last step: the reward alone"
+        );
         assert_eq!(y[0], vec![1.0 + 0.5 * 10.0, 0.5 * 20.0]);
         assert_eq!(td_targets(&rewards, &q, 0.5, 0.0)[1][1], 1.0 + 0.5 * 40.0);
     }
@@ -865,15 +869,24 @@ mod tests {
         // The state (2), the other listener's action (3), the time left (1).
         let (_, role) = coma.roles.acting().next().unwrap();
         let (spec, state) = (coma.train_env.spec(), coma.train_env.state_size());
-        assert_eq!(critic_config(spec, state, role, &coma.hp).d_input, 2 + 3 + 1);
+        assert_eq!(
+            critic_config(spec, state, role, &coma.hp).d_input,
+            2 + 3 + 1
+        );
         let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
         let pass = LearningPass::OverSteps;
         let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
         assert_eq!(played.states[0].len(), 8 * 2, "E · S");
         for trace in &played.roles {
-            assert!(!trace.actions[0].contains(&2), "pass is not available at t = 0");
+            assert!(
+                !trace.actions[0].contains(&2),
+                "pass is not available at t = 0"
+            );
             let ratio: Vec<f32> = trace.ratio.iter().flatten().copied().collect();
-            assert!(ratio.iter().all(|w| w.is_finite() && *w >= 0.0), "{ratio:?}");
+            assert!(
+                ratio.iter().all(|w| w.is_finite() && *w >= 0.0),
+                "{ratio:?}"
+            );
         }
         let stats = coma.train_iteration()[0];
         assert!(stats.loss.is_finite() && stats.critic_loss.unwrap().is_finite());

@@ -5,10 +5,10 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 
+use crate::algorithms::build_one;
 use crate::dial::Dial;
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
-use crate::run::build_trainer;
 use crate::trainer::PopulationTrainer;
 
 /// One measured cell.
@@ -55,7 +55,7 @@ pub fn bench_training(
     burn_comm::bench::settle_allocator();
     let mut config = RunConfig::preset(experiment)?;
     config.set_episodes_per_iteration(episodes);
-    let mut trainer = build_trainer(config.clone(), device)?;
+    let mut trainer = build_one(config.clone(), device)?;
     for _ in 0..warmup {
         trainer.train_iteration();
     }
@@ -224,8 +224,8 @@ pub fn bench_population(
             c
         })
         .collect();
-    let mut population = crate::run::build_population(configs, device)?;
-    let mut single = build_trainer(config, device)?;
+    let mut population = crate::algorithms::build(configs, device, &Default::default())?;
+    let mut single = build_one(config, device)?;
     let time = |step: &mut dyn FnMut()| {
         for _ in 0..warmup {
             step();

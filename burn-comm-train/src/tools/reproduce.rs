@@ -16,6 +16,7 @@ use burn_comm::Method;
 
 use crate::error::TrainError;
 use crate::experiment::config::{Budget, PRESETS, RunConfig};
+use crate::experiment::registry::Registry;
 use crate::run::Summary;
 
 /// Where a run of the grid stands.
@@ -34,6 +35,8 @@ pub enum JobState {
 pub struct Job {
     /// The preset.
     pub experiment: String,
+    /// The preset's TOML text.
+    pub preset: String,
     /// The method.
     pub method: Method,
     /// The seed.
@@ -53,10 +56,7 @@ pub struct Job {
 impl Job {
     /// The configuration this job trains, resolved as `burn-comm train` resolves its arguments.
     pub fn planned_config(&self) -> Result<RunConfig, TrainError> {
-        let (_, _, text) = PRESETS
-            .iter()
-            .find(|p| p.0 == self.experiment)
-            .ok_or_else(|| TrainError::UnknownExperiment(self.experiment.clone()))?;
+        let text = &self.preset;
         let mut sets = self.sets.clone();
         sets.extend(self.sweep.iter().flat_map(|c| c.sets.clone()));
         sets.push(format!("method=\"{}\"", self.method));
@@ -220,21 +220,22 @@ fn split_values(values: &str) -> Vec<String> {
     out
 }
 
-/// `all` or a comma-separated list of presets.
-pub fn parse_experiments(list: &str) -> Result<Vec<String>, TrainError> {
+/// `all` or a comma-separated list of `registry`'s presets.
+pub fn parse_experiments(list: &str, registry: &Registry) -> Result<Vec<String>, TrainError> {
+    let presets = registry.presets();
     if list == "all" {
-        return Ok(PRESETS.iter().map(|p| p.0.to_string()).collect());
+        // The paper's grid: its presets (a user's own are named).
+        let paper = presets.iter().filter(|p| is_paper_preset(&p.name));
+        return Ok(paper.map(|p| p.name.clone()).collect());
     }
     list.split(',')
-        .map(|e| {
-            let e = e.trim();
-            PRESETS
-                .iter()
-                .find(|p| p.0 == e)
-                .map(|p| p.0.to_string())
-                .ok_or_else(|| TrainError::UnknownExperiment(e.to_string()))
-        })
+        .map(|e| Ok(registry.find_preset(e.trim())?.name.clone()))
         .collect()
+}
+
+/// Whether `name` is one of the paper's presets.
+fn is_paper_preset(name: &str) -> bool {
+    PRESETS.iter().any(|p| p.0 == name)
 }
 
 /// `all` or a comma-separated list of methods.
@@ -250,6 +251,8 @@ pub fn parse_methods(list: &str) -> Result<Vec<Method>, TrainError> {
 /// What `reproduce` runs.
 #[derive(Clone, Debug)]
 pub struct Grid<'a> {
+    /// Where the presets come from.
+    pub registry: &'a Registry,
     /// The presets.
     pub experiments: &'a [String],
     /// The methods.
@@ -283,7 +286,8 @@ pub fn plan(grid: &Grid<'_>, out: &Path) -> Result<Vec<Job>, TrainError> {
     };
     let mut jobs = Vec::new();
     for exp in grid.experiments {
-        let preset = RunConfig::preset(exp)?;
+        let text = &grid.registry.find_preset(exp)?.toml;
+        let preset = RunConfig::from_toml(text, &[], &format!("preset {exp}"))?;
         let iterations = grid.budget.iterations(&preset);
         for &method in grid.methods {
             for combo in &combos {
@@ -294,6 +298,7 @@ pub fn plan(grid: &Grid<'_>, out: &Path) -> Result<Vec<Job>, TrainError> {
                 for seed in 0..grid.seeds as u64 {
                     let job = Job {
                         experiment: exp.clone(),
+                        preset: text.clone(),
                         method,
                         seed,
                         sets: grid.sets.to_vec(),
@@ -347,7 +352,7 @@ pub struct Batch {
 /// The unfinished jobs as processes: one per job or, with `population` > 1, the new runs of
 /// each cell (experiment, method, sweep value) in populations of up to `population` seeds
 /// (`train --seeds`, each seed's run directory exactly its single run's) where a population can
-/// train the cell (see [`crate::population::supports`]). Interrupted runs resume one
+/// train the cell (see [`crate::algorithms::supports`]). Interrupted runs resume one
 /// by one (a member's checkpoint resumes as a single run).
 pub fn batches(jobs: &[Job], population: usize) -> Vec<Batch> {
     let mut out: Vec<Batch> = Vec::new();
@@ -359,7 +364,7 @@ pub fn batches(jobs: &[Job], population: usize) -> Vec<Batch> {
             && job.state() == JobState::New
             && job
                 .planned_config()
-                .is_ok_and(|c| crate::population::supports(&c));
+                .is_ok_and(|c| crate::algorithms::supports(&c));
         let cell = job.dir.parent().map(Path::to_path_buf);
         let (true, Some(cell)) = (pooled, cell) else {
             out.push(Batch {
@@ -635,7 +640,9 @@ mod tests {
         methods: &'a [Method],
         sweep: &'a [Combination],
     ) -> Grid<'a> {
+        static PAPER: std::sync::LazyLock<Registry> = std::sync::LazyLock::new(Registry::paper);
         Grid {
+            registry: &PAPER,
             experiments,
             methods,
             seeds: 3,
@@ -649,15 +656,19 @@ mod tests {
     #[test]
     fn the_grid_names_every_cell_and_the_quick_budget_is_a_tenth() {
         let out = Path::new("/tmp/x");
-        let exps = parse_experiments("simple-matrix,speaker-listener-coma").unwrap();
+        let exps =
+            parse_experiments("simple-matrix,speaker-listener-coma", &Registry::paper()).unwrap();
         let methods = parse_methods("ste,st-dru").unwrap();
         let jobs = plan(&grid(&exps, &methods, &[]), out).unwrap();
         assert_eq!(jobs.len(), 2 * 2 * 3);
         assert_eq!(jobs[0].dir, out.join("runs/simple-matrix/ste/seed-0"));
         assert_eq!(jobs[0].iterations, 500);
-        assert_eq!(parse_experiments("all").unwrap().len(), PRESETS.len());
+        assert_eq!(
+            parse_experiments("all", &Registry::paper()).unwrap().len(),
+            PRESETS.len()
+        );
         assert!(
-            parse_experiments("nope")
+            parse_experiments("nope", &Registry::paper())
                 .unwrap_err()
                 .to_string()
                 .contains("nope")
@@ -674,7 +685,8 @@ mod tests {
     #[test]
     fn populations_take_a_cells_new_seeds_in_groups_of_up_to_p() {
         let out = Path::new("/nonexistent/grid");
-        let exps = parse_experiments("simple-matrix,complex-matrix-symbols").unwrap();
+        let exps =
+            parse_experiments("simple-matrix,complex-matrix-symbols", &Registry::paper()).unwrap();
         let methods = parse_methods("ste").unwrap();
         let mut g = grid(&exps, &methods, &[]);
         g.seeds = 5;
@@ -709,7 +721,7 @@ mod tests {
             "dial.optimizer=rmsprop".to_string(),
             "dial.recurrent_anet=true".to_string(),
         ];
-        let exps = parse_experiments("simple-matrix").unwrap();
+        let exps = parse_experiments("simple-matrix", &Registry::paper()).unwrap();
         let mut g = grid(&exps, &methods, &[]);
         g.seeds = 5;
         g.sets = &sets;
@@ -741,7 +753,7 @@ mod tests {
             sweep[1].sets,
             ["unit.noise_std=0.5", "dial.anet_hidden=[32]"]
         );
-        let exps = parse_experiments("simple-matrix").unwrap();
+        let exps = parse_experiments("simple-matrix", &Registry::paper()).unwrap();
         let methods = parse_methods("ste").unwrap();
         let jobs = plan(&grid(&exps, &methods, &sweep), Path::new("/o")).unwrap();
         assert_eq!(jobs.len(), 4 * 3);
