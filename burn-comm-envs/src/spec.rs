@@ -69,6 +69,60 @@ pub struct EnvSpec {
 }
 
 impl EnvSpec {
+    /// A spec named `name` with episodes of `episode_length` steps, no agents yet, messages
+    /// delivered at the next step: add the agents ([`EnvSpec::with_agent`]) and who hears whom
+    /// ([`EnvSpec::with_link`]).
+    ///
+    /// ```
+    /// use burn_comm_envs::EnvSpec;
+    /// // A guide that sees 5 values and sends 2 bits to a walker with 3 actions.
+    /// let spec = EnvSpec::new("corridor", 6)
+    ///     .with_agent("guide", 5, 1)
+    ///     .with_agent("walker", 5, 3)
+    ///     .with_link(0, 1, 2);
+    /// assert_eq!((spec.n_agents(), spec.comm.bits.clone()), (2, vec![2, 0]));
+    /// ```
+    pub fn new(name: &str, episode_length: usize) -> Self {
+        Self {
+            name: name.to_string(),
+            agents: Vec::new(),
+            obs_sizes: Vec::new(),
+            action_counts: Vec::new(),
+            episode_length,
+            comm: CommSpec {
+                bits: Vec::new(),
+                links: Vec::new(),
+                delivery: Delivery::NextStep,
+            },
+        }
+    }
+
+    /// This spec with one more agent: its name, physical observation size and action count (1
+    /// for an agent that only communicates); it sends nothing until a link says so.
+    pub fn with_agent(mut self, name: &str, obs_size: usize, actions: usize) -> Self {
+        self.agents.push(name.to_string());
+        self.obs_sizes.push(obs_size);
+        self.action_counts.push(actions);
+        self.comm.bits.push(0);
+        self
+    }
+
+    /// This spec with a link `sender` → `receiver` (agent indices), the sender sending `bits`
+    /// bits per step (one message for all its receivers).
+    pub fn with_link(mut self, sender: usize, receiver: usize, bits: usize) -> Self {
+        if let Some(b) = self.comm.bits.get_mut(sender) {
+            *b = bits;
+        }
+        self.comm.links.push(Link { sender, receiver });
+        self
+    }
+
+    /// This spec with messages delivered `delivery` (default: at the next step).
+    pub fn with_delivery(mut self, delivery: Delivery) -> Self {
+        self.comm.delivery = delivery;
+        self
+    }
+
     /// Number of agents, N.
     pub fn n_agents(&self) -> usize {
         self.agents.len()

@@ -90,8 +90,10 @@ impl Comm {
         let comm = &spec.comm;
         if comm.bits.iter().any(|&b| b != 0 && b != bits) {
             return Err(TrainError::Unsupported(format!(
-                "DIAL here needs equal message sizes for all senders, got {:?}",
-                comm.bits
+                "environment `{}` declares senders of {:?} bits (EnvSpec.comm.bits) for messages \
+                 {bits} wide ([env] bits, or vocab_size · message_length): every sender sends \
+                 one message of that width",
+                spec.name, comm.bits
             )));
         }
         let mut slot_of = vec![usize::MAX; spec.n_agents()];

@@ -60,11 +60,13 @@ use crate::comm::{
     Comm, Draws, LearningPass, Nets, PopulationAgents, no_custom_unit, with_values_of,
 };
 use crate::error::TrainError;
-use crate::experiment::config::{DialConfig, OptimizerKind, RunConfig};
+pub use crate::experiment::config::DialConfig;
+use crate::experiment::config::{OptimizerKind, RunConfig};
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, Setup, amplitude_members, evaluation_streams, iteration_start, masked_member_means,
-    member_accessors, member_constructors, member_streams, same_but_seeds, train_streams,
+    Members, RowMask, Setup, amplitude_members, evaluation_streams, iteration_start,
+    masked_member_means, member_accessors, member_constructors, member_streams, same_but_seeds,
+    train_streams,
 };
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
@@ -328,7 +330,7 @@ impl Dial {
                     };
                     let next = next_step(max[i].clone());
                     let next = match &running {
-                        Some(alive) => next * next_step(alive.clone()),
+                        Some(alive) => next * next_step(alive.weights.clone()),
                         None => next,
                     };
                     reward + next * self.hp.gamma
@@ -338,8 +340,7 @@ impl Dial {
             errors.push((q - y).powi_scalar(2));
             alive.extend(running);
         }
-        let alive = (!alive.is_empty()).then(|| Tensor::cat(alive, 1));
-        masked_member_means(Tensor::cat(errors, 1), alive)
+        masked_member_means(Tensor::cat(errors, 1), RowMask::cat(alive).as_ref())
     }
 
     member_constructors!(Dial);
@@ -819,5 +820,13 @@ mod tests {
         ) -> burn::module::Param<Tensor<D>> {
             param.map(|t| t.add_scalar(0.5))
         }
+    }
+
+    #[test]
+    fn a_member_whose_episodes_end_at_other_steps_than_the_others_trains_as_its_run_alone() {
+        let _turn = burn_comm::device::rng_lock();
+        member_trains_as_its_single_run("speaker-listener-dial", |configs| {
+            Box::new(Dial::build(configs, &device(), &Relay::setup()).unwrap())
+        });
     }
 }

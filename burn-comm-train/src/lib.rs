@@ -57,6 +57,7 @@ pub mod stats;
 pub mod target;
 pub mod tools;
 pub mod trainer;
+pub mod training;
 
 pub use error::TrainError;
 pub use experiment::config::RunConfig;
@@ -262,6 +263,45 @@ pub(crate) mod test_support {
         fn role_groups(&self) -> Option<Vec<usize>> {
             Some(vec![0, 1, 2])
         }
+    }
+
+    /// Asserts that member 0 of a population of 3 on the relay task (whose episodes end at
+    /// other steps in other members) trains as the run of its seed alone over 20 iterations:
+    /// returns exact, the means over its rows within 1e-6.
+    pub(crate) fn member_trains_as_its_single_run(
+        preset: &str,
+        build: impl Fn(Vec<crate::RunConfig>) -> Box<dyn crate::trainer::PopulationTrainer>,
+    ) {
+        // One episode per member, so that a member's batch ends before another's.
+        let mut base = Relay::config(preset);
+        base.set_episodes_per_iteration(1);
+        let configs: Vec<crate::RunConfig> = (0..3)
+            .map(|seed| crate::RunConfig {
+                seed,
+                ..base.clone()
+            })
+            .collect();
+        let mut single = build(vec![configs[0].clone()]);
+        let mut population = build(configs);
+        let close = |a: f32, b: f32| (a - b).abs() <= 1e-6 * b.abs().max(1.0);
+        let close_opt = |a: Option<f32>, b: Option<f32>| match (a, b) {
+            (Some(a), Some(b)) => close(a, b),
+            (a, b) => a == b,
+        };
+        for it in 0..20 {
+            let (a, b) = (single.train_iteration()[0], population.train_iteration()[0]);
+            assert_eq!(a.team_return, b.team_return, "iteration {it}");
+            assert!(
+                close(a.loss, b.loss) && close(a.comm_amplitude, b.comm_amplitude),
+                "{it}"
+            );
+            assert!(
+                close_opt(a.critic_loss, b.critic_loss),
+                "{it}: {a:?} vs {b:?}"
+            );
+        }
+        let (a, b) = (single.evaluate().remove(0), population.evaluate().remove(0));
+        assert_eq!(a.team_mean, b.team_mean);
     }
 
     /// The default CPU device, with autodiff.

@@ -344,23 +344,81 @@ pub(crate) fn member_means(x: Tensor<2>) -> Tensor<1> {
     Tensor::cat(means, 0)
 }
 
-/// Each member's mean of `x` over the rows `alive` marks (1: counted, 0: not): Σ x · alive
-/// / Σ alive, `[P]`; the plain [`member_means`] without a mask.
+/// Which of a `[P, n]` tensor's entries count in a member's mean (1) and which not (0): the
+/// rows of episodes that have ended. Kept on the host too, so that a member whose entries all
+/// count takes the plain mean ([`member_means`]) and rounds as the run of its seed alone.
+#[derive(Clone)]
+pub(crate) struct RowMask {
+    /// `[P, n]`.
+    pub(crate) weights: Tensor<2>,
+    /// The same, member-major.
+    host: Vec<f32>,
+}
+
+impl RowMask {
+    /// `[P, n]` member-major `host` weights (1 / 0) of `p` members.
+    pub(crate) fn new(host: Vec<f32>, p: usize, device: &Device) -> Self {
+        let n = host.len() / p;
+        let weights = Tensor::from_data(TensorData::new(host.clone(), [p, n]), device);
+        Self { weights, host }
+    }
+
+    /// P.
+    fn members(&self) -> usize {
+        self.weights.dims()[0]
+    }
+
+    /// Whether every entry of member `m` counts.
+    fn full(&self, m: usize) -> bool {
+        let n = self.host.len() / self.members();
+        self.host[m * n..(m + 1) * n].iter().all(|&w| w == 1.0)
+    }
+
+    /// The columns `range` of every member.
+    pub(crate) fn columns(&self, range: std::ops::Range<usize>) -> Self {
+        let (p, n) = (self.members(), self.host.len() / self.members());
+        let host = (0..p)
+            .flat_map(|m| self.host[m * n + range.start..m * n + range.end].to_vec())
+            .collect();
+        Self::new(host, p, &self.weights.device())
+    }
+
+    /// The masks side by side (along the columns).
+    pub(crate) fn cat(masks: Vec<Self>) -> Option<Self> {
+        let p = masks.first()?.members();
+        let device = masks[0].weights.device();
+        let host = (0..p)
+            .flat_map(|m| {
+                masks.iter().flat_map(move |k| {
+                    let n = k.host.len() / p;
+                    k.host[m * n..(m + 1) * n].to_vec()
+                })
+            })
+            .collect();
+        Some(Self::new(host, p, &device))
+    }
+}
+
+/// Each member's mean of `x` over the entries `mask` counts: Σ x · w / Σ w (0 where none
+/// counts), each member's row reduced as a whole `[n]` tensor as [`member_means`] does, which
+/// it is for a member whose entries all count and without a mask.
 ///
 /// # Shapes
-/// - `x`, `alive`: `[P, n]`; output: `[P]`
-pub(crate) fn masked_member_means(x: Tensor<2>, alive: Option<Tensor<2>>) -> Tensor<1> {
-    match alive {
-        None => member_means(x),
-        Some(alive) => {
-            let count = alive
-                .clone()
-                .sum_dim(1)
-                .clamp_min(1.0)
-                .reshape([alive.dims()[0]]);
-            (x * alive).sum_dim(1).reshape([count.dims()[0]]) / count
-        }
-    }
+/// - `x`, the mask: `[P, n]`; output: `[P]`
+pub(crate) fn masked_member_means(x: Tensor<2>, mask: Option<&RowMask>) -> Tensor<1> {
+    let Some(mask) = mask else {
+        return member_means(x);
+    };
+    let [p, n] = x.dims();
+    let weighted = x.clone() * mask.weights.clone();
+    let row = |t: &Tensor<2>, m: usize| t.clone().slice(m..m + 1).reshape([n]).sum();
+    let means = (0..p)
+        .map(|m| match mask.full(m) {
+            true => x.clone().slice(m..m + 1).reshape([n, 1]).mean(),
+            false => row(&weighted, m) / row(&mask.weights, m).clamp_min(1.0),
+        })
+        .collect();
+    Tensor::cat(means, 0)
 }
 
 /// Each member's mean |x| over its unit inputs, `[P]` (zeros without messages); with `alive`
@@ -379,34 +437,32 @@ pub(crate) fn amplitude_members(
         return Tensor::zeros([p], device);
     }
     let per_step = logits.len() / alive.map_or(1, |a| a.len().max(1));
-    let (flat, masks): (Vec<Tensor<2>>, Vec<Tensor<2>>) = logits
+    let mut masks = Vec::new();
+    let flat: Vec<Tensor<2>> = logits
         .into_iter()
         .enumerate()
         .map(|(i, l)| {
             let [_, rows, bits] = l.dims();
-            let mask = alive.map(|a| row_mask(&a[i / per_step], rows, bits, p, device));
-            let len = rows * bits;
-            let ones = || Tensor::ones([p, len], device);
-            (l.detach().reshape([p, len]), mask.unwrap_or_else(ones))
+            if let Some(alive) = alive {
+                masks.push(row_mask(&alive[i / per_step], rows * bits, p, device));
+            }
+            l.detach().reshape([p, rows * bits])
         })
-        .unzip();
+        .collect();
     let x = Tensor::cat(flat, 1).abs();
-    match alive {
-        None => member_means(x),
-        Some(_) => masked_member_means(x, Some(Tensor::cat(masks, 1))),
-    }
+    masked_member_means(x, RowMask::cat(masks).as_ref())
 }
 
-/// 1 / 0 for every entry of a step's `[P, rows, width]` rows by whether their episode (of the
-/// `P · E` in `alive`) was still running, as `[P, rows · width]`.
-fn row_mask(alive: &[bool], rows: usize, width: usize, p: usize, device: &Device) -> Tensor<2> {
+/// 1 / 0 for each of `width` entries per episode of every member by whether the episode (of
+/// the `P · E` in `alive`) was still running: `[P, (E · width)]`, member-major.
+fn row_mask(alive: &[bool], width: usize, p: usize, device: &Device) -> RowMask {
     let e = alive.len() / p;
-    let k = rows / e.max(1);
-    let values: Vec<f32> = alive
+    let per_episode = width / e.max(1);
+    let host: Vec<f32> = alive
         .iter()
-        .flat_map(|&a| std::iter::repeat_n(if a { 1.0 } else { 0.0 }, k * width))
+        .flat_map(|&a| std::iter::repeat_n(if a { 1.0 } else { 0.0 }, per_episode))
         .collect();
-    Tensor::from_data(TensorData::new(values, [p, rows * width]), device)
+    RowMask::new(host, p, device)
 }
 
 #[cfg(test)]
@@ -417,8 +473,8 @@ mod tests {
     fn a_masked_mean_counts_only_the_marked_rows_and_without_a_mask_is_the_mean() {
         let d = crate::test_support::device();
         let x = Tensor::<2>::from_floats([[1.0, 2.0, 6.0], [4.0, 4.0, 4.0]], &d);
-        let alive = Tensor::<2>::from_floats([[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]], &d);
-        let masked = masked_member_means(x.clone(), Some(alive));
+        let alive = RowMask::new(vec![1.0, 1.0, 0.0, 0.0, 0.0, 0.0], 2, &d);
+        let masked = masked_member_means(x.clone(), Some(&alive));
         assert_eq!(
             crate::host::read_host(masked),
             [1.5, 0.0],

@@ -24,6 +24,7 @@ use burn_comm_envs::{BatchEnv, EnvRng};
 
 use crate::comm::{Draws, LinkMasks, MemberInput, Nets, Tape};
 use crate::host::read_host;
+use crate::members::RowMask;
 use crate::roles::{Role, Roles};
 
 /// How the acting agents choose their actions from their A-Nets' outputs.
@@ -79,7 +80,8 @@ pub(crate) struct RolePlay {
 
 /// One played batch of every member.
 pub(crate) struct Played {
-    /// T: the steps played (the episode length, or fewer where every episode ended sooner).
+    /// T: the steps played, the episode length (every step, also once every episode has
+    /// ended).
     pub(crate) steps: usize,
     /// Per acting role, in [`Roles::acting`] order.
     pub(crate) roles: Vec<RolePlay>,
@@ -175,10 +177,9 @@ pub(crate) fn play(
         for (all, x) in inputs.iter_mut().zip(step.inputs) {
             all.push(x);
         }
+        // Every step is played, also once every episode has ended: a member's draws are then
+        // those of its run alone, whatever the other members' episodes do.
         played.steps += 1;
-        if env.ended().iter().all(|&e| e) {
-            break;
-        }
     }
     // A play kept for the learning pass gets its outputs from that pass.
     for trace in played.roles.iter_mut().filter(|_| tape.is_none()) {
@@ -281,14 +282,14 @@ impl Played {
         Tensor::from_data(TensorData::new(r, [n_members, rows]), device)
     }
 
-    /// Whether each row of acting role `r` (`slot`-th) was still running, `[P, rows]` of 1 / 0;
-    /// None where every episode ran every step.
+    /// Whether each row of acting role `r` was still running, `[P, rows]` of 1 / 0; None where
+    /// every episode ran every step.
     pub(crate) fn alive_rows(
         &self,
         r: &Role,
         n_members: usize,
         device: &Device,
-    ) -> Option<Tensor<2>> {
+    ) -> Option<RowMask> {
         let alive = self.alive.as_ref()?;
         let k = r.members.len();
         let per_step: Vec<Vec<f32>> = alive
@@ -300,11 +301,7 @@ impl Played {
             })
             .collect();
         let rows = Self::member_major(&per_step, n_members);
-        let len = rows.len() / n_members;
-        Some(Tensor::from_data(
-            TensorData::new(rows, [n_members, len]),
-            device,
-        ))
+        Some(RowMask::new(rows, n_members, device))
     }
 
     /// Where acting role `r`'s rows may not take an action, `[P, rows, A]` (true: not

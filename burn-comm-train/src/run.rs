@@ -309,3 +309,29 @@ impl Run {
         Ok(summaries)
     }
 }
+
+/// The run directories of a population's directory `dir` (`seed-S`), in seed order.
+pub fn member_dirs(dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| TrainError::Read(dir.display().to_string(), e.to_string()))?;
+    let mut members: Vec<(u64, PathBuf)> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let seed = name.strip_prefix("seed-")?.parse().ok()?;
+            e.path()
+                .join("config.toml")
+                .is_file()
+                .then(|| (seed, e.path()))
+        })
+        .collect();
+    members.sort();
+    if members.is_empty() {
+        return Err(TrainError::Checkpoint(
+            dir.display().to_string(),
+            "not a run directory (no config.toml) nor a --seeds directory (no seed-S/config.toml)"
+                .into(),
+        ));
+    }
+    Ok(members.into_iter().map(|(_, d)| d).collect())
+}

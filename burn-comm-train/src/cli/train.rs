@@ -6,7 +6,7 @@ use crate::Setup;
 use crate::TrainError;
 use crate::experiment::config::RunConfig;
 use crate::experiment::registry::Registry;
-use crate::run::{Event, Run, Summary};
+use crate::run::{Event, Run, Summary, member_dirs};
 use burn_comm::Method;
 use burn_comm::device::BackendKind;
 
@@ -119,32 +119,6 @@ pub(super) fn parse_seeds(text: &str) -> Result<Vec<u64>, TrainError> {
         return Err(bad("a seed twice"));
     }
     Ok(seeds)
-}
-
-/// The run directories of a population's directory `dir` (`seed-S`), in seed order.
-pub(super) fn member_dirs(dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
-    let entries = std::fs::read_dir(dir)
-        .map_err(|e| TrainError::Read(dir.display().to_string(), e.to_string()))?;
-    let mut members: Vec<(u64, PathBuf)> = entries
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().to_string();
-            let seed = name.strip_prefix("seed-")?.parse().ok()?;
-            e.path()
-                .join("config.toml")
-                .is_file()
-                .then(|| (seed, e.path()))
-        })
-        .collect();
-    members.sort();
-    if members.is_empty() {
-        return Err(TrainError::Checkpoint(
-            dir.display().to_string(),
-            "not a run directory (no config.toml) nor a --seeds directory (no seed-S/config.toml)"
-                .into(),
-        ));
-    }
-    Ok(members.into_iter().map(|(_, d)| d).collect())
 }
 
 /// Off a terminal (a cluster's log), one line per evaluation on stderr instead of the bar.

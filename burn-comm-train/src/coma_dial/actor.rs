@@ -57,9 +57,9 @@ pub(crate) fn actor_losses(
     let mut advantage =
         counterfactual_advantage(q, pi, batch.taken.clone()).reshape([n_members, rows]);
     if hp.normalize_advantage {
-        let mean = masked_member_means(advantage.clone(), alive.clone()).reshape([n_members, 1]);
+        let mean = masked_member_means(advantage.clone(), alive.as_ref()).reshape([n_members, 1]);
         let centered = advantage.clone() - mean;
-        let std = masked_member_means(centered.powi_scalar(2), alive.clone())
+        let std = masked_member_means(centered.powi_scalar(2), alive.as_ref())
             .sqrt()
             .add_scalar(1e-8)
             .reshape([n_members, 1]);
@@ -71,7 +71,7 @@ pub(crate) fn actor_losses(
         .clone()
         .gather(2, batch.taken)
         .reshape([n_members, rows]);
-    let mut actor = masked_member_means(advantage * ratio * log_pi_taken, alive.clone()).neg();
+    let mut actor = masked_member_means(advantage * ratio * log_pi_taken, alive.as_ref()).neg();
     if hp.entropy_coefficient > 0.0 {
         let terms = log_pi.clone().exp() * log_pi;
         // An unavailable action's term is 0 · ln 0: none.
@@ -80,7 +80,7 @@ pub(crate) fn actor_losses(
             None => terms,
         };
         let entropy = terms.sum_dim(2).neg().reshape([n_members, rows]);
-        actor = actor - masked_member_means(entropy, alive) * hp.entropy_coefficient;
+        actor = actor - masked_member_means(entropy, alive.as_ref()) * hp.entropy_coefficient;
     }
     actor
 }

@@ -9,7 +9,7 @@ use burn_comm_envs::EnvSpec;
 
 use super::ComaDialConfig;
 use crate::host::read_host;
-use crate::members::masked_member_means;
+use crate::members::{RowMask, masked_member_means};
 use crate::play::{Played, RolePlay};
 use crate::roles::Role;
 
@@ -195,7 +195,7 @@ pub(crate) struct MemberBatch {
     /// The behaviour weights π/π_b (floored where configured), member-major, `P · rows`.
     pub(crate) ratio: Vec<f32>,
     /// Whether each row's episode was still running, `[P, rows]` (None: all).
-    pub(crate) alive: Option<Tensor<2>>,
+    pub(crate) alive: Option<RowMask>,
     /// T · E · (the role's agents).
     pub(crate) rows: usize,
     /// T.
@@ -340,17 +340,16 @@ pub(crate) fn critic_losses(
     let halves = (steps >= 2).then(|| {
         let split = steps / 2 * (rows / steps);
         let d = squared.clone().detach();
-        let alive = |range: std::ops::Range<usize>| {
-            (batch.alive.clone()).map(|a| a.slice([0..n_members, range]))
-        };
+        let alive = |range: std::ops::Range<usize>| batch.alive.as_ref().map(|a| a.columns(range));
+        let (early, late) = (alive(0..split), alive(split..rows));
         (
-            masked_member_means(d.clone().slice([0..n_members, 0..split]), alive(0..split)),
-            masked_member_means(d.slice([0..n_members, split..rows]), alive(split..rows)),
+            masked_member_means(d.clone().slice([0..n_members, 0..split]), early.as_ref()),
+            masked_member_means(d.slice([0..n_members, split..rows]), late.as_ref()),
         )
     });
     CriticLosses {
         q,
-        loss: masked_member_means(squared, batch.alive.clone()),
+        loss: masked_member_means(squared, batch.alive.as_ref()),
         halves,
     }
 }

@@ -431,7 +431,7 @@ impl ComaDial {
         let CriticLosses { q, loss, halves } = critic_losses(nets, &batch, &self.hp, &self.device);
         let q = q.detach();
         let spread = (q.clone().max_dim(2) - q.clone().min_dim(2)).reshape([n_members, batch.rows]);
-        let q_spread = masked_member_means(spread, batch.alive.clone());
+        let q_spread = masked_member_means(spread, batch.alive.as_ref());
         let unavailable = played.unavailable_rows(role, n_agents, n_members, &self.device);
         let logits = (trace.outputs.clone(), unavailable);
         let actor = actor_losses(logits, q, batch, &self.hp, &self.device);
@@ -892,5 +892,13 @@ mod tests {
         assert!(stats.loss.is_finite() && stats.critic_loss.unwrap().is_finite());
         let eval = coma.evaluate();
         assert!(eval[0].team_mean.is_finite() && eval[0].policy_entropy.unwrap() > 0.0);
+    }
+
+    #[test]
+    fn a_member_whose_episodes_end_at_other_steps_than_the_others_trains_as_its_run_alone() {
+        let _turn = burn_comm::device::rng_lock();
+        member_trains_as_its_single_run("speaker-listener-coma", |configs| {
+            Box::new(ComaDial::build(configs, &device(), &Relay::setup()).unwrap())
+        });
     }
 }

@@ -64,6 +64,37 @@ pub struct ComaDialConfig {
     pub behaviour_weight_floor: f64,
 }
 
+impl Default for ComaDialConfig {
+    /// The speaker-listener-coma preset's table: E = 32, α_max = 1e-3, a critic at 3e-3,
+    /// γ = 0.9, ε = 0.1, η in [1, 10], the team reward, normalized advantages, the critic's
+    /// time feature, C-Net [64], A-Net and critic [128, 128].
+    fn default() -> Self {
+        Self {
+            episodes_per_iteration: 32,
+            actor_lr_max: 0.001,
+            critic_lr: 0.003,
+            gamma: 0.9,
+            td_lambda: 0.0,
+            epsilon: 0.1,
+            eta_min: 1.0,
+            eta_max: 10.0,
+            critic_loss_smoothing: 0.9,
+            target_update: 0.01,
+            team_reward: true,
+            normalize_advantage: true,
+            l1_coefficient: 0.0,
+            grad_clip_norm: 0.0,
+            cnet_hidden: vec![64],
+            anet_hidden: vec![128, 128],
+            critic_hidden: vec![128, 128],
+            agent_index: false,
+            critic_time_feature: true,
+            entropy_coefficient: 0.0,
+            behaviour_weight_floor: 0.0,
+        }
+    }
+}
+
 impl ComaDialConfig {
     /// Checks every value; the error names the first bad one.
     pub fn validate(&self) -> Result<(), TrainError> {

@@ -47,6 +47,26 @@ pub struct DialConfig {
     pub recurrent_anet: bool,
 }
 
+impl Default for DialConfig {
+    /// The speaker-listener-dial preset's table: E = 64, Adam at 1e-3, ε = 0.05, γ = 0.9, a soft
+    /// target update of 0.01, clipping at 10, a C-Net of [64] and an A-Net of [128, 128].
+    fn default() -> Self {
+        Self {
+            episodes_per_iteration: 64,
+            optimizer: OptimizerKind::Adam,
+            learning_rate: 0.001,
+            epsilon: 0.05,
+            gamma: 0.9,
+            target_update: 0.01,
+            grad_clip_norm: 10.0,
+            cnet_hidden: vec![64],
+            anet_hidden: vec![128, 128],
+            agent_index: false,
+            recurrent_anet: false,
+        }
+    }
+}
+
 impl DialConfig {
     /// Checks every value; the error names the first bad one.
     pub fn validate(&self) -> Result<(), TrainError> {

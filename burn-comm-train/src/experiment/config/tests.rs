@@ -283,3 +283,11 @@ fn a_file_names_its_trainer_by_exactly_one_table_and_unknown_keys_are_refused() 
     let inner = message(&text.replace("gamma = ", "gama = "));
     assert!(inner.contains("gama"), "{inner}");
 }
+
+#[test]
+fn the_tables_defaults_are_the_speaker_listener_presets() {
+    let dial = RunConfig::preset("speaker-listener-dial").unwrap();
+    assert_eq!(dial.dial(), Some(&DialConfig::default()));
+    let coma = RunConfig::preset("speaker-listener-coma").unwrap();
+    assert_eq!(coma.coma_dial(), Some(&ComaDialConfig::default()));
+}
