@@ -7,6 +7,10 @@
 //! target network now draws its noise after the online networks' instead of between them, up
 //! to the checkpoint and in the loaded networks' evaluation there.
 //!
+//! The same for checkpoints of the trainers before environments were registered by name and
+//! both trainers played through one play (commit cf07f4b, `tests/fixtures/checkpoints-cf07f4b`):
+//! DIAL and COMA-DIAL resume row for row.
+//!
 //! The fixtures were written on another machine than the test may run on, so the rows compare
 //! as the results test compares a cell trained elsewhere: every number within 1e-5 relative
 //! (absolute below 1), the rows before the checkpoint exactly (they are the file's own).
@@ -65,10 +69,17 @@ fn close(a: &str, b: &str) -> bool {
 /// uninterrupted run did at the checkpoint; with `same_draws` (today's trainer draws in the
 /// earlier order) every later row matches the uninterrupted run's as well.
 fn resumes_from_the_checkpoint(name: &str, checkpoint: usize, iterations: usize, same_draws: bool) {
-    let dir = tempdir(&format!("old-checkpoint-{name}"));
-    copy_dir(&Path::new(FIXTURES).join(name), &dir);
+    // `COMMIT/NAME`: the fixtures of that commit (`checkpoints-COMMIT`).
+    let (fixtures, name) = match name.split_once('/') {
+        Some((commit, name)) => (format!("{FIXTURES}/../checkpoints-{commit}"), name),
+        None => (FIXTURES.to_string(), name),
+    };
+    let fixtures = Path::new(&fixtures);
+    let tag = fixtures.file_name().unwrap().to_string_lossy().to_string();
+    let dir = tempdir(&format!("{tag}-{name}"));
+    copy_dir(&fixtures.join(name), &dir);
     let device = burn_comm::device::default_cpu_device().autodiff();
-    let want = rows(&Path::new(FIXTURES).join(format!("{name}-uninterrupted.csv")));
+    let want = rows(&fixtures.join(format!("{name}-uninterrupted.csv")));
     let mut run = Run::resume(&dir, &device).unwrap();
     assert_eq!(run.iteration(), checkpoint);
     let at_checkpoint = run.evaluate().remove(0).team_mean as f64;
@@ -122,4 +133,16 @@ fn a_dial_checkpoint_of_the_single_run_trainer_resumes_from_its_networks() {
 fn a_coma_dial_checkpoint_of_the_single_run_trainer_resumes_to_its_uninterrupted_rows() {
     let _turn = burn_comm::device::rng_lock();
     resumes_from_the_checkpoint("coma-dial", 20, 40, true);
+}
+
+#[test]
+fn a_dial_checkpoint_of_the_trainers_before_the_registry_resumes_to_its_uninterrupted_rows() {
+    let _turn = burn_comm::device::rng_lock();
+    resumes_from_the_checkpoint("cf07f4b/dial", 20, 40, true);
+}
+
+#[test]
+fn a_coma_dial_checkpoint_of_the_trainers_before_the_registry_resumes_to_its_rows() {
+    let _turn = burn_comm::device::rng_lock();
+    resumes_from_the_checkpoint("cf07f4b/coma-dial", 20, 40, true);
 }
