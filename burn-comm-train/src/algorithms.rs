@@ -10,6 +10,7 @@ use crate::dial::Dial;
 use crate::error::TrainError;
 use crate::experiment::config::{Algorithm, RunConfig};
 use crate::members::Setup;
+use crate::networks::{AgentNets, PaperNets};
 use crate::trainer::PopulationTrainer;
 
 /// The trainer `configs` name (all one algorithm) for their P members, equal but for their
@@ -19,12 +20,22 @@ pub fn build(
     device: &Device,
     setup: &Setup,
 ) -> Result<Box<dyn PopulationTrainer>, TrainError> {
+    build_with_nets(configs, device, setup, PaperNets)
+}
+
+/// [`build`] with the networks `nets` (yours: [`crate::networks::OwnNets`]).
+pub fn build_with_nets<N: AgentNets>(
+    configs: Vec<RunConfig>,
+    device: &Device,
+    setup: &Setup,
+    nets: N,
+) -> Result<Box<dyn PopulationTrainer>, TrainError> {
     let first = configs
         .first()
         .ok_or_else(|| TrainError::Unsupported("a population needs at least one member".into()))?;
     Ok(match first.algorithm {
-        Algorithm::ComaDial(_) => Box::new(ComaDial::build(configs, device, setup)?),
-        Algorithm::Dial(_) => Box::new(Dial::build(configs, device, setup)?),
+        Algorithm::ComaDial(_) => Box::new(ComaDial::build_with(configs, device, setup, nets)?),
+        Algorithm::Dial(_) => Box::new(Dial::build_with(configs, device, setup, nets)?),
     })
 }
 

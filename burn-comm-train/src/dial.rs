@@ -56,25 +56,24 @@ use burn_comm::{Discretizer, Mode, Unit};
 use burn_comm_envs::BatchEnv;
 
 use crate::checkpoint::{load_module, save_module};
-use crate::comm::{
-    Comm, Draws, LearningPass, Nets, PopulationAgents, no_custom_unit, with_values_of,
-};
+use crate::comm::{Comm, Draws, LearningPass, Nets};
 use crate::error::TrainError;
 pub use crate::experiment::config::DialConfig;
 use crate::experiment::config::{OptimizerKind, RunConfig};
 use crate::host::{read_host, read_scalars};
 use crate::members::{
     Members, RowMask, Setup, amplitude_members, evaluation_streams, iteration_start,
-    masked_member_means, member_accessors, member_constructors, member_streams, same_but_seeds,
-    train_streams,
+    masked_member_means, member_accessors, member_constructors, member_streams, no_custom_unit,
+    same_but_seeds, train_streams,
 };
+use crate::networks::{AgentNets, PaperNets};
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
 use crate::play::{PlaySetup, Played, Policy, mask_logits, play};
-use crate::roles::{Agents, Roles};
+use crate::roles::Roles;
 use crate::seeding::{EVAL_DEVICE, TRAIN_EPISODES, stream};
 use crate::stats::{EvalResult, IterationStats, Protocol, team_mean};
-use crate::target::soft_update;
+use crate::target::{soft_update, with_values_of};
 use crate::trainer::PopulationTrainer;
 
 /// DIAL for P ≥ 1 runs of one configuration trained as one: the members' networks stacked,
@@ -91,19 +90,21 @@ use crate::trainer::PopulationTrainer;
 /// println!("greedy return {}", dial.evaluate()[0].team_mean);
 /// # Ok::<(), burn_comm_train::TrainError>(())
 /// ```
-pub struct Dial {
+pub struct Dial<N: AgentNets = PaperNets> {
     /// The members' configurations, equal but for the seed.
     configs: Vec<RunConfig>,
     hp: DialConfig,
     roles: Roles,
     comm: Comm,
+    /// The networks: the paper's, or a user's own.
+    nets: N,
     /// Each member's networks at the start, one run's structure: the structure its
     /// checkpoints are written in.
-    templates: Vec<Agents>,
-    agents: PopulationAgents,
+    templates: Vec<N::Member>,
+    agents: N::Population,
     disc: Discretizer,
     /// θ⁻ of every member (multi-step episodes only).
-    target: Option<PopulationAgents>,
+    target: Option<N::Population>,
     optim: PopulationOptimizer,
     train_env: Box<dyn BatchEnv>,
     eval_env: Box<dyn BatchEnv>,
@@ -117,7 +118,7 @@ pub struct Dial {
     own_noise: bool,
 }
 
-impl PopulationTrainer for Dial {
+impl<N: AgentNets> PopulationTrainer for Dial<N> {
     member_accessors!();
 
     /// One training iteration of every member: a batch of ε-greedy episodes, the loss, one
@@ -155,12 +156,16 @@ impl PopulationTrainer for Dial {
     /// Every member's evaluation: fresh greedy episodes, the unit in evaluation mode, member
     /// p's from its own streams.
     fn evaluate(&mut self) -> Vec<EvalResult> {
-        let fresh = (self.templates.as_slice(), std::mem::take(&mut self.fresh));
+        let fresh = (
+            &self.nets,
+            self.templates.as_slice(),
+            std::mem::take(&mut self.fresh),
+        );
         let noise = (self.own_noise, &self.device);
         let (mut rngs, episode_seeds) =
             evaluation_streams(&self.configs, fresh, noise, self.iteration);
         let agents = self.agents.valid();
-        let nets = Nets::of(&self.roles, &self.comm, &agents, &self.disc);
+        let nets = Nets::<N>::of(&self.roles, &self.comm, &agents, &self.disc);
         let setup = PlaySetup {
             episode_seeds: &episode_seeds,
             rngs: &mut rngs,
@@ -183,10 +188,11 @@ impl PopulationTrainer for Dial {
 
     fn protocol(&mut self, member: usize, samples: usize) -> Option<Protocol> {
         let agents = self.member_agents(member);
-        learned_protocol(
+        let nets = (&agents, &self.disc);
+        learned_protocol::<N>(
             &self.configs[member],
             &self.comm,
-            &agents,
+            nets,
             samples,
             &self.device,
         )
@@ -199,7 +205,8 @@ impl PopulationTrainer for Dial {
         save_module(&agents, dir, "agents.bpk")?;
         if let Some(t) = &self.target {
             // The target shares the online network's ids, as a clone does.
-            let target = with_values_of(agents.clone(), &t.member(member, &self.templates[member]));
+            let target_member = self.nets.member(t, member, &self.templates[member]);
+            let target = with_values_of(agents.clone(), &target_member);
             save_module(&target, dir, "target.bpk")?;
         }
         let module_file = dir.join("agents.bpk");
@@ -228,11 +235,11 @@ impl PopulationTrainer for Dial {
                 targets.push(load_module(t.clone(), dir, "target.bpk")?);
             }
         }
-        self.agents = PopulationAgents::from_members(&online)?;
+        self.agents = self.nets.stack(&online)?;
         self.optim = fresh_optim(&self.hp);
         set_population_optim(&mut self.optim, &self.agents, &moments);
         if self.target.is_some() {
-            let target = PopulationAgents::from_members(&targets)?;
+            let target = self.nets.stack(&targets)?;
             self.target = Some(with_values_of(self.agents.clone(), &target));
         }
         self.iteration = iteration;
@@ -241,7 +248,7 @@ impl PopulationTrainer for Dial {
     }
 }
 
-impl Dial {
+impl<N: AgentNets> Dial<N> {
     /// Iteration `it`'s batch of every member and its TD losses `[P]`, each member's mean
     /// (y − Q)²: in the graph through the learning pass `pass`, or without a graph (None).
     fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> TdBatch {
@@ -258,7 +265,7 @@ impl Dial {
                 &valid
             }
         };
-        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
+        let nets = Nets::<N>::of(&self.roles, &self.comm, agents, &self.disc);
         let setup = PlaySetup {
             episode_seeds: &episode_seeds,
             rngs: &mut rngs,
@@ -343,20 +350,20 @@ impl Dial {
         masked_member_means(Tensor::cat(errors, 1), RowMask::cat(alive).as_ref())
     }
 
-    member_constructors!(Dial);
-
-    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit,
-    /// on an autodiff `device`.
-    pub fn build(
+    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
+    /// and the networks `nets`, on an autodiff `device`.
+    pub fn build_with(
         configs: Vec<RunConfig>,
         device: &Device,
         setup: &Setup,
+        nets: N,
     ) -> Result<Self, TrainError> {
         let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let m = Members::new(configs, setup, (&hp).into(), device)?;
+        let m = Members::new(configs, setup, &nets, device)?;
         let target = (m.train_env.spec().episode_length > 1).then(|| m.agents.clone());
         Ok(Self {
-            disc: m.templates[0].disc.clone(),
+            disc: m.disc,
+            nets,
             configs: m.configs,
             roles: m.roles,
             comm: m.comm,
@@ -374,14 +381,6 @@ impl Dial {
         })
     }
 
-    /// Whether the CLI can train `config`'s runs (else the reason): DIAL (Adam or RMSprop, MLP
-    /// or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own unit
-    /// through [`Dial::with_unit`].
-    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        Self::check_tables(config)?;
-        no_custom_unit(config)
-    }
-
     fn check_tables(config: &RunConfig) -> Result<&DialConfig, TrainError> {
         config.dial().ok_or_else(|| {
             TrainError::Unsupported("a DIAL population needs a [dial] table".to_string())
@@ -389,8 +388,8 @@ impl Dial {
     }
 
     /// Member `p`'s networks now, as one run's networks.
-    pub fn member_agents(&self, p: usize) -> Agents {
-        self.agents.member(p, &self.templates[p])
+    pub fn member_agents(&self, p: usize) -> N::Member {
+        self.nets.member(&self.agents, p, &self.templates[p])
     }
 
     /// The roles: who shares which networks.
@@ -403,6 +402,28 @@ impl Dial {
     pub fn forward_only(&mut self) -> f32 {
         let batch = self.losses(self.iteration, None);
         read_host(batch.losses.sum())[0]
+    }
+}
+
+impl Dial {
+    member_constructors!(Dial);
+
+    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
+    /// and the paper's networks, on an autodiff `device`.
+    pub fn build(
+        configs: Vec<RunConfig>,
+        device: &Device,
+        setup: &Setup,
+    ) -> Result<Self, TrainError> {
+        Self::build_with(configs, device, setup, PaperNets)
+    }
+
+    /// Whether the CLI can train `config`'s runs (else the reason): DIAL (Adam or RMSprop, MLP
+    /// or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own unit
+    /// through [`Dial::with_unit`].
+    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
     }
 }
 
@@ -436,13 +457,14 @@ fn member_stats(stats: &[f32], returns: &[f32], n_agents: usize) -> Vec<Iteratio
         .collect()
 }
 
-/// A matrix game's learned protocol (see [`PopulationTrainer::protocol`]) of `agents`: for each input
-/// value, `samples` eval-mode messages of the first role's C-Net and what the receivers get
-/// after `comm`'s channel, from the device RNG seeded with the run's protocol stream.
-pub(crate) fn learned_protocol(
+/// A matrix game's learned protocol (see [`PopulationTrainer::protocol`]) of a member's
+/// networks and unit `nets`: for each input value, `samples` eval-mode messages of the first
+/// sending role's C-Net and what the receivers get after `comm`'s channel, from the device RNG
+/// seeded with the run's protocol stream.
+pub(crate) fn learned_protocol<N: AgentNets>(
     config: &RunConfig,
     comm: &Comm,
-    agents: &Agents,
+    (agents, disc): (&N::Member, &Discretizer),
     samples: usize,
     device: &Device,
 ) -> Option<Protocol> {
@@ -453,7 +475,6 @@ pub(crate) fn learned_protocol(
     }
     device.seed(stream(config.seed, EVAL_DEVICE, usize::MAX));
     let agents = agents.valid();
-    let cnet = agents.roles[0].cnet.as_ref()?;
     let bits = comm.bits;
     let mut sent = vec![vec![0usize; 1 << bits]; m];
     let mut received = sent.clone();
@@ -463,7 +484,7 @@ pub(crate) fn learned_protocol(
             x[s * m + v] = 1.0;
         }
         let x = Tensor::<2>::from_data(TensorData::new(x, [samples, m]), device);
-        let msg = agents.disc.forward(cnet.forward(x), Mode::Eval);
+        let msg = disc.forward(N::first_cnet(&agents, x)?, Mode::Eval);
         let recv = match &comm.channel {
             Some(c) => c.forward(msg.clone()),
             None => msg.clone(),
@@ -538,7 +559,7 @@ mod tests {
         let q = |dial: &mut Dial, mode: Mode| {
             let mut rngs = vec![MemberRng::seeded(3)];
             let agents = dial.agents.valid();
-            let nets = Nets::of(&dial.roles, &dial.comm, &agents, &dial.disc);
+            let nets = Nets::<PaperNets>::of(&dial.roles, &dial.comm, &agents, &dial.disc);
             let setup = PlaySetup {
                 episode_seeds: &[11],
                 rngs: &mut rngs,

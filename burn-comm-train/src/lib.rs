@@ -45,6 +45,7 @@ pub mod error;
 pub mod experiment;
 pub mod host;
 pub(crate) mod members;
+pub mod networks;
 pub mod optim;
 pub(crate) mod play;
 #[cfg(feature = "burn-rl")]

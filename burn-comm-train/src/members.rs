@@ -4,52 +4,18 @@
 
 use std::sync::Arc;
 
-use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use burn_comm::population::MemberRng;
 use burn_comm::{Discretizer, Unit};
 use burn_comm_envs::{BatchEnv, EnvRng};
 
-use crate::comm::{
-    Comm, LearningPass, PopulationAgents, adopt_population_unit, put_unit, unit_at, wire_agents,
-};
+use crate::comm::{Comm, LearningPass};
 use crate::error::TrainError;
-use crate::experiment::config::{ComaDialConfig, DialConfig, RunConfig};
+use crate::experiment::config::RunConfig;
 use crate::experiment::registry::Registry;
-use crate::roles::{Agents, Roles};
+use crate::networks::AgentNets;
+use crate::roles::Roles;
 use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
-
-/// The networks' sizes a trainer's table gives.
-pub(crate) struct NetSizes<'a> {
-    /// An agent-index input for agents sharing networks.
-    pub(crate) agent_index: bool,
-    pub(crate) cnet_hidden: &'a [usize],
-    pub(crate) anet_hidden: &'a [usize],
-    /// DIAL's recurrent A-Net.
-    pub(crate) recurrent_anet: bool,
-}
-
-impl<'a> From<&'a DialConfig> for NetSizes<'a> {
-    fn from(hp: &'a DialConfig) -> Self {
-        Self {
-            agent_index: hp.agent_index,
-            cnet_hidden: &hp.cnet_hidden,
-            anet_hidden: &hp.anet_hidden,
-            recurrent_anet: hp.recurrent_anet,
-        }
-    }
-}
-
-impl<'a> From<&'a ComaDialConfig> for NetSizes<'a> {
-    fn from(hp: &'a ComaDialConfig) -> Self {
-        Self {
-            agent_index: hp.agent_index,
-            cnet_hidden: &hp.cnet_hidden,
-            anet_hidden: &hp.anet_hidden,
-            recurrent_anet: false,
-        }
-    }
-}
 
 /// What a trainer is built with beside its members' configurations: the environments their
 /// `[env] kind` can name, and a user's own unit in place of the method.
@@ -137,16 +103,19 @@ macro_rules! member_accessors {
 pub(crate) use member_accessors;
 
 /// What both trainers start from.
-pub(crate) struct Members {
-    /// The members' configurations (a user's unit adopted), equal but for the seed.
+pub(crate) struct Members<N: AgentNets> {
+    /// The members' configurations (a user's unit and networks adopted), equal but for the
+    /// seed.
     pub(crate) configs: Vec<RunConfig>,
     pub(crate) roles: Roles,
     pub(crate) comm: Comm,
+    /// The unit at iteration 0 (a user's own in place of the method, where given).
+    pub(crate) disc: Discretizer,
     /// Each member's networks at the start, one run's structure: the structure its
     /// checkpoints are written in.
-    pub(crate) templates: Vec<Agents>,
+    pub(crate) templates: Vec<N::Member>,
     /// The same networks stacked.
-    pub(crate) agents: PopulationAgents,
+    pub(crate) agents: N::Population,
     /// P · E training and P · (evaluation episodes) evaluation episodes.
     pub(crate) train_env: Box<dyn BatchEnv>,
     pub(crate) eval_env: Box<dyn BatchEnv>,
@@ -154,25 +123,26 @@ pub(crate) struct Members {
     pub(crate) own_noise: bool,
 }
 
-impl Members {
-    /// The members of `configs` (with `unit` in place of the method, where given), their
-    /// networks sized by `sizes`, each drawn on the device right after seeding it with
-    /// `stream(seed, EVAL_DEVICE, 0)` (the first evaluation skips those draws:
-    /// [`eval_streams`]).
+impl<N: AgentNets> Members<N> {
+    /// The members of `configs` with `setup`'s environments (and its unit in place of the
+    /// method, where given), their networks `nets` drawn on the device member by member
+    /// ([`AgentNets::init`]; the first evaluation skips the paper's: [`eval_streams`]).
     pub(crate) fn new(
         mut configs: Vec<RunConfig>,
         setup: &Setup,
-        sizes: NetSizes<'_>,
+        nets: &N,
         device: &Device,
     ) -> Result<Self, TrainError> {
         let unit = setup.unit.as_ref();
         let own_noise = adopt_population_unit(&mut configs, unit)?;
+        adopt_networks(&mut configs, nets.name())?;
         let first = same_but_seeds(&configs)?;
         let n = configs.len();
         let registry = &setup.registry;
         let train_env = registry.batch_env(&first.env, n * first.episodes_per_iteration())?;
         let eval_env = registry.batch_env(&first.env, n * first.eval_episodes)?;
-        if sizes.recurrent_anet && train_env.spec().episode_length > 1 {
+        let recurrent = first.dial().is_some_and(|d| d.recurrent_anet);
+        if recurrent && train_env.spec().episode_length > 1 {
             // Each call is one step from the zero state: no hidden state is carried.
             return Err(TrainError::Value {
                 field: "dial.recurrent_anet".into(),
@@ -184,35 +154,153 @@ impl Members {
                 value: "true".into(),
             });
         }
-        let mut wired = None;
-        let mut templates = Vec::with_capacity(n);
-        for c in &configs {
-            let (roles, comm, agents) = wire_agents(
-                c,
-                train_env.as_ref(),
-                sizes.agent_index,
-                sizes.cnet_hidden,
-                sizes.anet_hidden,
-                device,
-            )?;
-            device.seed(stream(c.seed, EVAL_DEVICE, 0));
-            let _drawn = agents.valid();
-            templates.push(agents);
-            wired.get_or_insert((roles, comm));
+        let (roles, comm) = wire(first, train_env.as_ref(), device)?;
+        let mut disc = first.discretizer().try_init()?;
+        if let Some(unit) = unit {
+            disc = disc.with_unit(unit.clone());
         }
-        let (roles, comm) = wired.expect("at least one member");
-        put_unit(&mut templates, unit);
-        let agents = PopulationAgents::from_members(&templates)?;
+        let templates = (configs.iter())
+            .map(|c| nets.init((&roles, &disc), c, c.seed, device))
+            .collect::<Result<Vec<_>, _>>()?;
+        let agents = nets.stack(&templates)?;
         Ok(Self {
             configs,
             roles,
             comm,
+            disc,
             templates,
             agents,
             train_env,
             eval_env,
             own_noise,
         })
+    }
+}
+
+/// The roles of `env` and the message path between them, as `config` says.
+fn wire(
+    config: &RunConfig,
+    env: &dyn BatchEnv,
+    device: &Device,
+) -> Result<(Roles, Comm), TrainError> {
+    let spec = env.spec();
+    let groups = env.role_groups();
+    let one_hot = env.one_hot_observations();
+    let agent_index = match (config.dial(), config.coma_dial()) {
+        (Some(d), _) => d.agent_index,
+        (_, Some(c)) => c.agent_index,
+        _ => false,
+    };
+    let roles = Roles::new(spec, groups.as_deref(), agent_index, one_hot, device);
+    let channel = config.channel_config().map(|c| c.try_init()).transpose()?;
+    let eval_only = config.channel.as_ref().is_some_and(|c| c.eval_only);
+    let comm = Comm::new(
+        spec,
+        &roles,
+        (config.bits(), config.message().vocab()),
+        (channel, eval_only),
+        device,
+    )?;
+    Ok((roles, comm))
+}
+
+/// Records the networks' name (`networks`: a user's own, None for the paper's) in every
+/// member's configuration, refusing a configuration that names others.
+fn adopt_networks(configs: &mut [RunConfig], name: Option<&str>) -> Result<(), TrainError> {
+    for config in configs {
+        match (config.networks.as_deref(), name) {
+            (recorded, now) if recorded == now => {}
+            (None, Some(now)) => config.networks = Some(now.to_string()),
+            (Some(recorded), _) => {
+                return Err(TrainError::Unsupported(format!(
+                    "this run trained networks of its own, `{recorded}` (networks), which are \
+                     not built in; build it through the library with the same NetFactory \
+                     (Training::networks, or Dial / ComaDial::build_with and OwnNets)"
+                )));
+            }
+            (None, None) => {}
+        }
+    }
+    Ok(())
+}
+
+/// The unit at training iteration `it`: σ_G and τ from the config's schedules, and the user's
+/// own unit of `current`, if it has one, kept in place of the method.
+pub(crate) fn unit_at(config: &RunConfig, current: &Discretizer, it: usize) -> Discretizer {
+    let unit = config.discretizer_at(it).try_init();
+    let unit = unit.expect("the schedules are validated with the config");
+    match current.custom_unit() {
+        Some(custom) => unit.with_unit(custom.clone()),
+        None => unit,
+    }
+}
+
+/// Checks that a user's unit fits `config` (a name, and a categorical form for symbol
+/// messages) and records its name as `unit.custom`.
+pub(crate) fn adopt_unit(config: &mut RunConfig, unit: &dyn Unit) -> Result<(), TrainError> {
+    if config.message().vocab().is_some() && !unit.categorical() {
+        return Err(TrainError::Unsupported(format!(
+            "unit `{}` has no categorical form (Unit::categorical is false), and env.vocab_size \
+             asks for symbol messages",
+            unit.name()
+        )));
+    }
+    config.unit.custom = Some(unit.name().to_string());
+    config.validate()
+}
+
+/// [`adopt_unit`] for every member of a population, checking that the unit takes its noise
+/// where there are several members (a population draws each member's from the member's own
+/// stream; a unit drawing its own from the device RNG cannot be given it). `None`:
+/// [`no_custom_unit`] for each. Returns whether the unit draws its own noise (then a single
+/// run: the trainer seeds the device RNG with the run's streams for it).
+pub(crate) fn adopt_population_unit(
+    configs: &mut [RunConfig],
+    unit: Option<&Arc<dyn Unit>>,
+) -> Result<bool, TrainError> {
+    let Some(unit) = unit else {
+        configs.iter().try_for_each(no_custom_unit)?;
+        return Ok(false);
+    };
+    for config in configs.iter_mut() {
+        adopt_unit(config, unit.as_ref())?;
+    }
+    let Some(first) = configs.first() else {
+        return Ok(false);
+    };
+    let symbols = first.message().vocab().is_some();
+    let disc = first.discretizer().try_init()?.with_unit(unit.clone());
+    let own_noise = !disc.takes_noise(symbols);
+    if own_noise && configs.len() > 1 {
+        let (form, kind, forward) = match symbols {
+            false => ("", "noise_kind", "forward_with_noise"),
+            true => (
+                "categorical ",
+                "categorical_noise_kind",
+                "forward_categorical_with_noise",
+            ),
+        };
+        return Err(TrainError::Unsupported(format!(
+            "unit `{}` draws its own {form}noise (Unit::{kind} is None), which a population \
+             cannot give each member from its own stream; say which noise it takes in \
+             Unit::{kind} (Some(NoiseKind::None) for none) and use it in Unit::{forward}, or \
+             train its seeds as single runs",
+            unit.name()
+        )));
+    }
+    Ok(own_noise)
+}
+
+/// Refuses a config naming a user's unit when none is given (a binary cannot rebuild it).
+pub(crate) fn no_custom_unit(config: &RunConfig) -> Result<(), TrainError> {
+    match &config.unit.custom {
+        Some(name) => Err(TrainError::Unsupported(format!(
+            "this run trained the user's own unit `{name}` (unit.custom), which is not built \
+             in; build it through the library with `Dial::with_unit` / `ComaDial::with_unit` \
+             (or `Run::create_with_unit` / `Run::resume_with_unit`; seeds as a population: \
+             `PopulationRun::create_with_unit` / `resume_with_unit`)"
+        ))),
+        None => Ok(()),
     }
 }
 
@@ -265,50 +353,34 @@ pub(crate) fn iteration_start(
 /// What the evaluation at `it` draws from, for every member: the device seeded where the unit
 /// draws its own noise (`own_noise`), each member's device RNG replica (past the networks'
 /// draws at the first evaluation, `fresh`: [`eval_streams`]) and the seeds of its episodes.
-pub(crate) fn evaluation_streams(
+pub(crate) fn evaluation_streams<N: AgentNets>(
     configs: &[RunConfig],
-    (templates, fresh): (&[Agents], bool),
+    (nets, templates, fresh): (&N, &[N::Member], bool),
     (own_noise, device): (bool, &Device),
     it: usize,
 ) -> (Vec<MemberRng>, Vec<u64>) {
     seed_own_noise(own_noise, device, configs, (EVAL_DEVICE, it));
-    let rngs = eval_streams(configs, it, fresh.then_some(templates));
+    let rngs = eval_streams(configs, it, fresh.then_some((nets, templates)));
     (rngs, member_streams(configs, EVAL_EPISODES, it))
 }
 
 /// Each member's device RNG replica of the evaluation at `it`; with `fresh` (the members'
 /// networks, drawn from this stream at construction), past their draws.
-pub(crate) fn eval_streams(
+pub(crate) fn eval_streams<N: AgentNets>(
     configs: &[RunConfig],
     it: usize,
-    fresh: Option<&[Agents]>,
+    fresh: Option<(&N, &[N::Member])>,
 ) -> Vec<MemberRng> {
     let mut rngs: Vec<MemberRng> = member_streams(configs, EVAL_DEVICE, it)
         .into_iter()
         .map(MemberRng::seeded)
         .collect();
-    for (rng, nets) in rngs.iter_mut().zip(fresh.unwrap_or_default()) {
-        skip_network_draws(rng, nets);
+    if let Some((nets, templates)) = fresh {
+        for (rng, member) in rngs.iter_mut().zip(templates) {
+            nets.skip_draws(member, rng);
+        }
     }
     rngs
-}
-
-/// Advances `rng` past the draws of `agents`' lazy initialization, in the order
-/// `valid()` visits (and so draws) them: per role the C-Net, then the A-Net — its linear
-/// layers Kaiming-uniform (one word per parameter), a recurrent A-Net's GRU layers after them
-/// Xavier-normal (Burn's GRU default: a variable number of words each).
-fn skip_network_draws(rng: &mut MemberRng, agents: &Agents) {
-    for role in &agents.roles {
-        if let Some(cnet) = &role.cnet {
-            rng.skip(cnet.num_params());
-        }
-        if let Some(anet) = &role.anet {
-            rng.skip(anet.mlp().num_params());
-            for layer in anet.gru().unwrap_or_default() {
-                rng.skip_normal(layer.num_params());
-            }
-        }
-    }
 }
 
 /// The first of `configs`, once checked that they are equal but for their seeds (and valid).

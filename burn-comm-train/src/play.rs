@@ -25,6 +25,7 @@ use burn_comm_envs::{BatchEnv, EnvRng};
 use crate::comm::{Draws, LinkMasks, MemberInput, Nets, Tape};
 use crate::host::read_host;
 use crate::members::RowMask;
+use crate::networks::AgentNets;
 use crate::roles::{Role, Roles};
 
 /// How the acting agents choose their actions from their A-Nets' outputs.
@@ -123,8 +124,8 @@ pub(crate) struct PlaySetup<'a> {
 /// `setup.episode_seeds[p]` starts member p's block of episodes; member p draws from
 /// `setup.rngs[p]` (unit noise and channel flips, onto a tape where `setup.record`) and its
 /// exploration stream.
-pub(crate) fn play(
-    nets: &Nets<'_>,
+pub(crate) fn play<N: AgentNets>(
+    nets: &Nets<'_, N>,
     env: &mut dyn BatchEnv,
     setup: PlaySetup<'_>,
     mut policy: Policy<'_>,
@@ -231,7 +232,7 @@ impl Played {
     /// The learning pass over all steps: the play's draws replayed on `nets` in one graph,
     /// every acting role's outputs replaced by the pass's (the play kept its tape; otherwise
     /// nothing to do).
-    pub(crate) fn replay(&mut self, nets: &Nets<'_>, n_members: usize) {
+    pub(crate) fn replay<N: AgentNets>(&mut self, nets: &Nets<'_, N>, n_members: usize) {
         if let Some(tape) = self.tape.take() {
             let outputs = self.outputs_over_steps(nets, &mut tape.over_steps(n_members));
             for (trace, q) in self.roles.iter_mut().zip(outputs) {
@@ -242,9 +243,9 @@ impl Played {
 
     /// Every acting role's outputs over all rows of the play with `nets` in one pass with
     /// `draws`, `[P, rows, A]`.
-    pub(crate) fn outputs_over_steps(
+    pub(crate) fn outputs_over_steps<N: AgentNets>(
         &self,
-        nets: &Nets<'_>,
+        nets: &Nets<'_, N>,
         draws: &mut Draws<'_>,
     ) -> Vec<Tensor<3>> {
         let inputs = (self.inputs.as_slice(), self.steps);

@@ -23,8 +23,9 @@ use crate::algorithms;
 use crate::error::TrainError;
 use crate::experiment::config::RunConfig;
 use crate::members::Setup;
+pub(crate) use crate::run_dir::config_of;
 pub use crate::run_dir::{FINAL_FRACTION, Summary};
-use crate::run_dir::{RunDir, config_of, log_config, refuse_non_empty};
+use crate::run_dir::{RunDir, log_config, refuse_non_empty};
 use crate::stats::EvalResult;
 use crate::trainer::PopulationTrainer;
 
@@ -94,17 +95,25 @@ impl Run {
             log_config(config, dir);
         }
         let trainer = algorithms::build(configs, device, setup)?;
-        Self::start(trainer, dirs, device)
+        Self::start(trainer, dirs, force, device)
     }
 
-    /// Starts a built `trainer` (at iteration 0) in `dirs` (one per member), emptying each
-    /// first: refuse non-empty ones before building it (as [`Run::create_members`] does) where
-    /// their files must not be lost.
+    /// Starts a built `trainer` (at iteration 0) in `dirs` (one per member): refuses a
+    /// non-empty directory unless `force` (which empties it), before anything is written.
     pub fn start(
         trainer: Box<dyn PopulationTrainer>,
         dirs: &[PathBuf],
+        force: bool,
         device: &Device,
     ) -> Result<Self, TrainError> {
+        assert_eq!(
+            trainer.configs().len(),
+            dirs.len(),
+            "one directory per member"
+        );
+        for dir in dirs {
+            refuse_non_empty(dir, force)?;
+        }
         let n_agents = trainer.n_agents();
         let members = (trainer.configs().iter().zip(dirs))
             .map(|(config, dir)| RunDir::create(config, dir, n_agents, device))
@@ -135,7 +144,22 @@ impl Run {
         device: &Device,
         setup: &Setup,
     ) -> Result<Self, TrainError> {
-        let run = Self::open_members(dirs, device, None, setup)?;
+        let configs = dirs
+            .iter()
+            .map(|d| config_of(d, None))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::resume_trainer(algorithms::build(configs, device, setup)?, dirs, device)
+    }
+
+    /// A built `trainer` (of the configurations in `dirs`) at every member's newest checkpoint
+    /// (all at one iteration), each metrics file's rows kept up to it. Nothing is touched
+    /// before every member has loaded.
+    pub fn resume_trainer(
+        trainer: Box<dyn PopulationTrainer>,
+        dirs: &[PathBuf],
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        let run = Self::load(trainer, dirs, device)?;
         let (it, n_agents) = (run.iteration(), run.trainer.n_agents());
         for m in &run.members {
             m.keep_rows_to(it, n_agents)?;

@@ -8,16 +8,13 @@
 //! of i. A run is therefore fixed by its seed, and a checkpoint needs no RNG state beyond the
 //! iteration count: resuming replays exactly what an uninterrupted run does.
 //!
-//! Burn draws a network's parameters lazily, at their first use, from the device RNG as it is
-//! then, so the initial networks are fixed by the seed and the backend too (a GPU's RNG is not
-//! the CPU's: a wgpu run starts from other networks than a flex run). In a run directory's loop
-//! the first use is the evaluation before iteration 0: the agents are drawn by its `valid()`,
-//! right after it seeds `stream(seed, EVAL_DEVICE, 0)`; COMA-DIAL's critic (with its target,
-//! which shares the clone's lazy state) by the first iteration's `target_critics.valid()`, after
-//! that iteration's play has drawn from `stream(seed, TRAIN_DEVICE, 0)`. The trainers also seed
-//! the device with the run's seed at construction; that decides the networks only when a caller
-//! reads them before any iteration or evaluation (DIAL's case checked by experiment, COMA-DIAL's
-//! read from the code; see issue #17's notes).
+//! The networks are drawn on the device when a trainer is built, member by member: the paper's
+//! ([`crate::networks::PaperNets`]) right after seeding it with `stream(seed, EVAL_DEVICE, 0)`,
+//! whose draws the first evaluation then skips in the member's RNG replica; a user's own
+//! ([`crate::networks::OwnNets`]) from `stream(seed, NETWORKS, 0)`. COMA-DIAL's critic (with
+//! its target) is drawn at the first iteration, after that iteration's play has drawn from
+//! `stream(seed, TRAIN_DEVICE, 0)`. A GPU's RNG is not the CPU's: a wgpu run starts from other
+//! networks than a flex run.
 
 use burn_comm_envs::splitmix64;
 
@@ -27,6 +24,7 @@ pub(crate) const TRAIN_EPISODES: u64 = 2;
 pub(crate) const TRAIN_EXPLORE: u64 = 3;
 pub(crate) const EVAL_DEVICE: u64 = 4;
 pub(crate) const EVAL_EPISODES: u64 = 5;
+pub(crate) const NETWORKS: u64 = 6;
 
 /// The seed of stream `purpose` at `iteration` of a run seeded with `seed`.
 pub(crate) fn stream(seed: u64, purpose: u64, iteration: usize) -> u64 {

@@ -41,15 +41,18 @@ use crate::experiment::config::{
 };
 use crate::experiment::registry::Registry;
 use crate::members::Setup;
-use crate::run::{Run, member_dirs};
+use crate::networks::{AgentNets, NetFactory, OwnNets, PaperNets};
+use crate::run::{Run, config_of, member_dirs};
 use crate::trainer::PopulationTrainer;
 
-/// A run of your own task, its configuration built step by step; see the module's example.
+/// A run of your own task, its configuration built step by step, trained with the networks
+/// `N` (the paper's; yours through [`Training::networks`]); see the module's example.
 #[derive(Clone)]
-pub struct Training {
+pub struct Training<N: AgentNets = PaperNets> {
     setup: Setup,
     config: RunConfig,
     seeds: Vec<u64>,
+    nets: N,
 }
 
 impl Training {
@@ -83,6 +86,7 @@ impl Training {
             eval_episodes: 100,
             checkpoint_every: 500,
             label: None,
+            networks: None,
             env: EnvConfig::Custom(env),
             unit: UnitConfig {
                 noise_std: 2.0.into(),
@@ -105,6 +109,20 @@ impl Training {
                 unit: None,
             },
             config,
+            nets: PaperNets,
+        }
+    }
+}
+
+impl<N: AgentNets> Training<N> {
+    /// Your networks in place of the paper's: `factory` makes each role's C-Net and A-Net for
+    /// one member ([`NetFactory`]); `config.toml` records its name (`networks`).
+    pub fn networks<F: NetFactory>(self, factory: F) -> Training<OwnNets<F>> {
+        Training {
+            setup: self.setup,
+            config: self.config,
+            seeds: self.seeds,
+            nets: OwnNets(factory),
         }
     }
 
@@ -197,7 +215,8 @@ impl Training {
     /// The trainer of every member, on an autodiff `device` (to drive yourself; [`Run`] drives
     /// it into run directories).
     pub fn trainer(&self, device: &Device) -> Result<Box<dyn PopulationTrainer>, TrainError> {
-        crate::algorithms::build(self.configs()?, device, &self.setup)
+        let nets = self.nets.clone();
+        crate::algorithms::build_with_nets(self.configs()?, device, &self.setup, nets)
     }
 
     /// A new run of every member in `dir/seed-S` (what `train --seeds` writes), refusing
@@ -208,16 +227,21 @@ impl Training {
         force: bool,
         device: &Device,
     ) -> Result<Run, TrainError> {
-        let configs = self.configs()?;
-        let dirs: Vec<PathBuf> = configs
-            .iter()
+        let dirs: Vec<PathBuf> = (self.configs()?.iter())
             .map(|c| dir.as_ref().join(format!("seed-{}", c.seed)))
             .collect();
-        Run::create_members(configs, &dirs, force, device, &self.setup)
+        Run::start(self.trainer(device)?, &dirs, force, device)
     }
 
-    /// Every member below `dir` (`dir/seed-S`) at its newest checkpoint, to train on.
+    /// Every member below `dir` (`dir/seed-S`) at its newest checkpoint, to train on (with
+    /// this training's environments, unit and networks).
     pub fn resume(&self, dir: impl AsRef<Path>, device: &Device) -> Result<Run, TrainError> {
-        Run::resume_members(&member_dirs(dir.as_ref())?, device, &self.setup)
+        let dirs = member_dirs(dir.as_ref())?;
+        let configs = (dirs.iter())
+            .map(|d| config_of(d, None))
+            .collect::<Result<Vec<_>, _>>()?;
+        let nets = self.nets.clone();
+        let trainer = crate::algorithms::build_with_nets(configs, device, &self.setup, nets)?;
+        Run::resume_trainer(trainer, &dirs, device)
     }
 }

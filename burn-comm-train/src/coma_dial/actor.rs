@@ -2,14 +2,14 @@
 //! their loss (Eq. actor_loss) and the learning rate the critic's loss scales (Eq.
 //! lr_scaling), every member's at once.
 
-use burn::module::{Module, ModuleVisitor, Param};
+use burn::module::{ModuleVisitor, Param};
 use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 
 use super::ComaDialConfig;
 use super::critic::MemberBatch;
-use crate::comm::PopulationAgents;
 use crate::members::masked_member_means;
+use crate::networks::AgentNets;
 use crate::play::mask_logits;
 
 /// α of Eq. lr_scaling for a (smoothed) critic loss `loss`.
@@ -86,7 +86,7 @@ pub(crate) fn actor_losses(
 }
 
 /// Each member's Σ|θ| over its A-Nets' parameters, `[P]`.
-pub(crate) fn l1_members(agents: &PopulationAgents) -> Tensor<1> {
+pub(crate) fn l1_members<N: AgentNets>(agents: &N::Population) -> Tensor<1> {
     struct Abs(Option<Tensor<1>>);
     impl ModuleVisitor for Abs {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
@@ -105,10 +105,6 @@ pub(crate) fn l1_members(agents: &PopulationAgents) -> Tensor<1> {
         }
     }
     let mut abs = Abs(None);
-    for role in &agents.roles {
-        if let Some(anet) = &role.anet {
-            anet.visit(&mut abs);
-        }
-    }
+    N::visit_anets(agents, &mut abs);
     abs.0.expect("acting roles have parameters")
 }

@@ -75,22 +75,24 @@ use burn_comm_envs::{BatchEnv, Delivery, EnvRng};
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{load_json, load_module, save_json, save_module};
-use crate::comm::{Comm, LearningPass, Nets, PopulationAgents, no_custom_unit, with_values_of};
+use crate::comm::{Comm, LearningPass, Nets};
 use crate::error::TrainError;
 pub use crate::experiment::config::ComaDialConfig;
 use crate::experiment::config::RunConfig;
 use crate::host::{read_host, read_scalars};
 use crate::members::{
     Members, Setup, amplitude_members, evaluation_streams, iteration_start, masked_member_means,
-    member_accessors, member_constructors, member_streams, same_but_seeds, train_streams,
+    member_accessors, member_constructors, member_streams, no_custom_unit, same_but_seeds,
+    train_streams,
 };
+use crate::networks::{AgentNets, PaperNets};
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
 use crate::play::{PlaySetup, Played, Policy, play};
-use crate::roles::{Agents, Role, Roles};
+use crate::roles::{Role, Roles};
 use crate::seeding::{TRAIN_DEVICE, TRAIN_EPISODES};
 use crate::stats::{EvalResult, IterationStats, team_mean};
-use crate::target::soft_update;
+use crate::target::{soft_update, with_values_of};
 use crate::trainer::PopulationTrainer;
 
 pub use crate::play::{behaviour_policy, behaviour_policy_among};
@@ -110,13 +112,15 @@ pub use critic::{Critics, PopulationCritics, td_targets, td_targets_ending};
 /// println!("critic loss {:?}", stats[0].critic_loss);
 /// # Ok::<(), burn_comm_train::TrainError>(())
 /// ```
-pub struct ComaDial {
+pub struct ComaDial<N: AgentNets = PaperNets> {
     configs: Vec<RunConfig>,
     hp: ComaDialConfig,
     roles: Roles,
     comm: Comm,
-    templates: Vec<Agents>,
-    agents: PopulationAgents,
+    /// The networks: the paper's, or a user's own.
+    nets: N,
+    templates: Vec<N::Member>,
+    agents: N::Population,
     disc: burn_comm::Discretizer,
     /// The critics and target critics, once drawn (iteration 0) or loaded.
     critics: Option<(PopulationCritics, PopulationCritics)>,
@@ -133,7 +137,7 @@ pub struct ComaDial {
     own_noise: bool,
 }
 
-impl PopulationTrainer for ComaDial {
+impl<N: AgentNets> PopulationTrainer for ComaDial<N> {
     member_accessors!();
 
     fn train_iteration(&mut self) -> Vec<IterationStats> {
@@ -174,12 +178,16 @@ impl PopulationTrainer for ComaDial {
     }
 
     fn evaluate(&mut self) -> Vec<EvalResult> {
-        let fresh = (self.templates.as_slice(), std::mem::take(&mut self.fresh));
+        let fresh = (
+            &self.nets,
+            self.templates.as_slice(),
+            std::mem::take(&mut self.fresh),
+        );
         let noise = (self.own_noise, &self.device);
         let (mut rngs, episode_seeds) =
             evaluation_streams(&self.configs, fresh, noise, self.iteration);
         let agents = self.agents.valid();
-        let nets = Nets::of(&self.roles, &self.comm, &agents, &self.disc);
+        let nets = Nets::<N>::of(&self.roles, &self.comm, &agents, &self.disc);
         let setup = PlaySetup {
             episode_seeds: &episode_seeds,
             rngs: &mut rngs,
@@ -258,7 +266,7 @@ impl PopulationTrainer for ComaDial {
             agents.push(a);
             critics.push(c);
         }
-        self.agents = PopulationAgents::from_members(&agents)?;
+        self.agents = self.nets.stack(&agents)?;
         let online = PopulationCritics::from_members(&critics);
         let target = with_values_of(online.clone(), &PopulationCritics::from_members(&targets));
         self.actor_optim = fresh_optim(&self.hp);
@@ -284,7 +292,7 @@ struct Losses {
     stats: Vec<Tensor<1>>,
 }
 
-impl ComaDial {
+impl<N: AgentNets> ComaDial<N> {
     /// Iteration `it`'s training play, its A-Net logits in the graph through `pass`.
     fn play_to_learn(
         &mut self,
@@ -302,7 +310,7 @@ impl ComaDial {
                 &valid
             }
         };
-        let nets = Nets::of(&self.roles, &self.comm, agents, &self.disc);
+        let nets = Nets::<N>::of(&self.roles, &self.comm, agents, &self.disc);
         let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
         let setup = PlaySetup {
             episode_seeds: &episode_seeds,
@@ -383,7 +391,7 @@ impl ComaDial {
         let critic = sum(critic_losses);
         let mut actor = sum(actor_losses);
         if self.hp.l1_coefficient > 0.0 {
-            actor = actor + l1_members(&self.agents) * self.hp.l1_coefficient;
+            actor = actor + l1_members::<N>(&self.agents) * self.hp.l1_coefficient;
         }
         let n = self.configs.len();
         let alive = played.alive.as_deref();
@@ -483,29 +491,22 @@ impl ComaDial {
             .collect()
     }
 
-    /// Whether the CLI can train `config`'s runs (else the reason).
-    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        Self::check_tables(config)?;
-        no_custom_unit(config)
-    }
-
     fn check_tables(config: &RunConfig) -> Result<&ComaDialConfig, TrainError> {
         config.coma_dial().ok_or_else(|| {
             TrainError::Unsupported("a COMA-DIAL population needs a [coma_dial] table".into())
         })
     }
 
-    member_constructors!(ComaDial);
-
-    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit,
-    /// on an autodiff `device`.
-    pub fn build(
+    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
+    /// and the networks `nets`, on an autodiff `device`.
+    pub fn build_with(
         configs: Vec<RunConfig>,
         device: &Device,
         setup: &Setup,
+        nets: N,
     ) -> Result<Self, TrainError> {
         let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let m = Members::new(configs, setup, (&hp).into(), device)?;
+        let m = Members::new(configs, setup, &nets, device)?;
         if m.comm.delivery != Delivery::NextStep {
             return Err(TrainError::Unsupported(
                 "COMA-DIAL is for multi-step environments with next-step delivery (MPE); use \
@@ -514,7 +515,8 @@ impl ComaDial {
             ));
         }
         Ok(Self {
-            disc: m.templates[0].disc.clone(),
+            disc: m.disc,
+            nets,
             actor_optim: fresh_optim(&hp),
             critic_optim: fresh_optim(&hp),
             smoothed_critic_loss: vec![None; m.configs.len()],
@@ -535,8 +537,28 @@ impl ComaDial {
     }
 
     /// Member `p`'s networks, as one run's networks.
-    pub fn member_agents(&self, p: usize) -> Agents {
-        self.agents.member(p, &self.templates[p])
+    pub fn member_agents(&self, p: usize) -> N::Member {
+        self.nets.member(&self.agents, p, &self.templates[p])
+    }
+}
+
+impl ComaDial {
+    member_constructors!(ComaDial);
+
+    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
+    /// and the paper's networks, on an autodiff `device`.
+    pub fn build(
+        configs: Vec<RunConfig>,
+        device: &Device,
+        setup: &Setup,
+    ) -> Result<Self, TrainError> {
+        Self::build_with(configs, device, setup, PaperNets)
+    }
+
+    /// Whether the CLI can train `config`'s runs (else the reason).
+    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+        Self::check_tables(config)?;
+        no_custom_unit(config)
     }
 }
 

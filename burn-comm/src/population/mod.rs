@@ -8,7 +8,10 @@
 //! member p's slice is ∂L_p/∂θ_p — the single run's gradient (tested).
 //!
 //! The recurrent A-Net's GRU layers have their population form too ([`PopulationGru`], one
-//! time step of Burn's `Gru` per call).
+//! time step of Burn's `Gru` per call), and so has the A-Net ([`PopulationANet`]).
+//!
+//! A network of your own with a member axis is a [`MemberNet`]: built for one member (P = 1),
+//! stacked into a population by [`stack_members`] and taken back out by [`member_of`].
 //!
 //! A population is built from its members ([`PopulationMlp::from_members`]) — so that each
 //! member starts from exactly the initialization its single run would draw — and gives them
@@ -23,13 +26,17 @@
 //! # Shapes
 //! Inputs and outputs are `[P, batch, features]`: member p's rows are `[p, .., ..]`.
 
+mod anet;
 mod gru;
 mod linear;
+mod member;
 mod mlp;
 mod streams;
 
+pub use anet::PopulationANet;
 pub use gru::{PopulationGate, PopulationGru};
 pub use linear::PopulationLinear;
+pub use member::{MemberNet, member_of, stack_members};
 pub use mlp::PopulationMlp;
 pub use streams::{MemberRng, member_categorical_noise, member_noise};
 

@@ -57,6 +57,11 @@ pub struct RunConfig {
     /// `reproduce` puts the run under `runs/EXPERIMENT/METHOD/LABEL/`. None: the preset itself.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
+    /// The name of the user's own networks the run trained (a
+    /// [`crate::networks::NetFactory`]'s, recorded by the trainer; such a run is resumed
+    /// through the library with the same factory). None: the paper's networks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub networks: Option<String>,
     /// The environment.
     pub env: EnvConfig,
     /// The unit.
@@ -145,6 +150,7 @@ const RUN_CONFIG_KEYS: &[&str] = &[
     "eval_episodes",
     "checkpoint_every",
     "label",
+    "networks",
     "env",
     "unit",
     "channel",
