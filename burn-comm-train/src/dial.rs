@@ -53,31 +53,29 @@ use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use burn_comm::{Discretizer, Mode, Unit};
-use burn_comm_envs::BatchEnv;
 
-use crate::checkpoint::{load_module, save_module};
-use crate::comm::{Comm, Draws, LearningPass, Nets};
+use crate::checkpoint::save_module;
+use crate::comm::{Comm, Draws, LearningPass};
+use crate::core::{Core, core_accessors};
 use crate::error::TrainError;
 pub use crate::experiment::config::DialConfig;
 use crate::experiment::config::{OptimizerKind, RunConfig};
 use crate::host::{read_host, read_scalars};
 use crate::members::{
-    Members, RowMask, Setup, amplitude_members, evaluation_streams, iteration_start,
-    masked_member_means, member_accessors, member_constructors, member_streams, no_custom_unit,
-    same_but_seeds, train_streams,
+    RowMask, Setup, amplitude_members, masked_member_means, member_constructors, no_custom_unit,
+    same_but_seeds,
 };
 use crate::networks::{AgentNets, PaperNets};
+use crate::optim::set_population_optim;
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer, PopulationRmsPropConfig};
-use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
-use crate::play::{PlaySetup, Played, Policy, mask_logits, play};
-use crate::roles::Roles;
-use crate::seeding::{EVAL_DEVICE, TRAIN_EPISODES, stream};
+use crate::play::{Exploration, Played, Policy, mask_logits};
+use crate::seeding::{EVAL_DEVICE, stream};
 use crate::stats::{EvalResult, IterationStats, Protocol, team_mean};
 use crate::target::{soft_update, with_values_of};
 use crate::trainer::PopulationTrainer;
 
-/// DIAL for P ≥ 1 runs of one configuration trained as one: the members' networks stacked,
-/// their targets, one optimizer.
+/// DIAL for P ≥ 1 runs of one configuration trained as one: the members (their networks
+/// stacked), their targets, one optimizer.
 ///
 /// ```no_run
 /// use burn_comm_train::{RunConfig, dial::Dial, trainer::PopulationTrainer};
@@ -91,207 +89,104 @@ use crate::trainer::PopulationTrainer;
 /// # Ok::<(), burn_comm_train::TrainError>(())
 /// ```
 pub struct Dial<N: AgentNets = PaperNets> {
-    /// The members' configurations, equal but for the seed.
-    configs: Vec<RunConfig>,
+    /// The members: configurations, environments, message path, networks, unit.
+    core: Core<N>,
     hp: DialConfig,
-    roles: Roles,
-    comm: Comm,
-    /// The networks: the paper's, or a user's own.
-    nets: N,
-    /// Each member's networks at the start, one run's structure: the structure its
-    /// checkpoints are written in.
-    templates: Vec<N::Member>,
-    agents: N::Population,
-    disc: Discretizer,
     /// θ⁻ of every member (multi-step episodes only).
     target: Option<N::Population>,
     optim: PopulationOptimizer,
-    train_env: Box<dyn BatchEnv>,
-    eval_env: Box<dyn BatchEnv>,
-    device: Device,
-    iteration: usize,
-    /// The networks were drawn from the members' first evaluation streams and nothing has
-    /// been played yet: that evaluation skips them.
-    fresh: bool,
-    /// A user's unit that draws its own noise (a single run): the device RNG is seeded with
-    /// the run's device streams for it.
-    own_noise: bool,
 }
 
 impl<N: AgentNets> PopulationTrainer for Dial<N> {
-    member_accessors!();
+    core_accessors!();
 
     /// One training iteration of every member: a batch of ε-greedy episodes, the loss, one
     /// optimizer step, the target network's soft update.
     fn train_iteration(&mut self) -> Vec<IterationStats> {
         // ---- the unit at this iteration, its learning pass ----
-        let it = self.iteration;
-        let steps = self.train_env.spec().episode_length;
-        let nets = (&self.comm, &self.disc, steps);
-        let own_noise = (self.own_noise, &self.device);
-        let (disc, pass) = iteration_start(&self.configs, own_noise, nets, it);
-        (self.disc, self.fresh) = (disc, false);
+        let pass = self.core.start_iteration();
         // ---- play and loss: Σ_p of each member's mean (y − Q)² ----
-        let TdBatch { losses, played, .. } = self.losses(it, Some(pass));
-        let n = self.configs.len();
+        let TdBatch { losses, played, .. } = self.losses(Some(pass));
+        let (n, device) = (self.core.configs.len(), &self.core.device);
         let alive = played.alive.as_deref();
         let stats = vec![
             losses.clone().detach(),
-            amplitude_members(played.logits, alive, n, &self.device),
+            amplitude_members(played.logits, alive, n, device),
         ];
         // ---- step: each member's gradient, each member's Adam ----
-        let grads = GradientsParams::from_grads(losses.sum().backward(), &self.agents);
-        let agents = self.agents.clone();
+        let grads = GradientsParams::from_grads(losses.sum().backward(), &self.core.agents);
+        let agents = self.core.agents.clone();
         let lrs = vec![self.hp.learning_rate; n];
-        self.agents = self.optim.step(&lrs, agents, grads);
+        self.core.agents = self.optim.step(&lrs, agents, grads);
         // ---- target update: θ⁻ ← τθ + (1 − τ)θ⁻, member by member (elementwise) ----
         if let Some(target) = self.target.take() {
-            self.target = Some(soft_update(target, &self.agents, self.hp.target_update));
+            let tau = self.hp.target_update;
+            self.target = Some(soft_update(target, &self.core.agents, tau));
         }
         let stats = read_scalars(stats);
-        self.iteration += 1;
-        member_stats(&stats, &played.returns, self.roles.n_agents)
+        self.core.iteration += 1;
+        member_stats(&stats, &played.returns, self.core.roles.n_agents)
     }
 
     /// Every member's evaluation: fresh greedy episodes, the unit in evaluation mode, member
     /// p's from its own streams.
     fn evaluate(&mut self) -> Vec<EvalResult> {
-        let fresh = (
-            &self.nets,
-            self.templates.as_slice(),
-            std::mem::take(&mut self.fresh),
-        );
-        let noise = (self.own_noise, &self.device);
-        let (mut rngs, episode_seeds) =
-            evaluation_streams(&self.configs, fresh, noise, self.iteration);
-        let agents = self.agents.valid();
-        let nets = Nets::<N>::of(&self.roles, &self.comm, &agents, &self.disc);
-        let setup = PlaySetup {
-            episode_seeds: &episode_seeds,
-            rngs: &mut rngs,
-            mode: Mode::Eval,
-            record: false,
-            keep_states: false,
-        };
-        let played = play(&nets, self.eval_env.as_mut(), setup, Policy::Greedy);
-        let n = self.configs.len();
-        let alive = played.alive.as_deref();
-        let logits = played.logits.clone();
-        let amplitudes = read_host(amplitude_members(logits, alive, n, &self.device));
-        (0..n)
-            .map(|p| {
-                let returns = played.member_returns(p, n);
-                EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p])
-            })
-            .collect()
+        let played = self.core.evaluation_play(Policy::Greedy);
+        self.core.evaluation_results(&played)
     }
 
     fn protocol(&mut self, member: usize, samples: usize) -> Option<Protocol> {
-        let agents = self.member_agents(member);
-        let nets = (&agents, &self.disc);
-        learned_protocol::<N>(
-            &self.configs[member],
-            &self.comm,
-            nets,
-            samples,
-            &self.device,
-        )
+        let core = &self.core;
+        let nets = (&core.member_agents(member), &core.disc);
+        let config = &core.configs[member];
+        learned_protocol::<N>(config, &core.comm, nets, samples, &core.device)
     }
 
     /// Member `member`'s networks, target and Adam state in one run's files
     /// (`agents.bpk`, `target.bpk`, `optimizer.bpk`, Burn's formats).
     fn save(&self, member: usize, dir: &Path) -> Result<(), TrainError> {
-        let agents = self.member_agents(member);
-        save_module(&agents, dir, "agents.bpk")?;
+        let agents = (self.core).save_agents(member, dir, (&self.optim, "optimizer.bpk"))?;
         if let Some(t) = &self.target {
             // The target shares the online network's ids, as a clone does.
-            let target_member = self.nets.member(t, member, &self.templates[member]);
-            let target = with_values_of(agents.clone(), &target_member);
+            let target = with_values_of(agents, &self.core.member_of(t, member));
             save_module(&target, dir, "target.bpk")?;
         }
-        let module_file = dir.join("agents.bpk");
-        save_member_optim(
-            &self.optim,
-            &self.agents,
-            &agents,
-            member,
-            &module_file,
-            dir,
-            "optimizer.bpk",
-        )
+        Ok(())
     }
 
     /// Restores what [`PopulationTrainer::save`] wrote for every member, at `iteration`.
     fn load(&mut self, dirs: &[&Path], iteration: usize) -> Result<(), TrainError> {
-        let mut online = Vec::with_capacity(dirs.len());
-        let mut targets = Vec::with_capacity(dirs.len());
-        let mut moments = Vec::with_capacity(dirs.len());
-        for (t, dir) in self.templates.iter().zip(dirs) {
-            let agents = load_module(t.clone(), dir, "agents.bpk")?;
-            let rule = self.optim.rule();
-            moments.push(load_member_optim(&agents, rule, dir, "optimizer.bpk")?);
-            online.push(agents);
-            if self.target.is_some() {
-                targets.push(load_module(t.clone(), dir, "target.bpk")?);
-            }
-        }
-        self.agents = self.nets.stack(&online)?;
+        let file = (&self.optim, "optimizer.bpk");
+        let moments = self.core.load_agents(dirs, file, iteration)?;
         self.optim = fresh_optim(&self.hp);
-        set_population_optim(&mut self.optim, &self.agents, &moments);
+        set_population_optim(&mut self.optim, &self.core.agents, &moments);
         if self.target.is_some() {
-            let target = self.nets.stack(&targets)?;
-            self.target = Some(with_values_of(self.agents.clone(), &target));
+            let target = self.core.load_stacked(dirs, "target.bpk")?;
+            self.target = Some(with_values_of(self.core.agents.clone(), &target));
         }
-        self.iteration = iteration;
-        self.fresh = false;
         Ok(())
     }
 }
 
 impl<N: AgentNets> Dial<N> {
-    /// Iteration `it`'s batch of every member and its TD losses `[P]`, each member's mean
+    /// The next iteration's batch of every member and its TD losses `[P]`, each member's mean
     /// (y − Q)²: in the graph through the learning pass `pass`, or without a graph (None).
-    fn losses(&mut self, it: usize, pass: Option<LearningPass>) -> TdBatch {
-        // ---- seeding: each member's streams of this iteration ----
-        let (mut rngs, mut explore) = train_streams(&self.configs, it);
-        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        // ---- play: without a graph unless it is the learning pass ----
-        // The networks without autodiff only where the play runs on them.
-        let valid;
-        let agents = match pass {
-            Some(LearningPass::StepByStep) => &self.agents,
-            _ => {
-                valid = self.agents.valid();
-                &valid
-            }
-        };
-        let nets = Nets::<N>::of(&self.roles, &self.comm, agents, &self.disc);
-        let setup = PlaySetup {
-            episode_seeds: &episode_seeds,
-            rngs: &mut rngs,
-            mode: Mode::Train,
-            record: pass == Some(LearningPass::OverSteps),
-            keep_states: false,
-        };
-        let policy = Policy::EpsilonGreedy {
-            epsilon: self.hp.epsilon,
-            explore: &mut explore,
-        };
-        let mut played = play(&nets, self.train_env.as_mut(), setup, policy);
-        // ---- the learning pass over all steps: the play's draws replayed in one graph ----
-        let n = self.configs.len();
-        played.replay(&nets.with(&self.agents), n);
+    fn losses(&mut self, pass: Option<LearningPass>) -> TdBatch {
+        let (it, epsilon) = (self.core.iteration, self.hp.epsilon);
+        let exploring = Exploration::EpsilonGreedy(epsilon);
+        let mut play = self.core.training_play(it, pass, exploring, false);
         // ---- θ⁻'s max_u Q⁻ over all steps at once, with its own draws ----
         let target = self.target.as_ref().map(|t| {
             let target = t.valid();
-            let nets = nets.with(&target);
-            let q = played.outputs_over_steps(&nets, &mut Draws::streams(&mut rngs));
-            self.target_max(&played, q)
+            let core = &self.core;
+            let nets = crate::comm::Nets::<N>::of(&core.roles, &core.comm, &target, &core.disc);
+            let q = (play.played).outputs_over_steps(&nets, &mut Draws::streams(&mut play.rngs));
+            self.target_max(&play.played, q)
         });
-        let losses = self.td_loss_members(&played, target.as_deref());
+        let losses = self.td_loss_members(&play.played, target.as_deref());
         TdBatch {
             losses,
-            played,
+            played: play.played,
             target_max: target,
         }
     }
@@ -299,12 +194,12 @@ impl<N: AgentNets> Dial<N> {
     /// Per acting role, max_u Q⁻ over the available actions of every row, `[P, rows]`, from
     /// the target network's `q` (`[P, rows, A]`).
     fn target_max(&self, played: &Played, q: Vec<Tensor<3>>) -> Vec<Tensor<2>> {
-        let n = self.configs.len();
+        let (n, device, roles) = (self.core.configs.len(), &self.core.device, &self.core.roles);
         q.into_iter()
-            .zip(self.roles.acting())
+            .zip(roles.acting())
             .map(|(q, (_, r))| {
                 let [p, rows, _] = q.dims();
-                let q = match played.unavailable_rows(r, self.roles.n_agents, n, &self.device) {
+                let q = match played.unavailable_rows(r, roles.n_agents, n, device) {
                     Some(unavailable) => mask_logits(q, unavailable),
                     None => q,
                 };
@@ -318,9 +213,9 @@ impl<N: AgentNets> Dial<N> {
     /// rows of running episodes, `[P]`. `target_max`: per acting role, max_u Q⁻ of every row,
     /// `[P, rows]` (none for one-step episodes).
     fn td_loss_members(&self, played: &Played, target_max: Option<&[Tensor<2>]>) -> Tensor<1> {
-        let (steps, n, device) = (played.steps, self.configs.len(), &self.device);
+        let (steps, n, device) = (played.steps, self.core.configs.len(), &self.core.device);
         let (mut errors, mut alive) = (Vec::new(), Vec::new());
-        for (i, (_, r)) in self.roles.acting().enumerate() {
+        for (i, (_, r)) in self.core.roles.acting().enumerate() {
             let q = played.roles[i].outputs.clone();
             let [p, rows, _] = q.dims();
             let q = q.gather(2, played.taken(i, n, device)).reshape([p, rows]);
@@ -359,25 +254,13 @@ impl<N: AgentNets> Dial<N> {
         nets: N,
     ) -> Result<Self, TrainError> {
         let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let m = Members::new(configs, setup, &nets, device)?;
-        let target = (m.train_env.spec().episode_length > 1).then(|| m.agents.clone());
+        let core = Core::new(configs, setup, nets, device)?;
+        let steps = core.train_env.spec().episode_length;
         Ok(Self {
-            disc: m.disc,
-            nets,
-            configs: m.configs,
-            roles: m.roles,
-            comm: m.comm,
-            templates: m.templates,
-            agents: m.agents,
-            target,
+            target: (steps > 1).then(|| core.agents.clone()),
             optim: fresh_optim(&hp),
+            core,
             hp,
-            train_env: m.train_env,
-            eval_env: m.eval_env,
-            device: device.clone(),
-            iteration: 0,
-            fresh: true,
-            own_noise: m.own_noise,
         })
     }
 
@@ -389,18 +272,18 @@ impl<N: AgentNets> Dial<N> {
 
     /// Member `p`'s networks now, as one run's networks.
     pub fn member_agents(&self, p: usize) -> N::Member {
-        self.nets.member(&self.agents, p, &self.templates[p])
+        self.core.member_agents(p)
     }
 
     /// The roles: who shares which networks.
     pub fn roles(&self) -> &[crate::roles::Role] {
-        &self.roles.all
+        &self.core.roles.all
     }
 
     /// Plays the next iteration's batch and computes its loss on the networks without
     /// autodiff, changing nothing (the training-step benchmark's forward part); Σ_p L_p.
     pub fn forward_only(&mut self) -> f32 {
-        let batch = self.losses(self.iteration, None);
+        let batch = self.losses(None);
         read_host(batch.losses.sum())[0]
     }
 }
@@ -518,6 +401,8 @@ fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::comm::Nets;
+    use crate::play::{PlaySetup, play};
     use crate::test_support::*;
     use burn_comm::population::MemberRng;
 
@@ -554,12 +439,16 @@ mod tests {
         let mut no_channel = RunConfig::preset("error-correction").unwrap();
         no_channel.channel = None;
         let mut clean = Dial::new(no_channel, &device()).unwrap();
-        assert_eq!(flat_params(&eval_only.agents), flat_params(&clean.agents));
+        assert_eq!(
+            flat_params(&eval_only.core.agents),
+            flat_params(&clean.core.agents)
+        );
         // Q of the taken actions in one batch of 64 episodes from the same streams.
         let q = |dial: &mut Dial, mode: Mode| {
             let mut rngs = vec![MemberRng::seeded(3)];
-            let agents = dial.agents.valid();
-            let nets = Nets::<PaperNets>::of(&dial.roles, &dial.comm, &agents, &dial.disc);
+            let agents = dial.core.agents.valid();
+            let nets =
+                Nets::<PaperNets>::of(&dial.core.roles, &dial.core.comm, &agents, &dial.core.disc);
             let setup = PlaySetup {
                 episode_seeds: &[11],
                 rngs: &mut rngs,
@@ -567,8 +456,8 @@ mod tests {
                 record: false,
                 keep_states: false,
             };
-            let played = play(&nets, dial.train_env.as_mut(), setup, Policy::Greedy);
-            let taken = played.taken(0, 1, &dial.device);
+            let played = play(&nets, dial.core.train_env.as_mut(), setup, Policy::Greedy);
+            let taken = played.taken(0, 1, &dial.core.device);
             read_host(played.roles[0].outputs.clone().gather(2, taken))
         };
         assert_eq!(q(&mut eval_only, Mode::Train), q(&mut clean, Mode::Train));
@@ -587,7 +476,10 @@ mod tests {
         // And training itself: the same update from the same streams.
         let (a, b) = (eval_only.train_iteration(), clean.train_iteration());
         assert_eq!(a[0].loss, b[0].loss);
-        assert_eq!(flat_params(&eval_only.agents), flat_params(&clean.agents));
+        assert_eq!(
+            flat_params(&eval_only.core.agents),
+            flat_params(&clean.core.agents)
+        );
     }
 
     #[test]
@@ -597,7 +489,7 @@ mod tests {
         let mut gru = Dial::new(config, &device()).unwrap();
         let anet = gru.member_agents(0).roles[0].anet.clone().unwrap();
         assert!(anet.is_recurrent());
-        let before = flat_params(&gru.agents);
+        let before = flat_params(&gru.core.agents);
         let first = gru.train_iteration()[0];
         let stats = (0..20).map(|_| gru.train_iteration()).last().unwrap();
         assert!(first.loss.is_finite() && stats[0].loss.is_finite());
@@ -607,7 +499,7 @@ mod tests {
             first.loss,
             stats[0].loss
         );
-        assert_ne!(before, flat_params(&gru.agents));
+        assert_ne!(before, flat_params(&gru.core.agents));
         let mut mlp = Dial::new(RunConfig::preset("error-correction").unwrap(), &device()).unwrap();
         let anet = mlp.member_agents(0).roles[0].anet.clone().unwrap();
         assert!(!anet.is_recurrent());
@@ -622,11 +514,11 @@ mod tests {
         let before = flat_params(dial.target.as_ref().unwrap());
         assert_eq!(
             before,
-            flat_params(&dial.agents),
+            flat_params(&dial.core.agents),
             "the target starts as a copy"
         );
         dial.train_iteration();
-        let online = flat_params(&dial.agents);
+        let online = flat_params(&dial.core.agents);
         let after = flat_params(dial.target.as_ref().unwrap());
         for ((b, o), a) in before.iter().zip(&online).zip(&after) {
             let expected = 0.99 * b + 0.01 * o;
@@ -640,10 +532,10 @@ mod tests {
         let _turn = burn_comm::device::rng_lock();
         let config = RunConfig::preset("speaker-listener-dial").unwrap();
         let mut dial = Dial::new(config, &device()).unwrap();
-        let before = flat_params(&dial.agents);
+        let before = flat_params(&dial.core.agents);
         let loss = dial.forward_only();
-        assert_eq!(before, flat_params(&dial.agents));
-        assert_eq!(dial.iteration, 0);
+        assert_eq!(before, flat_params(&dial.core.agents));
+        assert_eq!(dial.core.iteration, 0);
         let trained = dial.train_iteration()[0].loss;
         assert!(
             (loss - trained).abs() <= 1e-6 * trained.abs().max(1.0),
@@ -678,11 +570,11 @@ mod tests {
     fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {
         for (kind, device) in cpu_devices() {
             let mut dial = Dial::build(configs.clone(), &device, setup).unwrap();
-            let pass = dial.comm.learning_pass(&dial.disc, steps);
+            let pass = dial.core.comm.learning_pass(&dial.core.disc, steps);
             assert_eq!(pass, LearningPass::OverSteps);
             // Q of play (no graph) and of the pass, from the same streams.
-            let played = dial.losses(0, None).played;
-            let batch = dial.losses(0, Some(LearningPass::OverSteps));
+            let played = dial.losses(None).played;
+            let batch = dial.losses(Some(LearningPass::OverSteps));
             let (over_steps, replayed) = (batch.losses, batch.played);
             for (a, b) in played.roles.iter().zip(&replayed.roles) {
                 let a = read_host(a.outputs.clone());
@@ -690,7 +582,7 @@ mod tests {
                 let worst = largest_difference(&a, &b);
                 assert!(worst <= 1e-5, "{kind:?}: Q of play and pass: {worst}");
             }
-            let step_by_step = dial.losses(0, Some(LearningPass::StepByStep)).losses;
+            let step_by_step = dial.losses(Some(LearningPass::StepByStep)).losses;
             let (a, b) = (
                 read_host(over_steps.clone()),
                 read_host(step_by_step.clone()),
@@ -701,8 +593,8 @@ mod tests {
                     "{kind:?}: {x} vs {y}"
                 );
             }
-            let a = gradients_of(over_steps, &dial.agents);
-            let b = gradients_of(step_by_step, &dial.agents);
+            let a = gradients_of(over_steps, &dial.core.agents);
+            let b = gradients_of(step_by_step, &dial.core.agents);
             assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
             assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
         }
@@ -718,7 +610,7 @@ mod tests {
         let _turn = burn_comm::device::rng_lock();
         let configs = seeds_with_a_channel(&Relay::config("speaker-listener-dial"), 2);
         let mut dial = Dial::build(configs, &device(), &Relay::setup()).unwrap();
-        let batch = dial.losses(0, Some(LearningPass::OverSteps));
+        let batch = dial.losses(Some(LearningPass::OverSteps));
         let played = &batch.played;
         let alive = played.alive.clone().expect("some episode ended early");
         let (n, steps, gamma) = (2, played.steps, dial.hp.gamma as f32);
@@ -728,14 +620,14 @@ mod tests {
         // By hand, per member: Σ over running rows of (Q(u) − y)², y = r + γ max Q⁻ of the
         // row's next step while its episode runs on, divided by the running rows.
         let (mut sums, mut counts) = (vec![0.0f64; n], vec![0usize; n]);
-        for (i, (_, r)) in dial.roles.acting().enumerate() {
+        for (i, (_, r)) in dial.core.roles.acting().enumerate() {
             let q = played.roles[i]
                 .outputs
                 .clone()
-                .gather(2, played.taken(i, n, &dial.device));
+                .gather(2, played.taken(i, n, &dial.core.device));
             let rows = q.dims()[1];
             let q = host2(q.reshape([n, rows]));
-            let reward = host2(played.role_rewards(i, n, &dial.device));
+            let reward = host2(played.role_rewards(i, n, &dial.core.device));
             let max = host2(target[i].clone());
             let k = r.members.len();
             let per_step = rows / steps;
@@ -781,7 +673,7 @@ mod tests {
         config.dial_mut().unwrap().epsilon = 1.0;
         let mut dial = Dial::build(vec![config], &device(), &Relay::setup()).unwrap();
         assert_eq!(dial.roles().len(), 3, "role_groups [0, 1, 2]");
-        let played = dial.losses(0, None).played;
+        let played = dial.losses(None).played;
         for trace in &played.roles {
             assert!(
                 !trace.actions[0].contains(&2),
@@ -802,7 +694,7 @@ mod tests {
         )
         .unwrap();
         let q = |dial: &mut Dial| -> Vec<Vec<f32>> {
-            let played = dial.losses(0, None).played;
+            let played = dial.losses(None).played;
             played
                 .roles
                 .iter()
@@ -811,9 +703,9 @@ mod tests {
         };
         let before = q(&mut dial);
         // Another speaker: every C-Net weight moved, so its messages change.
-        let moved = dial.agents.clone().map(&mut Shift);
+        let moved = dial.core.agents.clone().map(&mut Shift);
         let speaker = moved.roles[0].cnet.clone();
-        dial.agents.roles[0].cnet = speaker;
+        dial.core.agents.roles[0].cnet = speaker;
         let after = q(&mut dial);
         // Listener 1 (acting role 0) hears at t = 2, listener 2 at t = 1 and 3; t = 0 reads
         // zeros. Greedy actions may end the episodes at other steps: compare the first two.

@@ -40,6 +40,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod coma_dial;
 pub mod comm;
+pub(crate) mod core;
 pub mod dial;
 pub mod error;
 pub mod experiment;

@@ -7,15 +7,13 @@ use std::sync::Arc;
 use burn::tensor::{Device, Tensor, TensorData};
 use burn_comm::population::MemberRng;
 use burn_comm::{Discretizer, Unit};
-use burn_comm_envs::{BatchEnv, EnvRng};
+use burn_comm_envs::EnvRng;
 
-use crate::comm::{Comm, LearningPass};
 use crate::error::TrainError;
 use crate::experiment::config::RunConfig;
 use crate::experiment::registry::Registry;
 use crate::networks::AgentNets;
-use crate::roles::Roles;
-use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
+use crate::seeding::{EVAL_DEVICE, TRAIN_DEVICE, TRAIN_EXPLORE, stream};
 
 /// What a trainer is built with beside its members' configurations: the environments their
 /// `[env] kind` can name, and a user's own unit in place of the method.
@@ -78,151 +76,6 @@ macro_rules! member_constructors {
     };
 }
 pub(crate) use member_constructors;
-
-/// The four accessors of [`crate::trainer::PopulationTrainer`] over a trainer's `configs`,
-/// `iteration`, `roles`, `hp.episodes_per_iteration` and `train_env`.
-macro_rules! member_accessors {
-    () => {
-        fn configs(&self) -> &[RunConfig] {
-            &self.configs
-        }
-
-        fn iteration(&self) -> usize {
-            self.iteration
-        }
-
-        fn n_agents(&self) -> usize {
-            self.roles.n_agents
-        }
-
-        fn env_steps_per_iteration(&self) -> usize {
-            self.hp.episodes_per_iteration * self.train_env.spec().episode_length
-        }
-    };
-}
-pub(crate) use member_accessors;
-
-/// What both trainers start from.
-pub(crate) struct Members<N: AgentNets> {
-    /// The members' configurations (a user's unit and networks adopted), equal but for the
-    /// seed.
-    pub(crate) configs: Vec<RunConfig>,
-    pub(crate) roles: Roles,
-    pub(crate) comm: Comm,
-    /// The unit at iteration 0 (a user's own in place of the method, where given).
-    pub(crate) disc: Discretizer,
-    /// Each member's networks at the start, one run's structure: the structure its
-    /// checkpoints are written in.
-    pub(crate) templates: Vec<N::Member>,
-    /// The same networks stacked.
-    pub(crate) agents: N::Population,
-    /// P · E training and P · (evaluation episodes) evaluation episodes.
-    pub(crate) train_env: Box<dyn BatchEnv>,
-    pub(crate) eval_env: Box<dyn BatchEnv>,
-    /// A user's unit that draws its own noise (then P = 1).
-    pub(crate) own_noise: bool,
-}
-
-impl<N: AgentNets> Members<N> {
-    /// The members of `configs` with `setup`'s environments (and its unit in place of the
-    /// method, where given), their networks `nets` drawn on the device member by member
-    /// ([`AgentNets::init`]; the first evaluation skips the paper's: [`eval_streams`]).
-    pub(crate) fn new(
-        mut configs: Vec<RunConfig>,
-        setup: &Setup,
-        nets: &N,
-        device: &Device,
-    ) -> Result<Self, TrainError> {
-        let unit = setup.unit.as_ref();
-        let own_noise = adopt_population_unit(&mut configs, unit)?;
-        adopt_networks(&mut configs, nets.name())?;
-        let first = same_but_seeds(&configs)?;
-        let n = configs.len();
-        let registry = &setup.registry;
-        let train_env = registry.batch_env(&first.env, n * first.episodes_per_iteration())?;
-        let eval_env = registry.batch_env(&first.env, n * first.eval_episodes)?;
-        let recurrent = first.dial().is_some_and(|d| d.recurrent_anet);
-        if recurrent && train_env.spec().episode_length > 1 {
-            // Each call is one step from the zero state: no hidden state is carried.
-            return Err(TrainError::Value {
-                field: "dial.recurrent_anet".into(),
-                expected: format!(
-                    "false for episodes of more than one step (`{}` has {})",
-                    first.env.kind(),
-                    train_env.spec().episode_length
-                ),
-                value: "true".into(),
-            });
-        }
-        let (roles, comm) = wire(first, train_env.as_ref(), device)?;
-        let mut disc = first.discretizer().try_init()?;
-        if let Some(unit) = unit {
-            disc = disc.with_unit(unit.clone());
-        }
-        let templates = (configs.iter())
-            .map(|c| nets.init((&roles, &disc), c, c.seed, device))
-            .collect::<Result<Vec<_>, _>>()?;
-        let agents = nets.stack(&templates)?;
-        Ok(Self {
-            configs,
-            roles,
-            comm,
-            disc,
-            templates,
-            agents,
-            train_env,
-            eval_env,
-            own_noise,
-        })
-    }
-}
-
-/// The roles of `env` and the message path between them, as `config` says.
-fn wire(
-    config: &RunConfig,
-    env: &dyn BatchEnv,
-    device: &Device,
-) -> Result<(Roles, Comm), TrainError> {
-    let spec = env.spec();
-    let groups = env.role_groups();
-    let one_hot = env.one_hot_observations();
-    let agent_index = match (config.dial(), config.coma_dial()) {
-        (Some(d), _) => d.agent_index,
-        (_, Some(c)) => c.agent_index,
-        _ => false,
-    };
-    let roles = Roles::new(spec, groups.as_deref(), agent_index, one_hot, device);
-    let channel = config.channel_config().map(|c| c.try_init()).transpose()?;
-    let eval_only = config.channel.as_ref().is_some_and(|c| c.eval_only);
-    let comm = Comm::new(
-        spec,
-        &roles,
-        (config.bits(), config.message().vocab()),
-        (channel, eval_only),
-        device,
-    )?;
-    Ok((roles, comm))
-}
-
-/// Records the networks' name (`networks`: a user's own, None for the paper's) in every
-/// member's configuration, refusing a configuration that names others.
-fn adopt_networks(configs: &mut [RunConfig], name: Option<&str>) -> Result<(), TrainError> {
-    for config in configs {
-        match (config.networks.as_deref(), name) {
-            (recorded, now) if recorded == now => {}
-            (None, Some(now)) => config.networks = Some(now.to_string()),
-            (Some(recorded), _) => {
-                return Err(TrainError::Unsupported(format!(
-                    "this run trained networks of its own, `{recorded}` (networks), which are \
-                     not built in; build it through the library with the same NetFactory \
-                     (Training::networks, or Dial / ComaDial::build_with and OwnNets)"
-                )));
-            }
-            (None, None) => {}
-        }
-    }
-    Ok(())
-}
 
 /// The unit at training iteration `it`: σ_G and τ from the config's schedules, and the user's
 /// own unit of `current`, if it has one, kept in place of the method.
@@ -333,35 +186,6 @@ pub(crate) fn seed_own_noise(
     if own_noise {
         device.seed(stream(configs[0].seed, purpose, it));
     }
-}
-
-/// What training iteration `it` starts from, for every member: the device seeded where the
-/// unit draws its own noise (`own_noise`), the unit of `current` at `it` (σ_G and τ from the
-/// schedules, [`unit_at`]) and the learning pass of `comm`'s plays of `steps` steps with it.
-pub(crate) fn iteration_start(
-    configs: &[RunConfig],
-    (own_noise, device): (bool, &Device),
-    (comm, current, steps): (&Comm, &Discretizer, usize),
-    it: usize,
-) -> (Discretizer, LearningPass) {
-    seed_own_noise(own_noise, device, configs, (TRAIN_DEVICE, it));
-    let disc = unit_at(&configs[0], current, it);
-    let pass = comm.learning_pass(&disc, steps);
-    (disc, pass)
-}
-
-/// What the evaluation at `it` draws from, for every member: the device seeded where the unit
-/// draws its own noise (`own_noise`), each member's device RNG replica (past the networks'
-/// draws at the first evaluation, `fresh`: [`eval_streams`]) and the seeds of its episodes.
-pub(crate) fn evaluation_streams<N: AgentNets>(
-    configs: &[RunConfig],
-    (nets, templates, fresh): (&N, &[N::Member], bool),
-    (own_noise, device): (bool, &Device),
-    it: usize,
-) -> (Vec<MemberRng>, Vec<u64>) {
-    seed_own_noise(own_noise, device, configs, (EVAL_DEVICE, it));
-    let rngs = eval_streams(configs, it, fresh.then_some((nets, templates)));
-    (rngs, member_streams(configs, EVAL_EPISODES, it))
 }
 
 /// Each member's device RNG replica of the evaluation at `it`; with `fresh` (the members'

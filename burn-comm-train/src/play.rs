@@ -53,6 +53,25 @@ pub(crate) enum Policy<'a> {
     GreedyPi,
 }
 
+/// How a training play explores, before it is given the members' exploration streams.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Exploration {
+    /// [`Policy::EpsilonGreedy`] with ε.
+    EpsilonGreedy(f64),
+    /// [`Policy::Behaviour`] with ε.
+    Behaviour(f64),
+}
+
+impl Exploration {
+    /// The policy exploring from each member's stream in `explore`.
+    pub(crate) fn policy(self, explore: &mut [EnvRng]) -> Policy<'_> {
+        match self {
+            Exploration::EpsilonGreedy(epsilon) => Policy::EpsilonGreedy { epsilon, explore },
+            Exploration::Behaviour(epsilon) => Policy::Behaviour { epsilon, explore },
+        }
+    }
+}
+
 impl Policy<'_> {
     /// Whether the policy reads π, the softmax of the outputs, rather than the outputs.
     fn reads_policy(&self) -> bool {

@@ -69,28 +69,28 @@ use std::sync::Arc;
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Distribution, Tensor};
+use burn_comm::Unit;
 use burn_comm::population::MemberRng;
-use burn_comm::{Mode, Unit};
-use burn_comm_envs::{BatchEnv, Delivery, EnvRng};
+use burn_comm_envs::Delivery;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{load_json, load_module, save_json, save_module};
-use crate::comm::{Comm, LearningPass, Nets};
+use crate::comm::LearningPass;
+use crate::core::{Core, TrainingPlay, core_accessors};
 use crate::error::TrainError;
 pub use crate::experiment::config::ComaDialConfig;
 use crate::experiment::config::RunConfig;
-use crate::host::{read_host, read_scalars};
+use crate::host::read_scalars;
 use crate::members::{
-    Members, Setup, amplitude_members, evaluation_streams, iteration_start, masked_member_means,
-    member_accessors, member_constructors, member_streams, no_custom_unit, same_but_seeds,
-    train_streams,
+    Setup, amplitude_members, masked_member_means, member_constructors, member_streams,
+    no_custom_unit, same_but_seeds,
 };
 use crate::networks::{AgentNets, PaperNets};
 use crate::optim::{PopulationAdamConfig, PopulationOptimizer};
 use crate::optim::{load_member_optim, save_member_optim, set_population_optim};
-use crate::play::{PlaySetup, Played, Policy, play};
-use crate::roles::{Role, Roles};
-use crate::seeding::{TRAIN_DEVICE, TRAIN_EPISODES};
+use crate::play::{Exploration, Played, Policy};
+use crate::roles::Role;
+use crate::seeding::TRAIN_DEVICE;
 use crate::stats::{EvalResult, IterationStats, team_mean};
 use crate::target::{soft_update, with_values_of};
 use crate::trainer::PopulationTrainer;
@@ -113,52 +113,33 @@ pub use critic::{Critics, PopulationCritics, td_targets, td_targets_ending};
 /// # Ok::<(), burn_comm_train::TrainError>(())
 /// ```
 pub struct ComaDial<N: AgentNets = PaperNets> {
-    configs: Vec<RunConfig>,
+    /// The members: configurations, environments, message path, networks, unit.
+    core: Core<N>,
     hp: ComaDialConfig,
-    roles: Roles,
-    comm: Comm,
-    /// The networks: the paper's, or a user's own.
-    nets: N,
-    templates: Vec<N::Member>,
-    agents: N::Population,
-    disc: burn_comm::Discretizer,
     /// The critics and target critics, once drawn (iteration 0) or loaded.
     critics: Option<(PopulationCritics, PopulationCritics)>,
     actor_optim: PopulationOptimizer,
     critic_optim: PopulationOptimizer,
-    train_env: Box<dyn BatchEnv>,
-    eval_env: Box<dyn BatchEnv>,
+    /// Each member's L̄, the moving average of its critic loss.
     smoothed_critic_loss: Vec<Option<f64>>,
-    device: Device,
-    iteration: usize,
-    fresh: bool,
-    /// A user's unit that draws its own noise (a single run): the device RNG is seeded with
-    /// the run's device streams for it.
-    own_noise: bool,
 }
 
 impl<N: AgentNets> PopulationTrainer for ComaDial<N> {
-    member_accessors!();
+    core_accessors!();
 
     fn train_iteration(&mut self) -> Vec<IterationStats> {
-        // ---- the unit at this iteration, its learning pass; each member's streams ----
-        let it = self.iteration;
-        let steps = self.train_env.spec().episode_length;
-        let own_noise = (self.own_noise, &self.device);
-        let nets = (&self.comm, &self.disc, steps);
-        let (disc, pass) = iteration_start(&self.configs, own_noise, nets, it);
-        (self.disc, self.fresh) = (disc, false);
-        let (mut rngs, mut explore) = train_streams(&self.configs, it);
+        // ---- the unit at this iteration, its learning pass ----
+        let pass = self.core.start_iteration();
         // ---- play: without a graph where the learning pass replays it ----
-        let played = self.play_to_learn(it, pass, &mut rngs, &mut explore);
+        let TrainingPlay { played, rngs } = self.play_to_learn(pass);
         if self.critics.is_none() {
-            self.draw_critics(&rngs, it);
+            self.draw_critics(&rngs);
         }
         let (critics, target) = self.critics.take().expect("drawn above");
         let target_valid = target.valid();
         // ---- losses, each member's summed over the acting roles ----
         let losses = self.summed_losses(&played, &critics, &target_valid);
-        let n = self.configs.len();
+        let n = self.core.configs.len();
         // ---- critic step ----
         let grads = GradientsParams::from_grads(losses.critic.sum().backward(), &critics);
         let lrs = vec![self.hp.critic_lr; n];
@@ -166,49 +147,29 @@ impl<N: AgentNets> PopulationTrainer for ComaDial<N> {
         let stats = read_scalars(losses.stats);
         // ---- actor step: member p at its own α_p, not at all at α_p = 0 ----
         let alphas: Vec<f64> = (0..n).map(|p| self.scaled_lr(p, stats[p])).collect();
-        let grads = GradientsParams::from_grads(losses.actor.sum().backward(), &self.agents);
+        let agents = self.core.agents.clone();
+        let grads = GradientsParams::from_grads(losses.actor.sum().backward(), &agents);
         let lrs: Vec<Option<f64>> = alphas.iter().map(|&a| (a > 0.0).then_some(a)).collect();
-        let agents = self.agents.clone();
-        self.agents = self.actor_optim.step_members(&lrs, agents, grads);
+        self.core.agents = self.actor_optim.step_members(&lrs, agents, grads);
         // ---- target update ----
         let target = soft_update(target, &critics, self.hp.target_update);
         self.critics = Some((critics, target));
-        self.iteration += 1;
-        member_stats(&stats, &alphas, &played.returns, self.roles.n_agents)
+        self.core.iteration += 1;
+        member_stats(&stats, &alphas, &played.returns, self.core.roles.n_agents)
     }
 
+    /// Every member's evaluation: greedy on π, the unit in evaluation mode, with π's entropy
+    /// and the share of each greedy action.
     fn evaluate(&mut self) -> Vec<EvalResult> {
-        let fresh = (
-            &self.nets,
-            self.templates.as_slice(),
-            std::mem::take(&mut self.fresh),
-        );
-        let noise = (self.own_noise, &self.device);
-        let (mut rngs, episode_seeds) =
-            evaluation_streams(&self.configs, fresh, noise, self.iteration);
-        let agents = self.agents.valid();
-        let nets = Nets::<N>::of(&self.roles, &self.comm, &agents, &self.disc);
-        let setup = PlaySetup {
-            episode_seeds: &episode_seeds,
-            rngs: &mut rngs,
-            mode: Mode::Eval,
-            record: false,
-            keep_states: false,
-        };
-        let played = play(&nets, self.eval_env.as_mut(), setup, Policy::GreedyPi);
-        let n = self.configs.len();
-        let alive = played.alive.as_deref();
-        let logits = played.logits.clone();
-        let amplitudes = read_host(amplitude_members(logits, alive, n, &self.device));
-        (0..n)
-            .map(|p| {
+        let played = self.core.evaluation_play(Policy::GreedyPi);
+        let results = self.core.evaluation_results(&played);
+        (results.into_iter().enumerate())
+            .map(|(p, r)| {
                 let (entropy, rows) = played.roles.iter().fold((0.0, 0), |(h, r), t| {
                     (h + t.entropy_sum[p], r + t.entropy_rows[p])
                 });
                 let greedy = self.greedy_actions(&played, p);
-                let returns = played.member_returns(p, n);
-                EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p])
-                    .with_policy((entropy / rows.max(1) as f64) as f32, greedy)
+                r.with_policy((entropy / rows.max(1) as f64) as f32, greedy)
             })
             .collect()
     }
@@ -216,8 +177,7 @@ impl<N: AgentNets> PopulationTrainer for ComaDial<N> {
     /// Member `member`'s files as one run's (`agents.bpk`, `critic.bpk`,
     /// `target_critic.bpk`, `actor_optimizer.bpk`, `critic_optimizer.bpk`, `coma_state.json`).
     fn save(&self, member: usize, dir: &Path) -> Result<(), TrainError> {
-        let agents = self.member_agents(member);
-        save_module(&agents, dir, "agents.bpk")?;
+        (self.core).save_agents(member, dir, (&self.actor_optim, "actor_optimizer.bpk"))?;
         let (online, target) = self.critics.as_ref().ok_or_else(|| {
             TrainError::Unsupported("a checkpoint before the first iteration".into())
         })?;
@@ -226,16 +186,7 @@ impl<N: AgentNets> PopulationTrainer for ComaDial<N> {
         // The target shares the critic's ids, as a clone does.
         let target = with_values_of(critics.clone(), &target.member(member));
         save_module(&target, dir, "target_critic.bpk")?;
-        let (agents_file, critic_file) = (dir.join("agents.bpk"), dir.join("critic.bpk"));
-        save_member_optim(
-            &self.actor_optim,
-            &self.agents,
-            &agents,
-            member,
-            &agents_file,
-            dir,
-            "actor_optimizer.bpk",
-        )?;
+        let critic_file = dir.join("critic.bpk");
         save_member_optim(
             &self.critic_optim,
             online,
@@ -252,30 +203,25 @@ impl<N: AgentNets> PopulationTrainer for ComaDial<N> {
     }
 
     fn load(&mut self, dirs: &[&Path], iteration: usize) -> Result<(), TrainError> {
-        let (mut agents, mut critics, mut targets) = (Vec::new(), Vec::new(), Vec::new());
-        let (mut actor_moments, mut critic_moments) = (Vec::new(), Vec::new());
+        let file = (&self.actor_optim, "actor_optimizer.bpk");
+        let actor_moments = self.core.load_agents(dirs, file, iteration)?;
+        let (mut critics, mut targets, mut critic_moments) = (Vec::new(), Vec::new(), Vec::new());
         for (p, dir) in dirs.iter().enumerate() {
-            let a = load_module(self.templates[p].clone(), dir, "agents.bpk")?;
             let c = load_module(self.fresh_critics(), dir, "critic.bpk")?;
             targets.push(load_module(self.fresh_critics(), dir, "target_critic.bpk")?);
-            let rule = self.actor_optim.rule();
-            actor_moments.push(load_member_optim(&a, rule, dir, "actor_optimizer.bpk")?);
+            let rule = self.critic_optim.rule();
             critic_moments.push(load_member_optim(&c, rule, dir, "critic_optimizer.bpk")?);
             let state: ComaState = load_json(dir, "coma_state.json")?;
             self.smoothed_critic_loss[p] = state.smoothed_critic_loss;
-            agents.push(a);
             critics.push(c);
         }
-        self.agents = self.nets.stack(&agents)?;
         let online = PopulationCritics::from_members(&critics);
         let target = with_values_of(online.clone(), &PopulationCritics::from_members(&targets));
         self.actor_optim = fresh_optim(&self.hp);
         self.critic_optim = fresh_optim(&self.hp);
-        set_population_optim(&mut self.actor_optim, &self.agents, &actor_moments);
+        set_population_optim(&mut self.actor_optim, &self.core.agents, &actor_moments);
         set_population_optim(&mut self.critic_optim, &online, &critic_moments);
         self.critics = Some((online, target));
-        self.iteration = iteration;
-        self.fresh = false;
         Ok(())
     }
 }
@@ -293,54 +239,27 @@ struct Losses {
 }
 
 impl<N: AgentNets> ComaDial<N> {
-    /// Iteration `it`'s training play, its A-Net logits in the graph through `pass`.
-    fn play_to_learn(
-        &mut self,
-        it: usize,
-        pass: LearningPass,
-        rngs: &mut [MemberRng],
-        explore: &mut [EnvRng],
-    ) -> Played {
-        // The networks without autodiff only where the play runs on them.
-        let valid;
-        let agents = match pass {
-            LearningPass::StepByStep => &self.agents,
-            LearningPass::OverSteps => {
-                valid = self.agents.valid();
-                &valid
-            }
-        };
-        let nets = Nets::<N>::of(&self.roles, &self.comm, agents, &self.disc);
-        let episode_seeds = member_streams(&self.configs, TRAIN_EPISODES, it);
-        let setup = PlaySetup {
-            episode_seeds: &episode_seeds,
-            rngs,
-            mode: Mode::Train,
-            record: pass == LearningPass::OverSteps,
-            keep_states: true,
-        };
-        let policy = Policy::Behaviour {
-            epsilon: self.hp.epsilon,
-            explore,
-        };
-        let mut played = play(&nets, self.train_env.as_mut(), setup, policy);
-        played.replay(&nets.with(&self.agents), self.configs.len());
-        played
+    /// This iteration's training play, its A-Net logits in the graph through `pass`.
+    fn play_to_learn(&mut self, pass: LearningPass) -> TrainingPlay {
+        let (it, epsilon) = (self.core.iteration, self.hp.epsilon);
+        let exploring = Exploration::Behaviour(epsilon);
+        self.core.training_play(it, Some(pass), exploring, true)
     }
 
     /// Each member's critics drawn at its first iteration: on the device, seeded
     /// with the member's `stream(seed, TRAIN_DEVICE, it)` and advanced past the `rngs[p]`'s
     /// draws of this iteration's play.
-    fn draw_critics(&mut self, rngs: &[MemberRng], it: usize) {
-        let seeds = member_streams(&self.configs, TRAIN_DEVICE, it);
+    fn draw_critics(&mut self, rngs: &[MemberRng]) {
+        let it = self.core.iteration;
+        let seeds = member_streams(&self.core.configs, TRAIN_DEVICE, it);
         let members: Vec<Critics> = seeds
             .iter()
             .zip(rngs)
             .map(|(&seed, rng)| {
-                self.device.seed(seed);
+                self.core.device.seed(seed);
                 if rng.drawn() > 0 {
                     let past: Tensor<1> =
-                        Tensor::random([rng.drawn()], Distribution::Default, &self.device);
+                        Tensor::random([rng.drawn()], Distribution::Default, &self.core.device);
                     drop(past);
                 }
                 let critics = self.fresh_critics();
@@ -355,12 +274,13 @@ impl<N: AgentNets> ComaDial<N> {
 
     /// Fresh (lazy) critics of one member.
     fn fresh_critics(&self) -> Critics {
-        let (spec, state) = (self.train_env.spec(), self.train_env.state_size());
+        let (spec, state) = (self.core.train_env.spec(), self.core.train_env.state_size());
         Critics {
             nets: self
+                .core
                 .roles
                 .acting()
-                .map(|(_, r)| critic_config(spec, state, r, &self.hp).init(&self.device))
+                .map(|(_, r)| critic_config(spec, state, r, &self.hp).init(&self.core.device))
                 .collect(),
         }
     }
@@ -374,6 +294,7 @@ impl<N: AgentNets> ComaDial<N> {
         target_valid: &PopulationCritics,
     ) -> Losses {
         let losses: Vec<RoleLosses> = self
+            .core
             .roles
             .acting()
             .enumerate()
@@ -391,14 +312,14 @@ impl<N: AgentNets> ComaDial<N> {
         let critic = sum(critic_losses);
         let mut actor = sum(actor_losses);
         if self.hp.l1_coefficient > 0.0 {
-            actor = actor + l1_members::<N>(&self.agents) * self.hp.l1_coefficient;
+            actor = actor + l1_members::<N>(&self.core.agents) * self.hp.l1_coefficient;
         }
-        let n = self.configs.len();
+        let n = self.core.configs.len();
         let alive = played.alive.as_deref();
         let mut stats = vec![
             critic.clone().detach(),
             actor.clone().detach(),
-            amplitude_members(played.logits.clone(), alive, n, &self.device),
+            amplitude_members(played.logits.clone(), alive, n, &self.core.device),
             q_spread,
         ];
         if let Some(halves) = halves {
@@ -426,23 +347,24 @@ impl<N: AgentNets> ComaDial<N> {
         ),
     ) -> RoleLosses {
         let trace = &played.roles[slot];
-        let (n_members, n_agents) = (self.configs.len(), self.roles.n_agents);
+        let (n_members, n_agents) = (self.core.configs.len(), self.core.roles.n_agents);
         let of = BatchOf {
-            spec: self.train_env.spec(),
+            spec: self.core.train_env.spec(),
             role,
             played,
             trace,
             n_members,
             n_agents,
         };
-        let batch = of.member_batch(&self.hp, &self.device);
-        let CriticLosses { q, loss, halves } = critic_losses(nets, &batch, &self.hp, &self.device);
+        let batch = of.member_batch(&self.hp, &self.core.device);
+        let CriticLosses { q, loss, halves } =
+            critic_losses(nets, &batch, &self.hp, &self.core.device);
         let q = q.detach();
         let spread = (q.clone().max_dim(2) - q.clone().min_dim(2)).reshape([n_members, batch.rows]);
         let q_spread = masked_member_means(spread, batch.alive.as_ref());
-        let unavailable = played.unavailable_rows(role, n_agents, n_members, &self.device);
+        let unavailable = played.unavailable_rows(role, n_agents, n_members, &self.core.device);
         let logits = (trace.outputs.clone(), unavailable);
-        let actor = actor_losses(logits, q, batch, &self.hp, &self.device);
+        let actor = actor_losses(logits, q, batch, &self.hp, &self.core.device);
         RoleLosses {
             critic: loss,
             actor,
@@ -467,11 +389,11 @@ impl<N: AgentNets> ComaDial<N> {
     /// Per acting role, member `p`'s fraction of the evaluation's greedy actions that were each
     /// action (over the rows of running episodes).
     fn greedy_actions(&self, played: &Played, p: usize) -> Vec<Vec<f32>> {
-        let n = self.configs.len();
+        let n = self.core.configs.len();
         played
             .roles
             .iter()
-            .zip(self.roles.acting())
+            .zip(self.core.roles.acting())
             .map(|(t, (_, r))| {
                 let mut counts = vec![0usize; r.n_actions];
                 let k = r.members.len();
@@ -506,8 +428,8 @@ impl<N: AgentNets> ComaDial<N> {
         nets: N,
     ) -> Result<Self, TrainError> {
         let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let m = Members::new(configs, setup, &nets, device)?;
-        if m.comm.delivery != Delivery::NextStep {
+        let core = Core::new(configs, setup, nets, device)?;
+        if core.comm.delivery != Delivery::NextStep {
             return Err(TrainError::Unsupported(
                 "COMA-DIAL is for multi-step environments with next-step delivery (MPE); use \
                  DIAL for the matrix games"
@@ -515,30 +437,18 @@ impl<N: AgentNets> ComaDial<N> {
             ));
         }
         Ok(Self {
-            disc: m.disc,
-            nets,
             actor_optim: fresh_optim(&hp),
             critic_optim: fresh_optim(&hp),
-            smoothed_critic_loss: vec![None; m.configs.len()],
-            configs: m.configs,
-            hp,
-            roles: m.roles,
-            comm: m.comm,
-            templates: m.templates,
-            agents: m.agents,
+            smoothed_critic_loss: vec![None; core.configs.len()],
             critics: None,
-            train_env: m.train_env,
-            eval_env: m.eval_env,
-            device: device.clone(),
-            iteration: 0,
-            fresh: true,
-            own_noise: m.own_noise,
+            core,
+            hp,
         })
     }
 
     /// Member `p`'s networks, as one run's networks.
     pub fn member_agents(&self, p: usize) -> N::Member {
-        self.nets.member(&self.agents, p, &self.templates[p])
+        self.core.member_agents(p)
     }
 }
 
@@ -616,9 +526,11 @@ fn sum(losses: Vec<Tensor<1>>) -> Tensor<1> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::host::read_host;
     use crate::play::sample;
     use crate::test_support::*;
     use burn::tensor::{Int, TensorData};
+    use burn_comm_envs::EnvRng;
 
     #[test]
     fn the_actor_learning_rate_follows_the_three_regimes() {
@@ -722,8 +634,8 @@ mod tests {
     fn the_time_feature_widens_the_critic_input_by_one_and_trains() {
         let _turn = burn_comm::device::rng_lock();
         let mut coma = speaker_listener(|hp| hp.critic_time_feature = true);
-        let (_, role) = coma.roles.acting().next().unwrap();
-        let (spec, state) = (coma.train_env.spec(), coma.train_env.state_size());
+        let (_, role) = coma.core.roles.acting().next().unwrap();
+        let (spec, state) = (coma.core.train_env.spec(), coma.core.train_env.state_size());
         let mut off = coma.hp.clone();
         off.critic_time_feature = false;
         assert_eq!(
@@ -827,13 +739,12 @@ mod tests {
     fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {
         for (kind, device) in cpu_devices() {
             let mut coma = ComaDial::build(configs.clone(), &device, setup).unwrap();
-            let pass = coma.comm.learning_pass(&coma.disc, steps);
+            let pass = coma.core.comm.learning_pass(&coma.core.disc, steps);
             assert_eq!(pass, LearningPass::OverSteps);
             let mut losses = |pass| {
-                let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
-                let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
+                let TrainingPlay { played, rngs } = coma.play_to_learn(pass);
                 if coma.critics.is_none() {
-                    coma.draw_critics(&rngs, 0);
+                    coma.draw_critics(&rngs);
                 }
                 let (critics, target) = coma.critics.as_ref().unwrap();
                 let losses = coma.summed_losses(&played, critics, &target.valid());
@@ -858,8 +769,8 @@ mod tests {
                 );
             }
             let (a, b) = (
-                gradients_of(actor_b, &coma.agents),
-                gradients_of(actor_a, &coma.agents),
+                gradients_of(actor_b, &coma.core.agents),
+                gradients_of(actor_a, &coma.core.agents),
             );
             assert!(b.iter().flatten().any(|&g| g != 0.0), "{kind:?}: gradients");
             assert_gradients_close(&a, &b, 1e-5, &format!("{kind:?}"));
@@ -889,15 +800,13 @@ mod tests {
         config.coma_dial_mut().unwrap().epsilon = 1.0;
         let mut coma = ComaDial::build(vec![config], &device(), &Relay::setup()).unwrap();
         // The state (2), the other listener's action (3), the time left (1).
-        let (_, role) = coma.roles.acting().next().unwrap();
-        let (spec, state) = (coma.train_env.spec(), coma.train_env.state_size());
+        let (_, role) = coma.core.roles.acting().next().unwrap();
+        let (spec, state) = (coma.core.train_env.spec(), coma.core.train_env.state_size());
         assert_eq!(
             critic_config(spec, state, role, &coma.hp).d_input,
             2 + 3 + 1
         );
-        let (mut rngs, mut explore) = train_streams(&coma.configs, 0);
-        let pass = LearningPass::OverSteps;
-        let played = coma.play_to_learn(0, pass, &mut rngs, &mut explore);
+        let played = coma.play_to_learn(LearningPass::OverSteps).played;
         assert_eq!(played.states[0].len(), 8 * 2, "E · S");
         for trace in &played.roles {
             assert!(

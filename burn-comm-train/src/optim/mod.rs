@@ -28,7 +28,7 @@
 
 mod file;
 
-pub(crate) use file::{load_member_optim, save_member_optim, set_population_optim};
+pub(crate) use file::{MemberMoments, load_member_optim, save_member_optim, set_population_optim};
 
 use std::collections::HashMap;
 
