@@ -84,6 +84,25 @@ macro_rules! core_accessors {
 }
 pub(crate) use core_accessors;
 
+/// A trainer's `build_with`: the members of `configs` on their core, its table checked, then
+/// the trainer's own `from_core(core, table)`.
+macro_rules! build_with {
+    () => {
+        /// P members of `configs` (equal but for their seeds) with `setup`'s environments and
+        /// unit and the networks `nets`, on an autodiff `device`.
+        pub fn build_with(
+            configs: Vec<RunConfig>,
+            device: &Device,
+            setup: &Setup,
+            nets: N,
+        ) -> Result<Self, TrainError> {
+            let table = Self::check_tables(same_but_seeds(&configs)?)?.clone();
+            Self::from_core(Core::new(configs, setup, nets, device)?, table)
+        }
+    };
+}
+pub(crate) use build_with;
+
 /// A training play of every member and what it drew from.
 pub(crate) struct TrainingPlay {
     pub(crate) played: Played,

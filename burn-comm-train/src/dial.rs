@@ -56,7 +56,7 @@ use burn_comm::{Discretizer, Mode, Unit};
 
 use crate::checkpoint::save_module;
 use crate::comm::{Comm, Draws, LearningPass};
-use crate::core::{Core, core_accessors};
+use crate::core::{Core, build_with, core_accessors};
 use crate::error::TrainError;
 pub use crate::experiment::config::DialConfig;
 use crate::experiment::config::{OptimizerKind, RunConfig};
@@ -245,16 +245,10 @@ impl<N: AgentNets> Dial<N> {
         masked_member_means(Tensor::cat(errors, 1), RowMask::cat(alive).as_ref())
     }
 
-    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
-    /// and the networks `nets`, on an autodiff `device`.
-    pub fn build_with(
-        configs: Vec<RunConfig>,
-        device: &Device,
-        setup: &Setup,
-        nets: N,
-    ) -> Result<Self, TrainError> {
-        let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let core = Core::new(configs, setup, nets, device)?;
+    build_with!();
+
+    /// This trainer of the members on `core` with DIAL's table `hp`.
+    fn from_core(core: Core<N>, hp: DialConfig) -> Result<Self, TrainError> {
         let steps = core.train_env.spec().episode_length;
         Ok(Self {
             target: (steps > 1).then(|| core.agents.clone()),
@@ -290,24 +284,6 @@ impl<N: AgentNets> Dial<N> {
 
 impl Dial {
     member_constructors!(Dial);
-
-    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
-    /// and the paper's networks, on an autodiff `device`.
-    pub fn build(
-        configs: Vec<RunConfig>,
-        device: &Device,
-        setup: &Setup,
-    ) -> Result<Self, TrainError> {
-        Self::build_with(configs, device, setup, PaperNets)
-    }
-
-    /// Whether the CLI can train `config`'s runs (else the reason): DIAL (Adam or RMSprop, MLP
-    /// or recurrent A-Nets) with a built-in unit (bit or symbol messages); a user's own unit
-    /// through [`Dial::with_unit`].
-    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        Self::check_tables(config)?;
-        no_custom_unit(config)
-    }
 }
 
 /// A played batch and its TD losses.
@@ -559,19 +535,16 @@ mod tests {
     #[test]
     fn the_pass_over_all_steps_masks_silent_links_and_ended_episodes_as_the_play_does() {
         let _turn = burn_comm::device::rng_lock();
-        let mut base = Relay::config("speaker-listener-dial");
-        base.method = burn_comm::Method::Gs;
-        let configs = seeds_with_a_channel(&base, 3);
+        let configs = Relay::noisy_members("speaker-listener-dial", |_| {});
         pass_against_step_by_step(configs, &Relay::setup(), 4);
     }
 
     /// The learning pass over all `steps` steps against the step-by-step graph on each CPU
     /// backend: Q-values, losses and gradients.
     fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {
-        for (kind, device) in cpu_devices() {
-            let mut dial = Dial::build(configs.clone(), &device, setup).unwrap();
-            let pass = dial.core.comm.learning_pass(&dial.core.disc, steps);
-            assert_eq!(pass, LearningPass::OverSteps);
+        let build = |d: &Device| Dial::build(configs.clone(), d, setup).unwrap();
+        let pass = |t: &Dial, steps| t.core.comm.learning_pass(&t.core.disc, steps);
+        for (kind, mut dial) in over_steps_on_each_cpu(build, pass, steps) {
             // Q of play (no graph) and of the pass, from the same streams.
             let played = dial.losses(None).played;
             let batch = dial.losses(Some(LearningPass::OverSteps));
@@ -669,9 +642,8 @@ mod tests {
     #[test]
     fn exploration_takes_only_available_actions_and_every_agent_is_its_own_role() {
         let _turn = burn_comm::device::rng_lock();
-        let mut config = Relay::config("speaker-listener-dial");
-        config.dial_mut().unwrap().epsilon = 1.0;
-        let mut dial = Dial::build(vec![config], &device(), &Relay::setup()).unwrap();
+        let exploring = vec![Relay::exploring("speaker-listener-dial")];
+        let mut dial = Dial::build(exploring, &device(), &Relay::setup()).unwrap();
         assert_eq!(dial.roles().len(), 3, "role_groups [0, 1, 2]");
         let played = dial.losses(None).played;
         for trace in &played.roles {

@@ -206,6 +206,28 @@ pub(crate) mod test_support {
             config
         }
 
+        /// [`Relay::config`] exploring at random (ε = 1).
+        pub(crate) fn exploring(preset: &str) -> crate::RunConfig {
+            let mut config = Self::config(preset);
+            match &mut config.algorithm {
+                crate::experiment::config::Algorithm::Dial(d) => d.epsilon = 1.0,
+                crate::experiment::config::Algorithm::ComaDial(c) => c.epsilon = 1.0,
+            }
+            config
+        }
+
+        /// Three members of [`Relay::config`] with GS's noise and a per-bit channel, `edit`
+        /// applied (the passes over all steps against the step-by-step graph).
+        pub(crate) fn noisy_members(
+            preset: &str,
+            edit: impl FnOnce(&mut crate::RunConfig),
+        ) -> Vec<crate::RunConfig> {
+            let mut base = Self::config(preset);
+            base.method = burn_comm::Method::Gs;
+            edit(&mut base);
+            seeds_with_a_channel(&base, 3)
+        }
+
         /// The paper's environments and this one.
         pub(crate) fn setup() -> crate::Setup {
             let registry =
@@ -309,6 +331,27 @@ pub(crate) mod test_support {
     /// The default CPU device, with autodiff.
     pub(crate) fn device() -> burn::tensor::Device {
         burn_comm::device::default_cpu_device().autodiff()
+    }
+
+    /// On each CPU backend, the trainer `build` makes there, checked to build its graph by the
+    /// pass over all `steps` steps (`pass`: its learning pass of that many).
+    pub(crate) fn over_steps_on_each_cpu<T>(
+        build: impl Fn(&burn::tensor::Device) -> T,
+        pass: impl Fn(&T, usize) -> crate::comm::LearningPass,
+        steps: usize,
+    ) -> Vec<(burn_comm::device::BackendKind, T)> {
+        let trainers: Vec<_> = cpu_devices()
+            .into_iter()
+            .map(|(k, d)| (k, build(&d)))
+            .collect();
+        for (kind, t) in &trainers {
+            assert_eq!(
+                pass(t, steps),
+                crate::comm::LearningPass::OverSteps,
+                "{kind:?}"
+            );
+        }
+        trainers
     }
 
     /// The CPU backends compiled in, with autodiff.

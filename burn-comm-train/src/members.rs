@@ -37,8 +37,9 @@ impl Setup {
     }
 }
 
-/// A trainer's four constructors (one run or a population, with or without a user's unit),
-/// each calling its `build(configs, device, setup)` with the paper's environments.
+/// A trainer's constructors with the paper's networks: one run or a population, with or
+/// without a user's unit (each through `build_with(configs, device, setup, PaperNets)`), and
+/// the CLI's check of a configuration.
 macro_rules! member_constructors {
     ($trainer:ident) => {
         /// One run of `config` (a population of one) on an autodiff `device`.
@@ -72,6 +73,24 @@ macro_rules! member_constructors {
             device: &Device,
         ) -> Result<Self, TrainError> {
             Self::build(configs, device, &Setup::with_unit(Some(unit)))
+        }
+
+        /// P members of `configs` (equal but for their seeds) with `setup`'s environments and
+        /// unit and the paper's networks, on an autodiff `device`.
+        pub fn build(
+            configs: Vec<RunConfig>,
+            device: &Device,
+            setup: &Setup,
+        ) -> Result<Self, TrainError> {
+            Self::build_with(configs, device, setup, PaperNets)
+        }
+
+        /// Whether the CLI can train `config`'s runs (else the reason): its trainer's table
+        /// and a built-in unit (a user's own unit trains through the library:
+        #[doc = concat!("[`", stringify!($trainer), "::with_unit`]).")]
+        pub fn check(config: &RunConfig) -> Result<(), TrainError> {
+            Self::check_tables(config)?;
+            no_custom_unit(config)
         }
     };
 }

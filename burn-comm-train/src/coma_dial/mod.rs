@@ -76,7 +76,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{load_json, load_module, save_json, save_module};
 use crate::comm::LearningPass;
-use crate::core::{Core, TrainingPlay, core_accessors};
+use crate::core::{Core, TrainingPlay, build_with, core_accessors};
 use crate::error::TrainError;
 pub use crate::experiment::config::ComaDialConfig;
 use crate::experiment::config::RunConfig;
@@ -419,16 +419,10 @@ impl<N: AgentNets> ComaDial<N> {
         })
     }
 
-    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
-    /// and the networks `nets`, on an autodiff `device`.
-    pub fn build_with(
-        configs: Vec<RunConfig>,
-        device: &Device,
-        setup: &Setup,
-        nets: N,
-    ) -> Result<Self, TrainError> {
-        let hp = Self::check_tables(same_but_seeds(&configs)?)?.clone();
-        let core = Core::new(configs, setup, nets, device)?;
+    build_with!();
+
+    /// This trainer of the members on `core` with COMA-DIAL's table `hp` (next-step delivery).
+    fn from_core(core: Core<N>, hp: ComaDialConfig) -> Result<Self, TrainError> {
         if core.comm.delivery != Delivery::NextStep {
             return Err(TrainError::Unsupported(
                 "COMA-DIAL is for multi-step environments with next-step delivery (MPE); use \
@@ -454,22 +448,6 @@ impl<N: AgentNets> ComaDial<N> {
 
 impl ComaDial {
     member_constructors!(ComaDial);
-
-    /// P members of `configs` (equal but for their seeds) with `setup`'s environments and unit
-    /// and the paper's networks, on an autodiff `device`.
-    pub fn build(
-        configs: Vec<RunConfig>,
-        device: &Device,
-        setup: &Setup,
-    ) -> Result<Self, TrainError> {
-        Self::build_with(configs, device, setup, PaperNets)
-    }
-
-    /// Whether the CLI can train `config`'s runs (else the reason).
-    pub fn check(config: &RunConfig) -> Result<(), TrainError> {
-        Self::check_tables(config)?;
-        no_custom_unit(config)
-    }
 }
 
 /// One acting role's losses, `[P]` each.
@@ -727,20 +705,17 @@ mod tests {
     #[test]
     fn the_pass_over_all_steps_masks_the_relay_tasks_links_episodes_and_actions() {
         let _turn = burn_comm::device::rng_lock();
-        let mut base = Relay::config("speaker-listener-coma");
-        base.method = burn_comm::Method::Gs;
-        base.coma_dial_mut().unwrap().entropy_coefficient = 0.01;
-        let configs = seeds_with_a_channel(&base, 3);
+        let entropy = |c: &mut RunConfig| c.coma_dial_mut().unwrap().entropy_coefficient = 0.01;
+        let configs = Relay::noisy_members("speaker-listener-coma", entropy);
         pass_against_step_by_step(configs, &Relay::setup(), 4);
     }
 
     /// The learning pass over all `steps` steps against the step-by-step graph on each CPU
     /// backend: policies, losses and gradients.
     fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {
-        for (kind, device) in cpu_devices() {
-            let mut coma = ComaDial::build(configs.clone(), &device, setup).unwrap();
-            let pass = coma.core.comm.learning_pass(&coma.core.disc, steps);
-            assert_eq!(pass, LearningPass::OverSteps);
+        let make = |d: &Device| ComaDial::build(configs.clone(), d, setup).unwrap();
+        let over_steps = |c: &ComaDial, steps| c.core.comm.learning_pass(&c.core.disc, steps);
+        for (kind, mut coma) in over_steps_on_each_cpu(make, over_steps, steps) {
             let mut losses = |pass| {
                 let TrainingPlay { played, rngs } = coma.play_to_learn(pass);
                 if coma.critics.is_none() {
@@ -796,9 +771,13 @@ mod tests {
     #[test]
     fn the_critic_reads_the_environments_state_and_the_actors_take_available_actions() {
         let _turn = burn_comm::device::rng_lock();
-        let mut config = Relay::config("speaker-listener-coma");
-        config.coma_dial_mut().unwrap().epsilon = 1.0;
-        let mut coma = ComaDial::build(vec![config], &device(), &Relay::setup()).unwrap();
+        let setup = Relay::setup();
+        let mut coma = ComaDial::build(
+            vec![Relay::exploring("speaker-listener-coma")],
+            &device(),
+            &setup,
+        )
+        .unwrap();
         // The state (2), the other listener's action (3), the time left (1).
         let (_, role) = coma.core.roles.acting().next().unwrap();
         let (spec, state) = (coma.core.train_env.spec(), coma.core.train_env.state_size());
