@@ -310,4 +310,42 @@ mod tests {
     fn ndarray_buffers_are_neither_copied_in_nor_out() {
         buffers_are_neither_copied_in_nor_out::<burn::backend::ndarray::NdArray>();
     }
+
+    /// A float tensor of `v`'s values in rows of `k`.
+    #[cfg(feature = "flex")]
+    fn tensor<B: burn::backend::Backend>(
+        v: &[f32],
+        k: usize,
+    ) -> burn::backend::tensor::FloatTensor<B> {
+        let data = burn::tensor::TensorData::new(v.to_vec(), Shape::new([v.len() / k, k]));
+        B::float_from_data(data, &Default::default())
+    }
+
+    #[cfg(feature = "flex")]
+    /// The default bodies (what a backend without its own kernels runs) agree with the CPU kernels.
+    #[test]
+    fn categorical_default_bodies_match_the_cpu_kernels() {
+        use burn::backend::flex::Flex;
+        let x = [
+            0.0f32, 0.0, 0.0, -1.0, 2.5, 2.5, 3.0, -7.0, 0.5, 1e4, -1e4, 0.0,
+        ];
+        let g = [
+            0.5f32, -1.0, 2.0, 0.0, 1.0, -0.25, 0.3, 0.2, 0.1, -0.5, 0.0, 4.0,
+        ];
+        let hard = composite::one_hot_argmax::<Flex>(tensor::<Flex>(&x, 3));
+        assert_eq!(
+            Flex::f32s(&hard).to_vec(),
+            super::super::kernels::one_hot_argmax_into(&x, None, 3)
+        );
+        let s = composite::softmax::<Flex>(tensor::<Flex>(&x, 3), 0.5);
+        let expected = super::super::kernels::softmax_into(&x, &[0.0; 12], 0.5, 3);
+        for (a, b) in Flex::f32s(&s).iter().zip(&expected) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+        let back = composite::softmax_backward::<Flex>(s, tensor::<Flex>(&g, 3), 0.5);
+        let expected = super::super::kernels::softmax_backward_into(&expected, &g, 0.5, 3);
+        for (a, b) in Flex::f32s(&back).iter().zip(&expected) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+    }
 }

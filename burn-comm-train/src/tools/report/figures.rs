@@ -11,8 +11,11 @@ use plotters::prelude::*;
 use crate::error::TrainError;
 
 use super::cell_name;
+use super::collect::Point;
 use super::collect::{CellKey, RunRecord};
-use super::statistics::Band;
+use super::statistics::bootstrap_ci;
+use crate::experiment::metrics::mean_std;
+use burn_comm_envs::EnvRng;
 
 /// The paper's methods' colours; a user's unit, the i-th curve, takes tab10's sixth colour on.
 pub(super) fn color(unit: &str, i: usize) -> RGBColor {
@@ -42,6 +45,49 @@ pub(crate) fn palette(i: usize) -> RGBColor {
     ];
     let (r, g, b) = TAB10[i % 10];
     RGBColor(r, g, b)
+}
+
+/// One curve per cell: (name, colour, points (iteration, mean, lo, hi)).
+pub(crate) type Band = Vec<(String, RGBColor, Vec<(f64, f64, f64, f64)>)>;
+
+pub(super) fn bands(
+    curves: &[(&CellKey, Vec<&RunRecord>)],
+    value: fn(&Point) -> f64,
+    resamples: usize,
+    rng: &mut EnvRng,
+) -> Band {
+    let labelled = curves.iter().any(|(k, _)| k.2.is_some());
+    curves
+        .iter()
+        .enumerate()
+        .map(|(i, (key, runs))| {
+            let mut at: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+            for r in runs {
+                for p in &r.points {
+                    let v = value(p);
+                    if v.is_finite() {
+                        at.entry(p.iteration).or_default().push(v);
+                    }
+                }
+            }
+            let pts = at
+                .into_iter()
+                .map(|(it, v)| {
+                    let (mean, _) = mean_std(&v);
+                    let (lo, hi) = bootstrap_ci(&v, resamples, rng);
+                    (it as f64, mean, lo, hi)
+                })
+                .collect();
+            // The paper's cells keep one colour per method across figures; a figure with
+            // labelled cells colours them in order.
+            let colour = if labelled {
+                palette(i)
+            } else {
+                color(&key.1, i)
+            };
+            (cell_name(key), colour, pts)
+        })
+        .collect()
 }
 
 /// An axis tick: an integer, or with `thousands` (an axis that reaches 10 000) in thousands

@@ -30,11 +30,11 @@ use crate::checkpoint::write_atomic;
 use crate::error::{TrainError, io_err, read_err};
 
 pub use self::collect::{ABLATIONS, CellKey, Point, RunRecord, Skipped, collect};
+pub(crate) use self::figures::Band;
+use self::figures::bands;
 pub use self::figures::tick_label;
 pub(crate) use self::figures::{draw_curves, palette};
 use self::figures::{plot_curves, plot_protocols};
-pub(crate) use self::statistics::Band;
-use self::statistics::bands;
 pub use self::statistics::{BOOTSTRAP_RESAMPLES, bootstrap_ci, quantile};
 use self::tables::{PaperTable, binary_vs_symbols, table_markdown};
 

@@ -3,16 +3,11 @@
 //! final-10 % mean, their std and the bootstrap 95 % interval of their mean, and where that
 //! interval lies against the paper's band.
 
-use std::collections::BTreeMap;
-
 use burn_comm_envs::EnvRng;
-use plotters::prelude::*;
 
 use crate::experiment::metrics::mean_std;
 
-use super::cell_name;
-use super::collect::{CellKey, Point, RunRecord};
-use super::figures::{color, palette};
+use super::collect::{Point, RunRecord};
 
 /// Bootstrap resamples per band point by default (the paper: 25).
 pub const BOOTSTRAP_RESAMPLES: usize = 25;
@@ -33,49 +28,6 @@ pub fn bootstrap_ci(sample: &[f64], resamples: usize, rng: &mut EnvRng) -> (f64,
         .collect();
     means.sort_by(f64::total_cmp);
     (quantile(&means, 0.025), quantile(&means, 0.975))
-}
-
-/// One curve per cell: (name, colour, points (iteration, mean, lo, hi)).
-pub(crate) type Band = Vec<(String, RGBColor, Vec<(f64, f64, f64, f64)>)>;
-
-pub(super) fn bands(
-    curves: &[(&CellKey, Vec<&RunRecord>)],
-    value: fn(&Point) -> f64,
-    resamples: usize,
-    rng: &mut EnvRng,
-) -> Band {
-    let labelled = curves.iter().any(|(k, _)| k.2.is_some());
-    curves
-        .iter()
-        .enumerate()
-        .map(|(i, (key, runs))| {
-            let mut at: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
-            for r in runs {
-                for p in &r.points {
-                    let v = value(p);
-                    if v.is_finite() {
-                        at.entry(p.iteration).or_default().push(v);
-                    }
-                }
-            }
-            let pts = at
-                .into_iter()
-                .map(|(it, v)| {
-                    let (mean, _) = mean_std(&v);
-                    let (lo, hi) = bootstrap_ci(&v, resamples, rng);
-                    (it as f64, mean, lo, hi)
-                })
-                .collect();
-            // The paper's cells keep one colour per method across figures; a figure with
-            // labelled cells colours them in order.
-            let colour = if labelled {
-                palette(i)
-            } else {
-                color(&key.1, i)
-            };
-            (cell_name(key), colour, pts)
-        })
-        .collect()
 }
 
 /// The pooled mean ± std of the final-10 % evaluations of `runs` (team, sum over agents).
