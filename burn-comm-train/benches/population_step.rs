@@ -1,5 +1,5 @@
 //! The networks' training step of a population against the same members trained one by one:
-//! how much of the ≥ 3× target of population training (issue #17) batching the networks alone
+//! how much of the speed of population training batching the networks alone
 //! buys, before any trainer uses it.
 //!
 //! ```text

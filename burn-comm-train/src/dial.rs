@@ -21,11 +21,11 @@
 //!
 //! Read top to bottom: [`Dial`], its `train_iteration` (seeding → play → learning pass → TD
 //! loss → optimizer step → target update), then what that calls in order. The play and the
-//! learning pass are [`crate::play`]'s, shared with COMA-DIAL: over several steps the play
+//! learning pass are `play.rs`'s, shared with COMA-DIAL: over several steps the play
 //! runs without autodiff, keeping its inputs and draws, and the learning pass computes the
 //! same episode again as one graph over all its steps; one-step episodes play in the graph.
 //! The message path is [`crate::comm`], the roles [`crate::roles`], the random streams
-//! [`crate::members`] and [`crate::seeding`]. Evaluation plays fresh episodes greedily with the
+//! `members.rs` and [`crate::seeding`]. Evaluation plays fresh episodes greedily with the
 //! unit in evaluation mode.
 //!
 //! # Members

@@ -1,38 +1,45 @@
-//! burn-comm-train: DIAL and COMA-DIAL trainers for burn-comm, the `burn-comm` CLI, experiment
-//! presets, metrics and checkpoints.
+//! burn-comm-train: DIAL and COMA-DIAL trainers for burn-comm, open to your own environment
+//! and networks, the `burn-comm` CLI, experiment presets, metrics and checkpoints.
 //!
 //! The algorithms, each one readable file with its iteration top to bottom, each training
 //! P ≥ 1 seeds as one computation (a single run is P = 1):
-//! - [`dial`]: DIAL with deep Q-learning, on the matrix games and speaker listener;
-//! - [`coma_dial`]: COMA-DIAL, a counterfactual critic with DIAL communication (MPE);
+//! - [`dial`]: DIAL with deep Q-learning;
+//! - [`coma_dial`]: COMA-DIAL, a counterfactual critic with DIAL communication;
 //!
-//! the pieces they share:
-//! - [`roles`]: which agents share networks, and what each role's networks read;
+//! what they share:
+//! - `core`: building the members, starting an iteration, the training and evaluation plays,
+//!   saving and loading the members' networks; `play`: one play of a batch and its replay over
+//!   all steps;
 //! - [`comm`]: the message path C-Net → unit → bit-flip channel → A-Net, same round or next
-//!   step, every member's at once;
+//!   step, every member's at once; [`input`]: a role's rows as the networks read them;
+//! - [`networks`]: the networks a trainer trains, the paper's or yours ([`networks::NetFactory`]);
+//! - [`roles`]: which agents share networks, and what each role's networks read;
 //! - [`optim`]: Adam and RMSprop with a learning rate and clipping per member, in Burn's
 //!   checkpoint format;
-//! - `members`: a trainer's members at the start, their streams of an iteration and the
-//!   reductions over their own rows;
+//! - `members`: every member's random streams and the reductions over its own rows; [`Setup`];
 //! - [`seeding`]: the random streams of (seed, purpose, iteration);
 //! - [`target`]: the target networks' soft update;
 //! - [`stats`]: what an iteration and an evaluation measured; [`host`]: counted device reads;
 //! - [`checkpoint`]: crash-safe module, optimizer and state files;
-//! - [`trainer`]: the traits the run loop drives, and a member as one run;
+//! - [`trainer`]: the contract the run loop drives ([`trainer::PopulationTrainer`]);
 //!
 //! around them:
 //! - [`experiment`]: what a run is made of: the run configuration (TOML presets, `--set`), the
-//!   batched environment, the schedules, the metrics file;
-//! - [`run`]: the run directory and loop (checkpoints, resume, summary, protocol) and the
-//!   trainer a configuration names;
-//! - [`population`]: the run directories of P seeds trained in lock step;
+//!   environments by name ([`experiment::registry::Registry`]), the schedules, the metrics file;
+//! - [`algorithms`]: the trainer a configuration's table names;
+//! - [`run`]: the run loop of a trainer's members, each member's run directory (checkpoints,
+//!   resume, summary, protocol);
+//! - [`training`]: your own task in a few lines;
 //! - [`tools`]: the paper's grid of runs and its report, the units' response histograms, the
 //!   training-step benchmark;
+//! - [`cli`]: the command line, of the paper's environments or of your registry;
 //! - `rl` (feature `burn-rl`): the environments as burn-rl environments;
 //! - [`allocator`]: the C allocator's settings for a training process (the CLI sets them).
 //!
-//! The dependencies point one way: `tools` → `population` → `run` → the algorithms → the
-//! shared pieces → `experiment`; `trainer` names neither algorithm.
+//! The dependencies point one way: `cli` → `tools`, `training`, `run` → `algorithms` → the
+//! algorithms → `core` → `play` → `comm` → `networks` → `input` → `roles`, beside them the
+//! other shared pieces, and `experiment` at the bottom; `trainer` and `run` name neither
+//! algorithm.
 
 pub mod algorithms;
 pub mod allocator;
@@ -45,6 +52,7 @@ pub mod dial;
 pub mod error;
 pub mod experiment;
 pub mod host;
+pub mod input;
 pub(crate) mod members;
 pub mod networks;
 pub mod optim;

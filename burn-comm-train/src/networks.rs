@@ -20,9 +20,9 @@ use burn_comm::population::{
     MemberNet, MemberRng, PopulationANet, PopulationMlp, member_of, stack_members,
 };
 
-use crate::comm::MemberInput;
 use crate::error::TrainError;
 use crate::experiment::config::RunConfig;
+use crate::input::MemberInput;
 use crate::roles::{Agents, Role, RoleNets, Roles};
 use crate::seeding::{EVAL_DEVICE, NETWORKS, stream};
 

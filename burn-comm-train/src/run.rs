@@ -1,6 +1,6 @@
 //! The run loop: one trainer of P ≥ 1 members driven through P run directories in lock step
 //! (a single run is P = 1). Member p's directory is what the run of its seed alone writes
-//! ([`crate::run_dir`]): `config.toml`, `metrics.csv`, `checkpoints/`, `summary.json`,
+//! (`run_dir.rs`): `config.toml`, `metrics.csv`, `checkpoints/`, `summary.json`,
 //! `protocol.csv`; `eval`, `report`, `plot` read it as any run.
 //!
 //! ```text

@@ -28,7 +28,7 @@
 //!   [`counterfactual_advantage`]), from the critic before its update:
 //!   A^a = Q(s, u) − Σ_{u'} π^a(u' | o^a) Q(s, (u'^a, u^{−a})), divided by its batch standard
 //!   deviation when `normalize_advantage` (not in the paper; on by default);
-//! - the actor loss (Eq. actor_loss; [`actor`]): mean −A · (π/π_b) · ln π(u), the importance
+//! - the actor loss (Eq. actor_loss; `actor.rs`): mean −A · (π/π_b) · ln π(u), the importance
 //!   ratio π/π_b a constant weight (off-policy actor-critic), plus `l1_coefficient` · Σ|θ` over
 //!   the A-Nets' weights — our reading of the paper's "+|θ|" (default 0: off);
 //! - the actor learning-rate scaling (Eq. lr_scaling) on L̄, an exponential moving average of
@@ -39,7 +39,7 @@
 //!
 //! Steps after an episode's end (an environment that terminates episodes early) count in no
 //! mean. Read top to bottom: [`ComaDial`], its `train_iteration` (seeding → play → learning
-//! pass, [`crate::play`] as in DIAL → per acting role the critic's TD loss and the actor's
+//! pass, `play.rs` as in DIAL → per acting role the critic's TD loss and the actor's
 //! loss → critic step → actor step at the scaled learning rate → target update), then what it
 //! calls in order.
 //!

@@ -3,7 +3,7 @@
 //! one) → the receivers' A-Nets, in the same round (the matrix games) or at the next step
 //! (MPE, zeros at t = 0). A single run is P = 1.
 //!
-//! One step of either trainer's play ([`Nets::step`]) reads, in order:
+//! One step of either trainer's play (`Nets::step`) reads, in order:
 //! ```text
 //! let inputs = roles.observe(&obs, pe, width);      // roles.rs, then split per member (input.rs)
 //! let mut draws = Draws::Streams { rngs, tape };    // the members' streams, kept on a tape (draws.rs)
@@ -11,7 +11,7 @@
 //! let heard = in_flight.exchange(sent);             // same round, or next step
 //! let outputs = nets.act(&inputs, (heard, links), mode, &mut draws);  // channel, silent links, A-Nets
 //! ```
-//! and the learning pass over all steps ([`Nets::pass`]), on the steps' inputs side by side and
+//! and the learning pass over all steps (`Nets::pass`), on the steps' inputs side by side and
 //! the tape's draws. Nothing here is detached: a receiver's loss flows back through its A-Net,
 //! the channel (∂m'/∂m = ±1) and the unit's backward into the senders' C-Nets. The networks are
 //! any [`AgentNets`] (the paper's MLPs, or yours).
@@ -20,7 +20,7 @@
 //! read their senders' slots (member-major: `links`), routed and corrupted as
 //! [`BitFlipChannel::route_members`] (bits: the flip mask through `Draws`) or
 //! [`BitFlipChannel::route_symbols_members`] (symbols) do, once per step for all receivers; a
-//! link the environment silences at a step ([`LinkMasks`]) delivers zeros.
+//! link the environment silences at a step (`LinkMasks`) delivers zeros.
 //!
 //! The rows of a batch are member-major: P blocks of E episodes, member p's episodes
 //! `p · E .. (p + 1) · E`, each block episode-major, then the role's agents
@@ -31,7 +31,6 @@
 //! the device RNG seeded with its stream would draw them.
 
 mod draws;
-mod input;
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::population::MemberRng;
@@ -40,8 +39,8 @@ use burn_comm_envs::{Delivery, EnvSpec};
 
 use self::draws::discretize_members;
 pub(crate) use self::draws::{Draws, Tape};
-pub use self::input::MemberInput;
 use crate::error::TrainError;
+pub use crate::input::MemberInput;
 use crate::networks::AgentNets;
 use crate::roles::Roles;
 

@@ -67,7 +67,7 @@ pub struct ComaDialConfig {
 impl Default for ComaDialConfig {
     /// The speaker-listener-coma preset's table: E = 32, α_max = 1e-3, a critic at 3e-3,
     /// γ = 0.9, ε = 0.1, η in [1, 10], the team reward, normalized advantages, the critic's
-    /// time feature, C-Net [64], A-Net and critic [128, 128].
+    /// time feature, C-Net `[64]`, A-Net and critic `[128, 128]`.
     fn default() -> Self {
         Self {
             episodes_per_iteration: 32,

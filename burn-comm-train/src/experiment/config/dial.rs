@@ -49,7 +49,7 @@ pub struct DialConfig {
 
 impl Default for DialConfig {
     /// The speaker-listener-dial preset's table: E = 64, Adam at 1e-3, ε = 0.05, γ = 0.9, a soft
-    /// target update of 0.01, clipping at 10, a C-Net of [64] and an A-Net of [128, 128].
+    /// target update of 0.01, clipping at 10, a C-Net of `[64]` and an A-Net of `[128, 128]`.
     fn default() -> Self {
         Self {
             episodes_per_iteration: 64,

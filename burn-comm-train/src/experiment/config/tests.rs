@@ -205,7 +205,7 @@ fn the_error_correction_readings_are_absent_when_off_and_settable() {
 
 #[test]
 fn the_coma_dial_options_are_absent_when_off_settable_and_checked() {
-    // The three COMA-DIAL presets turn the critic's time feature on (issue #13).
+    // The three COMA-DIAL presets turn the critic's time feature on (results/DIFFERENCES.md).
     for (name, on) in [
         ("speaker-listener-coma", true),
         ("simple-reference-coma", true),

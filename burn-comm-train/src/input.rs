@@ -5,7 +5,7 @@ use burn_comm::population::MemberNet;
 
 use crate::roles::Input;
 
-/// A role's observations for one step, per member: [`Input`] with the rows split `[P, E · k]`.
+/// A role's observations for one step, per member: the role's rows (dense, or one-hot indices), split `[P, E · k]`.
 #[allow(clippy::large_enum_variant)] // a handful per step, as `Input`
 pub enum MemberInput {
     /// Dense rows, `[P, rows, columns]`.
