@@ -2,7 +2,8 @@
 # Two `burn-comm` release binaries side by side: whole training iterations of a single run and of
 # a population of 5 (`burn-comm bench --population 1,5`, flex) on simple matrix, complex matrix
 # (E = 64, the presets' batch) and speaker listener COMA-DIAL (E = 32), in ROUNDS interleaved
-# rounds (A then B in each), so that both see the machine in the same state.
+# rounds (A then B in odd rounds, B then A in even ones), so that both see the machine in the
+# same state and neither always runs second.
 #
 #   scripts/bench-trainers.sh BASELINE_BIN NEW_BIN [OUT_DIR]
 #
@@ -20,7 +21,9 @@ mkdir -p "$out"
 cells=("simple-matrix 64 $iterations" "complex-matrix 64 $iterations"
   "speaker-listener-coma 32 $((iterations / 10))")
 for round in $(seq 1 "$rounds"); do
-  for side in a b; do
+  order="a b"
+  [ $((round % 2)) = 0 ] && order="b a"
+  for side in $order; do
     bin=$a
     [ "$side" = b ] && bin=$b
     : >"$out/$side-$round.txt"
