@@ -51,10 +51,10 @@ fn ste_tracks_a_flex_run(preset: &str, iterations: usize) {
     config.seed = 3;
     let dir = common::tempdir("wgpu-start");
     let mut gpu = build_one(config.clone(), &wgpu()).unwrap();
-    gpu.save(&dir).unwrap();
+    gpu.save(0, &dir).unwrap();
     let mut cpu = build_one(config, &Device::flex().autodiff()).unwrap();
     // Burn reads a checkpoint lazily, at the tensors' first use: the files stay until the end.
-    cpu.load(&dir, 0).unwrap();
+    cpu.load(&[&dir], 0).unwrap();
     let (mut on_gpu, mut on_cpu) = (Vec::new(), Vec::new());
     for it in 0..iterations {
         let (g, c) = (gpu.train_iteration()[0].loss, cpu.train_iteration()[0].loss);
