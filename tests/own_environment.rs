@@ -130,12 +130,12 @@ fn a_table_the_constructor_refuses_is_named_with_its_key_and_writes_nothing() {
     assert_eq!(e.exit_code(), 2);
     assert_eq!(
         e.to_string(),
-        "environment `corridor`: env.cells must be at least 2, got 1"
+        "environment `corridor`: env.cells must be at least 2, got 1 (from --set)"
     );
     let e = train(&out, &["--set", "env.cells=\"five\""]).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "environment `corridor`: env.cells must be a whole number ≥ 0, got \"five\""
+        "environment `corridor`: env.cells must be a whole number ≥ 0, got \"five\" (from --set)"
     );
     // A key the constructor does not read, in a file of one's own.
     let preset = corridor::registry()
@@ -144,14 +144,18 @@ fn a_table_the_constructor_refuses_is_named_with_its_key_and_writes_nothing() {
         .toml
         .clone();
     let file = tmp.join("mine.toml");
-    std::fs::write(&file, preset.replace("cells = 5", "cells = 5\ncolour = 3")).unwrap();
+    let mine = preset.replace("cells = 5", "cells = 5\ncolour = 3");
+    std::fs::write(&file, &mine).unwrap();
+    let line = mine.lines().position(|l| l.starts_with("colour")).unwrap() + 1;
     let file = file.display().to_string();
     let out_arg = out.display().to_string();
     let e = corridor_cli(&["train", "--config", &file, "--out", &out_arg]).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "environment `corridor`: env.colour: unknown key for environment `corridor` (its \
-         constructor reads: cells)"
+        format!(
+            "environment `corridor`: env.colour: unknown key for environment `corridor` (its \
+             constructor reads: cells) (from {file}:{line}:10)"
+        )
     );
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&tmp);

@@ -41,8 +41,42 @@ pub enum TrainError {
         registered: String,
     },
     /// A registered environment's constructor refused its `[env]` table.
-    #[error("environment `{0}`: {1}")]
-    EnvTable(String, String),
+    #[error("environment `{kind}`: {message}")]
+    EnvTable {
+        /// The environment.
+        kind: String,
+        /// The key refused (without `env.`), where the refusal names one.
+        key: Option<String>,
+        /// The constructor's message.
+        message: String,
+    },
+    /// A configuration's value that cannot be read as its key's type (or a key missing or
+    /// unknown): `KEY = VALUE (from ORIGIN): PROBLEM`.
+    #[error(
+        "{key}{} (from {origin}): {problem}",
+        value.as_ref().map(|v| format!(" = {v}")).unwrap_or_default()
+    )]
+    Config {
+        /// The dotted key (`unit.noise_std`).
+        key: String,
+        /// Its value as written, where it has one.
+        value: Option<String>,
+        /// Where it came from: `--set KEY=VALUE`, `FILE:LINE:COLUMN`, or `preset NAME, line L`.
+        origin: String,
+        /// What is wrong: what is expected, or `missing`.
+        problem: String,
+    },
+    /// An error about one of a configuration's keys, with the key (where the error's own words
+    /// do not start with it) and where its value came from.
+    #[error("{}{error} (from {origin})", keyed(key, error))]
+    Located {
+        /// The dotted key.
+        key: String,
+        /// `--set KEY=VALUE`, `FILE:LINE:COLUMN`, or `preset NAME, line L`.
+        origin: String,
+        /// The error.
+        error: Box<TrainError>,
+    },
     /// A registered environment that breaks its contract (`check_env`'s problems).
     #[error(
         "environment `{kind}` breaks the environment contract (burn_comm_envs::check_env): {}",
@@ -57,8 +91,9 @@ pub enum TrainError {
     /// No preset of that name.
     #[error("unknown experiment `{0}` (run `burn-comm list` for the experiments)")]
     UnknownExperiment(String),
-    /// A `--set` that does not apply.
-    #[error("--set {0}: {1}")]
+    /// A `--set` (or `--sweep`) that does not apply: the argument as typed (`--set KEY=VALUE`),
+    /// and why.
+    #[error("{0}: {1}")]
     BadSet(String, String),
     /// A TOML or JSON file that does not parse or does not fit the schema.
     #[error("{0}: {1}")]
@@ -104,6 +139,14 @@ impl TrainError {
             TrainError::Io(..) | TrainError::RunFailed(..) => 1,
             _ => 2,
         }
+    }
+}
+
+/// `KEY: ` where `error`'s message does not name `key`.
+fn keyed(key: &str, error: &TrainError) -> String {
+    match error.to_string().contains(key) {
+        true => String::new(),
+        false => format!("{key}: "),
     }
 }
 

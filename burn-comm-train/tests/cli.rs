@@ -10,6 +10,7 @@ mod common;
 use common::{burn_comm, tempdir};
 
 use burn_comm::Method;
+use burn_comm_train::RunConfig;
 use burn_comm_train::experiment::config::PRESETS;
 
 /// Every file under `dir` with its bytes.
@@ -200,7 +201,7 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
         ),
         (
             vec!["train", "--set", "dial.optimizer=sgd", "--out", fresh_s],
-            "unknown variant `sgd`",
+            "dial.optimizer = sgd (from --set): expected `adam` or `rmsprop`",
         ),
         (
             vec!["train", "--out", run_s],
@@ -276,6 +277,214 @@ fn bad_input_exits_2_with_a_message_and_touches_nothing() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("no checkpoint"), "{err}");
     assert_eq!(snapshot(&tmp), before);
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+/// `FILE:LINE:COLUMN` of the value of the first line of `text` that starts with `key = `.
+fn at(file: &Path, text: &str, key: &str) -> String {
+    let (line, content) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.starts_with(&format!("{key} = ")))
+        .unwrap();
+    format!(
+        "{}:{}:{}",
+        file.display(),
+        line + 1,
+        content.find(" = ").unwrap() + 4
+    )
+}
+
+#[test]
+fn a_bad_value_names_its_key_its_origin_and_what_is_expected_and_writes_nothing() {
+    let tmp = tempdir("cli-keys");
+    let preset = RunConfig::preset("simple-matrix").unwrap().to_toml();
+    let file = |name: &str, text: &str| {
+        let path = tmp.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let fast = preset.replace("learning_rate = 0.001", "learning_rate = \"fast\"");
+    let fast_toml = file("fast.toml", &fast);
+    let path = preset.replace(
+        "noise_std = 2.0",
+        "noise_std = { kind = \"linear\", start = 2.0 }",
+    );
+    let path_toml = file("path.toml", &path);
+    let gamma = preset.replace("gamma = 0.9", "gamma = true");
+    let gamma_toml = file("gamma.toml", &gamma);
+    let syntax_toml = file("syntax.toml", &preset.replace("seed = 0", "seed = "));
+    // A run directory's config.toml, broken after the run.
+    let broken = tmp.join("broken");
+    std::fs::create_dir_all(&broken).unwrap();
+    let high = preset.replace("gamma = 0.9", "gamma = \"high\"");
+    std::fs::write(broken.join("config.toml"), &high).unwrap();
+    let broken_config = broken.join("config.toml");
+    let before = snapshot(&tmp);
+    let fresh = tmp.join("fresh");
+    let fresh_s = fresh.to_str().unwrap();
+    let schedule = "expected a number, or a table { kind = \"linear\" | \"exponential\", start, \
+                    end, iterations }";
+    let string = |p: &Path| p.to_str().unwrap().to_string();
+    let cases: Vec<(Vec<String>, String)> =
+        vec![
+        // A schedule without `iterations`, of an unknown kind, with a negative `iterations`.
+        (
+            vec!["--set".into(), "unit.noise_std={kind=\"linear\",start=2.0,end=0.5}".into()],
+            format!(
+                "unit.noise_std = {{kind=\"linear\",start=2.0,end=0.5}} (from --set): \
+                 {schedule}; `iterations` is missing"
+            ),
+        ),
+        (
+            vec![
+                "--set".into(),
+                "unit.noise_std={kind=\"wobble\",start=2.0,end=0.5,iterations=9}".into(),
+            ],
+            "`kind` must be \"linear\" or \"exponential\", got \"wobble\"".into(),
+        ),
+        (
+            vec![
+                "--set".into(),
+                "unit.temperature={kind=\"linear\",start=2.0,end=0.5,iterations=-5}".into(),
+            ],
+            "unit.temperature = {kind=\"linear\",start=2.0,end=0.5,iterations=-5} (from --set): \
+             expected a number, or a table"
+                .into(),
+        ),
+        (
+            vec!["--set".into(), "dial.learning_rate=abc".into()],
+            "dial.learning_rate = abc (from --set): expected a number".into(),
+        ),
+        (
+            vec!["--set".into(), "env.kind=\"matrixx\"".into()],
+            "env.kind: unknown environment `matrixx` (did you mean `matrix`?); registered: \
+             matrix, speaker-listener, simple-reference, parallel-speaker-listener (from --set)"
+                .into(),
+        ),
+        // A file of one's own: its line and column.
+        (
+            vec!["--config".into(), string(&fast_toml)],
+            format!(
+                "dial.learning_rate = \"fast\" (from {}): expected a number",
+                at(&fast_toml, &fast, "learning_rate")
+            ),
+        ),
+        (
+            vec!["--config".into(), string(&path_toml)],
+            format!(
+                "unit.noise_std = {{ kind = \"linear\", start = 2.0 }} (from {}): {schedule}; \
+                 `end` is missing",
+                at(&path_toml, &path, "noise_std")
+            ),
+        ),
+        (
+            vec!["--config".into(), string(&gamma_toml)],
+            format!(
+                "dial.gamma = true (from {}): expected a number",
+                at(&gamma_toml, &gamma, "gamma")
+            ),
+        ),
+        (
+            vec!["--config".into(), string(&syntax_toml)],
+            "TOML parse error at line 3, column 8".into(),
+        ),
+        // One per table.
+        (
+            vec!["--set".into(), "env.n_values=\"two\"".into()],
+            "env.n_values = \"two\" (from --set): expected a whole number ≥ 0".into(),
+        ),
+        (
+            vec!["--set".into(), "unit.gs_eval_noise=maybe".into()],
+            "unit.gs_eval_noise = maybe (from --set): expected true or false".into(),
+        ),
+        (
+            vec![
+                "--experiment".into(),
+                "error-correction".into(),
+                "--set".into(),
+                "channel.flips=-1".into(),
+            ],
+            "channel.flips = -1 (from --set): expected a whole number ≥ 0".into(),
+        ),
+        (
+            vec![
+                "--experiment".into(),
+                "speaker-listener-coma".into(),
+                "--set".into(),
+                "coma_dial.critic_lr=x".into(),
+            ],
+            "coma_dial.critic_lr = x (from --set): expected a number".into(),
+        ),
+        (
+            vec!["--set".into(), "dial.episodes_per_iteration=0".into()],
+            "dial.episodes_per_iteration must be at least 1, got 0 (from --set)".into(),
+        ),
+        (
+            vec!["--set".into(), "unit.noise_std=-1".into()],
+            "unit.noise_std: noise_std (σ_G) must be a finite number ≥ 0, got -1 (from --set)"
+                .into(),
+        ),
+    ];
+    for (more, expected) in &cases {
+        let mut args: Vec<&str> = vec!["train", "--out", fresh_s, "--quiet"];
+        args.extend(more.iter().map(String::as_str));
+        let o = burn_comm(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(expected.as_str()),
+            "{args:?}:\n{err}\nlacks\n{expected}"
+        );
+        for internal in [
+            "untagged",
+            "invalid type",
+            "data did not match",
+            "preset simple-matrix",
+        ] {
+            assert!(!err.contains(internal), "{args:?}: {err}");
+        }
+        assert!(!fresh.exists(), "{args:?} created --out");
+    }
+    // A run directory's config.toml, on eval and resume.
+    for command in [vec!["eval"], vec!["train", "--resume"]] {
+        let mut args = command.clone();
+        args.push(broken.to_str().unwrap());
+        let o = burn_comm(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        let expected = format!(
+            "dial.gamma = \"high\" (from {}): expected a number",
+            at(&broken_config, &high, "gamma")
+        );
+        assert!(err.contains(&expected), "{args:?}: {err} lacks {expected}");
+    }
+    // A sweep's value.
+    let jobs = tmp.join("jobs.txt");
+    let o = burn_comm(&[
+        "reproduce",
+        "--experiments",
+        "simple-matrix",
+        "--methods",
+        "dru",
+        "--seeds",
+        "1",
+        "--sweep",
+        "unit.noise_std=1,abc",
+        "--emit-jobs",
+        jobs.to_str().unwrap(),
+        "--allow-dirty",
+        "--out",
+        fresh_s,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("unit.noise_std = abc (from --sweep): {schedule}")),
+        "{err}"
+    );
+    assert!(!fresh.exists() && !jobs.exists());
+    assert_eq!(snapshot(&tmp), before, "nothing written, nothing changed");
     std::fs::remove_dir_all(tmp).unwrap();
 }
 

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use crate::Setup;
 use crate::TrainError;
-use crate::experiment::config::RunConfig;
+use crate::experiment::config::{Override, Resolved, RunConfig, Source};
 use crate::experiment::registry::Registry;
 use crate::run::{Event, Run, Summary, member_dirs};
 use burn_comm::Method;
@@ -66,28 +66,44 @@ pub(super) struct TrainArgs {
 /// The configuration `args` name (a preset of `registry` or a file, with the flags and --set
 /// applied).
 pub(super) fn train_config(args: &TrainArgs, registry: &Registry) -> Result<RunConfig, TrainError> {
-    let mut sets = args.sets.clone();
+    let mut overrides: Vec<Override> = args.sets.iter().map(Override::set).collect();
     if let Some(m) = args.method {
-        sets.push(format!("method=\"{m}\""));
+        overrides.push(Override::from_flag("--method", format!("method=\"{m}\"")));
     }
     if let Some(s) = args.seed {
-        sets.push(format!("seed={s}"));
+        overrides.push(Override::from_flag("--seed", format!("seed={s}")));
     }
     if let Some(n) = args.iterations {
-        sets.push(format!("iterations={n}"));
+        overrides.push(Override::from_flag(
+            "--iterations",
+            format!("iterations={n}"),
+        ));
     }
-    let mut config = match &args.config {
-        Some(path) => RunConfig::load(path, &sets)?,
+    let Resolved {
+        mut config,
+        origins,
+    } = match &args.config {
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).map_err(|e| crate::error::read_err(path, e))?;
+            RunConfig::resolve(&text, Source::File(path.display().to_string()), &overrides)?
+        }
         None => {
             let preset = registry.find_preset(&args.experiment)?;
-            RunConfig::from_toml(&preset.toml, &sets, &format!("preset {}", preset.name))?
+            RunConfig::resolve(
+                &preset.toml,
+                Source::Preset(preset.name.clone()),
+                &overrides,
+            )?
         }
     };
     if args.label.is_some() {
         config.label = args.label.clone();
         config.validate()?;
     }
-    registry.check_kind(&config.env)?;
+    registry
+        .check_table(&config.env)
+        .map_err(|e| origins.locate(e))?;
     Ok(config)
 }
 

@@ -45,6 +45,7 @@ use serde::de::DeserializeOwned;
 use thiserror::Error;
 
 use crate::error::TrainError;
+use crate::experiment::config::origin::{fault_of, problem, table_fault};
 use crate::experiment::config::{CustomEnv, EnvConfig, Message, PRESETS, PaperEnv};
 
 /// What a constructor of your own refuses in its table; the message names the key.
@@ -76,6 +77,17 @@ pub enum EnvTableError {
     /// The environment's own configuration error.
     #[error(transparent)]
     Env(#[from] EnvError),
+}
+
+impl EnvTableError {
+    /// The key refused (without `env.`), where the error names one.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            EnvTableError::Value { key, .. } if !key.is_empty() => Some(key),
+            EnvTableError::Missing(key) | EnvTableError::Unknown { key, .. } => Some(key),
+            _ => None,
+        }
+    }
 }
 
 /// The `[env]` table of a run, as a constructor of your own reads it: its keys (without
@@ -144,13 +156,33 @@ impl<'a> EnvTable<'a> {
     pub fn parse<T: DeserializeOwned>(&self) -> Result<T, EnvTableError> {
         let table = &self.env.table;
         self.read.borrow_mut().extend(table.keys().cloned());
-        toml::Value::Table(table.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| EnvTableError::Value {
-                key: String::new(),
-                expected: format!("a table your environment reads ({})", e.message()),
-                value: toml::Value::Table(table.clone()).to_string(),
-            })
+        let value = toml::Value::Table(table.clone());
+        value.clone().try_into().map_err(|e: toml::de::Error| {
+            let fault = table_fault::<T>("", &value).unwrap_or_else(|| fault_of(e.message()));
+            match fault.missing {
+                true => EnvTableError::Missing(fault.key),
+                false if fault.message.contains("unknown field `") => EnvTableError::Unknown {
+                    reads: fault
+                        .message
+                        .split_once("expected ")
+                        .map_or("none", |(_, r)| r)
+                        .replace(['`'], "")
+                        .replace("one of ", "")
+                        .replace(" or ", ", "),
+                    kind: self.env.kind.clone(),
+                    key: fault.key,
+                },
+                false => EnvTableError::Value {
+                    value: table
+                        .get(&fault.key)
+                        .map_or_else(|| value.to_string(), |v| v.to_string()),
+                    expected: problem(&fault.message)
+                        .strip_prefix("expected ")
+                        .map_or_else(|| problem(&fault.message), str::to_string),
+                    key: fault.key,
+                },
+            }
+        })
     }
 
     /// A value of `key` your constructor refuses: `env.KEY must be EXPECTED, got VALUE`.
@@ -270,7 +302,11 @@ impl Registry {
                 unreachable!("a paper kind is never registered twice")
             };
             let table = EnvTable::new(custom);
-            let refused = |e: EnvTableError| TrainError::EnvTable(kind.clone(), e.to_string());
+            let refused = |e: EnvTableError| TrainError::EnvTable {
+                kind: kind.clone(),
+                key: e.key().map(str::to_string),
+                message: e.to_string(),
+            };
             let env = make(&table).map_err(refused)?;
             table.finish().map_err(refused)?;
             check_env(&env).map_err(|problems| TrainError::EnvContract {
@@ -338,6 +374,17 @@ impl Registry {
         })
     }
 
+    /// Whether `config`'s environment is registered and, for one of yours, whether its
+    /// constructor takes the table and the environment keeps its contract (built once, for one
+    /// episode), before anything is written.
+    pub fn check_table(&self, config: &EnvConfig) -> Result<(), TrainError> {
+        self.check_kind(config)?;
+        if matches!(config, EnvConfig::Custom(_)) {
+            self.batch_env(config, 1)?;
+        }
+        Ok(())
+    }
+
     /// `n_episodes` parallel episodes of the environment `config` names.
     pub fn batch_env(
         &self,
@@ -391,4 +438,49 @@ fn paper_env(config: &EnvConfig, n_episodes: usize) -> Result<Box<dyn BatchEnv>,
             Box::new(VecEnv::new(env, n_episodes)?)
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use serde::Deserialize;
+
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Corridor {
+        cells: usize,
+        name: String,
+    }
+
+    fn parse(table: &str) -> Result<Corridor, EnvTableError> {
+        let mut env = CustomEnv::new("corridor", 1);
+        env.table = table.parse().unwrap();
+        EnvTable::new(&env).parse::<Corridor>()
+    }
+
+    #[test]
+    fn a_table_read_as_one_struct_names_the_key_it_refuses() {
+        assert!(parse("cells = 5\nname = \"a\"").is_ok());
+        assert_eq!(
+            parse("cells = \"five\"\nname = \"a\"").unwrap_err(),
+            EnvTableError::Value {
+                key: "cells".into(),
+                expected: "a whole number ≥ 0".into(),
+                value: "\"five\"".into(),
+            }
+        );
+        assert_eq!(
+            parse("cells = 5").unwrap_err(),
+            EnvTableError::Missing("name".into())
+        );
+        let unknown = parse("cells = 5\nname = \"a\"\ncolour = 3").unwrap_err();
+        assert_eq!(unknown.key(), Some("colour"));
+        assert_eq!(
+            unknown.to_string(),
+            "env.colour: unknown key for environment `corridor` (its constructor reads: cells, \
+             name)"
+        );
+    }
 }

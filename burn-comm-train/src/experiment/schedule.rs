@@ -40,13 +40,93 @@ pub struct Path {
 }
 
 /// A hyperparameter's value over training: a number, or a [`Path`].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+///
+/// Read by hand rather than as an untagged enum, so that a bad table says which of its keys is
+/// missing, unknown or of the wrong type ([`SCHEDULE_EXPECTED`] first).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Schedule {
     /// The same value at every iteration.
     Constant(f64),
     /// From `start` to `end`.
     Path(Path),
+}
+
+/// What a schedule's value must be, as its errors say.
+pub const SCHEDULE_EXPECTED: &str = "a number, or a table \
+     { kind = \"linear\" | \"exponential\", start, end, iterations }";
+
+impl<'de> Deserialize<'de> for Schedule {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(ScheduleVisitor)
+    }
+}
+
+struct ScheduleVisitor;
+
+impl<'de> serde::de::Visitor<'de> for ScheduleVisitor {
+    type Value = Schedule;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(SCHEDULE_EXPECTED)
+    }
+
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Schedule, E> {
+        Ok(Schedule::Constant(v))
+    }
+
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Schedule, E> {
+        Ok(Schedule::Constant(v as f64))
+    }
+
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Schedule, E> {
+        Ok(Schedule::Constant(v as f64))
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Schedule, A::Error> {
+        use serde::de::Error;
+        let bad = |why: String| A::Error::custom(format!("{SCHEDULE_EXPECTED}; {why}"));
+        let number = |key: &str, v: &toml::Value| match v {
+            toml::Value::Float(x) => Ok(*x),
+            toml::Value::Integer(i) => Ok(*i as f64),
+            other => Err(bad(format!("`{key}` must be a number, got {other}"))),
+        };
+        let (mut kind, mut start, mut end, mut iterations) = (None, None, None, None);
+        while let Some(key) = map.next_key::<String>()? {
+            let value: toml::Value = map.next_value()?;
+            match key.as_str() {
+                "kind" => {
+                    kind = Some(match value.as_str() {
+                        Some("linear") => Shape::Linear,
+                        Some("exponential") => Shape::Exponential,
+                        _ => {
+                            return Err(bad(format!(
+                                "`kind` must be \"linear\" or \"exponential\", got {value}"
+                            )));
+                        }
+                    })
+                }
+                "start" => start = Some(number("start", &value)?),
+                "end" => end = Some(number("end", &value)?),
+                "iterations" => match value {
+                    toml::Value::Integer(i) if i >= 0 => iterations = Some(i as usize),
+                    other => {
+                        return Err(bad(format!(
+                            "`iterations` must be a whole number ≥ 1, got {other}"
+                        )));
+                    }
+                },
+                other => return Err(bad(format!("unknown key `{other}`"))),
+            }
+        }
+        let missing = |key: &str| bad(format!("`{key}` is missing"));
+        Ok(Schedule::Path(Path {
+            kind: kind.ok_or_else(|| missing("kind"))?,
+            start: start.ok_or_else(|| missing("start"))?,
+            end: end.ok_or_else(|| missing("end"))?,
+            iterations: iterations.ok_or_else(|| missing("iterations"))?,
+        }))
+    }
 }
 
 impl Schedule {

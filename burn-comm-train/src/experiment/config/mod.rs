@@ -14,6 +14,7 @@
 mod coma_dial;
 mod dial;
 mod env;
+pub(crate) mod origin;
 mod overrides;
 mod presets;
 #[cfg(test)]
@@ -29,6 +30,8 @@ use serde::{Deserialize, Serialize};
 pub use self::coma_dial::ComaDialConfig;
 pub use self::dial::{DialConfig, OptimizerKind};
 pub use self::env::{CustomEnv, EnvConfig, Message, PAPER_KINDS, PaperEnv};
+pub(crate) use self::origin::Origins;
+pub use self::origin::{Override, Source};
 pub use self::presets::{Budget, PRESETS};
 pub use self::unit::{ChannelConfig, UnitConfig};
 use crate::error::TrainError;
@@ -185,23 +188,48 @@ fn is_zero_f64(v: &f64) -> bool {
     *v == 0.0
 }
 
+/// A configuration read from its text and overrides, with where each of its values came from
+/// (for the errors of the checks that follow, such as an unregistered environment).
+pub(crate) struct Resolved {
+    /// The validated configuration.
+    pub(crate) config: RunConfig,
+    /// Where its values came from.
+    pub(crate) origins: Origins,
+}
+
 impl RunConfig {
-    /// Parses `text`, applies the `key=value` overrides, and validates.
+    /// Parses `text` (the file `source`, as messages name it), applies the `key=value`
+    /// overrides of `--set`, and validates.
     pub fn from_toml(text: &str, sets: &[String], source: &str) -> Result<Self, TrainError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            TrainError::Malformed(source.to_string(), e.message().to_string())
-        })?;
-        for set in sets {
-            apply_set(&mut table, set)?;
+        let sets: Vec<Override> = sets.iter().map(Override::set).collect();
+        Self::read(text, Source::File(source.to_string()), &sets)
+    }
+
+    /// Parses `text`, applies `overrides`, and validates. An error names the key, its value as
+    /// written, where it came from (the override, `FILE:LINE:COLUMN`, or the preset's line) and
+    /// what is expected.
+    pub fn read(text: &str, source: Source, overrides: &[Override]) -> Result<Self, TrainError> {
+        Self::resolve(text, source, overrides).map(|r| r.config)
+    }
+
+    pub(crate) fn resolve(
+        text: &str,
+        source: Source,
+        overrides: &[Override],
+    ) -> Result<Resolved, TrainError> {
+        let origins = Origins::new(source, text, overrides);
+        // The parser's report: line, column and the offending line.
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| TrainError::Malformed(origins.name(), e.to_string()))?;
+        for over in overrides {
+            apply_set(&mut table, over)?;
         }
-        let config: RunConfig =
-            toml::Value::Table(table)
-                .try_into()
-                .map_err(|e: toml::de::Error| {
-                    TrainError::Malformed(source.to_string(), e.message().to_string())
-                })?;
-        config.validate()?;
-        Ok(config)
+        let config: RunConfig = toml::Value::Table(table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| origins.unreadable(&table, e.message()))?;
+        config.validate().map_err(|e| origins.locate(e))?;
+        Ok(Resolved { config, origins })
     }
 
     /// Reads and validates a TOML file.

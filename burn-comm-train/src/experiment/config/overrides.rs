@@ -1,6 +1,7 @@
 //! `--set key=value` overrides of a configuration's TOML, and the suggestions for a misspelt
 //! key.
 
+use super::origin::Override;
 use crate::error::TrainError;
 
 /// Applies one `key=value` override; `value` is read as TOML (`0.5`, `true`, `[64, 64]`,
@@ -19,10 +20,12 @@ const OPTIONAL_KEYS: [&str; 9] = [
     "coma_dial.behaviour_weight_floor",
 ];
 
-pub(super) fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainError> {
-    let (key, value) = set
+pub(super) fn apply_set(table: &mut toml::Table, over: &Override) -> Result<(), TrainError> {
+    let set = over.quoted();
+    let (key, value) = over
+        .text
         .split_once('=')
-        .ok_or_else(|| TrainError::BadSet(set.to_string(), "expected KEY=VALUE".into()))?;
+        .ok_or_else(|| TrainError::BadSet(set.clone(), "expected KEY=VALUE".into()))?;
     let (key, value) = (key.trim(), value.trim());
     let parsed = format!("v = {value}")
         .parse::<toml::Table>()
@@ -44,7 +47,7 @@ pub(super) fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainE
                     .join(", ")
             ),
         };
-        TrainError::BadSet(set.to_string(), format!("unknown key `{key}`{hint}"))
+        TrainError::BadSet(set.clone(), format!("unknown key `{key}`{hint}"))
     };
     let mut node = table;
     for part in parts {
@@ -61,7 +64,7 @@ pub(super) fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), TrainE
     let slot = node.get_mut(last).ok_or_else(unknown)?;
     if slot.is_table() {
         return Err(TrainError::BadSet(
-            set.to_string(),
+            set,
             format!("`{key}` is a table; set one of its keys"),
         ));
     }

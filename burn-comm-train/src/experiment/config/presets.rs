@@ -105,6 +105,6 @@ impl RunConfig {
             .iter()
             .find(|(n, _, _)| *n == name)
             .ok_or_else(|| TrainError::UnknownExperiment(name.to_string()))?;
-        Self::from_toml(text, &[], &format!("preset {name}"))
+        Self::read(text, super::Source::Preset(name.to_string()), &[])
     }
 }

@@ -87,15 +87,15 @@ fn overrides_change_values_and_unknown_keys_are_refused() {
     assert_eq!(err("seed"), "--set seed: expected KEY=VALUE");
     assert_eq!(
         err("dial.epsilon=1.5"),
-        "dial.epsilon must be in [0, 1], got 1.5"
+        "dial.epsilon must be in [0, 1], got 1.5 (from --set)"
     );
     assert_eq!(
         err("env.n_agents=1"),
-        "n_agents (N) must be at least 2, got 1"
+        "env.n_agents: n_agents (N) must be at least 2, got 1 (from --set)"
     );
     assert_eq!(
         err("env.bits=1"),
-        "bits = 1 cannot encode n_values = 4 (needs at least 2)"
+        "env.bits: bits = 1 cannot encode n_values = 4 (needs at least 2) (from --set)"
     );
     assert!(err("method=foo").contains("foo"), "{}", err("method=foo"));
 }
@@ -124,23 +124,24 @@ fn symbol_messages_are_configured_in_env_and_bad_ones_name_the_key() {
     };
     assert_eq!(
         err(&["env.vocab_size=4"]),
-        "env.bits must be absent (or 0) with env.vocab_size: a message is bits or symbols, got 2"
+        "env.bits must be absent (or 0) with env.vocab_size: a message is bits or symbols, got 2 \
+         (from t:18:8)"
     );
     assert_eq!(
         err(&["env.bits=0", "env.vocab_size=1"]),
-        "env.vocab_size must be at least 2, got 1"
+        "env.vocab_size must be at least 2, got 1 (from --set)"
     );
     assert_eq!(
         err(&["env.bits=0", "env.vocab_size=3"]),
-        "env.vocab_size must be K^message_length ≥ n_values = 4, got 3^1"
+        "env.vocab_size must be K^message_length ≥ n_values = 4, got 3^1 (from --set)"
     );
     assert_eq!(
         err(&["env.message_length=2"]),
-        "env.message_length must be absent without env.vocab_size, got 2"
+        "env.message_length must be absent without env.vocab_size, got 2 (from --set)"
     );
     assert_eq!(
         err(&["env.bits=0"]),
-        "env.bits must be at least 1 (or env.vocab_size), got 0"
+        "env.bits must be at least 1 (or env.vocab_size), got 0 (from --set)"
     );
     let two = ["env.bits=0", "env.vocab_size=2", "env.message_length=2"];
     let sets: Vec<String> = two.iter().map(|s| s.to_string()).collect();
@@ -157,7 +158,7 @@ fn symbol_messages_are_configured_in_env_and_bad_ones_name_the_key() {
         .to_string();
     assert_eq!(
         e,
-        "channel.flips must be at most env.message_length = 1 (symbols replaced), got 2"
+        "channel.flips must be at most env.message_length = 1 (symbols replaced), got 2 (from --set)"
     );
     let sets = ["env.bits=0", "env.vocab_size=2"].map(String::from);
     assert!(RunConfig::from_toml(ec, &sets, "t").is_ok());
@@ -270,7 +271,10 @@ fn a_file_names_its_trainer_by_exactly_one_table_and_unknown_keys_are_refused() 
             .to_string()
     };
     let unknown = message(&format!("colour = 3\n{text}"));
-    assert!(unknown.contains("unknown field `colour`"), "{unknown}");
+    assert!(
+        unknown.starts_with("colour = 3 (from f:1:10): unknown key; expected one of `experiment`"),
+        "{unknown}"
+    );
     let coma = RunConfig::preset("speaker-listener-coma")
         .unwrap()
         .to_toml();

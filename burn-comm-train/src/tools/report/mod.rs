@@ -178,10 +178,14 @@ fn finished_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<Skipped>), TrainErr
             root.display().to_string(),
             format!(
                 "no finished run directories (config.toml + metrics.csv) below it{}",
-                if skipped.is_empty() {
-                    String::new()
-                } else {
-                    format!(" ({} skipped)", skipped.len())
+                match skipped.first() {
+                    None => String::new(),
+                    Some(first) => format!(
+                        " ({} skipped; {}: {})",
+                        skipped.len(),
+                        first.dir.display(),
+                        first.reason
+                    ),
                 }
             ),
         ));

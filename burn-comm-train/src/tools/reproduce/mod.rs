@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use burn_comm::Method;
 
 use crate::error::TrainError;
-use crate::experiment::config::{Budget, PRESETS, RunConfig};
+use crate::experiment::config::{Budget, Override, PRESETS, RunConfig, Source};
 use crate::experiment::registry::Registry;
 
 pub use processes::{Batch, Outcome, Progress, batches, job_lines, run_jobs};
@@ -57,13 +57,24 @@ pub struct Job {
 impl Job {
     /// The configuration this job trains, resolved as `burn-comm train` resolves its arguments.
     pub fn planned_config(&self) -> Result<RunConfig, TrainError> {
-        let text = &self.preset;
-        let mut sets = self.sets.clone();
-        sets.extend(self.sweep.iter().flat_map(|c| c.sets.clone()));
-        sets.push(format!("method=\"{}\"", self.method));
-        sets.push(format!("seed={}", self.seed));
-        sets.push(format!("iterations={}", self.iterations));
-        let mut config = RunConfig::from_toml(text, &sets, &format!("preset {}", self.experiment))?;
+        let mut overrides: Vec<Override> = self.sets.iter().map(Override::set).collect();
+        overrides.extend(
+            self.sweep
+                .iter()
+                .flat_map(|c| c.sets.iter().map(Override::sweep)),
+        );
+        overrides.push(Override::from_flag(
+            "--methods",
+            format!("method=\"{}\"", self.method),
+        ));
+        overrides.push(Override::from_flag(
+            "--seeds",
+            format!("seed={}", self.seed),
+        ));
+        let iterations = format!("iterations={}", self.iterations);
+        overrides.push(Override::from_flag("--budget", iterations));
+        let source = Source::Preset(self.experiment.clone());
+        let mut config = RunConfig::read(&self.preset, source, &overrides)?;
         config.label = self.sweep.as_ref().map(|c| c.label.clone());
         config.validate()?;
         Ok(config)
@@ -172,7 +183,7 @@ pub fn parse_sweeps(sweeps: &[String]) -> Result<Vec<Combination>, TrainError> {
         sets: Vec::new(),
     }];
     for sweep in sweeps {
-        let bad = |why: &str| TrainError::BadSet(sweep.clone(), format!("--sweep {why}"));
+        let bad = |why: &str| TrainError::BadSet(format!("--sweep {sweep}"), why.to_string());
         let (key, values) = sweep
             .split_once('=')
             .ok_or_else(|| bad("expects KEY=V1,V2,..."))?;
@@ -288,7 +299,7 @@ pub fn plan(grid: &Grid<'_>, out: &Path) -> Result<Vec<Job>, TrainError> {
     let mut jobs = Vec::new();
     for exp in grid.experiments {
         let text = &grid.registry.find_preset(exp)?.toml;
-        let preset = RunConfig::from_toml(text, &[], &format!("preset {exp}"))?;
+        let preset = RunConfig::read(text, Source::Preset(exp.to_string()), &[])?;
         let iterations = grid.budget.iterations(&preset);
         for &method in grid.methods {
             for combo in &combos {
