@@ -489,6 +489,79 @@ fn a_bad_value_names_its_key_its_origin_and_what_is_expected_and_writes_nothing(
 }
 
 #[test]
+fn verify_reruns_a_committed_run_and_names_what_differs_or_refuses_it() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../results/runs/simple-matrix/ste");
+    let committed = root.join("seed-0");
+    let before = snapshot(&committed);
+    let dir = committed.to_str().unwrap();
+    let o = burn_comm(&["verify", dir, "--iterations", "200", "--any-commit"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let summary = std::fs::read_to_string(committed.join("summary.json")).unwrap();
+    let here = burn_comm::device::cpu_caches().unwrap_or_default();
+    if summary.contains(burn_comm::device::cpu_simd_level()) && summary.contains(&here) {
+        assert!(o.status.success(), "{out}");
+        assert!(
+            out.contains("seed-0: identical: 3 rows (iterations 0–200)"),
+            "{out}"
+        );
+    } else {
+        assert!(out.contains("recorded on x86-64-v3"), "{out}");
+    }
+    // A recorded field changed by one part in a thousand.
+    let tmp = tempdir("cli-verify");
+    let copy = tmp.join("seed-0");
+    std::fs::create_dir_all(&copy).unwrap();
+    for f in ["config.toml", "summary.json"] {
+        std::fs::copy(committed.join(f), copy.join(f)).unwrap();
+    }
+    let metrics = std::fs::read_to_string(committed.join("metrics.csv")).unwrap();
+    let mut lines: Vec<String> = metrics.lines().map(String::from).collect();
+    let column = lines[0].split(',').position(|c| c == "train_loss").unwrap();
+    // Row 2: iteration 100, the first with a training loss.
+    let mut fields: Vec<String> = lines[2].split(',').map(String::from).collect();
+    fields[column] = (fields[column].parse::<f64>().unwrap() * 1.001).to_string();
+    lines[2] = fields.join(",");
+    std::fs::write(copy.join("metrics.csv"), lines.join("\n") + "\n").unwrap();
+    let copy_s = copy.to_str().unwrap();
+    let o = burn_comm(&["verify", copy_s, "--iterations", "200", "--any-commit"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(out.contains("train_loss largest 9.99"), "{out}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 of 1 runs differ"));
+    // Refused: another commit, no summary.json, iterations it cannot compare.
+    let refusals: [(Vec<&str>, &str); 4] = [
+        (
+            vec![dir, "--iterations", "200"],
+            "trained by commit 61ca2f086c944fd23b2896bad9cb981596c55bef, this burn-comm was built",
+        ),
+        (
+            vec![root.to_str().unwrap(), "--any-commit"],
+            "no summary.json: verify re-runs a finished run directory",
+        ),
+        (
+            vec![dir, "--iterations", "250", "--any-commit"],
+            "--iterations must be a multiple of eval_every (100)",
+        ),
+        (
+            vec![dir, "--iterations", "99999", "--any-commit"],
+            "--iterations must be between 1 and the last recorded iteration",
+        ),
+    ];
+    for (args, expected) in refusals {
+        let o = burn_comm(&[vec!["verify"], args.clone()].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+    assert_eq!(
+        snapshot(&committed),
+        before,
+        "verify writes nothing into a run"
+    );
+    std::fs::remove_dir_all(tmp).unwrap();
+}
+
+#[test]
 fn a_failure_while_running_exits_1_and_the_help_documents_the_codes() {
     let tmp = tempdir("cli-runtime");
     let file = tmp.join("a-file");

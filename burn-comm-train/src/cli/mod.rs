@@ -140,6 +140,31 @@ enum Command {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
     },
+    /// Re-run run directories from what they record (configuration, seed, commit, iterations)
+    /// and compare every metrics.csv column but the wall time: "identical", or each differing
+    /// column's largest difference and the first iteration where the two part. Exit 1 where a
+    /// run differs.
+    #[command(after_help = "Examples:
+  burn-comm verify runs/simple-matrix-st-dru-s0
+  burn-comm verify results/runs/simple-matrix/ste/seed-{0,1,2,3,4} --together --iterations 500 --any-commit")]
+    Verify {
+        /// Finished run directories (config.toml, metrics.csv, summary.json).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Verify the rows up to this iteration only (a multiple of eval_every).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// Compare although a run's commit is not this binary's.
+        #[arg(long)]
+        any_commit: bool,
+        /// Re-run the directories as the one population they were trained in (train --seeds,
+        /// reproduce --population): a member's mean columns are its population's.
+        #[arg(long)]
+        together: bool,
+        /// Backend: cpu (the default CPU one) or a compiled-in backend.
+        #[arg(long, default_value = "cpu", value_parser = device_parser())]
+        device: String,
+    },
     /// Plot learning curves of one or more run directories into a PNG or SVG.
     #[command(
         after_help = "Examples:\n  burn-comm plot runs/simple-matrix-st-dru-s0\n  burn-comm plot results/runs/complex-matrix/ste/seed-0 results/runs/complex-matrix/st-dru/seed-0 --out ste-vs-st-dru.svg\n  burn-comm plot RUN --metric train_comm_amplitude --out amplitude.png"
@@ -315,6 +340,20 @@ fn dispatch(cli: Cli, registry: &Registry) -> Result<(), TrainError> {
             .map(|()| say!("wrote {}", out.display())),
         Command::Migrate { dir } => report::migrate(&dir),
         Command::Diagnose { dirs } => report::diagnose(&dirs),
+        Command::Verify {
+            dirs,
+            iterations,
+            any_commit,
+            together,
+            device,
+        } => {
+            let options = crate::tools::verify::VerifyOptions {
+                iterations,
+                any_commit,
+                together,
+            };
+            report::verify(&dirs, &options, &device, registry)
+        }
         Command::Completions { shell } => {
             let mut cmd = <Cli as clap::CommandFactory>::command();
             clap_complete::generate(shell, &mut cmd, "burn-comm", &mut std::io::stdout());

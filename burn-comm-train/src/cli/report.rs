@@ -1,5 +1,6 @@
-//! `burn-comm report`, `diagnose` and `migrate`: the table and figures of run directories,
-//! COMA-DIAL's diagnostics of them, and older metrics files brought to today's columns.
+//! `burn-comm report`, `diagnose`, `verify` and `migrate`: the table and figures of run
+//! directories, COMA-DIAL's diagnostics of them, their re-runs compared with their records, and
+//! older metrics files brought to today's columns.
 
 use std::path::{Path, PathBuf};
 
@@ -20,6 +21,32 @@ pub(super) fn diagnose(dirs: &[PathBuf]) -> Result<(), TrainError> {
     let table = crate::tools::diagnose::diagnose(dirs)?;
     say!("{}", table.trim_end());
     Ok(())
+}
+
+pub(super) fn verify(
+    dirs: &[PathBuf],
+    options: &crate::tools::verify::VerifyOptions,
+    device_name: &str,
+    registry: &crate::experiment::registry::Registry,
+) -> Result<(), TrainError> {
+    let device = super::common::device(device_name)?;
+    let setup = crate::Setup {
+        registry: registry.clone(),
+        unit: None,
+    };
+    let built_from = super::reproduce::BUILT_FROM;
+    let verdicts = crate::tools::verify::verify(dirs, options, built_from, &device, &setup)?;
+    for v in &verdicts {
+        say!("{v}");
+    }
+    let differ = verdicts.iter().filter(|v| !v.identical()).count();
+    match differ {
+        0 => Ok(()),
+        n => Err(TrainError::RunFailed(format!(
+            "{n} of {} runs differ from their re-run",
+            verdicts.len()
+        ))),
+    }
 }
 
 pub(super) fn migrate(dir: &Path) -> Result<(), TrainError> {

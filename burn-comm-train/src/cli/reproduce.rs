@@ -30,7 +30,7 @@ pub(super) struct ReproduceArgs<'a> {
 
 /// This binary's commit (`BURN_COMM_GIT_COMMIT`, marked `-dirty` when built with uncommitted
 /// changes to tracked files).
-const BUILT_FROM: Option<&str> = option_env!("BURN_COMM_GIT_COMMIT");
+pub(super) const BUILT_FROM: Option<&str> = option_env!("BURN_COMM_GIT_COMMIT");
 
 /// Refuses a grid from a binary built with uncommitted changes (`commit` marked `-dirty`)
 /// unless `allow_dirty`: a results directory should name commits one can check out again.

@@ -1,8 +1,8 @@
 //! The tools around training: the paper's grid of runs and sweeps ([`reproduce`]), its table
 //! and figures ([`report`]), learning curves of any runs ([`plot`]), the units' response
-//! histograms ([`response`]), COMA-DIAL's training diagnostics ([`diagnose`]) and the
-//! training-step benchmark behind `burn-comm bench`
-//! ([`mod@bench`]).
+//! histograms ([`response`]), COMA-DIAL's training diagnostics ([`diagnose`]), the re-run of
+//! recorded runs behind `burn-comm verify` ([`verify`]) and the training-step benchmark behind
+//! `burn-comm bench` ([`mod@bench`]).
 
 pub mod bench;
 pub mod diagnose;
@@ -10,6 +10,7 @@ pub mod plot;
 pub mod report;
 pub mod reproduce;
 pub mod response;
+pub mod verify;
 
 use crate::error::TrainError;
 
