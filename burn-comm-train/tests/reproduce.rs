@@ -215,18 +215,19 @@ fn the_report_renders_the_table_and_valid_figures_from_run_directories() {
         table.contains("Of 2 cells: 1 inside the paper's band, 0 above, 1 below."),
         "{table}"
     );
-    // The claims read the same runs. "STE faster": the 90 % level is r₀ + 0.9 (r_max − r₀)
-    // with r₀ = (1.0 + 1.2 + 1.0) / 3 and r_max = 3.0, so 2.807; ST-DRU reaches it at 90 in
-    // both seeds, STE never (counted at its budget, 100): ST-DRU − STE = −10 on seed 0.
+    // The claims read the same runs. "STE faster at the beginning": the early window is a
+    // fifth of the 100 iterations, or the first evaluation (50) where that is later; STE's
+    // early mean 1.5 against ST-DRU's 2.0 on seed 0, the seed both have.
     let faster = table
         .lines()
         .find(|l| l.starts_with("| “the STE method is faster at the beginning"))
         .expect("the claim's row");
     assert!(
-        faster.contains(
-            "STE: 100 [100, 100] iterations to the level 2.807; 1 of its runs never reaches it \
-             (counted at the budget); closest: ST-DRU − STE -10 [-10, -10] | **does not hold** |"
-        ),
+        faster.contains("in the mean return of iterations 1–50 (the early window)")
+            && faster.contains(
+                "STE: early mean 1.500 [1.500, 1.500]; closest: STE − ST-DRU -0.500 [-0.500, \
+                 -0.500] | **does not hold** |"
+            ),
         "{faster}"
     );
     assert!(

@@ -10,11 +10,22 @@
 //!   interval lies wholly above 0, does not hold when wholly below, inconclusive otherwise.
 //! - **best / worst**: every method of the set against every other method, as A > B; holds when
 //!   every pair holds, does not hold when any pair goes the other way.
+//! - **A > B** is **untestable here** when both cells' means lie below the maximum return (N in
+//!   a matrix game) by less than [`CEILING`] of the range from the no-communication level to it.
 //! - **the 90 % level** of an experiment: r₀ + 0.9 (r_max − r₀), with r₀ the mean return at
-//!   iteration 0 over all its runs and r_max its best cell's mean over seeds. A method **fails**
-//!   when its interval lies wholly below the level, and does not when wholly at or above it.
-//! - **fastest**: the first evaluation at or above the level, per run (a run that never reaches
-//!   it counts its budget); the others' iterations minus the method's, paired, as A > B.
+//!   iteration 0 over all its runs and r_max its best cell's mean over seeds.
+//! - **fails**: the method ends nearer the no-communication level than the 90 % level: holds
+//!   when its interval lies wholly below their midpoint, does not hold when wholly above.
+//! - **did not fail** anywhere: no interval wholly below the 90 % level; **unlike the others**:
+//!   each other method's interval lies wholly below it in some experiment.
+//! - **among the best**: in every experiment the paired difference to the best other method
+//!   lies not wholly below −[`EQUIVALENCE`] · (r_max − r₀); **the only method**: and no other
+//!   method is so in every experiment.
+//! - **faster at the beginning**: the mean return of the evaluations in the early window
+//!   ([`EARLY_WINDOW`] of the budget), paired, as A > B against each other method.
+//! - **fastest** to a level: the first evaluation at or above the level, per run (a run that
+//!   never reaches it counts its budget); the others' iterations minus the method's, paired, as
+//!   A > B.
 //! - **evaluation noise**: the GS and ST-GS agents of `ablations/gs-evaluation-noise`, trained
 //!   as the preset's (same seeds, same bits: the option acts in evaluation only) and evaluated
 //!   without the Gumbel noise, against the preset's runs: paired by experiment, method and seed,
@@ -61,15 +72,27 @@ enum Assertion {
         experiment: &'static str,
         method: &'static str,
     },
-    /// `method`'s final return lies below `experiment`'s 90 % level.
+    /// `method` returns more than every other method early in training: the mean return over
+    /// the early window ([`EARLY_WINDOW`]).
+    FasterEarly {
+        experiment: &'static str,
+        method: &'static str,
+    },
+    /// `method` fails in `experiment`: its final return ends nearer the no-communication level
+    /// than the 90 % level.
     Fails {
         experiment: &'static str,
         method: &'static str,
     },
-    /// In no experiment does `method`'s final return lie below the 90 % level.
-    NeverFails { method: &'static str },
-    /// In no experiment does `method` return less than that experiment's best other method.
-    AmongBest { method: &'static str },
+    /// In no experiment does `method`'s final return lie below the 90 % level; `unlike_others`:
+    /// and every other method's does in at least one.
+    NeverFails {
+        method: &'static str,
+        unlike_others: bool,
+    },
+    /// In every experiment `method` is among the best (no further below the best other method
+    /// than the margin, [`EQUIVALENCE`]); `only`: and no other method is in every experiment.
+    AmongBest { method: &'static str, only: bool },
     /// Experiment `better` returns more than `worse`, paired by method and seed.
     Algorithm {
         better: &'static str,
@@ -104,9 +127,24 @@ enum Verdict {
     Holds,
     DoesNotHold,
     Inconclusive,
+    /// Our runs are not in the regime the sentence speaks of (the reason is in our statistic).
+    Untestable,
     /// The runs the rule needs are not there.
     NoRuns,
 }
+
+/// The early window of an experiment, as a fraction of its budget: the evaluations after
+/// iteration 0 up to a fifth of the training iterations (fixed for every experiment alike,
+/// not read off the curves).
+const EARLY_WINDOW: f64 = 0.2;
+
+/// The margin of practical equivalence for "among the best": a fraction of the experiment's
+/// range r_max − r₀ (the 90 % level's).
+const EQUIVALENCE: f64 = 0.02;
+
+/// How near the maximum return two cells must both be for a difference between them to be
+/// untestable here: a fraction of the range from the no-communication level to the maximum.
+const CEILING: f64 = 0.01;
 
 impl Verdict {
     fn name(self) -> &'static str {
@@ -114,6 +152,7 @@ impl Verdict {
             Verdict::Holds => "holds",
             Verdict::DoesNotHold => "does not hold",
             Verdict::Inconclusive => "inconclusive",
+            Verdict::Untestable => "untestable here",
             Verdict::NoRuns => "no runs",
         }
     }
@@ -233,21 +272,95 @@ impl Grid<'_, '_> {
     /// The experiment's 90 % level, r₀ + 0.9 (r_max − r₀).
     fn level(&self, experiment: &str) -> Option<f64> {
         let methods = self.methods(experiment);
-        let starts: Vec<f64> = methods
-            .iter()
-            .flat_map(|m| self.runs(experiment, m).unwrap_or_default())
-            .filter_map(|r| r.points.iter().find(|p| p.iteration == 0).map(|p| p.team))
-            .collect();
-        if starts.is_empty() {
-            return None;
-        }
-        let r0 = starts.iter().sum::<f64>() / starts.len() as f64;
+        let r0 = self.start(experiment)?;
         let r_max = methods
             .iter()
             .filter_map(|m| self.over_seeds(experiment, m))
             .map(|s| s.mean)
             .fold(f64::NEG_INFINITY, f64::max);
         r_max.is_finite().then_some(r0 + 0.9 * (r_max - r0))
+    }
+
+    /// The return with no communication: N / 2 in a matrix game (each agent's answer is right
+    /// half the time whatever it sees alone), the measured level of an MPE experiment.
+    fn no_communication(&self, experiment: &str) -> Option<f64> {
+        let run = self
+            .runs(experiment, self.methods(experiment).first()?)?
+            .first()?;
+        match run.config.matrix() {
+            Some(m) => Some(m.n_agents as f64 / 2.0),
+            None => super::NO_COMMUNICATION
+                .iter()
+                .find(|(e, _)| *e == experiment)
+                .map(|(_, v)| *v),
+        }
+    }
+
+    /// The highest return there is: N in a matrix game (every agent right); none elsewhere.
+    fn maximum(&self, experiment: &str) -> Option<f64> {
+        let run = self
+            .runs(experiment, self.methods(experiment).first()?)?
+            .first()?;
+        run.config.matrix().map(|m| m.n_agents as f64)
+    }
+
+    /// The range r_max − r₀ of the 90 % level.
+    fn range(&self, experiment: &str) -> Option<f64> {
+        let level = self.level(experiment)?;
+        let r0 = self.start(experiment)?;
+        Some((level - r0) / 0.9)
+    }
+
+    /// The mean return at iteration 0 over the experiment's runs.
+    fn start(&self, experiment: &str) -> Option<f64> {
+        let starts: Vec<f64> = self
+            .methods(experiment)
+            .iter()
+            .flat_map(|m| self.runs(experiment, m).unwrap_or_default())
+            .filter_map(|r| r.points.iter().find(|p| p.iteration == 0).map(|p| p.team))
+            .collect();
+        (!starts.is_empty()).then(|| starts.iter().sum::<f64>() / starts.len() as f64)
+    }
+
+    /// The last iteration of the early window: [`EARLY_WINDOW`] of the runs' budget, or their
+    /// first evaluation after iteration 0 where that comes later.
+    fn early_end(&self, experiment: &str) -> Option<usize> {
+        let runs: Vec<&RunRecord> = self
+            .methods(experiment)
+            .iter()
+            .flat_map(|m| self.runs(experiment, m).unwrap_or_default())
+            .copied()
+            .collect();
+        let budget = runs.iter().map(|r| r.config.iterations).max()?;
+        let first = runs
+            .iter()
+            .filter_map(|r| r.points.iter().map(|p| p.iteration).find(|&i| i > 0))
+            .min()?;
+        Some(((budget as f64 * EARLY_WINDOW).round() as usize).max(first))
+    }
+
+    /// Per seed, the mean return of the evaluations in the early window.
+    fn early_means(&self, experiment: &str, method: &str) -> Option<BySeed> {
+        let end = self.early_end(experiment)?;
+        let runs = self.runs(experiment, method)?;
+        let by_seed: BySeed = runs
+            .iter()
+            .filter_map(|r| {
+                let early: Vec<f64> = r
+                    .points
+                    .iter()
+                    .filter(|p| p.iteration > 0 && p.iteration <= end)
+                    .map(|p| p.team)
+                    .collect();
+                (!early.is_empty()).then(|| {
+                    (
+                        r.config.seed,
+                        early.iter().sum::<f64>() / early.len() as f64,
+                    )
+                })
+            })
+            .collect();
+        (!by_seed.is_empty()).then_some(by_seed)
     }
 
     /// Per seed, the iterations to the first evaluation at or above `level` (the run's budget
@@ -287,18 +400,31 @@ pub(super) fn claims_markdown(
         "\n## Claims of the paper\n\nEach claim of the paper that the grid can test, in the \
          paper's words, with the rule that tests it on the unlabelled runs of the paper's \
          presets and the verdict the rule gives; nothing here is written by hand. A statistic is \
-         over each seed's final-10 % mean team return (or its iterations to the level): the mean \
-         over seeds [95 % bootstrap interval]. **A > B**: the paired difference A − B (same \
-         seed) holds when its interval lies wholly above 0, does not hold when wholly below, and \
-         is inconclusive otherwise; **best / worst**: every pair of the set against each other \
-         method so (the closest pair shown). **The 90 % level** of an experiment: r₀ + 0.9 \
-         (r_max − r₀), with r₀ the mean return at iteration 0 over its runs and r_max its best \
-         cell's mean; a method **fails** when its interval lies wholly below the level. \
-         **Fastest**: per run, the first evaluation at or above the level (the budget where none \
-         is); the others' iterations minus the method's, paired. **Evaluation noise**: the same \
-         trained GS and ST-GS agents evaluated without the Gumbel noise \
-         (`ablations/gs-evaluation-noise`, whose training is the preset's bit for bit) against \
-         the preset's runs.\n\n\
+         over each seed's final-10 % mean team return (or its iterations to the level, or its \
+         early mean): the mean over seeds [95 % bootstrap interval]. **A > B**: the paired \
+         difference A − B (same seed) holds when its interval lies wholly above 0, does not \
+         hold when wholly below, and is inconclusive otherwise; it is **untestable here** when \
+         both cells' means lie below the maximum return by less than 1 % of the range from the \
+         no-communication level to the maximum (a difference at the ceiling cannot test one the \
+         paper saw below it). **Best / worst**: every pair of the set against each other method so (the closest \
+         pair shown). **The 90 % level** of an experiment: r₀ + 0.9 (r_max − r₀), with r₀ the \
+         mean return at iteration 0 over its runs and r_max its best cell's mean. **Fails**: \
+         the method ends nearer the no-communication level (N / 2 in a matrix game; the measured \
+         level of an MPE experiment) than the 90 % level: holds when its interval lies wholly \
+         below the midpoint of the two, does not hold when wholly above. **Did not fail** \
+         (in every experiment): no interval wholly below the 90 % level; with **unlike the \
+         others**, each other method's interval must lie wholly below it somewhere too. \
+         **Among the best**: in every experiment, the paired difference to the best other \
+         method does not lie wholly below −2 % of the range r_max − r₀ (the margin of \
+         practical equivalence); with **the only method**, every other method must fall below \
+         the best by more than the margin somewhere. **Faster at the beginning**: the mean \
+         return over the evaluations after iteration 0 up to a fifth of the budget (the early \
+         window, the same fraction for every experiment), paired, as A > B against every other \
+         method. **Fastest** to a level: per run, the first evaluation at or above the level \
+         (the budget where none is); the others' iterations minus the method's, paired. \
+         **Evaluation noise**: the same trained GS and ST-GS agents evaluated without the \
+         Gumbel noise (`ablations/gs-evaluation-noise`, whose training is the preset's bit for \
+         bit) against the preset's runs.\n\n\
          | the paper | experiment | rule | ours | verdict |\n|---|---|---|---|---|\n",
     );
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
@@ -320,11 +446,12 @@ pub(super) fn claims_markdown(
     let count = |v: Verdict| counts.get(v.name()).copied().unwrap_or(0);
     let _ = writeln!(
         s,
-        "\nOf {} claims: {} hold, {} do not hold, {} are inconclusive{}.",
+        "\nOf {} claims: {} hold, {} do not hold, {} are inconclusive, {} untestable here{}.",
         CLAIMS.len(),
         count(Verdict::Holds),
         count(Verdict::DoesNotHold),
         count(Verdict::Inconclusive),
+        count(Verdict::Untestable),
         match count(Verdict::NoRuns) {
             0 => String::new(),
             1 => ", 1 has no runs here (not listed)".to_string(),
@@ -611,33 +738,172 @@ mod tests {
     }
 
     #[test]
-    fn a_method_fails_only_with_its_interval_below_the_level() {
-        // r₀ = 0, r_max = 10: the level is 9.
+    fn a_method_fails_when_it_ends_nearer_the_no_communication_level_than_the_90_percent_level() {
+        // The simple matrix game: N = 3, no communication 1.5, maximum 3. r₀ = 0 and
+        // r_max = 3: the level is 2.7, the midpoint 2.1.
         let cells = cells(
-            "error-correction",
+            "simple-matrix",
             &[
-                ("dru", &[10.0, 10.0, 10.0], 0),
-                ("ste", &[5.0, 5.5, 4.5], 0),
-                ("gs", &[9.5, 9.0, 9.9], 0),
-                ("st-gs", &[8.0, 10.0, 9.0], 0),
+                ("dru", &[3.0, 3.0, 3.0], 0),
+                ("ste", &[1.5, 1.6, 1.4], 0),
+                ("gs", &[2.9, 2.95, 2.85], 0),
+                ("st-gs", &[1.5, 3.0, 2.2], 0),
             ],
         );
         let fails = |method| Fails {
-            experiment: "error-correction",
+            experiment: "simple-matrix",
             method,
         };
         let (ours, v) = verdict_of(&cells, &fails("ste"));
         assert_eq!(v, Verdict::Holds);
-        assert!(ours.ends_with("against the level 9.000"), "{ours}");
+        assert!(
+            ours.ends_with(
+                "the no-communication level 1.500, the 90 % level 2.700, their midpoint 2.100"
+            ),
+            "{ours}"
+        );
+        // Below the 90 % level but far from the no-communication level: it does not fail.
         assert_eq!(verdict_of(&cells, &fails("gs")).1, Verdict::DoesNotHold);
         assert_eq!(verdict_of(&cells, &fails("st-gs")).1, Verdict::Inconclusive);
+    }
+
+    #[test]
+    fn did_not_fail_unlike_the_others_needs_every_other_method_below_the_level_somewhere() {
+        let never = |method, unlike_others| NeverFails {
+            method,
+            unlike_others,
+        };
+        let cells_of = |gs: &'static [f64]| {
+            cells(
+                "simple-matrix",
+                &[
+                    ("dru", &[3.0, 3.0, 3.0], 0),
+                    ("ste", &[1.5, 1.6, 1.4], 0),
+                    ("gs", gs, 0),
+                ],
+            )
+        };
+        // GS clears the level 2.7 too: the contrast does not hold.
+        let cleared = cells_of(&[2.9, 2.95, 2.85]);
+        assert_eq!(verdict_of(&cleared, &never("dru", false)).1, Verdict::Holds);
         assert_eq!(
-            verdict_of(&cells, &NeverFails { method: "dru" }).1,
+            verdict_of(&cleared, &never("ste", false)).1,
+            Verdict::DoesNotHold
+        );
+        let (ours, v) = verdict_of(&cleared, &never("dru", true));
+        assert_eq!(v, Verdict::DoesNotHold);
+        assert!(
+            ours.ends_with("the others below in: STE in 1, GS in 0"),
+            "{ours}"
+        );
+        // Every other method below it: the contrast holds.
+        let below = cells_of(&[2.0, 2.1, 1.9]);
+        assert_eq!(verdict_of(&below, &never("dru", true)).1, Verdict::Holds);
+    }
+
+    #[test]
+    fn faster_at_the_beginning_compares_the_mean_return_of_the_early_window() {
+        // 1 000 iterations: the window is iterations 1–200 (evaluations at 100 and 200). STE is
+        // at 3 from 200 on, the others from 600 and 700: early means 1.5, 0 and 0.
+        let cells = cells(
+            "simple-matrix",
+            &[
+                ("ste", &[3.0, 3.0, 3.0], 200),
+                ("dru", &[3.0, 3.0, 3.0], 600),
+                ("gs", &[3.0, 3.0, 3.0], 700),
+            ],
+        );
+        let early = |method| FasterEarly {
+            experiment: "simple-matrix",
+            method,
+        };
+        let (ours, v) = verdict_of(&cells, &early("ste"));
+        assert_eq!(v, Verdict::Holds);
+        assert!(
+            ours.starts_with("STE: early mean 1.500 [1.500, 1.500]; closest: STE − DRU +1.500"),
+            "{ours}"
+        );
+        assert_eq!(verdict_of(&cells, &early("gs")).1, Verdict::DoesNotHold);
+        let refs: BTreeMap<CellKey, Vec<&RunRecord>> = cells
+            .iter()
+            .map(|(k, v)| (k.clone(), v.iter().collect()))
+            .collect();
+        let paper: PaperTable = toml::from_str(super::super::PAPER_TABLE).unwrap();
+        let grid = Grid {
+            cells: &refs,
+            paper: &paper,
+            ablations: &Ablations::new(),
+        };
+        assert!(judge(&grid, &early("ste")).1.contains("iterations 1–200"));
+    }
+
+    #[test]
+    fn a_difference_between_two_cells_at_the_maximum_is_untestable_here() {
+        // Maximum 3, no communication 1.5: within 0.015 of 3 is the ceiling.
+        let cells = cells(
+            "simple-matrix",
+            &[
+                ("dru", &[2.99, 2.995, 2.99], 0),
+                ("st-dru", &[2.995, 2.99, 3.0], 0),
+                ("gs", &[2.0, 2.1, 1.9], 0),
+            ],
+        );
+        let better = |a, b| Better {
+            experiment: "simple-matrix",
+            a,
+            b,
+        };
+        let (ours, v) = verdict_of(&cells, &better("st-dru", "dru"));
+        assert_eq!(v, Verdict::Untestable);
+        assert!(
+            ours.contains(
+                "both at the ceiling: ST-DRU 2.995 and DRU 2.992, within 0.015 of the maximum 3"
+            ),
+            "{ours}"
+        );
+        // One of the two below the ceiling: judged as usual.
+        assert_eq!(verdict_of(&cells, &better("dru", "gs")).1, Verdict::Holds);
+    }
+
+    #[test]
+    fn among_the_best_allows_the_margin_and_the_only_method_checks_the_others() {
+        // r₀ = 0, r_max = 3: the range is 3 and the margin 0.06.
+        let among = |method, only| AmongBest { method, only };
+        let close = cells(
+            "simple-matrix",
+            &[
+                ("st-dru", &[3.0, 3.0, 3.0], 0),
+                ("dru", &[2.98, 2.99, 2.97], 0),
+                ("gs", &[2.0, 2.1, 1.9], 0),
+            ],
+        );
+        assert_eq!(
+            verdict_of(&close, &among("st-dru", false)).1,
             Verdict::Holds
         );
         assert_eq!(
-            verdict_of(&cells, &NeverFails { method: "ste" }).1,
+            verdict_of(&close, &among("dru", false)).1,
+            Verdict::Holds,
+            "0.02 below the best is within the margin"
+        );
+        assert_eq!(
+            verdict_of(&close, &among("gs", false)).1,
             Verdict::DoesNotHold
         );
+        let (ours, v) = verdict_of(&close, &among("st-dru", true));
+        assert_eq!(v, Verdict::DoesNotHold);
+        assert!(
+            ours.ends_with("the others among the best everywhere too: DRU"),
+            "{ours}"
+        );
+        let apart = cells(
+            "simple-matrix",
+            &[
+                ("st-dru", &[3.0, 3.0, 3.0], 0),
+                ("dru", &[2.5, 2.5, 2.6], 0),
+                ("gs", &[2.0, 2.1, 1.9], 0),
+            ],
+        );
+        assert_eq!(verdict_of(&apart, &among("st-dru", true)).1, Verdict::Holds);
     }
 }

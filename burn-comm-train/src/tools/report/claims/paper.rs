@@ -15,7 +15,7 @@ pub(super) const CLAIMS: &[Claim] = &[
     },
     Claim {
         quote: "the STE method is faster at the beginning of the training",
-        assertion: Fastest {
+        assertion: FasterEarly {
             experiment: "simple-matrix",
             method: "ste",
         },
@@ -108,7 +108,7 @@ pub(super) const CLAIMS: &[Claim] = &[
     },
     Claim {
         quote: "In the beginning of training we see that the STE learns a lot faster",
-        assertion: Fastest {
+        assertion: FasterEarly {
             experiment: "simple-reference-coma",
             method: "ste",
         },
@@ -172,10 +172,16 @@ pub(super) const CLAIMS: &[Claim] = &[
     Claim {
         quote: "the ST-DRU is the only method that consistently ranks among the best performing \
                 methods",
-        assertion: AmongBest { method: "st-dru" },
+        assertion: AmongBest {
+            method: "st-dru",
+            only: true,
+        },
     },
     Claim {
-        quote: "the ST-DRU did not fail in any of the environments",
-        assertion: NeverFails { method: "st-dru" },
+        quote: "unlike the other approaches, the ST-DRU did not fail in any of the environments",
+        assertion: NeverFails {
+            method: "st-dru",
+            unlike_others: true,
+        },
     },
 ];

@@ -3,11 +3,12 @@
 //! ablation (the module's list in [`super`]).
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 
 use super::super::statistics::{OverSeeds, seed_finals};
 use super::super::{METHODS, experiment_order};
 use super::Assertion::*;
-use super::{Assertion, BySeed, Grid, Verdict};
+use super::{Assertion, BySeed, CEILING, EQUIVALENCE, Grid, Verdict};
 
 /// a − b over the seeds both have, as a statistic over seeds.
 pub(super) fn paired(a: &BySeed, b: &BySeed) -> Option<OverSeeds> {
@@ -56,9 +57,13 @@ pub(super) fn judge(grid: &Grid, a: &Assertion) -> Judged {
         Best { experiment, set } => ranked(grid, experiment, set, true),
         Worst { experiment, set } => ranked(grid, experiment, set, false),
         Fastest { experiment, method } => fastest(grid, experiment, method),
+        FasterEarly { experiment, method } => faster_early(grid, experiment, method),
         Fails { experiment, method } => fails(grid, experiment, method),
-        NeverFails { method } => never_fails(grid, method),
-        AmongBest { method } => among_best(grid, method),
+        NeverFails {
+            method,
+            unlike_others,
+        } => never_fails(grid, method, *unlike_others),
+        AmongBest { method, only } => among_best(grid, method, *only),
         Algorithm { better, worse } => algorithm(grid, better, worse),
         WorseIn { set, than, several } => worse_in(grid, set, than, *several),
         EvaluationNoise {
@@ -132,14 +137,36 @@ fn better(grid: &Grid, experiment: &str, a: &str, b: &str) -> Judged {
         a.to_uppercase(),
         b.to_uppercase()
     );
-    match grid.paired(experiment, a, b) {
-        Some(d) => (
+    let Some(d) = grid.paired(experiment, a, b) else {
+        return no_runs(grid.title(experiment), rule);
+    };
+    let ours = format!("{} (n = {})", signed(&d, 3), d.n);
+    let ceiling = (|| {
+        let max = grid.maximum(experiment)?;
+        let margin = CEILING * (max - grid.no_communication(experiment)?);
+        let (x, y) = (
+            grid.over_seeds(experiment, a)?,
+            grid.over_seeds(experiment, b)?,
+        );
+        (max - x.mean < margin && max - y.mean < margin).then(|| {
+            format!(
+                "; both at the ceiling: {} {:.3} and {} {:.3}, within {margin:.3} of the maximum \
+                 {max}",
+                a.to_uppercase(),
+                x.mean,
+                b.to_uppercase(),
+                y.mean
+            )
+        })
+    })();
+    match ceiling {
+        Some(why) => (
             grid.title(experiment),
             rule,
-            format!("{} (n = {})", signed(&d, 3), d.n),
-            Verdict::above_zero(&d),
+            format!("{ours}{why}"),
+            Verdict::Untestable,
         ),
-        None => no_runs(grid.title(experiment), rule),
+        None => (grid.title(experiment), rule, ours, Verdict::above_zero(&d)),
     }
 }
 
@@ -200,16 +227,21 @@ fn ranked(grid: &Grid, experiment: &str, set: &[&str], best: bool) -> Judged {
 
 fn fails(grid: &Grid, experiment: &str, method: &str) -> Judged {
     let rule = format!(
-        "{} below the 90 % level (its interval wholly below)",
+        "{} nearer the no-communication level than the 90 % level (its interval wholly below \
+         their midpoint)",
         method.to_uppercase()
     );
-    let (Some(s), Some(level)) = (grid.over_seeds(experiment, method), grid.level(experiment))
-    else {
+    let (Some(s), Some(level), Some(none)) = (
+        grid.over_seeds(experiment, method),
+        grid.level(experiment),
+        grid.no_communication(experiment),
+    ) else {
         return no_runs(grid.title(experiment), rule);
     };
-    let verdict = if s.hi < level {
+    let midpoint = (none + level) / 2.0;
+    let verdict = if s.hi < midpoint {
         Verdict::Holds
-    } else if s.lo >= level {
+    } else if s.lo > midpoint {
         Verdict::DoesNotHold
     } else {
         Verdict::Inconclusive
@@ -217,7 +249,11 @@ fn fails(grid: &Grid, experiment: &str, method: &str) -> Judged {
     (
         grid.title(experiment),
         rule,
-        format!("{} against the level {level:.3}", s.interval(3)),
+        format!(
+            "{}: the no-communication level {none:.3}, the 90 % level {level:.3}, their midpoint \
+             {midpoint:.3}",
+            s.interval(3)
+        ),
         verdict,
     )
 }
@@ -300,98 +336,208 @@ fn fastest(grid: &Grid, experiment: &str, method: &str) -> Judged {
     )
 }
 
-fn never_fails(grid: &Grid, method: &str) -> Judged {
+fn faster_early(grid: &Grid, experiment: &str, method: &str) -> Judged {
+    let title = grid.title(experiment);
+    let Some(end) = grid.early_end(experiment) else {
+        return no_runs(title, String::new());
+    };
     let rule = format!(
-        "in no experiment {} below the 90 % level (its interval wholly below)",
+        "{} − every other method > 0 in the mean return of iterations 1–{end} (the early \
+         window), paired by seed",
         method.to_uppercase()
     );
-    let mut verdicts = Vec::new();
-    let mut closest: Option<(f64, String)> = None;
-    for e in grid.experiments() {
-        let (Some(s), Some(level)) = (grid.over_seeds(&e, method), grid.level(&e)) else {
-            continue;
-        };
-        verdicts.push(if s.hi < level {
-            Verdict::DoesNotHold
-        } else if s.lo >= level {
-            Verdict::Holds
-        } else {
-            Verdict::Inconclusive
-        });
-        let margin = s.lo - level;
-        if closest.as_ref().is_none_or(|c| margin < c.0) {
-            closest = Some((
-                margin,
-                format!("{}: {} against {level:.3}", grid.title(&e), s.interval(3)),
-            ));
-        }
-    }
-    let n = verdicts.len();
-    let failed = verdicts
+    let Some(mine) = grid.early_means(experiment, method) else {
+        return no_runs(title, rule);
+    };
+    let diffs: Vec<(&str, OverSeeds)> = grid
+        .methods(experiment)
+        .into_iter()
+        .filter(|m| *m != method)
+        .filter_map(|m| Some((m, paired(&mine, &grid.early_means(experiment, m)?)?)))
+        .collect();
+    let own = OverSeeds::of(&mine.values().copied().collect::<Vec<_>>());
+    let (Some(own), false) = (own, diffs.is_empty()) else {
+        return no_runs(title, rule);
+    };
+    let verdict = Verdict::all(diffs.iter().map(|(_, d)| Verdict::above_zero(d)));
+    let (other, d) = diffs
         .iter()
-        .filter(|v| **v == Verdict::DoesNotHold)
-        .count();
-    match closest {
-        Some((_, c)) => (
-            format!("all {n}"),
-            rule,
-            format!("below in {failed} of {n}; closest: {c}"),
-            Verdict::all(verdicts),
+        .min_by(|p, q| p.1.lo.total_cmp(&q.1.lo))
+        .expect("at least one other method");
+    (
+        title,
+        rule,
+        format!(
+            "{}: early mean {}; closest: {} − {} {}",
+            method.to_uppercase(),
+            own.interval(3),
+            method.to_uppercase(),
+            other.to_uppercase(),
+            signed(d, 3)
         ),
-        None => ("all".into(), rule, "—".into(), Verdict::NoRuns),
-    }
+        verdict,
+    )
 }
 
-fn among_best(grid: &Grid, method: &str) -> Judged {
+/// Per experiment, whether `method` fell below the 90 % level there (its interval wholly
+/// below: does not hold), cleared it (wholly at or above: holds), or neither.
+fn level_verdicts(grid: &Grid, method: &str) -> Vec<(String, OverSeeds, f64, Verdict)> {
+    grid.experiments()
+        .into_iter()
+        .filter_map(|e| {
+            let (s, level) = (grid.over_seeds(&e, method)?, grid.level(&e)?);
+            let v = if s.hi < level {
+                Verdict::DoesNotHold
+            } else if s.lo >= level {
+                Verdict::Holds
+            } else {
+                Verdict::Inconclusive
+            };
+            Some((e, s, level, v))
+        })
+        .collect()
+}
+
+fn never_fails(grid: &Grid, method: &str, unlike_others: bool) -> Judged {
     let rule = format!(
-        "in no experiment {} − the best other method < 0 (interval wholly below 0), paired by seed",
-        method.to_uppercase()
+        "in no experiment {} below the 90 % level (its interval wholly below){}",
+        method.to_uppercase(),
+        if unlike_others {
+            "; every other method below it in at least one"
+        } else {
+            ""
+        }
     );
-    let mut below = Vec::new();
-    let mut worst: Option<(f64, String)> = None;
-    let mut n = 0;
-    for e in grid.experiments() {
-        let best = grid
-            .methods(&e)
-            .into_iter()
-            .filter(|m| *m != method)
-            .filter_map(|m| Some((m, grid.over_seeds(&e, m)?.mean)))
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        let Some((best, _)) = best else { continue };
-        let Some(d) = grid.paired(&e, method, best) else {
-            continue;
-        };
-        n += 1;
-        if d.hi < 0.0 {
-            below.push(grid.title(&e));
-        }
-        if worst.as_ref().is_none_or(|w| d.hi < w.0) {
-            worst = Some((
-                d.hi,
-                format!(
-                    "{}: {} − {} {}",
-                    grid.title(&e),
-                    method.to_uppercase(),
-                    best.to_uppercase(),
-                    signed(&d, 3)
-                ),
-            ));
-        }
-    }
-    let Some((_, w)) = worst else {
+    let mine = level_verdicts(grid, method);
+    let n = mine.len();
+    let Some((e, s, level, _)) = mine
+        .iter()
+        .min_by(|a, b| (a.1.lo - a.2).total_cmp(&(b.1.lo - b.2)))
+    else {
         return ("all".into(), rule, "—".into(), Verdict::NoRuns);
     };
-    let verdict = if below.is_empty() {
+    let failed = mine.iter().filter(|m| m.3 == Verdict::DoesNotHold).count();
+    let mut ours = format!(
+        "below in {failed} of {n}; closest: {}: {} against {level:.3}",
+        grid.title(e),
+        s.interval(3)
+    );
+    let own = Verdict::all(mine.iter().map(|m| m.3));
+    if !unlike_others {
+        return (format!("all {n}"), rule, ours, own);
+    }
+    // The contrast: each other method below the level somewhere (holds); one that clears it
+    // in every experiment breaks it (does not hold).
+    let mut contrast = Vec::new();
+    let others: Vec<String> = METHODS
+        .iter()
+        .map(|m| m.name())
+        .filter(|m| *m != method)
+        .filter_map(|m| {
+            let theirs = level_verdicts(grid, m);
+            if theirs.is_empty() {
+                return None;
+            }
+            let below = theirs
+                .iter()
+                .filter(|t| t.3 == Verdict::DoesNotHold)
+                .count();
+            contrast.push(if below > 0 {
+                Verdict::Holds
+            } else if theirs.iter().all(|t| t.3 == Verdict::Holds) {
+                Verdict::DoesNotHold
+            } else {
+                Verdict::Inconclusive
+            });
+            Some(format!("{} in {below}", m.to_uppercase()))
+        })
+        .collect();
+    let _ = write!(ours, "; the others below in: {}", others.join(", "));
+    (
+        format!("all {n}"),
+        rule,
+        ours,
+        Verdict::all(std::iter::once(own).chain(contrast)),
+    )
+}
+
+/// Per experiment, `method` − the best other method (by mean), paired, with the margin of
+/// practical equivalence there.
+fn to_the_best(grid: &Grid, method: &str) -> Vec<(String, &'static str, OverSeeds, f64)> {
+    grid.experiments()
+        .into_iter()
+        .filter_map(|e| {
+            let best = grid
+                .methods(&e)
+                .into_iter()
+                .filter(|m| *m != method)
+                .filter_map(|m| Some((m, grid.over_seeds(&e, m)?.mean)))
+                .max_by(|a, b| a.1.total_cmp(&b.1))?
+                .0;
+            let d = grid.paired(&e, method, best)?;
+            let margin = EQUIVALENCE * grid.range(&e)?;
+            Some((e, best, d, margin))
+        })
+        .collect()
+}
+
+fn among_best(grid: &Grid, method: &str, only: bool) -> Judged {
+    let rule = format!(
+        "in no experiment {} − the best other method < −2 % of the range (interval wholly \
+         below), paired by seed{}",
+        method.to_uppercase(),
+        if only {
+            "; every other method below its best so in at least one"
+        } else {
+            ""
+        }
+    );
+    let mine = to_the_best(grid, method);
+    let n = mine.len();
+    let Some((e, best, d, margin)) = mine
+        .iter()
+        .min_by(|a, b| (a.2.hi + a.3).total_cmp(&(b.2.hi + b.3)))
+    else {
+        return ("all".into(), rule, "—".into(), Verdict::NoRuns);
+    };
+    let below = mine.iter().filter(|m| m.2.hi < -m.3).count();
+    let mut ours = format!(
+        "below the best in {below} of {n}; furthest: {}: {} − {} {} (margin {margin:.3})",
+        grid.title(e),
+        method.to_uppercase(),
+        best.to_uppercase(),
+        signed(d, 3)
+    );
+    let own = if below == 0 {
         Verdict::Holds
     } else {
         Verdict::DoesNotHold
     };
-    (
-        format!("all {n}"),
-        rule,
-        format!("below the best in {} of {n}; furthest: {w}", below.len()),
-        verdict,
-    )
+    if !only {
+        return (format!("all {n}"), rule, ours, own);
+    }
+    // The contrast: another method among the best everywhere breaks "the only".
+    let mut also = Vec::new();
+    for m in METHODS.iter().map(|m| m.name()).filter(|m| *m != method) {
+        let theirs = to_the_best(grid, m);
+        if !theirs.is_empty() && theirs.iter().all(|t| t.2.hi >= -t.3) {
+            also.push(m.to_uppercase());
+        }
+    }
+    let verdict = match (own, also.is_empty()) {
+        (Verdict::Holds, true) => Verdict::Holds,
+        _ => Verdict::DoesNotHold,
+    };
+    let _ = write!(
+        ours,
+        "; the others among the best everywhere too: {}",
+        if also.is_empty() {
+            "none".to_string()
+        } else {
+            also.join(", ")
+        }
+    );
+    (format!("all {n}"), rule, ours, verdict)
 }
 
 fn worse_in(grid: &Grid, set: &[&str], than: &[&str], several: usize) -> Judged {
