@@ -579,10 +579,11 @@ mod tests {
         cells
     }
 
-    fn verdict_of(
+    /// The claim judged on `cells`: (where, rule, ours, verdict).
+    fn judged(
         cells: &BTreeMap<CellKey, Vec<RunRecord>>,
         assertion: &Assertion,
-    ) -> (String, Verdict) {
+    ) -> (String, String, String, Verdict) {
         let refs: BTreeMap<CellKey, Vec<&RunRecord>> = cells
             .iter()
             .map(|(k, v)| (k.clone(), v.iter().collect()))
@@ -593,7 +594,14 @@ mod tests {
             paper: &paper,
             ablations: &Ablations::new(),
         };
-        let (_, _, ours, v) = judge(&grid, assertion);
+        judge(&grid, assertion)
+    }
+
+    fn verdict_of(
+        cells: &BTreeMap<CellKey, Vec<RunRecord>>,
+        assertion: &Assertion,
+    ) -> (String, Verdict) {
+        let (_, _, ours, v) = judged(cells, assertion);
         (ours, v)
     }
 
@@ -660,7 +668,7 @@ mod tests {
     }
 
     #[test]
-    fn the_fastest_method_reaches_the_level_first_in_every_pair() {
+    fn the_fastest_method_reaches_the_level_first_and_leads_the_early_window() {
         // Every run starts at 0 and ends at 3: the level is 2.7 for all; STE reaches it at
         // 200, the others at 600 and 700.
         let cells = cells(
@@ -683,6 +691,23 @@ mod tests {
         );
         assert!(ours.contains("DRU − STE +400"), "{ours}");
         assert_eq!(verdict_of(&cells, &fastest("gs")).1, Verdict::DoesNotHold);
+        // Faster at the beginning, on the same runs: 1 000 iterations, so the early window is
+        // iterations 1–200 (evaluations at 100 and 200): early means 1.5 (STE), 0 and 0.
+        let early = |method| FasterEarly {
+            experiment: "simple-matrix",
+            method,
+        };
+        let (_, rule, ours, v) = judged(&cells, &early("ste"));
+        assert_eq!(v, Verdict::Holds);
+        assert!(
+            rule.contains("iterations 1–200 (the early window)"),
+            "{rule}"
+        );
+        assert!(
+            ours.starts_with("STE: early mean 1.500 [1.500, 1.500]; closest: STE − DRU +1.500"),
+            "{ours}"
+        );
+        assert_eq!(verdict_of(&cells, &early("gs")).1, Verdict::DoesNotHold);
     }
 
     #[test]
@@ -799,42 +824,6 @@ mod tests {
         // Every other method below it: the contrast holds.
         let below = cells_of(&[2.0, 2.1, 1.9]);
         assert_eq!(verdict_of(&below, &never("dru", true)).1, Verdict::Holds);
-    }
-
-    #[test]
-    fn faster_at_the_beginning_compares_the_mean_return_of_the_early_window() {
-        // 1 000 iterations: the window is iterations 1–200 (evaluations at 100 and 200). STE is
-        // at 3 from 200 on, the others from 600 and 700: early means 1.5, 0 and 0.
-        let cells = cells(
-            "simple-matrix",
-            &[
-                ("ste", &[3.0, 3.0, 3.0], 200),
-                ("dru", &[3.0, 3.0, 3.0], 600),
-                ("gs", &[3.0, 3.0, 3.0], 700),
-            ],
-        );
-        let early = |method| FasterEarly {
-            experiment: "simple-matrix",
-            method,
-        };
-        let (ours, v) = verdict_of(&cells, &early("ste"));
-        assert_eq!(v, Verdict::Holds);
-        assert!(
-            ours.starts_with("STE: early mean 1.500 [1.500, 1.500]; closest: STE − DRU +1.500"),
-            "{ours}"
-        );
-        assert_eq!(verdict_of(&cells, &early("gs")).1, Verdict::DoesNotHold);
-        let refs: BTreeMap<CellKey, Vec<&RunRecord>> = cells
-            .iter()
-            .map(|(k, v)| (k.clone(), v.iter().collect()))
-            .collect();
-        let paper: PaperTable = toml::from_str(super::super::PAPER_TABLE).unwrap();
-        let grid = Grid {
-            cells: &refs,
-            paper: &paper,
-            ablations: &Ablations::new(),
-        };
-        assert!(judge(&grid, &early("ste")).1.contains("iterations 1–200"));
     }
 
     #[test]
