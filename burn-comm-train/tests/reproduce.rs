@@ -211,8 +211,14 @@ fn the_report_renders_the_table_and_valid_figures_from_run_directories() {
         table.contains("2.000 ± 0.000 [2.000, 2.000] †↓ (n = 1) / 2.999 ± 0.005"),
         "{table}"
     );
+    // Read as pooled, ST-DRU's band scales by its std over seeds 0.071 / pooled 0.071 (≈ 1,
+    // still inside) and STE's by 0 / 0 (one seed: the bare mean 2.999, still below).
     assert!(
-        table.contains("Of 2 cells: 1 inside the paper's band, 0 above, 1 below."),
+        table.contains(
+            "Of 2 cells: 1 inside the paper's band, 0 above, 1 below (its ± read as a spread \
+             over runs, as in the table); with its ± read as pooled over evaluations, the band \
+             rescaled: 1 inside, 0 above, 1 below."
+        ),
         "{table}"
     );
     // The claims read the same runs. "STE faster at the beginning": the early window is a

@@ -148,6 +148,14 @@ impl Judgement {
         }
     }
 
+    /// The judgement of `ours` (its pooled std `pooled`: over every evaluation of its final
+    /// 10 %) against the paper's `(mean, std)` read as pooled the same way: the band's std
+    /// rescaled to a spread over runs by our own ratio of the std over seeds to the pooled std.
+    pub fn of_pooled(ours: &OverSeeds, pooled: f64, (mean, std): (f64, f64)) -> Judgement {
+        let ratio = if pooled > 0.0 { ours.std / pooled } else { 0.0 };
+        Judgement::of(ours, (mean, std * ratio))
+    }
+
     /// `inside`, `above` or `below`.
     pub fn name(self) -> &'static str {
         match self {
@@ -174,7 +182,12 @@ pub fn judgement_definition() -> String {
          bootstrap interval of our mean over seeds meets the band, **above** (†↑) or **below** \
          (†↓) when that interval lies wholly above or below it. The interval resamples the \
          seeds' final-10 % means ({SEED_RESAMPLES} resamples with replacement, percentile \
-         interval), so it carries our own uncertainty over seeds, and the band the paper's \
-         spread over its runs."
+         interval), so it carries our own uncertainty over seeds. The paper gives \"the average \
+         return and the standard deviation … during the final 10 %\" of training over five runs \
+         and does not say over what the standard deviation is taken. This table reads it as the \
+         paper's spread over its runs (the band is its mean ± std); the count below the table \
+         also gives the other reading, a std pooled over every evaluation as ours is, where the \
+         band's std is rescaled to a spread over runs by our own ratio, for the same cell, of \
+         the std over seeds to the pooled std."
     )
 }

@@ -307,7 +307,7 @@ pub(super) fn table5_markdown(
     let mut s = format!(
         "## Table 5\n\n\
          Ours: mean ± std over every evaluation in the final 10 % of training iterations of every \
-         seed (the paper's statistic), then in brackets the 95 % bootstrap interval of the mean \
+         seed, then in brackets the 95 % bootstrap interval of the mean \
          over seeds (n = seeds); paper: Table 5 of Vanneste et al. (5 runs), from \
          `burn-comm-train/data/paper-table5.toml`. Return convention: the team return, the mean \
          over agents of their returns — with a shared reward (matrix games, speaker listener, \
@@ -331,6 +331,7 @@ pub(super) fn table5_markdown(
     header(&mut s);
     let mut sums = String::new();
     let mut counts: BTreeMap<Judgement, usize> = BTreeMap::new();
+    let mut pooled: BTreeMap<Judgement, usize> = BTreeMap::new();
     for row in &paper.experiment {
         let _ = write!(s, "| {} |", row.title);
         let mut sum_row = format!("| {} |", row.title);
@@ -341,8 +342,11 @@ pub(super) fn table5_markdown(
                 .and_then(|runs| CellStats::of(runs, None));
             match stats {
                 Some(c) => {
-                    let judgement = Judgement::of(&c.seeds, (row.mean[i], row.std[i]));
+                    let band = (row.mean[i], row.std[i]);
+                    let judgement = Judgement::of(&c.seeds, band);
                     *counts.entry(judgement).or_default() += 1;
+                    let other = Judgement::of_pooled(&c.seeds, c.team.1, band);
+                    *pooled.entry(other).or_default() += 1;
                     let _ = write!(
                         s,
                         " {:.3} ± {:.3} [{:.3}, {:.3}]{} (n = {}) / {:.3} ± {:.3} |",
@@ -371,9 +375,12 @@ pub(super) fn table5_markdown(
         }
     }
     let count = |j: Judgement| counts.get(&j).copied().unwrap_or(0);
+    let other = |j: Judgement| pooled.get(&j).copied().unwrap_or(0);
     let _ = write!(
         s,
-        "\nOf {} cell{}: {} inside the paper's band, {} above, {} below.\n",
+        "\nOf {} cell{}: {} inside the paper's band, {} above, {} below (its ± read as a spread \
+         over runs, as in the table); with its ± read as pooled over evaluations, the band \
+         rescaled: {} inside, {} above, {} below.\n",
         counts.values().sum::<usize>(),
         if counts.values().sum::<usize>() == 1 {
             ""
@@ -382,7 +389,10 @@ pub(super) fn table5_markdown(
         },
         count(Judgement::Inside),
         count(Judgement::Above),
-        count(Judgement::Below)
+        count(Judgement::Below),
+        other(Judgement::Inside),
+        other(Judgement::Above),
+        other(Judgement::Below)
     );
     s.push_str("\nOurs in the other convention, the sum over agents of their returns:\n\n");
     header(&mut s);

@@ -1,5 +1,6 @@
 //! The report's tests.
 
+use super::statistics::{Judgement, OverSeeds};
 use super::tables::{PaperTable, short_commit, table_markdown};
 use super::*;
 
@@ -112,5 +113,37 @@ fn seeds_0_to_4_are_shown_where_they_judge_otherwise_and_a_longer_budget_gives_b
         earlier.contains("| 4500–5000 | -40.000 ± 0.000 [-40.000, -40.000] †↓ |"),
         "{earlier}"
     );
-    assert!(table.contains("Of 1 cell: 1 inside the paper's band, 0 above, 0 below."));
+    assert!(
+        table.contains("Of 1 cell: 1 inside the paper's band, 0 above, 0 below (its ± read as"),
+        "{table}"
+    );
+}
+
+#[test]
+fn the_pooled_reading_rescales_the_band_by_our_std_over_seeds_to_our_pooled_std() {
+    // Ours: seeds' means over [9.0, 9.4], std over seeds 0.2, pooled std 0.4: the ratio 0.5
+    // takes the paper's 10.0 ± 1.0 to 10.0 ± 0.5.
+    let ours = OverSeeds {
+        n: 5,
+        mean: 9.2,
+        std: 0.2,
+        lo: 9.0,
+        hi: 9.4,
+    };
+    assert_eq!(Judgement::of(&ours, (10.0, 1.0)), Judgement::Inside);
+    assert_eq!(
+        Judgement::of_pooled(&ours, 0.4, (10.0, 1.0)),
+        Judgement::Below,
+        "9.4 < 10.0 − 0.5"
+    );
+    assert_eq!(
+        Judgement::of_pooled(&ours, 0.2, (10.0, 1.0)),
+        Judgement::Inside,
+        "a ratio of 1: the band as it is"
+    );
+    assert_eq!(
+        Judgement::of_pooled(&ours, 0.4, (8.0, 1.0)),
+        Judgement::Above,
+        "9.0 > 8.0 + 0.5"
+    );
 }
