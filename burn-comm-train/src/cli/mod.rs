@@ -89,8 +89,9 @@ enum Command {
         /// one.
         #[arg(long, default_value_t = 1, value_name = "P")]
         population: usize,
-        /// full: the presets' iterations (the paper's curves); quick: a tenth of them.
-        #[arg(long, default_value = "full", value_parser = ["full", "quick"])]
+        /// full: the presets' iterations (the paper's curves); quick: a tenth of them; double:
+        /// twice them (whether the curves still climb).
+        #[arg(long, default_value = "full", value_parser = ["full", "quick", "double"])]
         budget: String,
         /// The results directory.
         #[arg(long, default_value = "results")]

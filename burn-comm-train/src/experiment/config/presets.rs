@@ -55,6 +55,8 @@ pub enum Budget {
     Full,
     /// A tenth of each preset's iterations (at least one evaluation period), for a first look.
     Quick,
+    /// Twice each preset's iterations: whether the curves still climb at the presets' budget.
+    Double,
 }
 
 impl Budget {
@@ -63,6 +65,7 @@ impl Budget {
         match self {
             Budget::Full => "full",
             Budget::Quick => "quick",
+            Budget::Double => "double",
         }
     }
 
@@ -71,16 +74,17 @@ impl Budget {
         match self {
             Budget::Full => preset.iterations,
             Budget::Quick => (preset.iterations / 10).max(preset.eval_every),
+            Budget::Double => 2 * preset.iterations,
         }
     }
 
-    /// The budget a run of `config` was trained with: `full` or `quick` when its experiment is
-    /// a preset and its iterations are that budget's, `custom` otherwise.
+    /// The budget a run of `config` was trained with: `full`, `quick` or `double` when its
+    /// experiment is a preset and its iterations are that budget's, `custom` otherwise.
     pub fn name_of(config: &RunConfig) -> String {
         let Ok(preset) = RunConfig::preset(&config.experiment) else {
             return "custom".into();
         };
-        [Budget::Full, Budget::Quick]
+        [Budget::Full, Budget::Quick, Budget::Double]
             .into_iter()
             .find(|b| b.iterations(&preset) == config.iterations)
             .map_or_else(|| "custom".into(), |b| b.name().into())
@@ -93,7 +97,8 @@ impl std::str::FromStr for Budget {
         match s {
             "full" => Ok(Budget::Full),
             "quick" => Ok(Budget::Quick),
-            other => Err(bad("--budget", "full or quick", other)),
+            "double" => Ok(Budget::Double),
+            other => Err(bad("--budget", "full, quick or double", other)),
         }
     }
 }

@@ -28,6 +28,11 @@ fn budgets_are_named_from_the_iterations() {
     assert_eq!(Budget::name_of(&c), "full");
     c.iterations = Budget::Quick.iterations(&c);
     assert_eq!((c.iterations, Budget::name_of(&c).as_str()), (500, "quick"));
+    c.iterations = Budget::Double.iterations(&RunConfig::preset("simple-matrix").unwrap());
+    assert_eq!(
+        (c.iterations, Budget::name_of(&c).as_str()),
+        (10000, "double")
+    );
     c.iterations = 123;
     assert_eq!(Budget::name_of(&c), "custom");
     assert!(

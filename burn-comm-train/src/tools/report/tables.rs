@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Deserialize;
 
+use crate::experiment::config::RunConfig;
 use crate::run::Summary;
 
 use super::collect::{CellKey, RunRecord, Skipped};
@@ -467,12 +468,19 @@ fn first_seeds(runs: &[&RunRecord]) -> Option<OverSeeds> {
     CellStats::of(&firsts, None).map(|c| c.seeds)
 }
 
-/// The paper's cells trained past an [`EARLIER_BUDGETS`] length: their final 10 % of those
-/// first iterations beside their own.
+/// The paper's cells trained past an [`EARLIER_BUDGETS`] length, or past their preset's
+/// iterations (`reproduce --budget double`): their final 10 % of those first iterations beside
+/// their own.
 fn earlier_budgets_markdown(ours: &[(&CellKey, &[&RunRecord], (f64, f64))]) -> String {
     let mut rows = String::new();
     for (key, runs, band) in ours {
-        let Some(&(_, earlier)) = EARLIER_BUDGETS.iter().find(|(e, _)| *e == key.0) else {
+        let preset = RunConfig::preset(&key.0).ok().map(|p| p.iterations);
+        let earlier = EARLIER_BUDGETS
+            .iter()
+            .find(|(e, _)| *e == key.0)
+            .map(|(_, n)| *n)
+            .or(preset.filter(|&n| runs.iter().all(|r| r.config.iterations > n)));
+        let Some(earlier) = earlier else {
             continue;
         };
         if runs.iter().any(|r| r.config.iterations <= earlier) {
@@ -514,9 +522,11 @@ fn earlier_budgets_markdown(ours: &[(&CellKey, &[&RunRecord], (f64, f64))]) -> S
         return String::new();
     }
     let mut s = String::from(
-        "\n### The earlier budgets' windows\n\nThese presets train the paper's budget, longer than \
-         earlier grids did; the final 10 % of the earlier length, from the same runs, is beside \
-         their own (mean ± std over evaluations [95 % interval over seeds], judged as above).\n\n\
+        "\n### The earlier budgets' windows\n\nThese cells train longer than an earlier length: \
+         the paper's budget where earlier grids trained less, or more than their preset \
+         (`reproduce --budget double`); the final 10 % of the earlier length, from the same runs, \
+         is beside their own (mean ± std over evaluations [95 % interval over seeds], judged as \
+         above).\n\n\
          | experiment | method | final 10 % | return | final 10 % of the earlier budget | return | paper |\n\
          |---|---|---|---|---|---|---|\n",
     );
