@@ -206,7 +206,9 @@ fn read_recorded(
     let summary = Summary::read(dir).ok_or_else(|| {
         TrainError::Malformed(summary_path.display().to_string(), "does not parse".into())
     })?;
-    if !options.any_commit && summary.git_commit.as_deref() != built_from {
+    // An unrecorded commit matches nothing, not even a binary that has none.
+    let same = summary.git_commit.is_some() && summary.git_commit.as_deref() == built_from;
+    if !options.any_commit && !same {
         let show = |c: Option<&str>| c.unwrap_or("no recorded commit").to_string();
         return Err(TrainError::Unsupported(format!(
             "{name}: trained by commit {}, this burn-comm was built from {}: build that commit to \
@@ -404,6 +406,33 @@ mod tests {
             .unwrap(),
             rows,
         }
+    }
+
+    #[test]
+    fn a_run_without_a_recorded_commit_is_refused_without_any_commit() {
+        let dir =
+            std::env::temp_dir().join(format!("burn-comm-verify-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = RunConfig::preset("simple-matrix").unwrap();
+        std::fs::write(dir.join("config.toml"), config.to_toml()).unwrap();
+        std::fs::write(dir.join("metrics.csv"), "iteration,wall_time_s\n0,0.1\n").unwrap();
+        let s = recorded(Vec::new()).summary;
+        std::fs::write(dir.join("summary.json"), serde_json::to_string(&s).unwrap()).unwrap();
+        let options = VerifyOptions::default();
+        for built in [None, Some("abc")] {
+            let e = read_recorded(&dir, &options, built).err().unwrap();
+            assert!(
+                e.to_string()
+                    .contains("trained by commit no recorded commit"),
+                "{e}"
+            );
+        }
+        let any = VerifyOptions {
+            any_commit: true,
+            ..options
+        };
+        assert!(read_recorded(&dir, &any, None).is_ok());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

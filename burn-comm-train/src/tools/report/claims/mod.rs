@@ -271,14 +271,8 @@ impl Grid<'_, '_> {
 
     /// The experiment's 90 % level, r₀ + 0.9 (r_max − r₀).
     fn level(&self, experiment: &str) -> Option<f64> {
-        let methods = self.methods(experiment);
         let r0 = self.start(experiment)?;
-        let r_max = methods
-            .iter()
-            .filter_map(|m| self.over_seeds(experiment, m))
-            .map(|s| s.mean)
-            .fold(f64::NEG_INFINITY, f64::max);
-        r_max.is_finite().then_some(r0 + 0.9 * (r_max - r0))
+        Some(r0 + 0.9 * self.range(experiment)?)
     }
 
     /// The return with no communication: N / 2 in a matrix game (each agent's answer is right
@@ -306,9 +300,14 @@ impl Grid<'_, '_> {
 
     /// The range r_max − r₀ of the 90 % level.
     fn range(&self, experiment: &str) -> Option<f64> {
-        let level = self.level(experiment)?;
         let r0 = self.start(experiment)?;
-        Some((level - r0) / 0.9)
+        let r_max = self
+            .methods(experiment)
+            .iter()
+            .filter_map(|m| self.over_seeds(experiment, m))
+            .map(|s| s.mean)
+            .fold(f64::NEG_INFINITY, f64::max);
+        r_max.is_finite().then_some(r_max - r0)
     }
 
     /// The mean return at iteration 0 over the experiment's runs.
