@@ -298,3 +298,39 @@ fn every_committed_run_records_a_clean_commit_its_budget_version_cpu_and_machine
         "the committed grid comes from one commit: {commits:?}"
     );
 }
+
+/// Every ablation under `results/ablations/` is a results directory of its own whose runs record
+/// their provenance as the grid's do, and each comes from one clean commit (its folder's
+/// README row names it).
+#[test]
+fn every_committed_ablation_comes_from_one_clean_commit_with_full_provenance() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/ablations");
+    let mut folders: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.is_dir())
+        .collect();
+    folders.sort();
+    assert!(!folders.is_empty(), "no ablations under {}", root.display());
+    let mut faults = Vec::new();
+    for folder in &folders {
+        let (runs, skipped) = burn_comm_train::tools::report::collect(folder).unwrap();
+        if !skipped.is_empty() || runs.is_empty() {
+            faults.push(format!("{}: {} runs, skipped {skipped:?}", folder.display(), runs.len()));
+        }
+        for run in &runs {
+            let gaps = run.provenance_gaps();
+            if !gaps.is_empty() {
+                faults.push(format!("{}: {}", run.dir.display(), gaps.join(", ")));
+            }
+        }
+        let commits: std::collections::BTreeSet<&str> = runs
+            .iter()
+            .filter_map(|r| r.summary.as_ref()?.git_commit.as_deref())
+            .collect();
+        if commits.len() != 1 {
+            faults.push(format!("{}: commits {commits:?}", folder.display()));
+        }
+    }
+    assert!(faults.is_empty(), "{}", faults.join("\n"));
+}

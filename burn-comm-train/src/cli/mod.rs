@@ -134,7 +134,7 @@ enum Command {
     /// table, one row per (experiment, method, label): final return, policy entropy, greedy
     /// actions, critic loss, actor learning rate and the critic's Q spread, means over seeds.
     #[command(
-        after_help = "Example:\n  burn-comm diagnose results/ablations/simple-reference-coma"
+        after_help = "Example:\n  burn-comm diagnose results/ablations/speaker-listener-coma-learning-rate"
     )]
     Diagnose {
         /// Results or run directories (run directories anywhere below them).
