@@ -316,7 +316,11 @@ fn every_committed_ablation_comes_from_one_clean_commit_with_full_provenance() {
     for folder in &folders {
         let (runs, skipped) = burn_comm_train::tools::report::collect(folder).unwrap();
         if !skipped.is_empty() || runs.is_empty() {
-            faults.push(format!("{}: {} runs, skipped {skipped:?}", folder.display(), runs.len()));
+            faults.push(format!(
+                "{}: {} runs, skipped {skipped:?}",
+                folder.display(),
+                runs.len()
+            ));
         }
         for run in &runs {
             let gaps = run.provenance_gaps();

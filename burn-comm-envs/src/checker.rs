@@ -91,8 +91,9 @@ fn rollout<E: Environment>(env: &E, seed: u64, episodes: usize) -> Vec<Record> {
 /// check that found it, or `Ok(())`.
 ///
 /// - `spec`: one observation size, action count and bit count per agent, at least one
-///   action, an episode length ≥ 1, links between two existing agents from an agent that
-///   sends bits; role groups ([`Environment::role_groups`]) numbered in order, their agents
+///   action, an episode length ≥ 1, links between existing agents from an agent that sends
+///   bits (from an agent to itself only with next-step delivery), senders alike in bits where
+///   a receiver sums its links ([`crate::Inbox::Summed`]); role groups ([`Environment::role_groups`]) numbered in order, their agents
 ///   alike (observation size, bits, actions, incoming links);
 /// - `after reset` / `step t`: every observation entry and every entry of the global state
 ///   written and finite, rewards finite, at least one action available to every agent, one-hot
@@ -239,9 +240,15 @@ fn spec_problems(env: &impl Environment) -> Vec<String> {
         bad("episode_length is 0".into());
     }
     for l in &spec.comm.links {
-        if l.sender >= n || l.receiver >= n || l.sender == l.receiver {
+        if l.sender >= n || l.receiver >= n {
             bad(format!(
                 "invalid link {} → {} ({n} agents)",
+                l.sender, l.receiver
+            ));
+        } else if l.sender == l.receiver && spec.comm.delivery == crate::Delivery::SameRound {
+            bad(format!(
+                "link {} → {}: an agent hears itself only at the next step (comm.delivery is \
+                 SameRound)",
                 l.sender, l.receiver
             ));
         } else if spec.comm.bits.get(l.sender) == Some(&0) {
@@ -249,6 +256,20 @@ fn spec_problems(env: &impl Environment) -> Vec<String> {
                 "link {} → {}: agent {} sends no bits (comm.bits)",
                 l.sender, l.receiver, l.sender
             ));
+        }
+    }
+    if spec.comm.inbox == crate::Inbox::Summed && problems.is_empty() {
+        for receiver in 0..n {
+            let widths: std::collections::BTreeSet<usize> = (spec.comm.senders_of(receiver))
+                .iter()
+                .map(|&s| spec.comm.bits[s])
+                .collect();
+            if widths.len() > 1 {
+                problems.push(format!(
+                    "spec: agent {receiver} sums its incoming links (comm.inbox is Summed) from \
+                     senders of {widths:?} bits: they must send alike"
+                ));
+            }
         }
     }
     if let Some(groups) = env.role_groups()

@@ -39,4 +39,4 @@ pub use checker::check_env;
 pub use env::{Environment, ParallelEnv, StepResult};
 pub use error::EnvError;
 pub use rng::{EnvRng, splitmix64};
-pub use spec::{CommSpec, Delivery, EnvSpec, Link};
+pub use spec::{CommSpec, Delivery, EnvSpec, Inbox, Link};

@@ -107,6 +107,7 @@ impl MatrixConfig {
                 bits: vec![self.bits; n],
                 links,
                 delivery: Delivery::SameRound,
+                inbox: Default::default(),
             },
         };
         Ok(MatrixGame {

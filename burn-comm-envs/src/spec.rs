@@ -10,6 +10,21 @@ pub enum Delivery {
     NextStep,
 }
 
+/// How a receiver reads the messages of its incoming links.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Inbox {
+    /// One slot per incoming link, side by side in the order of the links (the paper's
+    /// environments): the receiver knows which sender each message came from.
+    #[default]
+    PerLink,
+    /// One slot: the sum of what the incoming links deliver at the step. A link that does not
+    /// carry ([`crate::Environment::hears`]) delivers zeros, so a receiver that hears one
+    /// sender at a time reads that sender's message without learning which link carried it
+    /// (the switch riddle: the prisoner in the room hears whoever was in it the day before,
+    /// possibly itself). Every sender of the environment sends the same number of bits.
+    Summed,
+}
+
 /// A directed message link: `sender` → `receiver`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Link {
@@ -30,6 +45,8 @@ pub struct CommSpec {
     pub links: Vec<Link>,
     /// When messages are delivered.
     pub delivery: Delivery,
+    /// How a receiver reads its incoming links: side by side, or summed into one slot.
+    pub inbox: Inbox,
 }
 
 impl CommSpec {
@@ -42,12 +59,25 @@ impl CommSpec {
             .collect()
     }
 
-    /// Total incoming message bits of `receiver`.
+    /// Total incoming message bits of `receiver`: the sum over its links, or one message's
+    /// bits where the inbox sums them ([`Inbox::Summed`]).
     pub fn incoming_bits(&self, receiver: usize) -> usize {
-        self.senders_of(receiver)
-            .iter()
-            .map(|&s| self.bits[s])
-            .sum()
+        let senders = self.senders_of(receiver);
+        let bits = senders.iter().map(|&s| self.bits[s]);
+        match self.inbox {
+            Inbox::PerLink => bits.sum(),
+            Inbox::Summed => bits.max().unwrap_or(0),
+        }
+    }
+
+    /// The message slots `receiver` reads per step: one per incoming link, or one (none
+    /// without links) where the inbox sums them.
+    pub fn slots_of(&self, receiver: usize) -> usize {
+        let links = self.senders_of(receiver).len();
+        match self.inbox {
+            Inbox::PerLink => links,
+            Inbox::Summed => links.min(1),
+        }
     }
 }
 
@@ -93,6 +123,7 @@ impl EnvSpec {
                 bits: Vec::new(),
                 links: Vec::new(),
                 delivery: Delivery::NextStep,
+                inbox: Inbox::PerLink,
             },
         }
     }
@@ -108,7 +139,8 @@ impl EnvSpec {
     }
 
     /// This spec with a link `sender` → `receiver` (agent indices), the sender sending `bits`
-    /// bits per step (one message for all its receivers).
+    /// bits per step (one message for all its receivers). A link from an agent to itself
+    /// needs next-step delivery: the agent reads at t + 1 what it sent at t.
     pub fn with_link(mut self, sender: usize, receiver: usize, bits: usize) -> Self {
         if let Some(b) = self.comm.bits.get_mut(sender) {
             *b = bits;
@@ -120,6 +152,13 @@ impl EnvSpec {
     /// This spec with messages delivered `delivery` (default: at the next step).
     pub fn with_delivery(mut self, delivery: Delivery) -> Self {
         self.comm.delivery = delivery;
+        self
+    }
+
+    /// This spec with receivers reading their incoming links as `inbox` says (default: one
+    /// slot per link).
+    pub fn with_inbox(mut self, inbox: Inbox) -> Self {
+        self.comm.inbox = inbox;
         self
     }
 

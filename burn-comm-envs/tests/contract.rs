@@ -3,7 +3,7 @@
 //! own, explicit role groups; how `VecEnv` batches them, and what `check_env` refuses.
 
 use burn_comm_envs::{
-    BatchEnv, CommSpec, Delivery, EnvRng, EnvSpec, Environment, Link, ParallelEnv, VecEnv,
+    BatchEnv, CommSpec, Delivery, EnvRng, EnvSpec, Environment, Inbox, Link, ParallelEnv, VecEnv,
     check_env,
 };
 
@@ -40,6 +40,7 @@ impl Stopper {
                         },
                     ],
                     delivery: Delivery::NextStep,
+                    inbox: Default::default(),
                 },
             },
             t: 0,
@@ -278,5 +279,51 @@ fn the_checker_refuses_a_link_to_an_agent_that_does_not_exist() {
     assert_eq!(
         problems,
         ["spec: link 1 → 0: agent 1 sends no bits (comm.bits)"]
+    );
+}
+
+#[test]
+fn an_agent_may_hear_itself_at_the_next_step_but_not_in_the_same_round() {
+    let mut env = Stopper::new();
+    env.spec.comm.links.push(Link {
+        sender: 1,
+        receiver: 1,
+    });
+    assert_eq!(
+        check_env(&env),
+        Ok(()),
+        "next-step delivery: its own last message"
+    );
+    env.spec.comm.delivery = Delivery::SameRound;
+    let problems = check_env(&env).unwrap_err();
+    assert_eq!(
+        problems,
+        [
+            "spec: link 1 → 1: an agent hears itself only at the next step (comm.delivery is \
+          SameRound)"
+        ]
+    );
+}
+
+#[test]
+fn a_summed_inbox_reads_one_slot_from_senders_that_send_alike() {
+    let mut env = Stopper::new();
+    env.spec.comm.links.push(Link {
+        sender: 1,
+        receiver: 1,
+    });
+    env.spec.comm.inbox = Inbox::Summed;
+    assert_eq!(check_env(&env), Ok(()));
+    let comm = &env.spec.comm;
+    assert_eq!((comm.slots_of(1), comm.incoming_bits(1)), (1, 1));
+    assert_eq!((comm.slots_of(0), comm.incoming_bits(0)), (1, 1));
+    env.spec.comm.bits[0] = 2;
+    let problems = check_env(&env).unwrap_err();
+    assert_eq!(
+        problems,
+        [
+            "spec: agent 1 sums its incoming links (comm.inbox is Summed) from senders of {1, 2} \
+          bits: they must send alike"
+        ]
     );
 }

@@ -539,6 +539,38 @@ mod tests {
         pass_against_step_by_step(configs, &Relay::setup(), 4);
     }
 
+    /// The same where the listeners sum their links into one slot, left hearing two of them
+    /// at once.
+    #[test]
+    fn the_pass_over_all_steps_sums_the_links_of_a_summed_inbox_as_the_play_does() {
+        let _turn = burn_comm::device::rng_lock();
+        let configs = Relay::noisy_members("speaker-listener-dial", |_| {});
+        pass_against_step_by_step(configs, &Relay::setup_of(Relay::summed), 4);
+    }
+
+    #[test]
+    fn a_summed_inbox_is_one_message_slot_and_its_links_add_up() {
+        let _turn = burn_comm::device::rng_lock();
+        let build = |make| {
+            let config = vec![Relay::config("speaker-listener-dial")];
+            Dial::build(config, &device(), &Relay::setup_of(make)).unwrap()
+        };
+        let (mut per_link, mut summed) = (build(Relay::new), build(Relay::summed));
+        assert_eq!((per_link.roles()[1].n_in, summed.roles()[1].n_in), (1, 1));
+        let left = |dial: &mut Dial| read_host(dial.losses(None).played.roles[0].outputs.clone());
+        // The same networks (same seed, same shapes): left's Q-values agree where it reads the
+        // same message, at t = 0 (zeros) and t = 1 (silent), and part at t = 2, where the
+        // summed inbox reads the message twice.
+        let (a, b) = (left(&mut per_link), left(&mut summed));
+        let per_step = a.len() / 4;
+        assert_eq!(a[..2 * per_step], b[..2 * per_step], "t ≤ 1");
+        assert_ne!(
+            a[2 * per_step..3 * per_step],
+            b[2 * per_step..3 * per_step],
+            "t = 2"
+        );
+    }
+
     /// The learning pass over all `steps` steps against the step-by-step graph on each CPU
     /// backend: Q-values, losses and gradients.
     fn pass_against_step_by_step(configs: Vec<RunConfig>, setup: &Setup, steps: usize) {

@@ -193,12 +193,26 @@ pub(crate) mod test_support {
                         bits: vec![1, 0, 0],
                         links: vec![link(1), link(2)],
                         delivery: Delivery::NextStep,
+                        inbox: Default::default(),
                     },
                 },
                 target: 0,
                 t: 0,
                 done: false,
             }
+        }
+
+        /// The relay task with a third link, speaker → left once more, and each listener
+        /// summing its links into one slot ([`burn_comm_envs::Inbox::Summed`]): at even t > 0
+        /// both of left's links carry, so it reads twice the speaker's message.
+        pub(crate) fn summed() -> Self {
+            let mut relay = Self::new();
+            relay.spec.comm.links.push(burn_comm_envs::Link {
+                sender: 0,
+                receiver: 1,
+            });
+            relay.spec.comm.inbox = burn_comm_envs::Inbox::Summed;
+            relay
         }
 
         /// A run of the relay task with the speaker-listener preset's `[dial]` (or
@@ -238,8 +252,13 @@ pub(crate) mod test_support {
 
         /// The paper's environments and this one.
         pub(crate) fn setup() -> crate::Setup {
+            Self::setup_of(Relay::new)
+        }
+
+        /// The paper's environments and the relay task of `make`.
+        pub(crate) fn setup_of(make: fn() -> Relay) -> crate::Setup {
             let registry =
-                crate::experiment::registry::Registry::paper().env("relay", |_| Ok(Relay::new()));
+                crate::experiment::registry::Registry::paper().env("relay", move |_| Ok(make()));
             crate::Setup {
                 registry,
                 unit: None,
@@ -284,7 +303,10 @@ pub(crate) mod test_support {
             }
         }
         fn hears(&self, link: usize) -> bool {
-            self.t % 2 == link
+            match link {
+                2 => self.t.is_multiple_of(2) && self.t > 0,
+                _ => self.t % 2 == link,
+            }
         }
         fn state_size(&self) -> usize {
             2

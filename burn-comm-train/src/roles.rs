@@ -46,7 +46,8 @@ pub struct Role {
     pub bits: usize,
     /// Actions (1: does not act).
     pub n_actions: usize,
-    /// Messages each member reads per step.
+    /// Message slots each member reads per step: one per incoming link, or one where the
+    /// environment sums them ([`burn_comm_envs::Inbox::Summed`]).
     pub n_in: usize,
 }
 
@@ -145,7 +146,8 @@ impl Roles {
         };
         let mut all: Vec<Role> = Vec::new();
         for a in 0..spec.n_agents() {
-            let (obs_size, bits, n_actions, n_in) = key(a);
+            let (obs_size, bits, n_actions, _) = key(a);
+            let n_in = comm.slots_of(a);
             match all.iter_mut().find(|r| same(r.members[0], a)) {
                 Some(r) => r.members.push(a),
                 None => all.push(Role {

@@ -38,6 +38,7 @@ pub mod device;
 mod discretizer;
 mod error;
 pub mod flops;
+pub mod language;
 mod method;
 mod metrics;
 mod mode;

@@ -39,6 +39,7 @@ impl SimpleReference {
                     },
                 ],
                 delivery: Delivery::NextStep,
+                inbox: Default::default(),
             },
         };
         Self {

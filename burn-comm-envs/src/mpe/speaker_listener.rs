@@ -65,6 +65,7 @@ impl SpeakerListener {
                     })
                     .collect(),
                 delivery: Delivery::NextStep,
+                inbox: Default::default(),
             },
             agents,
         };

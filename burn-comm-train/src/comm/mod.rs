@@ -35,7 +35,7 @@ mod draws;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn_comm::population::MemberRng;
 use burn_comm::{BitFlipChannel, Discretizer, Mode};
-use burn_comm_envs::{Delivery, EnvSpec};
+use burn_comm_envs::{Delivery, EnvSpec, Inbox};
 
 use self::draws::discretize_members;
 pub(crate) use self::draws::{Draws, Tape};
@@ -47,7 +47,7 @@ use crate::roles::Roles;
 /// Who hears whom, when, and through which channel.
 pub(crate) struct Comm {
     /// Per role: its members' links in `links` as (start, length, links per member), for the
-    /// acting roles that read messages.
+    /// acting roles that read messages (each member reads them side by side, or summed).
     pub(crate) ranges: Vec<Option<(usize, usize, usize)>>,
     /// Every link's sender slot, all acting roles in order (None: nobody reads).
     pub(crate) links: Option<Tensor<1, Int>>,
@@ -66,6 +66,8 @@ pub(crate) struct Comm {
     pub(crate) vocab: Option<usize>,
     /// Same round or next step.
     pub(crate) delivery: Delivery,
+    /// Whether a receiver reads its links side by side or summed into one slot.
+    inbox: Inbox,
     /// The bit-flip channel, where the experiment has one.
     pub(crate) channel: Option<BitFlipChannel>,
     /// The channel corrupts evaluation messages only (training messages arrive intact).
@@ -119,7 +121,8 @@ impl Comm {
                             link_entries.push(i);
                         }
                     }
-                    (start, links.len() - start, r.n_in)
+                    let len = links.len() - start;
+                    (start, len, len / r.members.len())
                 })
             })
             .collect();
@@ -134,6 +137,7 @@ impl Comm {
             bits,
             vocab,
             delivery: comm.delivery,
+            inbox: comm.inbox,
             channel,
             channel_eval_only,
             device: device.clone(),
@@ -299,13 +303,19 @@ fn act_members<N: AgentNets>(
         .map(|(role, (x, range))| {
             let rows = x.rows();
             let received = match (range, &delivered) {
-                (Some((start, len, n_in)), Some(all)) => {
+                (Some((start, len, per_member)), Some(all)) => {
                     let mine = if *len == all.dims()[1] {
                         all.clone()
                     } else {
                         all.clone().narrow(1, *start, *len)
                     };
-                    mine.reshape([p, rows, n_in * comm.bits])
+                    match comm.inbox {
+                        Inbox::PerLink => mine.reshape([p, rows, per_member * comm.bits]),
+                        Inbox::Summed => mine
+                            .reshape([p, rows, *per_member, comm.bits])
+                            .sum_dim(2)
+                            .reshape([p, rows, comm.bits]),
+                    }
                 }
                 _ => Tensor::zeros([p, rows, 0], comm.device()),
             };
