@@ -44,6 +44,7 @@ mod metrics;
 mod mode;
 pub mod population;
 pub mod reference;
+pub mod reinforce;
 pub mod unit;
 
 pub use agents::{ANet, ANetConfig, CNet, CNetConfig};
