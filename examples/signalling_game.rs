@@ -15,7 +15,8 @@
 //! `TrainStep` with `Mode::Train` (noisy, relaxed or straight-through messages, the units'
 //! surrogate gradients) and `InferenceStep` with `Mode::Eval` (the units' discrete evaluation
 //! outputs); burn-train needs nothing else. Per-attribute and whole-object accuracies are
-//! burn-train metrics (`ReconstructionAccuracy`); `--artifacts DIR` keeps burn-train's logs and
+//! burn-train metrics (`ReconstructionAccuracy`); at the end the language's topographic
+//! similarity, PosDis and BosDis are printed (`burn_comm::language`); `--artifacts DIR` keeps burn-train's logs and
 //! checkpoints there. With Burn's `tui` feature (`--features train,burn/tui`) and `--dashboard` on a
 //! terminal, the Learner shows its dashboard.
 #![allow(missing_docs)] // an example: its items are documented for a reader, not for rustdoc
@@ -425,6 +426,62 @@ pub fn accuracy(model: &Signalling, objects: &[Object], device: &Device) -> (Vec
     (per_attribute, object)
 }
 
+/// The language the trained sender speaks about `objects` (units in evaluation mode): its
+/// topographic similarity (Hamming distances between objects and between messages), PosDis and
+/// BosDis (`burn_comm::language`; BosDis, as EGG's, leaves symbol 0 out).
+pub struct Language {
+    pub topsim: burn_comm::language::TopSim,
+    pub posdis: f64,
+    pub bosdis: f64,
+}
+
+/// Each object's message as symbols (a bit is a symbol of 2) and the measures of
+/// [`Language`].
+pub fn language(
+    model: &Signalling,
+    objects: &[Object],
+    device: &Device,
+) -> Result<Language, burn_comm::language::LanguageError> {
+    use burn_comm::language::{MessageDistance, TopSimConfig};
+    let batch = ObjectBatcher {
+        values: model.values,
+    }
+    .batch(objects.to_vec(), device);
+    let message = model.message(batch.input, Mode::Eval);
+    let b = objects.len();
+    let (symbols, vocab) = match model.vocab {
+        1 => (message.greater_elem(0.5).int(), 2),
+        k => (
+            message
+                .reshape([b, model.length, k])
+                .argmax(2)
+                .reshape([b, model.length]),
+            k,
+        ),
+    };
+    let symbols: Vec<usize> = (symbols.into_data().try_into_vec_as::<i64>())
+        .expect("integers")
+        .into_iter()
+        .map(|s| s as usize)
+        .collect();
+    let messages: Vec<Vec<usize>> = symbols
+        .chunks(model.length)
+        .map(<[usize]>::to_vec)
+        .collect();
+    let meanings: Vec<Vec<f64>> = (objects.iter())
+        .map(|o| o.iter().map(|&v| v as f64).collect())
+        .collect();
+    let config = TopSimConfig {
+        message_distance: MessageDistance::Hamming,
+        ..TopSimConfig::default()
+    };
+    Ok(Language {
+        topsim: burn_comm::language::topographic_similarity(&meanings, &messages, &config)?,
+        posdis: burn_comm::language::posdis(objects, &messages)?,
+        bosdis: burn_comm::language::bosdis(objects, &messages, vocab)?,
+    })
+}
+
 /// 1 where the receiver's guess (its largest logit) is the attribute's value, else 0.
 ///
 /// # Shapes
@@ -556,5 +613,17 @@ fn main() {
             attributes.join(" "),
             chance.powi(config.attributes as i32)
         );
+    }
+    let all: Vec<Object> = train_objects.iter().chain(&held_out).cloned().collect();
+    match language(&model, &all, &device) {
+        Ok(l) => println!(
+            "the language over all {} objects: topographic similarity {}, PosDis {:.3}, \
+             BosDis {:.3}",
+            all.len(),
+            l.topsim,
+            l.posdis,
+            l.bosdis
+        ),
+        Err(e) => eprintln!("the language's measures: {e}"),
     }
 }

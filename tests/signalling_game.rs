@@ -41,4 +41,15 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
         mean > 0.5,
         "held-out accuracy per attribute {attributes:?} (chance 0.25)"
     );
+    // The protocol that generalises is compositional in part: similar objects get similar
+    // messages, and positions and symbols carry one attribute more than the others.
+    let all: Vec<game::Object> = train.iter().chain(&held_out).cloned().collect();
+    let language = game::language(&model, &all, &device.without_autodiff()).unwrap();
+    assert_eq!(language.topsim.pairs, 256 * 255 / 2);
+    println!(
+        "topsim {}, posdis {:.3}, bosdis {:.3}",
+        language.topsim, language.posdis, language.bosdis
+    );
+    assert!(language.topsim.value > 0.2, "{}", language.topsim);
+    assert!(language.posdis > 0.0 && language.bosdis > 0.0);
 }

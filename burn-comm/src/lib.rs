@@ -45,6 +45,7 @@ mod mode;
 pub mod population;
 pub mod reference;
 pub mod reinforce;
+pub mod sequence;
 pub mod unit;
 
 pub use agents::{ANet, ANetConfig, CNet, CNetConfig};
