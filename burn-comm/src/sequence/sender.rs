@@ -5,7 +5,7 @@ use burn::module::{Module, Param};
 use burn::nn::gru::{Gru, GruConfig};
 use burn::nn::lstm::{Lstm, LstmConfig, LstmState};
 use burn::nn::{Linear, LinearConfig};
-use burn::tensor::{Device, Int, Tensor};
+use burn::tensor::{Device, Distribution, Int, Tensor};
 
 use super::{Cell, SequenceError, check, message_lengths};
 use crate::reinforce::Reinforce;
@@ -56,8 +56,9 @@ impl SequenceSenderConfig {
             to_hidden: LinearConfig::new(self.input_size, h).init(device),
             gru: (self.cell == Cell::Gru).then(|| GruConfig::new(e, h, true).init(device)),
             lstm: (self.cell == Cell::Lstm).then(|| LstmConfig::new(e, h, true).init(device)),
-            embedding: LinearConfig::new(k, e).with_bias(false).init(device),
-            start: Param::from_tensor(Tensor::zeros([e], device)),
+            embedding: LinearConfig::new(k, e).init(device),
+            // EGG's start embedding: N(0, 0.01²).
+            start: Param::from_tensor(Tensor::random([e], Distribution::Normal(0.0, 0.01), device)),
             to_logits: LinearConfig::new(h, k).init(device),
             max_len: self.max_len,
             end_of_sequence: self.end_of_sequence,
@@ -178,7 +179,7 @@ impl SequenceSender {
 #[cfg(test)]
 mod tests {
     use burn::module::ModuleVisitor;
-    use burn::tensor::{Distribution, TensorData};
+    use burn::tensor::TensorData;
 
     use super::*;
     use crate::reinforce::ReinforceConfig;
