@@ -35,21 +35,23 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
     let (model, train, held_out) = game::train(&config, &device);
     assert_eq!((train.len(), held_out.len()), (205, 51));
     assert!(held_out.iter().all(|o| !train.contains(o)));
-    let (attributes, _) = game::accuracy(&model, &held_out, &device.without_autodiff());
+    let device = device.without_autodiff();
+    let (attributes, _) = game::accuracy(&model, &held_out, &device);
     let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
     assert!(
         mean > 0.5,
         "held-out accuracy per attribute {attributes:?} (chance 0.25)"
     );
     // The protocol that generalises is compositional in part: similar objects get similar
-    // messages, and positions and symbols carry one attribute more than the others.
+    // messages (topographic similarity 0.570 here, a random language's ≈ 0), and positions and
+    // symbols carry one attribute more than the others (PosDis 0.262, BosDis 0.094).
     let all: Vec<game::Object> = train.iter().chain(&held_out).cloned().collect();
-    let language = game::language(&model, &all, &device.without_autodiff()).unwrap();
+    let language = game::language(&model, &all, &device).unwrap();
     assert_eq!(language.topsim.pairs, 256 * 255 / 2);
     println!(
         "topsim {}, posdis {:.3}, bosdis {:.3}",
         language.topsim, language.posdis, language.bosdis
     );
-    assert!(language.topsim.value > 0.2, "{}", language.topsim);
+    assert!(language.topsim.value > 0.4, "{}", language.topsim);
     assert!(language.posdis > 0.0 && language.bosdis > 0.0);
 }
