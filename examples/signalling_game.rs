@@ -8,7 +8,11 @@
 //! ```sh
 //! cargo run --release --features train --example signalling_game -- --unit st-gs --vocab 8 --length 4
 //! cargo run --release --features train --example signalling_game -- --unit st-dru --binary --length 12
+//! cargo run --release --features train --example signalling_game -- --unit gs --vocab 8 --max-len 4
 //! ```
+//!
+//! `--max-len N`: messages of up to N symbols from a recurrent sender, symbol 0 ending a message
+//! (`burn_comm::sequence`), the loss the expectation over the step at which a message stops.
 //!
 //! The pattern to copy into a model of your own: a discrete bottleneck is a
 //! `burn_comm::Discretizer` with its mode passed explicitly, so the model implements
@@ -32,6 +36,7 @@ use burn::nn::loss::CrossEntropyLossConfig;
 use burn::nn::{Linear, LinearConfig, Relu};
 use burn::optim::AdamConfig;
 use burn::optim::lr_scheduler::constant::ConstantLr;
+use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use burn::train::logger::{EvaluationProgressLogger, TrainingProgressLogger};
 use burn::train::metric::MetricDefinition;
@@ -45,6 +50,10 @@ use burn::train::renderer::{
     MetricsRendererTraining,
 };
 use burn::train::{InferenceStep, Learner, SupervisedTraining, TrainOutput, TrainStep};
+use burn_comm::sequence::{
+    SequenceReceiver, SequenceReceiverConfig, SequenceSender, SequenceSenderConfig, Symbolizer,
+    expected_over_stopping, read_at_length,
+};
 use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
 
 /// The game and its training.
@@ -63,6 +72,11 @@ pub struct GameConfig {
     /// Binary messages: L bits through the binary unit, in place of L symbols of K.
     #[arg(long)]
     pub binary: bool,
+    /// Messages of up to N symbols of K from a recurrent sender (GRU), symbol 0 ending a
+    /// message, read by a recurrent receiver, in place of `--length` symbols from an MLP
+    /// (`burn_comm::sequence`; `--hidden` is both cells' size).
+    #[arg(long)]
+    pub max_len: Option<usize>,
     /// Attributes per object.
     #[arg(long, default_value_t = 4)]
     pub attributes: usize,
@@ -197,6 +211,8 @@ impl Mlp {
 pub struct Signalling {
     sender: Mlp,
     receiver: Mlp,
+    /// With `--max-len`: the recurrent sender and receiver in place of the MLPs.
+    sequence: Option<SequenceNets>,
     unit: Discretizer,
     attributes: usize,
     values: usize,
@@ -205,12 +221,34 @@ pub struct Signalling {
     length: usize,
 }
 
+/// A recurrent sender of up to `max_len` symbols and a recurrent receiver.
+#[derive(Module, Debug)]
+pub struct SequenceNets {
+    sender: SequenceSender,
+    receiver: SequenceReceiver,
+}
+
 impl Signalling {
+    /// # Panics
+    /// On a `--max-len` or `--vocab` no message is defined for (the message names it).
     pub fn new(config: &GameConfig, device: &Device) -> Self {
         let vocab = if config.binary { 1 } else { config.vocab };
         let width = config.length * vocab;
         let input = config.attributes * config.values;
+        let sequence = config.max_len.map(|max_len| {
+            let sender = SequenceSenderConfig::new(input, config.vocab, max_len)
+                .with_hidden_size(config.hidden)
+                .init(device);
+            let receiver = SequenceReceiverConfig::new(config.vocab, input)
+                .with_hidden_size(config.hidden)
+                .init(device);
+            match (sender, receiver) {
+                (Ok(sender), Ok(receiver)) => SequenceNets { sender, receiver },
+                (Err(e), _) | (_, Err(e)) => panic!("--max-len / --vocab: {e}"),
+            }
+        });
         Self {
+            sequence,
             sender: Mlp::new(input, config.hidden, width, device),
             receiver: Mlp::new(width, config.hidden, input, device),
             unit: DiscretizerConfig::new(config.unit)
@@ -246,6 +284,9 @@ impl Signalling {
     /// # Shapes
     /// - output logits: `[B, attributes, values]`.
     pub fn forward(&self, batch: ObjectBatch, mode: Mode) -> ReconstructionOutput {
+        if let Some(nets) = &self.sequence {
+            return self.forward_sequence(nets, batch, mode);
+        }
         let b = batch.input.dims()[0];
         let (a, v) = (self.attributes, self.values);
         let logits = self.receiver.forward(self.message(batch.input, mode));
@@ -260,6 +301,77 @@ impl Signalling {
             logits: logits.reshape([b, a, v]),
             targets: batch.targets,
         }
+    }
+}
+
+impl Signalling {
+    /// Messages of up to `max_len` symbols: the receiver's output after each symbol, each
+    /// step's cross-entropy (the mean over attributes), and the loss EGG's expectation over the
+    /// step at which the message stops in training (the units' relaxed end symbols), the loss
+    /// after the message's last symbol in evaluation; the logits are those read after the last
+    /// symbol.
+    fn forward_sequence(
+        &self,
+        nets: &SequenceNets,
+        batch: ObjectBatch,
+        mode: Mode,
+    ) -> ReconstructionOutput {
+        let [b, _] = batch.input.dims();
+        let (a, v) = (self.attributes, self.values);
+        let message = (nets.sender).forward(batch.input, Symbolizer::Unit(&self.unit), mode);
+        let max_len = nets.sender.max_len();
+        let outputs = nets.receiver.forward(message.one_hot.clone());
+        let log_p = log_softmax(outputs.clone().reshape([b, max_len, a, v]), 3);
+        let targets = (batch.targets.clone().reshape([b, 1, a, 1])).repeat_dim(1, max_len);
+        let per_step = -log_p.gather(3, targets).mean_dim(2).reshape([b, max_len]);
+        let loss = match mode {
+            Mode::Train => {
+                let end = message.one_hot.narrow(2, 0, 1).reshape([b, max_len]);
+                expected_over_stopping(per_step, end).mean()
+            }
+            Mode::Eval => {
+                let at_end = read_at_length(per_step.reshape([b, max_len, 1]), &message.lengths);
+                at_end.mean()
+            }
+        };
+        ReconstructionOutput {
+            loss,
+            logits: read_at_length(outputs, &message.lengths).reshape([b, a, v]),
+            targets: batch.targets,
+        }
+    }
+
+    /// Each object's message in evaluation as the receiver reads it: its symbols up to and
+    /// including its first end symbol (variable length), or its `length` symbols.
+    pub fn messages(&self, objects: &[Object], device: &Device) -> Vec<Vec<usize>> {
+        let batch = ObjectBatcher {
+            values: self.values,
+        }
+        .batch(objects.to_vec(), device);
+        let b = objects.len();
+        let (symbols, width, lengths) = match &self.sequence {
+            Some(nets) => {
+                let m = nets
+                    .sender
+                    .forward(batch.input, Symbolizer::Unit(&self.unit), Mode::Eval);
+                (m.symbols, nets.sender.max_len(), m.lengths)
+            }
+            None => {
+                let message = self.message(batch.input, Mode::Eval);
+                let symbols = match self.vocab {
+                    1 => message.greater_elem(0.5).int(),
+                    k => message
+                        .reshape([b, self.length, k])
+                        .argmax(2)
+                        .reshape([b, self.length]),
+                };
+                (symbols, self.length, vec![self.length; b])
+            }
+        };
+        let symbols = (symbols.into_data().try_into_vec_as::<i64>()).expect("integers");
+        (symbols.chunks(width).zip(lengths))
+            .map(|(row, len)| row[..len].iter().map(|&s| s as usize).collect())
+            .collect()
     }
 }
 
@@ -433,6 +545,8 @@ pub struct Language {
     pub topsim: burn_comm::language::TopSim,
     pub posdis: f64,
     pub bosdis: f64,
+    /// Symbols per message, the end symbol included.
+    pub mean_length: f64,
 }
 
 /// Each object's message as symbols (a bit is a symbol of 2) and the measures of
@@ -443,42 +557,37 @@ pub fn language(
     device: &Device,
 ) -> Result<Language, burn_comm::language::LanguageError> {
     use burn_comm::language::{MessageDistance, TopSimConfig};
-    let batch = ObjectBatcher {
-        values: model.values,
-    }
-    .batch(objects.to_vec(), device);
-    let message = model.message(batch.input, Mode::Eval);
-    let b = objects.len();
-    let (symbols, vocab) = match model.vocab {
-        1 => (message.greater_elem(0.5).int(), 2),
-        k => (
-            message
-                .reshape([b, model.length, k])
-                .argmax(2)
-                .reshape([b, model.length]),
-            k,
-        ),
-    };
-    let symbols: Vec<usize> = (symbols.into_data().try_into_vec_as::<i64>())
-        .expect("integers")
-        .into_iter()
-        .map(|s| s as usize)
-        .collect();
-    let messages: Vec<Vec<usize>> = symbols
-        .chunks(model.length)
-        .map(<[usize]>::to_vec)
+    let messages = model.messages(objects, device);
+    let vocab = if model.vocab == 1 { 2 } else { model.vocab };
+    // PosDis reads positions: a message shorter than the longest is padded with end symbols,
+    // as EGG's padded messages are.
+    let longest = messages.iter().map(Vec::len).max().unwrap_or(0);
+    let padded: Vec<Vec<usize>> = (messages.iter())
+        .map(|m| {
+            m.iter()
+                .copied()
+                .chain(std::iter::repeat(0))
+                .take(longest)
+                .collect()
+        })
         .collect();
     let meanings: Vec<Vec<f64>> = (objects.iter())
         .map(|o| o.iter().map(|&v| v as f64).collect())
         .collect();
+    // Messages of one length compare position by position; of any length, by edit distance.
+    let message_distance = match model.sequence {
+        Some(_) => MessageDistance::Edit,
+        None => MessageDistance::Hamming,
+    };
     let config = TopSimConfig {
-        message_distance: MessageDistance::Hamming,
+        message_distance,
         ..TopSimConfig::default()
     };
     Ok(Language {
         topsim: burn_comm::language::topographic_similarity(&meanings, &messages, &config)?,
-        posdis: burn_comm::language::posdis(objects, &messages)?,
+        posdis: burn_comm::language::posdis(objects, &padded)?,
         bosdis: burn_comm::language::bosdis(objects, &messages, vocab)?,
+        mean_length: messages.iter().map(Vec::len).sum::<usize>() as f64 / messages.len() as f64,
     })
 }
 
@@ -600,6 +709,17 @@ fn main() {
     use clap::Parser as _;
     let config = GameConfig::parse();
     let device = burn_comm::device::default_cpu_device().autodiff();
+    if let Some(max_len) = config.max_len {
+        let input = config.attributes * config.values;
+        let sender = SequenceSenderConfig::new(input, config.vocab, max_len).init(&device);
+        if let Err(e) = sender {
+            eprintln!(
+                "signalling_game: --max-len {max_len} / --vocab {}: {e}",
+                config.vocab
+            );
+            std::process::exit(2);
+        }
+    }
     let (model, train_objects, held_out) = train(&config, &device);
     let device = device.without_autodiff();
     let chance = 1.0 / config.values as f64;
@@ -618,11 +738,12 @@ fn main() {
     match language(&model, &all, &device) {
         Ok(l) => println!(
             "the language over all {} objects: topographic similarity {}, PosDis {:.3}, \
-             BosDis {:.3}",
+             BosDis {:.3}, mean length {:.2}",
             all.len(),
             l.topsim,
             l.posdis,
-            l.bosdis
+            l.bosdis,
+            l.mean_length
         ),
         Err(e) => eprintln!("the language's measures: {e}"),
     }

@@ -18,6 +18,7 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
         vocab: 8,
         length: 4,
         binary: false,
+        max_len: None,
         attributes: 4,
         values: 4,
         holdout: 0.2,
@@ -54,4 +55,49 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
     );
     assert!(language.topsim.value > 0.4, "{}", language.topsim);
     assert!(language.posdis > 0.0 && language.bosdis > 0.0);
+}
+
+/// The same game with messages of up to 4 symbols of K = 8 from a recurrent sender, symbol 0
+/// ending a message (`--max-len 4`), ST-GS, 60 epochs: the held-out attributes far above
+/// chance again (measured 0.657 per attribute), every message read up to its first end symbol.
+#[test]
+fn the_game_with_messages_of_up_to_four_symbols_generalises_and_ends_them_at_the_end_symbol() {
+    let config = game::GameConfig {
+        unit: Method::StGs,
+        vocab: 8,
+        length: 4,
+        binary: false,
+        max_len: Some(4),
+        attributes: 4,
+        values: 4,
+        holdout: 0.2,
+        hidden: 128,
+        noise_std: 2.0,
+        temperature: 1.0,
+        epochs: 60,
+        batch_size: 32,
+        learning_rate: 2e-3,
+        seed: 0,
+        artifacts: None,
+        dashboard: false,
+    };
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let (model, train, held_out) = game::train(&config, &device);
+    let device = device.without_autodiff();
+    let (attributes, _) = game::accuracy(&model, &held_out, &device);
+    let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
+    assert!(
+        mean > 0.5,
+        "held-out accuracy per attribute {attributes:?} (chance 0.25)"
+    );
+    let all: Vec<game::Object> = train.iter().chain(&held_out).cloned().collect();
+    for message in model.messages(&all, &device) {
+        let end = message.iter().position(|&s| s == 0);
+        assert!(
+            message.len() <= 4 && end.is_none_or(|p| p + 1 == message.len()),
+            "{message:?}"
+        );
+    }
+    let language = game::language(&model, &all, &device).unwrap();
+    assert!(language.topsim.value > 0.2, "{}", language.topsim);
 }
