@@ -26,7 +26,7 @@
 #![allow(missing_docs)] // an example: its items are documented for a reader, not for rustdoc
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use burn::data::dataloader::batcher::Batcher;
 use burn::data::dataloader::{DataLoader, DataLoaderBuilder};
@@ -50,19 +50,46 @@ use burn::train::renderer::{
     MetricsRendererTraining,
 };
 use burn::train::{InferenceStep, Learner, SupervisedTraining, TrainOutput, TrainStep};
+use burn_comm::reinforce::{Reinforce, ReinforceConfig, Terms};
 use burn_comm::sequence::{
     SequenceReceiver, SequenceReceiverConfig, SequenceSender, SequenceSenderConfig, Symbolizer,
-    expected_over_stopping, read_at_length,
+    expected_over_stopping, read_at_length, up_to_length,
 };
 use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
+
+/// How the sender's symbols are made discrete: one of the five units, or REINFORCE.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Estimator {
+    /// A unit: gradients through the symbols.
+    Unit(Method),
+    /// REINFORCE: drawn symbols, a mean baseline, the sender's entropy bonus
+    /// (`--entropy`).
+    Reinforce,
+}
+
+impl std::str::FromStr for Estimator {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "reinforce" => Ok(Estimator::Reinforce),
+            _ => s
+                .parse()
+                .map(Estimator::Unit)
+                .map_err(|e: burn_comm::ConfigError| format!("{e}, or reinforce")),
+        }
+    }
+}
 
 /// The game and its training.
 #[derive(Clone, Debug, clap::Parser)]
 #[command(about = "The reconstruction game through a discrete channel, trained with burn-train")]
 pub struct GameConfig {
-    /// The unit: dru, ste, gs, st-dru, st-gs.
+    /// The unit: dru, ste, gs, st-dru, st-gs, or reinforce.
     #[arg(long, default_value = "st-gs")]
-    pub unit: Method,
+    pub unit: Estimator,
+    /// β_s, REINFORCE's entropy bonus for the sender.
+    #[arg(long, default_value_t = 0.1)]
+    pub entropy: f64,
     /// K, the vocabulary of each symbol (one-hot messages).
     #[arg(long, default_value_t = 8)]
     pub vocab: usize,
@@ -214,11 +241,21 @@ pub struct Signalling {
     /// With `--max-len`: the recurrent sender and receiver in place of the MLPs.
     sequence: Option<SequenceNets>,
     unit: Discretizer,
+    /// With `--unit reinforce`: the estimator and its running baseline, shared by the
+    /// Learner's copies of the model.
+    #[module(skip)]
+    reinforce: Option<Arc<Mutex<Reinforce>>>,
     attributes: usize,
     values: usize,
     /// K, or 1 for bits.
     vocab: usize,
     length: usize,
+}
+
+/// REINFORCE's log π and entropy of each message, `[B]` each.
+struct Drawn {
+    log_prob: Tensor<1>,
+    entropy: Tensor<1>,
 }
 
 /// A recurrent sender of up to `max_len` symbols and a recurrent receiver.
@@ -251,10 +288,19 @@ impl Signalling {
             sequence,
             sender: Mlp::new(input, config.hidden, width, device),
             receiver: Mlp::new(width, config.hidden, input, device),
-            unit: DiscretizerConfig::new(config.unit)
-                .with_noise_std(config.noise_std)
-                .with_temperature(config.temperature)
-                .init(),
+            reinforce: (config.unit == Estimator::Reinforce).then(|| {
+                let reinforce = ReinforceConfig::new().with_sender_entropy_coeff(config.entropy);
+                Arc::new(Mutex::new(
+                    reinforce.init().expect("--entropy checked in main"),
+                ))
+            }),
+            unit: DiscretizerConfig::new(match config.unit {
+                Estimator::Unit(method) => method,
+                Estimator::Reinforce => Method::Ste, // unused: REINFORCE draws the symbols
+            })
+            .with_noise_std(config.noise_std)
+            .with_temperature(config.temperature)
+            .init(),
             attributes: config.attributes,
             values: config.values,
             vocab,
@@ -267,15 +313,64 @@ impl Signalling {
     /// # Shapes
     /// - `input`: `[B, attributes · values]`; output: `[B, L]` or `[B, L · K]`.
     pub fn message(&self, input: Tensor<2>, mode: Mode) -> Tensor<2> {
+        self.message_drawn(input, mode).0
+    }
+
+    /// [`Signalling::message`], with REINFORCE's log π and entropy of each message (`[B]`, the
+    /// sums over its symbols) where it draws them.
+    fn message_drawn(&self, input: Tensor<2>, mode: Mode) -> (Tensor<2>, Option<Drawn>) {
         let logits = self.sender.forward(input);
         if self.vocab == 1 {
-            return self.unit.forward(logits, mode);
+            return (self.unit.forward(logits, mode), None);
         }
         let b = logits.dims()[0];
         let symbols = logits.reshape([b * self.length, self.vocab]);
-        self.unit
-            .forward_categorical(symbols, mode)
-            .reshape([b, self.length * self.vocab])
+        let width = self.length * self.vocab;
+        match &self.reinforce {
+            Some(reinforce) => {
+                let draw = reinforce
+                    .lock()
+                    .expect("one step at a time")
+                    .sample(symbols, mode);
+                let per_message =
+                    |t: Tensor<1>| t.reshape([b, self.length]).sum_dim(1).reshape([b]);
+                let drawn = Drawn {
+                    log_prob: per_message(draw.log_prob),
+                    entropy: per_message(draw.entropy),
+                };
+                (draw.one_hot.reshape([b, width]), Some(drawn))
+            }
+            None => {
+                let message = self.unit.forward_categorical(symbols, mode);
+                (message.reshape([b, width]), None)
+            }
+        }
+    }
+
+    /// The loss the optimizer follows: the task loss for a unit, REINFORCE's surrogate
+    /// (against its running baseline, which takes in this batch) for REINFORCE.
+    fn objective(&self, batch: ObjectBatch) -> (ReconstructionOutput, Tensor<1>) {
+        let (out, per_object, drawn) = self.step_of(batch, Mode::Train);
+        match (&self.reinforce, drawn) {
+            (Some(reinforce), Some(drawn)) => {
+                let terms = Terms {
+                    loss: per_object,
+                    sender_log_prob: drawn.log_prob,
+                    sender_entropy: drawn.entropy,
+                    receiver: None,
+                    lengths: None,
+                };
+                let surrogate = reinforce
+                    .lock()
+                    .expect("one step at a time")
+                    .surrogate(terms);
+                (out, surrogate)
+            }
+            _ => {
+                let loss = out.loss.clone();
+                (out, loss)
+            }
+        }
     }
 
     /// The receiver's logits of every attribute and the loss: cross-entropy per attribute,
@@ -284,23 +379,38 @@ impl Signalling {
     /// # Shapes
     /// - output logits: `[B, attributes, values]`.
     pub fn forward(&self, batch: ObjectBatch, mode: Mode) -> ReconstructionOutput {
+        self.step_of(batch, mode).0
+    }
+
+    /// What a step computes: the output for the metrics, each object's loss (`[B]`) and, for
+    /// REINFORCE, each message's log π and entropy.
+    fn step_of(
+        &self,
+        batch: ObjectBatch,
+        mode: Mode,
+    ) -> (ReconstructionOutput, Tensor<1>, Option<Drawn>) {
         if let Some(nets) = &self.sequence {
             return self.forward_sequence(nets, batch, mode);
         }
         let b = batch.input.dims()[0];
         let (a, v) = (self.attributes, self.values);
-        let logits = self.receiver.forward(self.message(batch.input, mode));
+        let (message, drawn) = self.message_drawn(batch.input, mode);
+        let logits = self.receiver.forward(message);
         let loss = CrossEntropyLossConfig::new()
             .init(&logits.device())
             .forward(
                 logits.clone().reshape([b * a, v]),
                 batch.targets.clone().reshape([b * a]),
             );
-        ReconstructionOutput {
+        let log_p = log_softmax(logits.clone().reshape([b, a, v]), 2);
+        let targets = batch.targets.clone().reshape([b, a, 1]);
+        let per_object = -log_p.gather(2, targets).mean_dim(1).reshape([b]);
+        let out = ReconstructionOutput {
             loss,
             logits: logits.reshape([b, a, v]),
             targets: batch.targets,
-        }
+        };
+        (out, per_object, drawn)
     }
 }
 
@@ -315,30 +425,45 @@ impl Signalling {
         nets: &SequenceNets,
         batch: ObjectBatch,
         mode: Mode,
-    ) -> ReconstructionOutput {
+    ) -> (ReconstructionOutput, Tensor<1>, Option<Drawn>) {
         let [b, _] = batch.input.dims();
         let (a, v) = (self.attributes, self.values);
-        let message = (nets.sender).forward(batch.input, Symbolizer::Unit(&self.unit), mode);
+        let guard = self
+            .reinforce
+            .as_ref()
+            .map(|r| r.lock().expect("one step at a time"));
+        let symbolizer = match &guard {
+            Some(reinforce) => Symbolizer::Reinforce(reinforce),
+            None => Symbolizer::Unit(&self.unit),
+        };
+        let message = (nets.sender).forward(batch.input, symbolizer, mode);
+        drop(guard);
         let max_len = nets.sender.max_len();
         let outputs = nets.receiver.forward(message.one_hot.clone());
         let log_p = log_softmax(outputs.clone().reshape([b, max_len, a, v]), 3);
         let targets = (batch.targets.clone().reshape([b, 1, a, 1])).repeat_dim(1, max_len);
         let per_step = -log_p.gather(3, targets).mean_dim(2).reshape([b, max_len]);
-        let loss = match mode {
-            Mode::Train => {
+        let lengths = &message.lengths;
+        let at_end = read_at_length(per_step.clone().reshape([b, max_len, 1]), lengths);
+        let at_end = at_end.reshape([b]);
+        let drawn = (message.log_prob.zip(message.entropy)).map(|(log_prob, entropy)| Drawn {
+            log_prob: up_to_length(log_prob, lengths),
+            entropy: up_to_length(entropy, lengths),
+        });
+        // The relaxations' loss in training: the expectation over the stopping step.
+        let per_object = match (mode, &drawn) {
+            (Mode::Train, None) => {
                 let end = message.one_hot.narrow(2, 0, 1).reshape([b, max_len]);
-                expected_over_stopping(per_step, end).mean()
+                expected_over_stopping(per_step, end)
             }
-            Mode::Eval => {
-                let at_end = read_at_length(per_step.reshape([b, max_len, 1]), &message.lengths);
-                at_end.mean()
-            }
+            _ => at_end,
         };
-        ReconstructionOutput {
-            loss,
-            logits: read_at_length(outputs, &message.lengths).reshape([b, a, v]),
+        let out = ReconstructionOutput {
+            loss: per_object.clone().mean(),
+            logits: read_at_length(outputs, lengths).reshape([b, a, v]),
             targets: batch.targets,
-        }
+        };
+        (out, per_object, drawn)
     }
 
     /// Each object's message in evaluation as the receiver reads it: its symbols up to and
@@ -351,9 +476,15 @@ impl Signalling {
         let b = objects.len();
         let (symbols, width, lengths) = match &self.sequence {
             Some(nets) => {
-                let m = nets
-                    .sender
-                    .forward(batch.input, Symbolizer::Unit(&self.unit), Mode::Eval);
+                let guard = self
+                    .reinforce
+                    .as_ref()
+                    .map(|r| r.lock().expect("one at a time"));
+                let symbolizer = match &guard {
+                    Some(reinforce) => Symbolizer::Reinforce(reinforce),
+                    None => Symbolizer::Unit(&self.unit),
+                };
+                let m = nets.sender.forward(batch.input, symbolizer, Mode::Eval);
                 (m.symbols, nets.sender.max_len(), m.lengths)
             }
             None => {
@@ -380,8 +511,8 @@ impl TrainStep for Signalling {
     type Output = ReconstructionOutput;
 
     fn step(&self, batch: ObjectBatch) -> TrainOutput<ReconstructionOutput> {
-        let out = self.forward(batch, Mode::Train);
-        TrainOutput::new(self, out.loss.backward(), out)
+        let (out, objective) = self.objective(batch);
+        TrainOutput::new(self, objective.backward(), out)
     }
 }
 
@@ -622,8 +753,11 @@ pub fn train(config: &GameConfig, device: &Device) -> (Signalling, Vec<Object>, 
         AdamConfig::new().init(),
         ConstantLr::new(config.learning_rate),
     );
+    // A directory of its own for each training, also for several in one process (tests).
+    static TRAININGS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let artifacts = config.artifacts.clone().unwrap_or_else(|| {
-        std::env::temp_dir().join(format!("signalling-game-{}", std::process::id()))
+        let n = TRAININGS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        std::env::temp_dir().join(format!("signalling-game-{}-{n}", std::process::id()))
     });
     let mut training = SupervisedTraining::new(
         &artifacts,
@@ -709,6 +843,17 @@ fn main() {
     use clap::Parser as _;
     let config = GameConfig::parse();
     let device = burn_comm::device::default_cpu_device().autodiff();
+    if config.unit == Estimator::Reinforce && config.binary {
+        eprintln!("signalling_game: --unit reinforce draws symbols of K: leave out --binary");
+        std::process::exit(2);
+    }
+    if let Err(e) = ReinforceConfig::new()
+        .with_sender_entropy_coeff(config.entropy)
+        .init()
+    {
+        eprintln!("signalling_game: --entropy: {e}");
+        std::process::exit(2);
+    }
     if let Some(max_len) = config.max_len {
         let input = config.attributes * config.values;
         let sender = SequenceSenderConfig::new(input, config.vocab, max_len).init(&device);

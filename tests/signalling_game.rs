@@ -14,7 +14,8 @@ use burn_comm::Method;
 #[test]
 fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
     let config = game::GameConfig {
-        unit: Method::StGs,
+        unit: game::Estimator::Unit(Method::StGs),
+        entropy: 0.1,
         vocab: 8,
         length: 4,
         binary: false,
@@ -63,7 +64,8 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
 #[test]
 fn the_game_with_messages_of_up_to_four_symbols_generalises_and_ends_them_at_the_end_symbol() {
     let config = game::GameConfig {
-        unit: Method::StGs,
+        unit: game::Estimator::Unit(Method::StGs),
+        entropy: 0.1,
         vocab: 8,
         length: 4,
         binary: false,
@@ -100,4 +102,69 @@ fn the_game_with_messages_of_up_to_four_symbols_generalises_and_ends_them_at_the
     }
     let language = game::language(&model, &all, &device).unwrap();
     assert!(language.topsim.value > 0.2, "{}", language.topsim);
+}
+
+/// The game's configuration with `unit`, `max_len` and `epochs` (the rest as above).
+fn config(unit: game::Estimator, max_len: Option<usize>, epochs: usize) -> game::GameConfig {
+    game::GameConfig {
+        unit,
+        entropy: 0.1,
+        vocab: 8,
+        length: 4,
+        binary: false,
+        max_len,
+        attributes: 4,
+        values: 4,
+        holdout: 0.2,
+        hidden: 128,
+        noise_std: 2.0,
+        temperature: 1.0,
+        epochs,
+        batch_size: 32,
+        learning_rate: 2e-3,
+        seed: 0,
+        artifacts: None,
+        dashboard: false,
+    }
+}
+
+/// Two epochs of each of the six estimators, with 4 symbols and with up to 4: every one trains
+/// through the Learner and speaks a language the measures read.
+#[test]
+fn every_estimator_plays_two_epochs_with_fixed_and_variable_length_messages() {
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let estimators =
+        (Method::ALL.iter().map(|&m| game::Estimator::Unit(m))).chain([game::Estimator::Reinforce]);
+    for unit in estimators {
+        for max_len in [None, Some(4)] {
+            let (model, train, held_out) = game::train(&config(unit, max_len, 2), &device);
+            let eval = device.clone().without_autodiff();
+            let (attributes, object) = game::accuracy(&model, &held_out, &eval);
+            let all: Vec<game::Object> = train.iter().chain(&held_out).cloned().collect();
+            let language = game::language(&model, &all, &eval).unwrap();
+            assert!(
+                attributes
+                    .iter()
+                    .chain([&object])
+                    .all(|a| (0.0..=1.0).contains(a))
+                    && (1.0..=4.0).contains(&language.mean_length),
+                "{unit:?} {max_len:?}: {attributes:?} {object} {}",
+                language.mean_length
+            );
+        }
+    }
+}
+
+/// REINFORCE (a mean baseline, entropy 0.1) with 4 symbols of K = 8, 60 epochs: held out above
+/// 0.4 per attribute (measured 0.588; chance 0.25).
+#[test]
+fn reinforce_learns_the_game_well_above_chance() {
+    let device = burn_comm::device::default_cpu_device().autodiff();
+    let (model, _, held_out) = game::train(&config(game::Estimator::Reinforce, None, 60), &device);
+    let (attributes, _) = game::accuracy(&model, &held_out, &device.without_autodiff());
+    let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
+    assert!(
+        mean > 0.4,
+        "held-out accuracy per attribute {attributes:?} (chance 0.25)"
+    );
 }
