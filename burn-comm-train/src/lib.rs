@@ -73,6 +73,12 @@ pub use error::TrainError;
 pub use experiment::config::RunConfig;
 pub use members::Setup;
 
+/// The commit this crate was built from (`-dirty` where the checkout had uncommitted changes),
+/// as every run's `summary.json` records it; None outside a git checkout.
+pub fn built_from_commit() -> Option<&'static str> {
+    option_env!("BURN_COMM_GIT_COMMIT")
+}
+
 #[cfg(test)]
 pub(crate) mod test_support {
     use burn::module::{Module, ModuleVisitor, Param};
