@@ -10,6 +10,11 @@
 //! autodiff node each, single-pass kernels on the Flex and NdArray CPU backends, and fused
 //! CubeCL kernels on wgpu. [`mod@reference`] holds the same units in plain tensor ops.
 //!
+//! For emergent-communication games beyond one message: [`sequence`] (a recurrent sender of up
+//! to `max_len` symbols through any unit, a recurrent receiver, an end symbol's semantics),
+//! [`reinforce`] (the score-function estimator, the non-differentiable alternative) and
+//! [`language`] (topographic similarity, PosDis and BosDis of the protocol formed).
+//!
 //! ```
 //! use burn::tensor::{Device, Tensor};
 //! use burn_comm::{DiscretizerConfig, Method, Mode};
