@@ -52,8 +52,8 @@ use burn::train::renderer::{
 use burn::train::{InferenceStep, Learner, SupervisedTraining, TrainOutput, TrainStep};
 use burn_comm::reinforce::{Reinforce, ReinforceConfig, Terms};
 use burn_comm::sequence::{
-    SequenceReceiver, SequenceReceiverConfig, SequenceSender, SequenceSenderConfig, Symbolizer,
-    expected_over_stopping, read_at_length, up_to_length,
+    Message, SequenceReceiver, SequenceReceiverConfig, SequenceSender, SequenceSenderConfig,
+    Symbolizer, expected_over_stopping, read_at_length, up_to_length,
 };
 use burn_comm::{Discretizer, DiscretizerConfig, Method, Mode};
 
@@ -428,16 +428,7 @@ impl Signalling {
     ) -> (ReconstructionOutput, Tensor<1>, Option<Drawn>) {
         let [b, _] = batch.input.dims();
         let (a, v) = (self.attributes, self.values);
-        let guard = self
-            .reinforce
-            .as_ref()
-            .map(|r| r.lock().expect("one step at a time"));
-        let symbolizer = match &guard {
-            Some(reinforce) => Symbolizer::Reinforce(reinforce),
-            None => Symbolizer::Unit(&self.unit),
-        };
-        let message = (nets.sender).forward(batch.input, symbolizer, mode);
-        drop(guard);
+        let message = self.send_sequence(nets, batch.input, mode);
         let max_len = nets.sender.max_len();
         let outputs = nets.receiver.forward(message.one_hot.clone());
         let log_p = log_softmax(outputs.clone().reshape([b, max_len, a, v]), 3);
@@ -466,6 +457,20 @@ impl Signalling {
         (out, per_object, drawn)
     }
 
+    /// The recurrent sender's messages about `input` through the unit, or REINFORCE's draws.
+    fn send_sequence(&self, nets: &SequenceNets, input: Tensor<2>, mode: Mode) -> Message {
+        match &self.reinforce {
+            Some(shared) => {
+                let reinforce = shared.lock().expect("one step at a time");
+                nets.sender
+                    .forward(input, Symbolizer::Reinforce(&reinforce), mode)
+            }
+            None => nets
+                .sender
+                .forward(input, Symbolizer::Unit(&self.unit), mode),
+        }
+    }
+
     /// Each object's message in evaluation as the receiver reads it: its symbols up to and
     /// including its first end symbol (variable length), or its `length` symbols.
     pub fn messages(&self, objects: &[Object], device: &Device) -> Vec<Vec<usize>> {
@@ -476,15 +481,7 @@ impl Signalling {
         let b = objects.len();
         let (symbols, width, lengths) = match &self.sequence {
             Some(nets) => {
-                let guard = self
-                    .reinforce
-                    .as_ref()
-                    .map(|r| r.lock().expect("one at a time"));
-                let symbolizer = match &guard {
-                    Some(reinforce) => Symbolizer::Reinforce(reinforce),
-                    None => Symbolizer::Unit(&self.unit),
-                };
-                let m = nets.sender.forward(batch.input, symbolizer, Mode::Eval);
+                let m = self.send_sequence(nets, batch.input, Mode::Eval);
                 (m.symbols, nets.sender.max_len(), m.lengths)
             }
             None => {

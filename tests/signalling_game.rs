@@ -13,26 +13,7 @@ use burn_comm::Method;
 /// never seen in training (full runs of every unit: README's signalling-game section).
 #[test]
 fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
-    let config = game::GameConfig {
-        unit: game::Estimator::Unit(Method::StGs),
-        entropy: 0.1,
-        vocab: 8,
-        length: 4,
-        binary: false,
-        max_len: None,
-        attributes: 4,
-        values: 4,
-        holdout: 0.2,
-        hidden: 128,
-        noise_std: 2.0,
-        temperature: 1.0,
-        epochs: 60,
-        batch_size: 32,
-        learning_rate: 2e-3,
-        seed: 0,
-        artifacts: None,
-        dashboard: false,
-    };
+    let config = config(game::Estimator::Unit(Method::StGs), None, 60);
     let device = burn_comm::device::default_cpu_device().autodiff();
     let (model, train, held_out) = game::train(&config, &device);
     assert_eq!((train.len(), held_out.len()), (205, 51));
@@ -63,26 +44,7 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
 /// chance again (measured 0.657 per attribute), every message read up to its first end symbol.
 #[test]
 fn the_game_with_messages_of_up_to_four_symbols_generalises_and_ends_them_at_the_end_symbol() {
-    let config = game::GameConfig {
-        unit: game::Estimator::Unit(Method::StGs),
-        entropy: 0.1,
-        vocab: 8,
-        length: 4,
-        binary: false,
-        max_len: Some(4),
-        attributes: 4,
-        values: 4,
-        holdout: 0.2,
-        hidden: 128,
-        noise_std: 2.0,
-        temperature: 1.0,
-        epochs: 60,
-        batch_size: 32,
-        learning_rate: 2e-3,
-        seed: 0,
-        artifacts: None,
-        dashboard: false,
-    };
+    let config = config(game::Estimator::Unit(Method::StGs), Some(4), 60);
     let device = burn_comm::device::default_cpu_device().autodiff();
     let (model, train, held_out) = game::train(&config, &device);
     let device = device.without_autodiff();
@@ -104,7 +66,8 @@ fn the_game_with_messages_of_up_to_four_symbols_generalises_and_ends_them_at_the
     assert!(language.topsim.value > 0.2, "{}", language.topsim);
 }
 
-/// The game's configuration with `unit`, `max_len` and `epochs` (the rest as above).
+/// The game of these tests with `unit`, `max_len` and `epochs`: 4 attributes of 4 values (256
+/// objects, 51 held out), K = 8, 4 symbols (or up to `max_len`), hidden 128, Adam at 2e-3, seed 0.
 fn config(unit: game::Estimator, max_len: Option<usize>, epochs: usize) -> game::GameConfig {
     game::GameConfig {
         unit,
