@@ -119,7 +119,7 @@ fn every_estimator_plays_two_epochs_with_fixed_and_variable_length_messages() {
 }
 
 /// REINFORCE (a mean baseline, entropy 0.1) with 4 symbols of K = 8, 60 epochs: held out above
-/// 0.4 per attribute (measured 0.588; chance 0.25).
+/// 0.4 per attribute (measured 0.559; chance 0.25).
 #[test]
 fn reinforce_learns_the_game_well_above_chance() {
     let device = burn_comm::device::default_cpu_device().autodiff();

@@ -177,10 +177,6 @@ impl Reinforce {
     /// takes in this batch's mean.
     pub fn surrogate(&mut self, terms: Terms) -> Tensor<1> {
         let config = &self.config;
-        let baseline = |mean: &RunningMean| match config.baseline {
-            Baseline::Mean => mean.mean,
-            Baseline::None => 0.0,
-        };
         let Terms {
             loss,
             sender_log_prob,
@@ -188,56 +184,65 @@ impl Reinforce {
             receiver,
             lengths,
         } = terms;
-        let loss_mean = mean_of(&loss);
         let mut log_prob = sender_log_prob.clone();
         let mut entropy = sender_entropy.mean() * config.sender_entropy_coeff;
         if let Some((receiver_log_prob, receiver_entropy)) = receiver {
             log_prob = log_prob + receiver_log_prob;
             entropy = entropy + receiver_entropy.mean() * config.receiver_entropy_coeff;
         }
-        let advantage = loss
-            .clone()
-            .detach()
-            .sub_scalar(baseline(&self.loss_baseline));
+        let loss_value = loss.clone().detach();
+        let advantage = self
+            .loss_baseline
+            .subtract_from(loss_value.clone(), config.baseline);
         let mut surrogate = (advantage * log_prob).mean() + loss.mean() - entropy;
         if let Some(lengths) = lengths.filter(|_| config.length_cost > 0.0) {
             let cost = lengths.detach() * config.length_cost;
-            let length_mean = mean_of(&cost);
-            let advantage = cost.sub_scalar(baseline(&self.length_baseline));
+            let advantage = self
+                .length_baseline
+                .subtract_from(cost.clone(), config.baseline);
             surrogate = surrogate + (advantage * sender_log_prob).mean();
-            self.length_baseline.add(length_mean);
+            self.length_baseline.add(cost.mean());
         }
-        self.loss_baseline.add(loss_mean);
+        self.loss_baseline.add(loss_value.mean());
         surrogate
     }
 
     /// The loss baseline b now (the mean over the batches so far; 0 before the first).
     pub fn loss_baseline(&self) -> f64 {
-        match self.config.baseline {
-            Baseline::Mean => self.loss_baseline.mean,
-            Baseline::None => 0.0,
+        match (self.config.baseline, &self.loss_baseline.mean) {
+            (Baseline::Mean, Some(mean)) => {
+                let mean = mean.clone().into_data().try_into_vec_as::<f64>();
+                mean.expect("a float tensor")[0]
+            }
+            _ => 0.0,
         }
     }
 }
 
-/// The mean of a `[n]` tensor on the host.
-fn mean_of(x: &Tensor<1>) -> f64 {
-    let values = x.clone().detach().into_data();
-    let values = values.try_into_vec_as::<f64>().expect("a float tensor");
-    values.iter().sum::<f64>() / values.len().max(1) as f64
-}
-
-/// A running mean of batch means: m ← m + (x − m) / n.
-#[derive(Clone, Copy, Debug, Default)]
+/// A running mean of batch means, m ← m + (x − m) / n, kept on the device (`[1]`, no
+/// gradient): no read back to the host per batch.
+#[derive(Clone, Debug, Default)]
 struct RunningMean {
-    mean: f64,
+    mean: Option<Tensor<1>>,
     n: u64,
 }
 
 impl RunningMean {
-    fn add(&mut self, x: f64) {
+    fn add(&mut self, x: Tensor<1>) {
         self.n += 1;
-        self.mean += (x - self.mean) / self.n as f64;
+        let x = x.detach();
+        self.mean = Some(match self.mean.take() {
+            None => x,
+            Some(mean) => mean.clone() + (x - mean) / self.n as f64,
+        });
+    }
+
+    /// `x − b` with b this mean (the `[1]` broadcast over `x`), or `x` without a baseline.
+    fn subtract_from(&self, x: Tensor<1>, baseline: Baseline) -> Tensor<1> {
+        match (baseline, &self.mean) {
+            (Baseline::Mean, Some(mean)) => x - mean.clone(),
+            _ => x,
+        }
     }
 }
 
