@@ -39,7 +39,7 @@ struct Game {
 /// A unit, or REINFORCE with its baselines.
 enum Estimator {
     Unit(Discretizer),
-    Reinforce(Reinforce),
+    Reinforce(Box<Reinforce>),
 }
 
 fn game(device: &Device) -> Game {
@@ -101,10 +101,10 @@ fn main() {
         .map(|i| {
             let estimator = match Method::ALL.get(i) {
                 Some(&method) => Estimator::Unit(DiscretizerConfig::new(method).init()),
-                None => Estimator::Reinforce(
+                None => Estimator::Reinforce(Box::new(
                     (ReinforceConfig::new().with_sender_entropy_coeff(0.1).init())
                         .expect("valid coefficients"),
-                ),
+                )),
             };
             (game(&device), estimator, AdamConfig::new().init())
         })
