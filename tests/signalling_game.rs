@@ -19,12 +19,7 @@ fn the_game_generalises_to_held_out_objects_through_burn_trains_learner() {
     assert_eq!((train.len(), held_out.len()), (205, 51));
     assert!(held_out.iter().all(|o| !train.contains(o)));
     let device = device.without_autodiff();
-    let (attributes, _) = game::accuracy(&model, &held_out, &device);
-    let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
-    assert!(
-        mean > 0.5,
-        "held-out accuracy per attribute {attributes:?} (chance 0.25)"
-    );
+    assert_held_out_above(&model, &held_out, &device, 0.5);
     // The protocol that generalises is compositional in part: similar objects get similar
     // messages (topographic similarity 0.570 here, a random language's ≈ 0), and positions and
     // symbols carry one attribute more than the others (PosDis 0.262, BosDis 0.094).
@@ -48,12 +43,7 @@ fn the_game_with_messages_of_up_to_four_symbols_generalises_and_ends_them_at_the
     let device = burn_comm::device::default_cpu_device().autodiff();
     let (model, train, held_out) = game::train(&config, &device);
     let device = device.without_autodiff();
-    let (attributes, _) = game::accuracy(&model, &held_out, &device);
-    let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
-    assert!(
-        mean > 0.5,
-        "held-out accuracy per attribute {attributes:?} (chance 0.25)"
-    );
+    assert_held_out_above(&model, &held_out, &device, 0.5);
     let all: Vec<game::Object> = train.iter().chain(&held_out).cloned().collect();
     for message in model.messages(&all, &device) {
         let end = message.iter().position(|&s| s == 0);
@@ -124,10 +114,20 @@ fn every_estimator_plays_two_epochs_with_fixed_and_variable_length_messages() {
 fn reinforce_learns_the_game_well_above_chance() {
     let device = burn_comm::device::default_cpu_device().autodiff();
     let (model, _, held_out) = game::train(&config(game::Estimator::Reinforce, None, 60), &device);
-    let (attributes, _) = game::accuracy(&model, &held_out, &device.without_autodiff());
+    assert_held_out_above(&model, &held_out, &device.without_autodiff(), 0.4);
+}
+
+/// Asserts the mean held-out accuracy per attribute above `bound` (units in evaluation mode).
+fn assert_held_out_above(
+    model: &game::Signalling,
+    held_out: &[game::Object],
+    device: &burn::tensor::Device,
+    bound: f64,
+) {
+    let (attributes, _) = game::accuracy(model, held_out, device);
     let mean = attributes.iter().sum::<f64>() / attributes.len() as f64;
     assert!(
-        mean > 0.4,
+        mean > bound,
         "held-out accuracy per attribute {attributes:?} (chance 0.25)"
     );
 }

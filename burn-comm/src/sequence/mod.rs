@@ -84,6 +84,16 @@ pub(crate) fn check(
     Ok(())
 }
 
+/// Checks that no layer size is 0, naming the first that is.
+pub(crate) fn check_sizes<const N: usize>(
+    sizes: [(&'static str, usize); N],
+) -> Result<(), SequenceError> {
+    match sizes.iter().find(|(_, size)| *size == 0) {
+        Some((name, _)) => Err(SequenceError::Size(name)),
+        None => Ok(()),
+    }
+}
+
 /// Each message's length: the position of its first end symbol (0) plus one, or its
 /// `max_len` symbols where it has none (`end_of_sequence` false: always `max_len`).
 ///

@@ -34,15 +34,11 @@ impl SequenceReceiverConfig {
     /// K under 2, a size of 0.
     pub fn init(&self, device: &Device) -> Result<SequenceReceiver, SequenceError> {
         super::check(1, self.vocab_size, false)?;
-        for (name, size) in [
+        super::check_sizes([
             ("output_size", self.output_size),
             ("hidden_size", self.hidden_size),
             ("embedding_size", self.embedding_size),
-        ] {
-            if size == 0 {
-                return Err(SequenceError::Size(name));
-            }
-        }
+        ])?;
         let (e, h) = (self.embedding_size, self.hidden_size);
         Ok(SequenceReceiver {
             embedding: LinearConfig::new(self.vocab_size, e)

@@ -42,15 +42,11 @@ impl SequenceSenderConfig {
     /// `max_len` 0, K under 2 (under 3 with an end symbol), a size of 0.
     pub fn init(&self, device: &Device) -> Result<SequenceSender, SequenceError> {
         check(self.max_len, self.vocab_size, self.end_of_sequence)?;
-        for (name, size) in [
+        super::check_sizes([
             ("input_size", self.input_size),
             ("hidden_size", self.hidden_size),
             ("embedding_size", self.embedding_size),
-        ] {
-            if size == 0 {
-                return Err(SequenceError::Size(name));
-            }
-        }
+        ])?;
         let (e, h, k) = (self.embedding_size, self.hidden_size, self.vocab_size);
         Ok(SequenceSender {
             to_hidden: LinearConfig::new(self.input_size, h).init(device),
