@@ -371,3 +371,43 @@ fn the_riddle_trains_with_dial_through_its_registrys_cli_and_refuses_what_its_ru
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// Prisoners who remember: the `switch-riddle-3` preset (the DIAL code's settings, the A-Net's
+/// state carried through the episode) with two prisoners and smaller networks. On the second day
+/// the prisoner in the room tells when it was not in the room the day before (it remembers, or
+/// yesterday's prisoner told it so), which earns the oracle's 0.5 on average; doing nothing
+/// earns 0, and so does telling without knowing.
+#[test]
+fn prisoners_who_remember_solve_the_two_prisoner_riddle_from_the_preset() {
+    let tmp = tempdir("switch-riddle-2");
+    let run = tmp.join("run").display().to_string();
+    let sets = [
+        "env.n_agents=2",
+        "dial.anet_hidden=[32]",
+        "dial.cnet_hidden=[32]",
+        "iterations=100",
+        "checkpoint_every=0",
+    ];
+    let mut args = vec![
+        "train",
+        "--experiment",
+        "switch-riddle-3",
+        "--out",
+        &run,
+        "--quiet",
+    ];
+    args.extend(sets.iter().flat_map(|s| ["--set", s]));
+    riddle_cli(&args).unwrap();
+    let metrics = burn_comm_train::experiment::metrics::Metrics::read(
+        &PathBuf::from(&run).join("metrics.csv"),
+    )
+    .unwrap();
+    let returns = metrics.values("eval_return_mean").unwrap();
+    let last = *returns.last().unwrap();
+    // 256 episodes: the oracle's mean is 0.5 ± 0.03.
+    assert!(
+        last >= 0.4,
+        "final greedy return {last} (returns {returns:?})"
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+}

@@ -12,7 +12,7 @@ use burn::tensor::Device;
 use burn_comm::Discretizer;
 use burn_comm::Mode;
 use burn_comm::population::MemberRng;
-use burn_comm_envs::BatchEnv;
+use burn_comm_envs::{BatchEnv, Delivery, EnvSpec};
 
 use crate::checkpoint::{load_module, save_module};
 use crate::comm::{Comm, LearningPass, Nets};
@@ -26,7 +26,7 @@ use crate::members::{
 use crate::networks::AgentNets;
 use crate::optim::{MemberMoments, PopulationOptimizer, load_member_optim, save_member_optim};
 use crate::play::{Exploration, PlaySetup, Played, Policy, play};
-use crate::roles::Roles;
+use crate::roles::{Recurrence, Roles};
 use crate::seeding::{EVAL_DEVICE, EVAL_EPISODES, TRAIN_DEVICE, TRAIN_EPISODES};
 use crate::stats::EvalResult;
 
@@ -288,8 +288,8 @@ impl<N: AgentNets> Core<N> {
         let registry = &setup.registry;
         let train_env = registry.batch_env(&first.env, n * first.episodes_per_iteration())?;
         let eval_env = registry.batch_env(&first.env, n * first.eval_episodes)?;
-        let recurrent = first.dial().is_some_and(|d| d.recurrent_anet);
-        if recurrent && train_env.spec().episode_length > 1 {
+        let recurrence = first.dial().map_or(Recurrence::None, |d| d.recurrence());
+        if recurrence == Recurrence::OneStep && train_env.spec().episode_length > 1 {
             // Each call is one step from the zero state: no hidden state is carried.
             return Err(TrainError::Value {
                 field: "dial.recurrent_anet".into(),
@@ -301,7 +301,11 @@ impl<N: AgentNets> Core<N> {
                 value: "true".into(),
             });
         }
-        let (roles, comm) = wire(first, train_env.as_ref(), device)?;
+        let (roles, mut comm) = wire(first, train_env.as_ref(), device)?;
+        if recurrence == Recurrence::Carried {
+            check_carried(first, (&roles, train_env.spec()), &nets)?;
+            comm.carried = true;
+        }
         let mut disc = first.discretizer().try_init()?;
         if let Some(unit) = unit {
             disc = disc.with_unit(unit.clone());
@@ -326,6 +330,42 @@ impl<N: AgentNets> Core<N> {
             own_noise,
         })
     }
+}
+
+/// Refuses a carried state (`[dial] carried_state`) that `nets` or the environment `spec`
+/// with its `roles` cannot have: a factory's networks (no state), messages delivered in the
+/// same round (a carried-state agent sends after acting), a role that sends without acting
+/// (it has no A-Net, so no state to send from).
+fn check_carried<N: AgentNets>(
+    config: &RunConfig,
+    (roles, spec): (&Roles, &EnvSpec),
+    nets: &N,
+) -> Result<(), TrainError> {
+    let refuse = |expected: String| TrainError::Value {
+        field: "dial.carried_state".into(),
+        expected,
+        value: "true".into(),
+    };
+    if !nets.carry_state() {
+        return Err(refuse(format!(
+            "false with networks of a NetFactory (`{}`): a factory's A-Net is a function of one              step's input, with no state to carry",
+            nets.name().unwrap_or_default()
+        )));
+    }
+    if spec.comm.delivery == Delivery::SameRound && !spec.comm.links.is_empty() {
+        return Err(refuse(format!(
+            "false for `{}`, whose messages arrive in the same round: an agent with a carried              state sends after acting, heard at the next step",
+            config.env.kind()
+        )));
+    }
+    if let Some(r) = roles.all.iter().find(|r| r.sends() && !r.acts()) {
+        return Err(refuse(format!(
+            "false for `{}`: agent {} sends without acting, and only an A-Net has a state to              send from",
+            config.env.kind(),
+            spec.agents[r.members[0]]
+        )));
+    }
+    Ok(())
 }
 
 /// The roles of `env` and the message path between them, as `config` says.

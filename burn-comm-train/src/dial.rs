@@ -19,6 +19,12 @@
 //!   DIAL): from every receiver's A-Net through the channel and the unit into the senders'
 //!   C-Nets. This is what makes it DIAL.
 //!
+//! With `[dial] carried_state` the agents are the DIAL paper's recurrent ones: each A-Net's
+//! GRU state runs through the episode (h_t from h_{t−1}; its input the observation, the message
+//! heard and its own last action), its C-Net reads h_t and sends after acting, heard at the
+//! next step; the learning pass is the play's own graph, step by step, and θ⁻ plays along
+//! step by step with a state and messages of its own on the play's observations and actions.
+//!
 //! Read top to bottom: [`Dial`], its `train_iteration` (seeding → play → learning pass → TD
 //! loss → optimizer step → target update), then what that calls in order. The play and the
 //! learning pass are `play.rs`'s, shared with COMA-DIAL: over several steps the play
@@ -180,7 +186,11 @@ impl<N: AgentNets> Dial<N> {
             let target = t.valid();
             let core = &self.core;
             let nets = crate::comm::Nets::<N>::of(&core.roles, &core.comm, &target, &core.disc);
-            let q = (play.played).outputs_over_steps(&nets, &mut Draws::streams(&mut play.rngs));
+            let draws = &mut Draws::streams(&mut play.rngs);
+            let q = match core.comm.carried {
+                true => play.played.outputs_step_by_step(&nets, draws),
+                false => play.played.outputs_over_steps(&nets, draws),
+            };
             self.target_max(&play.played, q)
         });
         let losses = self.td_loss_members(&play.played, target.as_deref());
@@ -368,9 +378,13 @@ fn fresh_optim(hp: &DialConfig) -> PopulationOptimizer {
     // Burn's `AdamConfig::new()` / `RmsPropConfig::new()` defaults.
     match hp.optimizer {
         OptimizerKind::Adam => PopulationAdamConfig::new().with_grad_clip_norm(clip).init(),
-        OptimizerKind::Rmsprop => PopulationRmsPropConfig::new()
-            .with_grad_clip_norm(clip)
-            .init(),
+        OptimizerKind::Rmsprop => {
+            let config = PopulationRmsPropConfig::new().with_grad_clip_norm(clip);
+            match hp.rmsprop_momentum {
+                Some(m) => config.with_momentum(m as f32).init(),
+                None => config.init(),
+            }
+        }
     }
 }
 
@@ -737,6 +751,160 @@ mod tests {
         ) -> burn::module::Param<Tensor<D>> {
             param.map(|t| t.add_scalar(0.5))
         }
+    }
+
+    /// `config` with recurrent A-Nets whose state runs through the episode (small networks).
+    fn carried(mut config: RunConfig) -> RunConfig {
+        let crate::experiment::config::Algorithm::Dial(d) = &mut config.algorithm else {
+            unreachable!("a DIAL preset")
+        };
+        (d.recurrent_anet, d.carried_state) = (true, true);
+        (d.anet_hidden, d.cnet_hidden) = (vec![5], vec![4]);
+        config
+    }
+
+    /// Adds `by` to element `element` of the `param`-th float parameter (visiting order).
+    struct Nudge {
+        param: usize,
+        element: usize,
+        by: f32,
+        seen: usize,
+    }
+    impl burn::module::ModuleMapper for Nudge {
+        fn map_float<const D: usize>(
+            &mut self,
+            param: burn::module::Param<Tensor<D>>,
+        ) -> burn::module::Param<Tensor<D>> {
+            let mine = self.seen == self.param;
+            self.seen += 1;
+            if !mine {
+                return param;
+            }
+            let (element, by) = (self.element, self.by);
+            param.map(|t| {
+                let (dims, device) = (t.dims(), t.device());
+                let mut v = read_host(t.clone().detach().reshape([-1]));
+                v[element] += by;
+                let data = TensorData::new(v, dims);
+                Tensor::from_data(data, &device).require_grad()
+            })
+        }
+    }
+
+    /// Backpropagation through the whole episode of agents whose state is carried: every
+    /// parameter's gradient of the TD loss (three elements of each) against central finite
+    /// differences of the loss
+    /// played again with the parameter moved (the relay task: messages at the next step,
+    /// silent links, episodes ending early; DRU's noise, random actions, the same streams).
+    /// The speaker's C-Net reads its A-Net's state, so its gradient crosses the channel, and
+    /// the listeners' recurrent weights get theirs through time.
+    #[test]
+    fn a_carried_state_gets_the_gradient_finite_differences_give_through_the_whole_episode() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut config = carried(Relay::exploring("speaker-listener-dial"));
+        config.method = burn_comm::Method::Dru;
+        config.set_episodes_per_iteration(3);
+        let setup = Relay::setup_of(Relay::acting_speaker);
+        let mut dial = Dial::build(vec![config], &device(), &setup).unwrap();
+        let pass = dial.core.comm.learning_pass(&dial.core.disc, 4);
+        assert_eq!(pass, LearningPass::StepByStep);
+        let loss = dial.losses(Some(pass)).losses;
+        let grads = GradientsParams::from_grads(loss.sum().backward(), &dial.core.agents);
+        let analytic = flat_grads(&dial.core.agents, &grads);
+        let speaker = flat_grads(&dial.core.agents.roles[0].cnet, &grads);
+        assert!(
+            speaker.iter().flatten().any(|&g| g.abs() > 1e-4),
+            "{speaker:?}"
+        );
+        let gru = &dial.core.agents.roles[1].anet.as_ref().unwrap().gru;
+        let recurrent = flat_grads(
+            &gru.as_ref().unwrap()[0].update_gate.hidden_transform,
+            &grads,
+        );
+        assert!(
+            recurrent[0].iter().any(|&g| g.abs() > 1e-4),
+            "{recurrent:?}"
+        );
+        let online = dial.core.agents.clone();
+        let h = 1e-2;
+        let mut worst: f32 = 0.0;
+        for (param, g) in analytic.iter().enumerate() {
+            // Its first, middle and last element.
+            let elements = [0, g.len() / 2, g.len() - 1];
+            for (element, &g) in elements.iter().map(|&i| (i, &g[i])) {
+                let mut at = |by| {
+                    let nudge = Nudge {
+                        param,
+                        element,
+                        by,
+                        seen: 0,
+                    };
+                    dial.core.agents = online.clone().map(&mut { nudge });
+                    read_host(dial.losses(None).losses)[0]
+                };
+                let fd = (at(h) - at(-h)) / (2.0 * h);
+                let error = (fd - g).abs() / (1e-2 + g.abs());
+                worst = worst.max(error);
+                assert!(
+                    error <= 0.05,
+                    "parameter {param}[{element}]: ∂L {g} vs FD {fd}"
+                );
+            }
+        }
+        eprintln!("largest relative difference {worst}");
+    }
+
+    #[test]
+    fn a_carried_state_is_refused_by_name_where_it_cannot_be() {
+        let _turn = burn_comm::device::rng_lock();
+        let refused = |config: RunConfig, setup: &Setup| {
+            let e = Dial::build(vec![config], &device(), setup)
+                .err()
+                .expect("refused");
+            e.to_string()
+        };
+        // Messages in the same round: sent after acting, they could not be heard.
+        let e = refused(
+            carried(RunConfig::preset("error-correction").unwrap()),
+            &Setup::default(),
+        );
+        assert!(
+            e.contains("dial.carried_state") && e.contains("same round"),
+            "{e}"
+        );
+        // A speaker without an A-Net has no state to send from.
+        let e = refused(
+            carried(Relay::config("speaker-listener-dial")),
+            &Relay::setup(),
+        );
+        assert!(
+            e.contains("dial.carried_state") && e.contains("speaker"),
+            "{e}"
+        );
+        // Without a recurrent A-Net there is no state.
+        let mut config = carried(Relay::config("speaker-listener-dial"));
+        if let crate::experiment::config::Algorithm::Dial(d) = &mut config.algorithm {
+            d.recurrent_anet = false;
+        }
+        let e = RunConfig::from_toml(&config.to_toml(), &[], "t")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("dial.carried_state") && e.contains("recurrent_anet"),
+            "{e}"
+        );
+    }
+
+    /// A member whose state is carried trains as its run alone, next to members whose
+    /// episodes end at other steps.
+    #[test]
+    fn a_member_with_a_carried_state_trains_as_its_run_alone() {
+        let _turn = burn_comm::device::rng_lock();
+        member_trains_as_its_single_run("speaker-listener-dial", |configs| {
+            let configs = configs.into_iter().map(carried).collect();
+            let setup = Relay::setup_of(Relay::acting_speaker);
+            Box::new(Dial::build(configs, &device(), &setup).unwrap())
+        });
     }
 
     #[test]

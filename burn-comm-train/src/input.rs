@@ -1,7 +1,7 @@
 //! A role's observations for one step (or all steps), per member, as the networks read them.
 
 use burn::tensor::{Int, Tensor};
-use burn_comm::population::MemberNet;
+use burn_comm::population::{MemberNet, PopulationMlp};
 
 use crate::roles::Input;
 
@@ -101,6 +101,30 @@ impl MemberInput {
     /// # Shapes
     /// - `received`: `[P, rows, n_in · bits]`; output: `[P, rows, d_output]`
     pub(crate) fn forward_with<N: MemberNet>(&self, net: &N, received: Tensor<3>) -> Tensor<3> {
+        match self.with_received(received) {
+            WithReceived::Dense(x) => net.forward(x),
+            WithReceived::OneHot { index, width, rest } => {
+                net.forward_one_hot(index, width, Some(rest))
+            }
+        }
+    }
+
+    /// The first layer of `mlp` (a recurrent A-Net's embedding) on these rows with what each
+    /// row `received` after the observation's columns.
+    ///
+    /// # Shapes
+    /// - `received`: `[P, rows, columns]`; output: `[P, rows, d_hidden_1]`
+    pub(crate) fn first_with(&self, mlp: &PopulationMlp, received: Tensor<3>) -> Tensor<3> {
+        match self.with_received(received) {
+            WithReceived::Dense(x) => mlp.first(x),
+            WithReceived::OneHot { index, width, rest } => {
+                mlp.first_one_hot(index, width, Some(rest))
+            }
+        }
+    }
+
+    /// These rows with `received`'s columns after the observation's.
+    fn with_received(&self, received: Tensor<3>) -> WithReceived {
         let after = |x: Tensor<3>| {
             if received.dims()[2] == 0 {
                 x
@@ -109,14 +133,44 @@ impl MemberInput {
             }
         };
         match self {
-            MemberInput::Dense(x) => net.forward(after(x.clone())),
-            MemberInput::OneHot { index, width, rest } => {
-                let rest = match rest {
+            MemberInput::Dense(x) => WithReceived::Dense(after(x.clone())),
+            MemberInput::OneHot { index, width, rest } => WithReceived::OneHot {
+                index: index.clone(),
+                width: *width,
+                rest: match rest {
                     Some(r) => after(r.clone()),
                     None => received.clone(),
-                };
-                net.forward_one_hot(index.clone(), *width, Some(rest))
-            }
+                },
+            },
         }
     }
+
+    /// Step `t`'s rows of these inputs of `steps` steps (`[P, T · rows, ..]`, member-major,
+    /// then step-major: [`MemberInput::cat_steps`]).
+    pub(crate) fn step(&self, t: usize, steps: usize) -> Self {
+        let per_step = self.rows() / steps;
+        match self {
+            MemberInput::Dense(x) => {
+                MemberInput::Dense(x.clone().narrow(1, t * per_step, per_step))
+            }
+            MemberInput::OneHot { index, width, rest } => MemberInput::OneHot {
+                index: index.clone().narrow(1, t * per_step, per_step),
+                width: *width,
+                rest: rest
+                    .as_ref()
+                    .map(|r| r.clone().narrow(1, t * per_step, per_step)),
+            },
+        }
+    }
+}
+
+/// A role's rows with the columns they received after the observation's.
+#[allow(clippy::large_enum_variant)] // one per call, never stored
+enum WithReceived {
+    Dense(Tensor<3>),
+    OneHot {
+        index: Tensor<2, Int>,
+        width: usize,
+        rest: Tensor<3>,
+    },
 }

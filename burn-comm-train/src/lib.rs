@@ -221,6 +221,16 @@ pub(crate) mod test_support {
             relay
         }
 
+        /// The relay task with a speaker that acts too (two actions, neither changing
+        /// anything), as agents whose state runs through the episode need: only an A-Net has
+        /// a state to send from.
+        pub(crate) fn acting_speaker() -> Self {
+            let mut relay = Self::new();
+            relay.spec.agents[0] = "acting speaker".into();
+            relay.spec.action_counts[0] = 2;
+            relay
+        }
+
         /// A run of the relay task with the speaker-listener preset's `[dial]` (or
         /// `[coma_dial]`) table at E = 8.
         pub(crate) fn config(preset: &str) -> crate::RunConfig {

@@ -23,7 +23,7 @@ use burn_comm::population::{
 use crate::error::TrainError;
 use crate::experiment::config::RunConfig;
 use crate::input::MemberInput;
-use crate::roles::{Agents, Role, RoleNets, Roles};
+use crate::roles::{Agents, Recurrence, Role, RoleNets, Roles};
 use crate::seeding::{EVAL_DEVICE, NETWORKS, stream};
 
 mod sealed {
@@ -82,6 +82,35 @@ pub trait AgentNets: sealed::Sealed + Clone + Send + Sync + 'static {
         role: usize,
         x: &MemberInput,
         received: Tensor<3>,
+    ) -> Option<Tensor<3>>;
+
+    /// Whether these networks can carry a recurrent A-Net's state through an episode
+    /// (`[dial] carried_state`: the paper's recurrent A-Net; a factory's networks carry none).
+    fn carry_state(&self) -> bool;
+
+    /// One step of role `role`'s recurrent A-Net from its carried `state` (None: zeros, the
+    /// episode's first step): its outputs and its new state, one `[P, rows, d_l]` per GRU
+    /// layer ([`PopulationANet::step_carried`]). None: the role does not act.
+    ///
+    /// # Shapes
+    /// - `received`: `[P, rows, columns]`; output: `[P, rows, actions]` and the states
+    fn act_carried(
+        population: &Self::Population,
+        role: usize,
+        x: &MemberInput,
+        received: Tensor<3>,
+        state: Option<Vec<Tensor<3>>>,
+    ) -> Option<(Tensor<3>, Vec<Tensor<3>>)>;
+
+    /// Role `role`'s C-Net logits of its A-Net's new state `state` (the last GRU layer's:
+    /// the message a carried-state agent sends after acting). None: the role sends nothing.
+    ///
+    /// # Shapes
+    /// - `state`: `[P, rows, d_L]`; output: `[P, rows, message width]`
+    fn send_from_state(
+        population: &Self::Population,
+        role: usize,
+        state: Tensor<3>,
     ) -> Option<Tensor<3>>;
 
     /// Visits every A-Net's parameters (COMA-DIAL's L1 penalty).
@@ -229,8 +258,8 @@ impl AgentNets for PaperNets {
         device: &Device,
     ) -> Result<Agents, TrainError> {
         let (cnet_hidden, anet_hidden, recurrent) = match (config.dial(), config.coma_dial()) {
-            (Some(d), _) => (&d.cnet_hidden, &d.anet_hidden, d.recurrent_anet),
-            (_, Some(c)) => (&c.cnet_hidden, &c.anet_hidden, false),
+            (Some(d), _) => (&d.cnet_hidden, &d.anet_hidden, d.recurrence()),
+            (_, Some(c)) => (&c.cnet_hidden, &c.anet_hidden, Recurrence::None),
             _ => unreachable!("a configuration has one trainer's table"),
         };
         let unit = config.discretizer();
@@ -281,6 +310,32 @@ impl AgentNets for PaperNets {
     ) -> Option<Tensor<3>> {
         let anet = population.roles[role].anet.as_ref()?;
         Some(x.forward_with(anet, received))
+    }
+
+    fn carry_state(&self) -> bool {
+        true
+    }
+
+    fn act_carried(
+        population: &PopulationAgents,
+        role: usize,
+        x: &MemberInput,
+        received: Tensor<3>,
+        state: Option<Vec<Tensor<3>>>,
+    ) -> Option<(Tensor<3>, Vec<Tensor<3>>)> {
+        let anet = population.roles[role].anet.as_ref()?;
+        Some(anet.step_carried(x.first_with(&anet.mlp, received), state))
+    }
+
+    fn send_from_state(
+        population: &PopulationAgents,
+        role: usize,
+        state: Tensor<3>,
+    ) -> Option<Tensor<3>> {
+        population.roles[role]
+            .cnet
+            .as_ref()
+            .map(|c| c.forward(state))
     }
 
     fn visit_anets<V: ModuleVisitor>(population: &PopulationAgents, visitor: &mut V) {
@@ -384,6 +439,30 @@ impl<F: NetFactory> AgentNets for OwnNets<F> {
     ) -> Option<Tensor<3>> {
         let anet = population.roles[role].anet.as_ref()?;
         Some(x.forward_with(anet, received))
+    }
+
+    /// A factory's A-Net is any [`MemberNet`], a function of one step's input: it has no
+    /// state to carry.
+    fn carry_state(&self) -> bool {
+        false
+    }
+
+    fn act_carried(
+        _population: &Self::Population,
+        _role: usize,
+        _x: &MemberInput,
+        _received: Tensor<3>,
+        _state: Option<Vec<Tensor<3>>>,
+    ) -> Option<(Tensor<3>, Vec<Tensor<3>>)> {
+        unreachable!("a carried state is refused for a factory's networks when the core is built")
+    }
+
+    fn send_from_state(
+        _population: &Self::Population,
+        _role: usize,
+        _state: Tensor<3>,
+    ) -> Option<Tensor<3>> {
+        unreachable!("a carried state is refused for a factory's networks when the core is built")
     }
 
     fn visit_anets<V: ModuleVisitor>(population: &Self::Population, visitor: &mut V) {

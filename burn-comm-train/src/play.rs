@@ -22,7 +22,7 @@ use burn_comm::Mode;
 use burn_comm::population::MemberRng;
 use burn_comm_envs::{BatchEnv, EnvRng};
 
-use crate::comm::{Draws, LinkMasks, MemberInput, Nets, Tape};
+use crate::comm::{Draws, LinkMasks, MemberInput, Memory, Nets, Tape};
 use crate::host::read_host;
 use crate::members::RowMask;
 use crate::networks::AgentNets;
@@ -154,6 +154,7 @@ pub(crate) fn play<N: AgentNets>(
     let p = setup.episode_seeds.len();
     let mut obs = env.reset_members(setup.episode_seeds).to_vec();
     let mut in_flight = nets.comm.in_flight(pe);
+    let mut memory = nets.comm.carried.then(|| Memory::new(roles.all.len()));
     let mut tape = setup.record.then(Tape::default);
     let mut played = Played::new(roles, p, pe * n, device);
     let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
@@ -171,7 +172,8 @@ pub(crate) fn play<N: AgentNets>(
         let into = (&mut *rngs, tape.as_mut());
         let logits = &mut played.logits;
         let input = (&obs[..], pe, width);
-        let mut step = nets.step(input, &mut in_flight, links, setup.mode, into, logits);
+        let flight = (&mut in_flight, memory.as_mut());
+        let mut step = nets.step(input, flight, links, setup.mode, into, logits);
         let mut joint = vec![0usize; pe * n];
         let step_available = available.last().and_then(Option::as_deref);
         for (trace, (g, r)) in played.roles.iter_mut().zip(roles.acting()) {
@@ -183,6 +185,10 @@ pub(crate) fn play<N: AgentNets>(
                 running: alive.last().expect("pushed above"),
             };
             choice.choose(outputs, &mut joint, &mut policy, trace);
+            if let Some(memory) = memory.as_mut() {
+                let taken = trace.actions.last().expect("chosen above");
+                memory.took(g, taken, p, r.n_actions, device);
+            }
         }
         let env_step = env.step(&joint);
         for (trace, (_, r)) in played.roles.iter_mut().zip(roles.acting()) {
@@ -271,6 +277,19 @@ impl Played {
         let links = self.links.over_steps(nets.comm);
         let (q, _) = nets.pass(inputs, links, Mode::Train, draws);
         q.into_iter().flatten().collect()
+    }
+
+    /// Every acting role's outputs over all rows of the play with `nets` (agents whose state
+    /// runs through the episode) step by step with a state and messages of their own, on the
+    /// play's observations and actions, with `draws`, `[P, rows, A]`.
+    pub(crate) fn outputs_step_by_step<N: AgentNets>(
+        &self,
+        nets: &Nets<'_, N>,
+        draws: &mut Draws<'_>,
+    ) -> Vec<Tensor<3>> {
+        let actions: Vec<&[Vec<usize>]> = self.roles.iter().map(|r| &r.actions[..]).collect();
+        let inputs = (self.inputs.as_slice(), self.steps, &self.links);
+        nets.replay_carried(inputs, &actions, draws)
     }
 
     /// Member-major `[P, T · rows]` host values of per-step `[P · rows]` values (`steps`).

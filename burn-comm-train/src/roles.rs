@@ -33,6 +33,20 @@ pub struct Agents {
     pub disc: Discretizer,
 }
 
+/// What an acting role's A-Net remembers from one step to the next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Recurrence {
+    /// The MLP A-Net: nothing.
+    None,
+    /// The recurrent A-Net stepped once from h₀ = 0 at every step (the one-step matrix games).
+    OneStep,
+    /// The recurrent A-Net whose state runs through the episode, the DIAL paper's agents: it
+    /// reads the observation, the message heard and its own last action (one-hot, zeros at the
+    /// first step), and the role's C-Net reads its new state (the message is sent after acting,
+    /// heard at the next step).
+    Carried,
+}
+
 /// Agents that share networks.
 #[derive(Clone, Debug)]
 pub struct Role {
@@ -179,31 +193,37 @@ impl Roles {
     }
 
     /// Fresh networks for every role (C-Nets for senders, A-Nets reading `bits`-bit messages
-    /// for actors) and the unit, with recurrent A-Nets where `recurrent_anet` says so (see
-    /// [`burn_comm::ANet`]).
+    /// for actors) and the unit, with recurrent A-Nets where `recurrence` says so (see
+    /// [`burn_comm::ANet`]); a carried state's A-Net reads the last action too, and its C-Net
+    /// the A-Net's last GRU layer.
     pub fn init_agents_with(
         &self,
         bits: usize,
         unit: &DiscretizerConfig,
         cnet_hidden: &[usize],
         anet_hidden: &[usize],
-        recurrent_anet: bool,
+        recurrence: Recurrence,
     ) -> Result<Agents, ConfigError> {
+        let carried = recurrence == Recurrence::Carried;
         let roles = self
             .all
             .iter()
             .map(|r| {
                 let input = r.obs_size + r.index_cols;
+                let (cnet_input, last_action) = match (carried, anet_hidden.last()) {
+                    (true, Some(&state)) => (state, r.n_actions),
+                    _ => (input, 0),
+                };
                 RoleNets {
                     cnet: r.sends().then(|| {
-                        CNetConfig::new(input, r.bits)
+                        CNetConfig::new(cnet_input, r.bits)
                             .with_hidden(cnet_hidden.to_vec())
                             .init(&self.device)
                     }),
                     anet: r.acts().then(|| {
-                        ANetConfig::new(input, r.n_in * bits, r.n_actions)
+                        ANetConfig::new(input, r.n_in * bits + last_action, r.n_actions)
                             .with_hidden(anet_hidden.to_vec())
-                            .with_recurrent(recurrent_anet)
+                            .with_recurrent(recurrence != Recurrence::None)
                             .init(&self.device)
                     }),
                 }

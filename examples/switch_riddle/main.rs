@@ -6,6 +6,7 @@
 //! ```text
 //! cargo run --release --example switch_riddle -- train --config my-riddle.toml --seeds 0-2
 //! cargo run --release --example switch_riddle -- eval runs/my-riddle/seed-0
+//! cargo run --release --example switch_riddle -- train --experiment switch-riddle-3 --seeds 0-9
 //! ```
 
 #[allow(dead_code)] // the episode accessors the tests and the oracle use

@@ -216,7 +216,68 @@ pub fn from_table(
     })
 }
 
-/// The paper's environments and presets, and the switch riddle.
+/// The paper's environments and presets, the switch riddle, and its presets
+/// `switch-riddle-3` and `switch-riddle-4` ([`preset`]).
 pub fn registry() -> burn_comm_train::experiment::registry::Registry {
-    burn_comm_train::experiment::registry::Registry::paper().env("switch-riddle", from_table)
+    let registry =
+        burn_comm_train::experiment::registry::Registry::paper().env("switch-riddle", from_table);
+    let describe = |n: usize, episodes: usize| {
+        format!(
+            "the switch riddle with {n} prisoners, DIAL with agents that remember, the DIAL \
+             code's settings ({episodes} iterations of 32 episodes)"
+        )
+    };
+    registry
+        .preset("switch-riddle-3", &describe(3, 5001), &preset(3, 5001))
+        .preset("switch-riddle-4", &describe(4, 50001), &preset(4, 50001))
+}
+
+/// The DIAL code's switch riddle (its `config/switch_{3,4}_dial.json`) for `n_agents` prisoners
+/// and `iterations` iterations, in burn-comm's terms. Taken from it: 32 episodes per iteration
+/// (`bs`), RMSprop at 5e-4 with momentum 0.05, ε = 0.05, γ = 1, σ_G = 2 (`game_comm_sigma`),
+/// gradients clipped at 10, 1-bit messages, parameter sharing with the agent's index
+/// (`model_know_share`), the last action as an input (`model_action_aware`) and two GRU layers
+/// of 128 (`model_rnn_size`, `model_rnn_layers`) whose state runs through the episode.
+/// Differences, burn-comm's own: the target network follows θ by a soft update of 0.01 per
+/// iteration (the DIAL code copies θ every 100 episodes, `step_target`); the C-Net is an MLP of
+/// one hidden layer of 128 on the GRU's state, and Q is one linear layer on it (the DIAL code's
+/// one head, a hidden layer of 128 with batch normalisation, gives both); the loss is a mean over
+/// steps (the DIAL code sums them); clipping is per parameter tensor (the DIAL code's is over all
+/// parameters). Evaluation: 256 greedy episodes every 50 iterations.
+pub fn preset(n_agents: usize, iterations: usize) -> String {
+    format!(
+        r#"experiment = "switch-riddle-{n_agents}"
+method = "dru"
+seed = 0
+iterations = {iterations}
+eval_every = 50
+eval_episodes = 256
+checkpoint_every = 1000
+
+[env]
+kind = "switch-riddle"
+n_agents = {n_agents}
+bits = 1
+
+[unit]
+noise_std = 2.0
+temperature = 1.0
+gs_eval_noise = true
+
+[dial]
+episodes_per_iteration = 32
+optimizer = "rmsprop"
+rmsprop_momentum = 0.05
+learning_rate = 0.0005
+epsilon = 0.05
+gamma = 1.0
+target_update = 0.01
+grad_clip_norm = 10.0
+cnet_hidden = [128]
+anet_hidden = [128, 128]
+agent_index = true
+recurrent_anet = true
+carried_state = true
+"#
+    )
 }

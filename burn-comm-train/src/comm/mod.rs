@@ -58,6 +58,8 @@ pub(crate) struct Comm {
     n_spec_links: usize,
     /// Members per role.
     pub(crate) role_sizes: Vec<usize>,
+    /// Actions per role (1: it does not act).
+    n_actions: Vec<usize>,
     /// Sender slots.
     pub(crate) n_slots: usize,
     /// The message vector's width: bits, or symbols · K.
@@ -72,6 +74,9 @@ pub(crate) struct Comm {
     pub(crate) channel: Option<BitFlipChannel>,
     /// The channel corrupts evaluation messages only (training messages arrive intact).
     channel_eval_only: bool,
+    /// The A-Nets carry their state through the episode and send from it after acting
+    /// ([`crate::roles::Recurrence::Carried`]): every step plays through a [`Memory`].
+    pub(crate) carried: bool,
     device: Device,
 }
 
@@ -133,6 +138,7 @@ impl Comm {
             link_entries,
             n_spec_links: comm.links.len(),
             role_sizes: roles.all.iter().map(|r| r.members.len()).collect(),
+            n_actions: roles.all.iter().map(|r| r.n_actions).collect(),
             n_slots,
             bits,
             vocab,
@@ -140,6 +146,7 @@ impl Comm {
             inbox: comm.inbox,
             channel,
             channel_eval_only,
+            carried: false,
             device: device.clone(),
         })
     }
@@ -188,6 +195,60 @@ impl InFlight {
             Delivery::NextStep => std::mem::replace(&mut self.pending, sent),
         }
     }
+
+    /// What receivers read this step before anything is sent (next-step delivery: the
+    /// previous step's messages, zeros at t = 0), for agents that send after acting.
+    ///
+    /// # Shapes
+    /// - output: `[E, slots, bits]`
+    fn heard(&self) -> Tensor<3> {
+        self.pending.clone()
+    }
+
+    /// Keeps `sent` for the next step.
+    fn keep(&mut self, sent: Tensor<3>) {
+        self.pending = sent;
+    }
+}
+
+/// What agents whose state runs through the episode keep from one step to the next
+/// ([`crate::roles::Recurrence::Carried`]): each acting role's GRU states and last actions.
+pub(crate) struct Memory {
+    /// Per role: its A-Net's new state, one `[P, E · k, d_l]` per GRU layer (None before the
+    /// first step: zeros).
+    states: Vec<Option<Vec<Tensor<3>>>>,
+    /// Per role: each row's last action one-hot, `[P, E · k, A]` (None before the first step:
+    /// zeros).
+    last_actions: Vec<Option<Tensor<3>>>,
+}
+
+impl Memory {
+    /// Nothing remembered yet, for `roles` roles.
+    pub(crate) fn new(roles: usize) -> Self {
+        Memory {
+            states: vec![None; roles],
+            last_actions: vec![None; roles],
+        }
+    }
+
+    /// Records the actions role `role`'s rows took (`[P · E · k]`, member-major) as one-hots of
+    /// `n_actions`, read at the next step.
+    pub(crate) fn took(
+        &mut self,
+        role: usize,
+        actions: &[usize],
+        p: usize,
+        n_actions: usize,
+        device: &Device,
+    ) {
+        let rows = actions.len() / p;
+        let mut one_hot = vec![0f32; actions.len() * n_actions];
+        for (i, &a) in actions.iter().enumerate() {
+            one_hot[i * n_actions + a] = 1.0;
+        }
+        let data = TensorData::new(one_hot, [p, rows, n_actions]);
+        self.last_actions[role] = Some(Tensor::from_data(data, device));
+    }
 }
 
 /// The links a play's receivers heard at each step, where some link was silent (an
@@ -225,6 +286,17 @@ impl LinkMasks {
         tensor
     }
 
+    /// Step `t`'s mask of the delivered messages, `[P · E, entries, 1]`, as
+    /// [`LinkMasks::push`] gave it; None where every entry was heard.
+    pub(crate) fn at(&self, t: usize, comm: &Comm) -> Option<Tensor<3>> {
+        let mask = self.steps.get(t)?.as_ref()?;
+        let shape = [self.episodes, comm.link_entries.len(), 1];
+        Some(Tensor::from_data(
+            TensorData::new(mask.clone(), shape),
+            comm.device(),
+        ))
+    }
+
     /// Every step's mask side by side, `[P · T · E, entries, 1]` (member-major, then step,
     /// then episode: the rows of a pass over all steps); None where every link was heard.
     pub(crate) fn over_steps(&self, comm: &Comm) -> Option<Tensor<3>> {
@@ -260,12 +332,24 @@ fn send_members<N: AgentNets>(
     mode: Mode,
     draws: &mut Draws<'_>,
 ) -> (Tensor<3>, Vec<Tensor<3>>) {
-    let p = draws.n_members();
     let e = inputs[0].rows() / comm.role_sizes[0];
+    let cnet = |role: usize| N::send(agents, role, &inputs[role]);
+    send_with((comm, disc), (e, cnet), mode, draws)
+}
+
+/// [`send_members`] from each sending role's logits `cnet(role)` (`[P, E · k, bits]`; None: the
+/// role sends nothing) for `e` episodes per member.
+fn send_with(
+    (comm, disc): (&Comm, &Discretizer),
+    (e, mut cnet): (usize, impl FnMut(usize) -> Option<Tensor<3>>),
+    mode: Mode,
+    draws: &mut Draws<'_>,
+) -> (Tensor<3>, Vec<Tensor<3>>) {
+    let p = draws.n_members();
     let mut messages = Vec::new();
     let mut logits = Vec::new();
-    for (role, (&k, x)) in comm.role_sizes.iter().zip(inputs).enumerate() {
-        if let Some(l) = N::send(agents, role, x) {
+    for (role, &k) in comm.role_sizes.iter().enumerate() {
+        if let Some(l) = cnet(role) {
             let m = discretize_members(comm, disc, l.clone(), mode, draws);
             messages.push(m.reshape([p * e, k, comm.bits]));
             logits.push(l);
@@ -289,6 +373,22 @@ fn send_members<N: AgentNets>(
 fn act_members<N: AgentNets>(
     (comm, agents): (&Comm, &N::Population),
     inputs: &[MemberInput],
+    (heard, links): (Tensor<3>, Option<Tensor<3>>),
+    mode: Mode,
+    draws: &mut Draws<'_>,
+) -> Vec<Option<Tensor<3>>> {
+    let anet = |role, x: &MemberInput, received| N::act(agents, role, x, received);
+    act_with(comm, (inputs, anet), (heard, links), mode, draws)
+}
+
+/// [`act_members`] with each acting role's A-Net `anet(role, x, received)` (None: the role
+/// does not act).
+fn act_with(
+    comm: &Comm,
+    (inputs, mut anet): (
+        &[MemberInput],
+        impl FnMut(usize, &MemberInput, Tensor<3>) -> Option<Tensor<3>>,
+    ),
     (heard, links): (Tensor<3>, Option<Tensor<3>>),
     mode: Mode,
     draws: &mut Draws<'_>,
@@ -319,9 +419,55 @@ fn act_members<N: AgentNets>(
                 }
                 _ => Tensor::zeros([p, rows, 0], comm.device()),
             };
-            N::act(agents, role, x, received)
+            anet(role, x, received)
         })
         .collect()
+}
+
+/// One step of agents whose state runs through the episode: every acting role's A-Net from
+/// its state in `memory`, on its observation, what it hears now (`heard`: the previous step's
+/// messages, through the channel and the silent links) and its last action; then every
+/// sending role's C-Net on its new state, the unit, and the messages kept for the next step.
+/// Returns the A-Nets' outputs and the unit inputs.
+///
+/// # Shapes
+/// - `inputs`: per role `[P, E·k, ..]`; output: per role `[P, E·k, actions]` (`None`: a silent
+///   role); per sending role the logits `[P, E·k, bits]`
+fn carried_step<N: AgentNets>(
+    (comm, agents, disc): (&Comm, &N::Population, &Discretizer),
+    (inputs, memory): (&[MemberInput], &mut Memory),
+    (in_flight, links): (&mut InFlight, Option<Tensor<3>>),
+    mode: Mode,
+    draws: &mut Draws<'_>,
+) -> (Vec<Option<Tensor<3>>>, Vec<Tensor<3>>) {
+    let p = draws.n_members();
+    let anet = |role: usize, x: &MemberInput, received: Tensor<3>| {
+        let rows = x.rows();
+        let n_actions = comm.n_actions[role];
+        let last = (memory.last_actions[role].clone())
+            .unwrap_or_else(|| Tensor::zeros([p, rows, n_actions], comm.device()));
+        let received = Tensor::cat(vec![received, last], 2);
+        let state = memory.states[role].take();
+        let (q, next) = N::act_carried(agents, role, x, received, state)?;
+        memory.states[role] = Some(next);
+        Some(q)
+    };
+    let outputs = act_with(
+        comm,
+        (inputs, anet),
+        (in_flight.heard(), links),
+        mode,
+        draws,
+    );
+    let e = inputs[0].rows() / comm.role_sizes[0];
+    let states = &memory.states;
+    let cnet = |role: usize| {
+        let state = states[role].as_ref()?.last()?.clone();
+        N::send_from_state(agents, role, state)
+    };
+    let (sent, logits) = send_with((comm, disc), (e, cnet), mode, draws);
+    in_flight.keep(sent);
+    (outputs, logits)
 }
 
 /// What every link delivers of the messages `heard`: routed to its receiver, through the
@@ -441,10 +587,11 @@ impl<'a, N: AgentNets> Nets<'a, N> {
     /// `obs` (row width `width`): every role's inputs, the senders' messages (their unit inputs
     /// appended to `logits`) into `in_flight`, what the receivers read through the channel, the
     /// A-Nets; member p's draws from `rngs[p]`, written to `tape` where one is given.
+    #[allow(clippy::too_many_arguments)] // one step's every input, each named
     pub(crate) fn step(
         &self,
         (obs, pe, width): (&[f32], usize, usize),
-        in_flight: &mut InFlight,
+        (in_flight, memory): (&mut InFlight, Option<&mut Memory>),
         links: Option<Tensor<3>>,
         mode: Mode,
         (rngs, tape): (&mut [MemberRng], Option<&mut Tape>),
@@ -467,11 +614,57 @@ impl<'a, N: AgentNets> Nets<'a, N> {
             tape: tape.map(Tape::step),
         };
         let nets = (comm, agents, disc);
+        if let Some(memory) = memory {
+            let flight = (in_flight, links);
+            let step = carried_step::<N>(nets, (&inputs, memory), flight, mode, &mut draws);
+            logits.extend(step.1);
+            return Step {
+                inputs,
+                outputs: step.0,
+            };
+        }
         let (sent, sent_logits) = send_members::<N>(nets, &inputs, mode, &mut draws);
         logits.extend(sent_logits);
         let heard = in_flight.exchange(sent);
         let outputs = act_members::<N>((comm, agents), &inputs, (heard, links), mode, &mut draws);
         Step { inputs, outputs }
+    }
+
+    /// Every acting role's outputs over all steps of a play, step by step with a state of
+    /// their own (agents whose state runs through the episode: a target network playing along
+    /// on the play's observations and actions, with its own messages), `[P, rows, A]`; draws
+    /// from `draws`.
+    #[allow(clippy::needless_range_loop)] // t indexes every role's inputs and actions
+    pub(crate) fn replay_carried(
+        &self,
+        (inputs, steps, links): (&[MemberInput], usize, &LinkMasks),
+        actions: &[&[Vec<usize>]],
+        draws: &mut Draws<'_>,
+    ) -> Vec<Tensor<3>> {
+        let Nets {
+            roles,
+            comm,
+            agents,
+            disc,
+        } = *self;
+        let p = draws.n_members();
+        let e = inputs[0].rows() / steps / roles.all[0].members.len();
+        let mut in_flight = comm.in_flight(p * e);
+        let mut memory = Memory::new(roles.all.len());
+        let mut outputs: Vec<Vec<Tensor<3>>> = roles.acting().map(|_| Vec::new()).collect();
+        for t in 0..steps {
+            let step: Vec<MemberInput> = inputs.iter().map(|x| x.step(t, steps)).collect();
+            let links = links.at(t, comm);
+            let flight = (&mut in_flight, links);
+            let nets = (comm, agents, disc);
+            let (mut q, _) =
+                carried_step::<N>(nets, (&step, &mut memory), flight, Mode::Train, draws);
+            for (slot, (g, r)) in roles.acting().enumerate() {
+                outputs[slot].push(q[g].take().expect("acting roles have an A-Net"));
+                memory.took(g, &actions[slot][t], p, r.n_actions, comm.device());
+            }
+        }
+        outputs.into_iter().map(|q| Tensor::cat(q, 1)).collect()
     }
 
     /// The learning pass over all steps of a played batch on these networks ([`pass_members`]),
@@ -491,8 +684,9 @@ impl<'a, N: AgentNets> Nets<'a, N> {
 /// How a training iteration builds its graph.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub(crate) enum LearningPass {
-    /// The play builds it, step by step: one-step episodes (whose play is the pass) and plays
-    /// whose draws cannot be replayed ([`Comm::replays`]).
+    /// The play builds it, step by step: one-step episodes (whose play is the pass), plays
+    /// whose draws cannot be replayed ([`Comm::replays`]) and agents whose state runs through
+    /// the episode.
     StepByStep,
     /// The play runs without a graph and keeps its draws on a [`Tape`]; then one pass over all
     /// its steps ([`pass_members`]) builds the graph.
@@ -502,7 +696,9 @@ pub(crate) enum LearningPass {
 impl Comm {
     /// The learning pass of a training play of `steps` steps with `disc`.
     pub(crate) fn learning_pass(&self, disc: &Discretizer, steps: usize) -> LearningPass {
-        match steps > 1 && self.replays(disc, Mode::Train) {
+        // A carried state chains each step's messages through the previous step's state: no
+        // pass over all steps at once can compute it.
+        match steps > 1 && self.replays(disc, Mode::Train) && !self.carried {
             true => LearningPass::OverSteps,
             false => LearningPass::StepByStep,
         }

@@ -161,7 +161,7 @@ impl PopulationGru {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::population::test_util::{assert_close, device, values};
+    use crate::population::test_util::{assert_close, device, grads_of, values};
     use burn::nn::gru::GruConfig;
     use burn::tensor::{Device, Distribution};
 
@@ -174,21 +174,6 @@ mod tests {
                     .init(d)
             })
             .collect()
-    }
-
-    /// Every float parameter's gradient of `m`, in visiting order.
-    fn grads_of<M: Module>(m: &M, grads: &burn::tensor::Gradients) -> Vec<Vec<f32>> {
-        use burn::module::{ModuleVisitor, Param};
-        struct G<'a>(&'a burn::tensor::Gradients, Vec<Vec<f32>>);
-        impl ModuleVisitor for G<'_> {
-            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-                let g = param.val().grad(self.0).expect("a gradient");
-                self.1.push(values(g));
-            }
-        }
-        let mut v = G(grads, Vec::new());
-        m.visit(&mut v);
-        v.1
     }
 
     #[test]

@@ -53,6 +53,24 @@ pub(crate) mod test_util {
         t.into_data().try_into_vec_as::<f32>().unwrap()
     }
 
+    /// Every float parameter's gradient of `m` in `grads`, in visiting order.
+    pub(crate) fn grads_of<M: burn::module::Module>(
+        m: &M,
+        grads: &burn::tensor::Gradients,
+    ) -> Vec<Vec<f32>> {
+        use burn::module::{ModuleVisitor, Param};
+        struct G<'a>(&'a burn::tensor::Gradients, Vec<Vec<f32>>);
+        impl ModuleVisitor for G<'_> {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let g = param.val().grad(self.0).expect("a gradient");
+                self.1.push(values(g));
+            }
+        }
+        let mut v = G(grads, Vec::new());
+        m.visit(&mut v);
+        v.1
+    }
+
     /// Equal within 1e-6 relative (f32 rounding of a batched product or a reordered sum).
     pub(crate) fn assert_close(a: &[f32], b: &[f32], what: &str) {
         assert_eq!(a.len(), b.len(), "{what}: lengths");

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{bad, check_hidden, is_false};
 use crate::error::TrainError;
+use crate::roles::Recurrence;
 
 /// The optimizer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -41,10 +42,22 @@ pub struct DialConfig {
     /// Append a one-hot agent index to the inputs of networks shared by several agents.
     pub agent_index: bool,
     /// The original DIAL's recurrent A-Net (an embedding, one GRU layer per `anet_hidden`
-    /// size, a linear output) in place of the MLP, for the one-step matrix games only (not the
-    /// paper's setup; off: absent from the file).
+    /// size, a linear output) in place of the MLP: stepped from h₀ = 0 in the one-step matrix
+    /// games, or with its state carried through longer episodes (`carried_state`). Not the
+    /// paper's setup (off: absent from the file).
     #[serde(default, skip_serializing_if = "is_false")]
     pub recurrent_anet: bool,
+    /// The recurrent A-Net's state runs through the episode (the DIAL paper's agents): it
+    /// reads the observation, the message heard and its own last action, its C-Net reads its
+    /// state and sends after acting (heard at the next step), and the learning pass runs step
+    /// by step, back-propagating through the whole episode. Needs `recurrent_anet` (off:
+    /// absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub carried_state: bool,
+    /// μ, RMSprop's momentum (`optimizer = "rmsprop"`); absent: Burn's default, 0.9 (the DIAL
+    /// code's switch riddle uses 0.05).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rmsprop_momentum: Option<f64>,
 }
 
 impl Default for DialConfig {
@@ -63,14 +76,44 @@ impl Default for DialConfig {
             anet_hidden: vec![128, 128],
             agent_index: false,
             recurrent_anet: false,
+            carried_state: false,
+            rmsprop_momentum: None,
         }
     }
 }
 
 impl DialConfig {
+    /// What the A-Nets remember from step to step.
+    pub fn recurrence(&self) -> Recurrence {
+        match (self.recurrent_anet, self.carried_state) {
+            (false, _) => Recurrence::None,
+            (true, false) => Recurrence::OneStep,
+            (true, true) => Recurrence::Carried,
+        }
+    }
+
     /// Checks every value; the error names the first bad one.
     pub fn validate(&self) -> Result<(), TrainError> {
         let d = self;
+        if let Some(m) = d.rmsprop_momentum {
+            if !(0.0..1.0).contains(&m) {
+                return Err(bad("dial.rmsprop_momentum", "a number in [0, 1)", m));
+            }
+            if d.optimizer != OptimizerKind::Rmsprop {
+                return Err(bad(
+                    "dial.rmsprop_momentum",
+                    "absent unless dial.optimizer = \"rmsprop\"",
+                    m,
+                ));
+            }
+        }
+        if d.carried_state && !d.recurrent_anet {
+            return Err(bad(
+                "dial.carried_state",
+                "false unless dial.recurrent_anet = true (only a recurrent A-Net has a state)",
+                true,
+            ));
+        }
         if d.episodes_per_iteration == 0 {
             return Err(bad("dial.episodes_per_iteration", "at least 1", 0));
         }

@@ -36,6 +36,7 @@ pub use self::presets::{Budget, PRESETS};
 pub use self::unit::{ChannelConfig, UnitConfig};
 use crate::error::TrainError;
 pub use crate::experiment::schedule::Schedule;
+use crate::roles::Recurrence;
 use overrides::apply_set;
 
 /// Everything a run needs; `config.toml` in the run directory.
@@ -376,7 +377,7 @@ impl RunConfig {
                 d.validate()?;
                 // A registered environment's episode length is its own: checked when built.
                 let custom = matches!(self.env, EnvConfig::Custom(_));
-                if d.recurrent_anet && self.matrix().is_none() && !custom {
+                if d.recurrence() == Recurrence::OneStep && self.matrix().is_none() && !custom {
                     // Each call is one step from the zero state: no hidden state is carried.
                     return Err(bad(
                         "dial.recurrent_anet",

@@ -210,6 +210,36 @@ fn the_error_correction_readings_are_absent_when_off_and_settable() {
 }
 
 #[test]
+fn rmsprops_momentum_and_a_carried_state_are_absent_when_off_settable_and_checked() {
+    let text = RunConfig::preset("speaker-listener-dial")
+        .unwrap()
+        .to_toml();
+    assert!(!text.contains("rmsprop_momentum") && !text.contains("carried_state"));
+    let sets = ["dial.optimizer=rmsprop", "dial.rmsprop_momentum=0.05"].map(String::from);
+    let c = RunConfig::from_toml(&text, &sets, "t").unwrap();
+    assert_eq!(c.dial().unwrap().rmsprop_momentum, Some(0.05));
+    for (sets, field) in [
+        (vec!["dial.rmsprop_momentum=0.05"], "dial.rmsprop_momentum"),
+        (
+            vec!["dial.optimizer=rmsprop", "dial.rmsprop_momentum=1.0"],
+            "dial.rmsprop_momentum",
+        ),
+        (vec!["dial.carried_state=true"], "dial.carried_state"),
+    ] {
+        let sets: Vec<String> = sets.into_iter().map(String::from).collect();
+        let e = RunConfig::from_toml(&text, &sets, "t").unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains(field), "{e}");
+    }
+    let sets = ["dial.recurrent_anet=true", "dial.carried_state=true"].map(String::from);
+    let c = RunConfig::from_toml(&text, &sets, "t").unwrap();
+    assert_eq!(
+        c.dial().unwrap().recurrence(),
+        crate::roles::Recurrence::Carried
+    );
+}
+
+#[test]
 fn the_coma_dial_options_are_absent_when_off_settable_and_checked() {
     // The three COMA-DIAL presets turn the critic's time feature on (results/DIFFERENCES.md).
     for (name, on) in [
