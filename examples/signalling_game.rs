@@ -18,10 +18,11 @@
 //! `burn_comm::Discretizer` with its mode passed explicitly, so the model implements
 //! `TrainStep` with `Mode::Train` (noisy, relaxed or straight-through messages, the units'
 //! surrogate gradients) and `InferenceStep` with `Mode::Eval` (the units' discrete evaluation
-//! outputs); burn-train needs nothing else. Per-attribute and whole-object accuracies are
-//! burn-train metrics (`ReconstructionAccuracy`); at the end the language's topographic
-//! similarity, PosDis and BosDis are printed (`burn_comm::language`); `--artifacts DIR` keeps burn-train's logs and
-//! checkpoints there. With Burn's `tui` feature (`--features train,burn/tui`) and `--dashboard` on a
+//! outputs); burn-train needs nothing else. The Learner logs the per-attribute and whole-object
+//! accuracies of both splits and, over each epoch's held-out objects, the language's topographic
+//! similarity, PosDis, BosDis and mean length (`burn_comm::learner`, feature `train`); at the
+//! end the measures over all objects are printed (`burn_comm::language`); `--artifacts DIR`
+//! keeps burn-train's logs and checkpoints there. With Burn's `tui` feature (`--features train,burn/tui`) and `--dashboard` on a
 //! terminal, the Learner shows its dashboard.
 #![allow(missing_docs)] // an example: its items are documented for a reader, not for rustdoc
 
@@ -38,18 +39,14 @@ use burn::optim::AdamConfig;
 use burn::optim::lr_scheduler::constant::ConstantLr;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use burn::train::logger::{EvaluationProgressLogger, TrainingProgressLogger};
-use burn::train::metric::MetricDefinition;
-use burn::train::metric::state::{FormatOptions, NumericMetricState};
-use burn::train::metric::{
-    Adaptor, ItemLazy, LossInput, LossMetric, Metric, MetricAttributes, MetricMetadata, MetricName,
-    Numeric, NumericAttributes, NumericEntry, SerializedEntry,
-};
-use burn::train::renderer::{
-    EvaluationName, MetricState, MetricsRenderer, MetricsRendererEvaluation,
-    MetricsRendererTraining,
-};
+use burn::train::metric::{Adaptor, ItemLazy, LossInput, LossMetric};
 use burn::train::{InferenceStep, Learner, SupervisedTraining, TrainOutput, TrainStep};
+use burn_comm::language::{Measures, MessageDistance};
+use burn_comm::learner::LanguageMeasure::{BosDis, MeanLength, PosDis, TopSim};
+use burn_comm::learner::{
+    EpochLines, LanguageInput, LanguageMetric, ReconstructionAccuracy, ReconstructionInput,
+    right_guesses,
+};
 use burn_comm::reinforce::{Reinforce, ReinforceConfig, Terms};
 use burn_comm::sequence::{
     Message, SequenceReceiver, SequenceReceiverConfig, SequenceSender, SequenceSenderConfig,
@@ -395,6 +392,7 @@ impl Signalling {
         let b = batch.input.dims()[0];
         let (a, v) = (self.attributes, self.values);
         let (message, drawn) = self.message_drawn(batch.input, mode);
+        let symbols = self.symbols_of(message.clone().detach());
         let logits = self.receiver.forward(message);
         let loss = CrossEntropyLossConfig::new()
             .init(&logits.device())
@@ -409,6 +407,8 @@ impl Signalling {
             loss,
             logits: logits.reshape([b, a, v]),
             targets: batch.targets,
+            symbols,
+            lengths: vec![self.length; b],
         };
         (out, per_object, drawn)
     }
@@ -453,6 +453,8 @@ impl Signalling {
             loss: per_object.clone().mean(),
             logits: read_at_length(outputs, lengths).reshape([b, a, v]),
             targets: batch.targets,
+            symbols: message.symbols,
+            lengths: message.lengths,
         };
         (out, per_object, drawn)
     }
@@ -471,6 +473,33 @@ impl Signalling {
         }
     }
 
+    /// The symbols of fixed-length messages `[B, L]` or `[B, L · K]`: each bit (a symbol of
+    /// 2), or each symbol's largest entry.
+    fn symbols_of(&self, message: Tensor<2>) -> Tensor<2, Int> {
+        let b = message.dims()[0];
+        match self.vocab {
+            1 => message.greater_elem(0.5).int(),
+            k => message
+                .reshape([b, self.length, k])
+                .argmax(2)
+                .reshape([b, self.length]),
+        }
+    }
+
+    /// K of the symbols the language's measures read (a bit: 2).
+    pub fn vocab_size(&self) -> usize {
+        if self.vocab == 1 { 2 } else { self.vocab }
+    }
+
+    /// How the language's measures compare messages: position by position where they have one
+    /// length, by edit distance where they have any.
+    pub fn message_distance(&self) -> MessageDistance {
+        match self.sequence {
+            Some(_) => MessageDistance::Edit,
+            None => MessageDistance::Hamming,
+        }
+    }
+
     /// Each object's message in evaluation as the receiver reads it: its symbols up to and
     /// including its first end symbol (variable length), or its `length` symbols.
     pub fn messages(&self, objects: &[Object], device: &Device) -> Vec<Vec<usize>> {
@@ -485,14 +514,7 @@ impl Signalling {
                 (m.symbols, nets.sender.max_len(), m.lengths)
             }
             None => {
-                let message = self.message(batch.input, Mode::Eval);
-                let symbols = match self.vocab {
-                    1 => message.greater_elem(0.5).int(),
-                    k => message
-                        .reshape([b, self.length, k])
-                        .argmax(2)
-                        .reshape([b, self.length]),
-                };
+                let symbols = self.symbols_of(self.message(batch.input, Mode::Eval));
                 (symbols, self.length, vec![self.length; b])
             }
         };
@@ -530,6 +552,10 @@ pub struct ReconstructionOutput {
     pub logits: Tensor<3>,
     /// The values, `[B, attributes]`.
     pub targets: Tensor<2, Int>,
+    /// The message's symbols, `[B, symbols]` (bits as symbols of 2), and each message's length
+    /// as the receiver read it.
+    pub symbols: Tensor<2, Int>,
+    pub lengths: Vec<usize>,
 }
 
 impl ItemLazy for ReconstructionOutput {
@@ -539,20 +565,10 @@ impl ItemLazy for ReconstructionOutput {
             loss: self.loss.without_autodiff(),
             logits: self.logits.without_autodiff(),
             targets: self.targets.without_autodiff(),
+            symbols: self.symbols.without_autodiff(),
+            lengths: self.lengths,
         })
     }
-}
-
-impl Adaptor<LossInput> for ReconstructionOutput {
-    fn adapt(&self) -> LossInput {
-        LossInput::new(self.loss.clone())
-    }
-}
-
-/// The receiver's guesses against the values, for [`ReconstructionAccuracy`].
-pub struct ReconstructionInput {
-    logits: Tensor<3>,
-    targets: Tensor<2, Int>,
 }
 
 impl Adaptor<ReconstructionInput> for ReconstructionOutput {
@@ -564,90 +580,30 @@ impl Adaptor<ReconstructionInput> for ReconstructionOutput {
     }
 }
 
-/// The share of one attribute guessed right, or of whole objects (every attribute right), in
-/// per cent.
-#[derive(Clone)]
-pub struct ReconstructionAccuracy {
-    attribute: Option<usize>,
-    name: MetricName,
-    state: NumericMetricState,
-}
-
-impl ReconstructionAccuracy {
-    /// Attribute `i`'s accuracy.
-    pub fn attribute(i: usize) -> Self {
-        Self::named(Some(i), format!("Accuracy attribute {i}"))
-    }
-
-    /// Whole objects' accuracy.
-    pub fn object() -> Self {
-        Self::named(None, "Accuracy object".into())
-    }
-
-    fn named(attribute: Option<usize>, name: String) -> Self {
-        Self {
-            attribute,
-            name: MetricName::new(name),
-            state: NumericMetricState::default(),
-        }
-    }
-}
-
-impl Metric for ReconstructionAccuracy {
-    type Input = ReconstructionInput;
-
-    fn name(&self) -> MetricName {
-        self.name.clone()
-    }
-
-    fn update(
-        &mut self,
-        input: &ReconstructionInput,
-        _metadata: &MetricMetadata,
-    ) -> Result<SerializedEntry, burn::tensor::TensorReadError> {
-        let b = input.logits.dims()[0];
-        let right = right_guesses(input.logits.clone(), input.targets.clone());
-        let right = match self.attribute {
-            Some(i) => right.slice([0..b, i..i + 1]),
-            None => right.min_dim(1),
+impl Adaptor<LanguageInput> for ReconstructionOutput {
+    fn adapt(&self) -> LanguageInput {
+        let rows = |t: Tensor<2, Int>| {
+            let width = t.dims()[1];
+            let v = t.into_data().try_into_vec_as::<i64>().expect("integers");
+            let rows: Vec<Vec<usize>> = v
+                .chunks(width)
+                .map(|r| r.iter().map(|&x| x as usize).collect())
+                .collect();
+            rows
         };
-        let share = right.sum().try_into_scalar::<f64>()? / b as f64;
-        self.state.update(100.0 * share, b);
-        Ok(self
-            .state
-            .compute_update(FormatOptions::new(self.name()).unit("%").precision(2)))
-    }
-
-    fn compute(&mut self) -> Result<SerializedEntry, burn::tensor::TensorReadError> {
-        Ok(self
-            .state
-            .compute_final(FormatOptions::new(self.name()).unit("%").precision(2)))
-    }
-
-    fn clear(&mut self) {
-        self.state.reset()
-    }
-
-    fn attributes(&self) -> MetricAttributes {
-        NumericAttributes {
-            unit: Some("%".into()),
-            higher_is_better: true,
+        let messages = (rows(self.symbols.clone()).into_iter().zip(&self.lengths))
+            .map(|(m, &len)| m[..len].to_vec())
+            .collect();
+        LanguageInput {
+            meanings: rows(self.targets.clone()),
+            messages,
         }
-        .into()
     }
 }
 
-impl Numeric for ReconstructionAccuracy {
-    fn value(&self) -> Option<NumericEntry> {
-        Some(self.state.current_value())
-    }
-
-    fn running_value(&self) -> Option<NumericEntry> {
-        Some(self.state.running_value())
-    }
-
-    fn final_value(&self) -> NumericEntry {
-        self.state.final_value()
+impl Adaptor<LossInput> for ReconstructionOutput {
+    fn adapt(&self) -> LossInput {
+        LossInput::new(self.loss.clone())
     }
 }
 
@@ -666,66 +622,22 @@ pub fn accuracy(model: &Signalling, objects: &[Object], device: &Device) -> (Vec
     (per_attribute, object)
 }
 
-/// The language the trained sender speaks about `objects` (units in evaluation mode): its
-/// topographic similarity (Hamming distances between objects and between messages), PosDis and
-/// BosDis (`burn_comm::language`; BosDis, as EGG's, leaves symbol 0 out).
-pub struct Language {
-    pub topsim: burn_comm::language::TopSim,
-    pub posdis: f64,
-    pub bosdis: f64,
-    /// Symbols per message, the end symbol included.
-    pub mean_length: f64,
-}
-
-/// Each object's message as symbols (a bit is a symbol of 2) and the measures of
-/// [`Language`].
+/// The language the trained sender speaks about `objects` (units in evaluation mode): each
+/// object's message as symbols (a bit is a symbol of 2) and its measures
+/// (`burn_comm::language::measures`: Hamming distances between objects, and between messages of
+/// one length or edit distances between messages of any length).
 pub fn language(
     model: &Signalling,
     objects: &[Object],
     device: &Device,
-) -> Result<Language, burn_comm::language::LanguageError> {
-    use burn_comm::language::{MessageDistance, TopSimConfig};
+) -> Result<Measures, burn_comm::language::LanguageError> {
     let messages = model.messages(objects, device);
-    let vocab = if model.vocab == 1 { 2 } else { model.vocab };
-    // PosDis reads positions: a message shorter than the longest is padded with end symbols,
-    // as EGG's padded messages are.
-    let longest = messages.iter().map(Vec::len).max().unwrap_or(0);
-    let padded: Vec<Vec<usize>> = (messages.iter())
-        .map(|m| {
-            m.iter()
-                .copied()
-                .chain(std::iter::repeat(0))
-                .take(longest)
-                .collect()
-        })
-        .collect();
-    let meanings: Vec<Vec<f64>> = (objects.iter())
-        .map(|o| o.iter().map(|&v| v as f64).collect())
-        .collect();
-    // Messages of one length compare position by position; of any length, by edit distance.
-    let message_distance = match model.sequence {
-        Some(_) => MessageDistance::Edit,
-        None => MessageDistance::Hamming,
-    };
-    let config = TopSimConfig {
-        message_distance,
-        ..TopSimConfig::default()
-    };
-    Ok(Language {
-        topsim: burn_comm::language::topographic_similarity(&meanings, &messages, &config)?,
-        posdis: burn_comm::language::posdis(objects, &padded)?,
-        bosdis: burn_comm::language::bosdis(objects, &messages, vocab)?,
-        mean_length: messages.iter().map(Vec::len).sum::<usize>() as f64 / messages.len() as f64,
-    })
-}
-
-/// 1 where the receiver's guess (its largest logit) is the attribute's value, else 0.
-///
-/// # Shapes
-/// - `logits`: `[B, attributes, values]`; `targets`, output: `[B, attributes]`.
-fn right_guesses(logits: Tensor<3>, targets: Tensor<2, Int>) -> Tensor<2, Int> {
-    let [b, a, _] = logits.dims();
-    logits.argmax(2).reshape([b, a]).equal(targets).int()
+    burn_comm::language::measures(
+        objects,
+        &messages,
+        model.vocab_size(),
+        model.message_distance(),
+    )
 }
 
 /// Trains the game with burn-train's `Learner` on `device` (an autodiff device) and returns the
@@ -745,6 +657,7 @@ pub fn train(config: &GameConfig, device: &Device) -> (Signalling, Vec<Object>, 
         builder.build(InMemDataset::new(objects.to_vec()))
     };
     let model = Signalling::new(config, device);
+    let (vocab, distance) = (model.vocab_size(), model.message_distance());
     let learner = Learner::new(
         model,
         AdamConfig::new().init(),
@@ -771,11 +684,12 @@ pub fn train(config: &GameConfig, device: &Device) -> (Signalling, Vec<Object>, 
             .metric_train_numeric(ReconstructionAccuracy::attribute(i))
             .metric_valid_numeric(ReconstructionAccuracy::attribute(i));
     }
+    // The held-out split's language, over each epoch's held-out objects.
+    for measure in [TopSim, PosDis, BosDis, MeanLength] {
+        training = training.metric_valid_numeric(LanguageMetric::new(measure, vocab, distance));
+    }
     if !config.dashboard {
-        training = training.renderer(Box::new(EpochLines {
-            every: 1,
-            epochs: 0,
-        }));
+        training = training.renderer(Box::new(EpochLines::default()));
     }
     let result = training
         .summary()
@@ -788,52 +702,6 @@ pub fn train(config: &GameConfig, device: &Device) -> (Signalling, Vec<Object>, 
         let _ = std::fs::remove_dir_all(&artifacts);
     }
     (result.model, train_objects, held_out)
-}
-
-/// A line per tenth of the epochs; burn-train's summary of every metric at the end. (Burn's
-/// plain renderer prints a line per batch.)
-struct EpochLines {
-    every: usize,
-    epochs: usize,
-}
-
-impl MetricsRendererTraining for EpochLines {
-    fn update_train(&mut self, _state: MetricState) {}
-    fn update_valid(&mut self, _state: MetricState) {}
-}
-
-impl MetricsRendererEvaluation for EpochLines {
-    fn update_test(&mut self, _name: EvaluationName, _state: MetricState) {}
-}
-
-impl TrainingProgressLogger for EpochLines {
-    fn start(&mut self, epochs: usize, _from: usize, _items: Option<usize>, _label: Option<&str>) {
-        (self.epochs, self.every) = (epochs, (epochs / 10).max(1));
-    }
-    fn update_epoch(&mut self, epoch: usize) {
-        if epoch.is_multiple_of(self.every) || epoch == self.epochs {
-            println!("epoch {epoch}/{}", self.epochs);
-        }
-    }
-    fn start_split(&mut self, _split: &str, _items: usize) {}
-    fn update_split(&mut self, _items: usize) {}
-    fn end_split(&mut self) {}
-    fn end(&mut self) {}
-    fn log_event_training(&mut self, _event: String) {}
-}
-
-impl EvaluationProgressLogger for EpochLines {
-    fn start_global_progress(&mut self, _tests: usize) {}
-    fn start_test(&mut self, _name: &str, _items: usize) {}
-    fn update_test_progress(&mut self, _items: usize) {}
-    fn end_test(&mut self) {}
-    fn end_global_progress(&mut self) {}
-    fn log_event_evaluation(&mut self, _event: String) {}
-}
-
-impl MetricsRenderer for EpochLines {
-    fn manual_close(&mut self) {}
-    fn register_metric(&mut self, _definition: MetricDefinition) {}
 }
 
 fn main() {

@@ -54,11 +54,25 @@ struct RunRow {
     epochs: usize,
     held_out_object: f64,
     held_out_attribute: f64,
+    /// The language's measures: NaN where undefined (every message alike), which JSON writes
+    /// as null.
+    #[serde(deserialize_with = "nan_if_null")]
     topsim: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     posdis: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     bosdis: f64,
     mean_length: f64,
     wall_time_s: f64,
+    /// The commit of the binary that ran it (absent in rows of older binaries).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    commit: Option<String>,
+}
+
+/// A number, or NaN for JSON's null (how serde_json writes a NaN).
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    use serde::Deserialize as _;
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 const MEASURES: [&str; 6] = [
@@ -154,13 +168,14 @@ fn main() -> std::process::ExitCode {
                 if done {
                     continue;
                 }
-                let row = run(
+                let mut row = run(
                     &name,
                     (estimator, kind, max_len),
                     seed,
                     args.epochs,
                     &device,
                 );
+                row.commit = Some(commit.to_string());
                 println!(
                     "{name} {kind} seed {seed}: held-out objects {:.3}, topsim {:.3}",
                     row.held_out_object, row.topsim
@@ -173,9 +188,19 @@ fn main() -> std::process::ExitCode {
             }
         }
     }
+    let mut by_commit = BTreeMap::new();
+    for r in &rows {
+        *by_commit
+            .entry(r.commit.as_deref().unwrap_or("unrecorded"))
+            .or_insert(0) += 1;
+    }
+    let row_commits: Vec<String> = (by_commit.iter())
+        .map(|(c, n)| format!("{c} ({n} runs)"))
+        .collect();
     let provenance = format!(
-        "commit {commit}, CPU {} ({}), {}; `cargo run --release --features train --example \
-         signalling_study -- --seeds {} --epochs {} --out {}`",
+        "table by commit {commit}; runs by {}; CPU {} ({}), {}; `cargo run --release --features \
+         train --example signalling_study -- --seeds {} --epochs {} --out {}`",
+        row_commits.join(", "),
         burn_comm::device::cpu_simd_level(),
         burn_comm::device::cpu_caches().unwrap_or_default(),
         burn_comm::device::machine(),
@@ -227,11 +252,23 @@ fn run(
         bosdis: language.bosdis,
         mean_length: language.mean_length,
         wall_time_s: start.elapsed().as_secs_f64(),
+        commit: None,
     }
 }
 
-/// Per (estimator, messages): each measure's mean and 95 % bootstrap interval over seeds.
-type Cells = BTreeMap<(usize, usize), (usize, Vec<(f64, f64, f64)>)>;
+/// One measure of a cell over its seeds: the mean and 95 % bootstrap interval over the seeds
+/// where it is defined, and how many those are (topographic similarity is undefined for a
+/// language whose messages are all alike).
+#[derive(Clone, Copy)]
+struct Stat {
+    mean: f64,
+    lo: f64,
+    hi: f64,
+    defined: usize,
+}
+
+/// Per (estimator, messages): the seeds and each measure's [`Stat`].
+type Cells = BTreeMap<(usize, usize), (usize, Vec<Stat>)>;
 
 fn cells(rows: &[RunRow], epochs: usize) -> Cells {
     let names = estimators();
@@ -246,11 +283,21 @@ fn cells(rows: &[RunRow], epochs: usize) -> Cells {
             }
             let stats = (0..MEASURES.len())
                 .map(|m| {
-                    let sample: Vec<f64> = runs.iter().map(|r| measures(r)[m]).collect();
+                    let sample: Vec<f64> = (runs.iter().map(|r| measures(r)[m]))
+                        .filter(|v| v.is_finite())
+                        .collect();
                     let mean = sample.iter().sum::<f64>() / sample.len() as f64;
                     let mut rng = EnvRng::new(0);
-                    let (lo, hi) = bootstrap_ci(&sample, 10_000, &mut rng);
-                    (mean, lo, hi)
+                    let (lo, hi) = match sample.len() {
+                        0 => (f64::NAN, f64::NAN),
+                        _ => bootstrap_ci(&sample, 10_000, &mut rng),
+                    };
+                    Stat {
+                        mean,
+                        lo,
+                        hi,
+                        defined: sample.len(),
+                    }
                 })
                 .collect();
             cells.insert((e, k), (runs.len(), stats));
@@ -267,8 +314,10 @@ fn table(cells: &Cells, provenance: &str) -> String {
          Held-out accuracies on the 125 objects never seen in training (whole objects: every \
          attribute right; chance 0.0016; per attribute: chance 0.2); the language over all 625 \
          objects (topographic similarity: Hamming between objects, Hamming between fixed-length \
-         messages and edit distance between variable-length ones; PosDis; BosDis; mean length, \
-         the end symbol included).\n\n",
+         messages and edit distance between variable-length ones, undefined for a language \
+         whose messages are all alike; PosDis; BosDis; mean length, the end symbol included). A \
+         measure undefined in some seeds (every message alike: no pair of messages differs, no \
+         symbol varies) is the mean over the others, counted \"(k of n)\".\n\n",
     );
     out += &format!("Provenance: {provenance}.\n\n| estimator | messages | seeds |");
     for m in MEASURES {
@@ -277,8 +326,15 @@ fn table(cells: &Cells, provenance: &str) -> String {
     out += &format!("\n|---|---|---|{}\n", "---|".repeat(MEASURES.len()));
     for ((e, k), (n, stats)) in cells {
         out += &format!("| {} | {} | {n} |", names[*e].0, KINDS[*k].0);
-        for (mean, lo, hi) in stats {
-            out += &format!(" {mean:.3} [{lo:.3}, {hi:.3}] |");
+        for st in stats {
+            out += &match st.defined {
+                0 => " undefined |".to_string(),
+                d if d < *n => format!(
+                    " {:.3} [{:.3}, {:.3}] ({d} of {n}) |",
+                    st.mean, st.lo, st.hi
+                ),
+                _ => format!(" {:.3} [{:.3}, {:.3}] |", st.mean, st.lo, st.hi),
+            };
         }
         out += "\n";
     }
@@ -333,8 +389,10 @@ fn figure(cells: &Cells) -> String {
                 height - 40.0
             );
             for (k, colour) in colours.iter().enumerate() {
-                if let Some((_, stats)) = cells.get(&(e, k)) {
-                    let (mean, lo, hi) = stats[index];
+                if let Some((_, stats)) = cells.get(&(e, k))
+                    && stats[index].defined > 0
+                {
+                    let Stat { mean, lo, hi, .. } = stats[index];
                     let x = cx + (k as f64 - 0.5) * 12.0;
                     svg += &format!(
                         "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\" stroke=\"{colour}\" \

@@ -131,3 +131,72 @@ fn assert_held_out_above(
         "held-out accuracy per attribute {attributes:?} (chance 0.25)"
     );
 }
+
+/// The Learner's language metric accumulates an epoch's batches and measures them as one set at
+/// the epoch's end: "N/A" per batch, then `language::measures` of all the items; cleared for the
+/// next epoch; undefined (N/A) where every message is alike.
+#[test]
+fn the_language_metric_measures_the_whole_epoch_at_its_end() {
+    use burn::data::dataloader::Progress;
+    use burn::train::metric::{Metric, MetricMetadata, Numeric};
+    use burn_comm::language::{MessageDistance, measures};
+    use burn_comm::learner::{LanguageInput, LanguageMeasure, LanguageMetric};
+    let metadata = || MetricMetadata {
+        progress: Progress {
+            items_processed: 1,
+            items_total: 1,
+            unit: None,
+        },
+        iteration: Some(0),
+        lr: None,
+    };
+    let meanings: Vec<Vec<usize>> = (0..9).map(|i| vec![i / 3, i % 3]).collect();
+    // A compositional language but for two items.
+    let mut messages: Vec<Vec<usize>> = meanings.iter().map(|m| vec![m[0] + 1, m[1] + 1]).collect();
+    messages[4] = vec![3, 1];
+    messages[7] = vec![1, 1];
+    let whole = measures(&meanings, &messages, 4, MessageDistance::Hamming).unwrap();
+    let measure_of = |measure: LanguageMeasure| match measure {
+        LanguageMeasure::TopSim => whole.topsim.value,
+        LanguageMeasure::PosDis => whole.posdis,
+        LanguageMeasure::BosDis => whole.bosdis,
+        LanguageMeasure::MeanLength => whole.mean_length,
+    };
+    let measures_all = [
+        LanguageMeasure::TopSim,
+        LanguageMeasure::PosDis,
+        LanguageMeasure::BosDis,
+        LanguageMeasure::MeanLength,
+    ];
+    for measure in measures_all {
+        let mut metric = LanguageMetric::new(measure, 4, MessageDistance::Hamming);
+        for (m, s) in meanings.chunks(4).zip(messages.chunks(4)) {
+            let batch = LanguageInput {
+                meanings: m.to_vec(),
+                messages: s.to_vec(),
+            };
+            let entry = metric.update(&batch, &metadata()).unwrap();
+            assert!(entry.is_not_available(), "{measure:?} per batch");
+        }
+        let entry = metric.compute().unwrap();
+        let want = measure_of(measure);
+        assert_eq!(metric.final_value().current(), want, "{measure:?}");
+        assert_eq!(entry.serialized, want.to_string(), "{measure:?}");
+        metric.clear();
+        let alike = LanguageInput {
+            meanings: meanings.clone(),
+            messages: vec![vec![1, 1]; 9],
+        };
+        metric.update(&alike, &metadata()).unwrap();
+        let entry = metric.compute().unwrap();
+        if measure == LanguageMeasure::TopSim {
+            assert!(entry.is_not_available(), "every message alike");
+        }
+    }
+    // Neither a random language nor a perfect one: the test reads the accumulation.
+    assert!(
+        whole.topsim.value > 0.3 && whole.topsim.value < 1.0,
+        "{}",
+        whole.topsim
+    );
+}

@@ -44,6 +44,8 @@ mod discretizer;
 mod error;
 pub mod flops;
 pub mod language;
+#[cfg(feature = "train")]
+pub mod learner;
 mod method;
 mod metrics;
 mod mode;

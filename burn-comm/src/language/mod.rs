@@ -19,6 +19,53 @@ mod topsim;
 pub use disent::{bosdis, posdis};
 pub use topsim::{MeaningDistance, MessageDistance, TopSim, TopSimConfig, topographic_similarity};
 
+/// Every measure of a language at once ([`measures`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measures {
+    /// Topographic similarity, Hamming distances between meanings.
+    pub topsim: TopSim,
+    /// Positional disentanglement.
+    pub posdis: f64,
+    /// Bag-of-symbols disentanglement.
+    pub bosdis: f64,
+    /// Symbols per message, the end symbol included.
+    pub mean_length: f64,
+}
+
+/// The measures of `messages` (symbols of a vocabulary of `vocab_size`; a bit is a symbol of 2)
+/// about `meanings` (attribute vectors): topographic similarity with Hamming distances between
+/// meanings and `message_distance` between messages ([`TopSimConfig`]'s defaults otherwise),
+/// PosDis over the messages padded with end symbols (0) to the longest, as EGG's padded
+/// messages are (it reads positions), BosDis (symbol 0 left out, as EGG's), and the mean
+/// length.
+pub fn measures(
+    meanings: &[Vec<usize>],
+    messages: &[Vec<usize>],
+    vocab_size: usize,
+    message_distance: MessageDistance,
+) -> Result<Measures, LanguageError> {
+    let longest = messages.iter().map(Vec::len).max().unwrap_or(0);
+    let padded: Vec<Vec<usize>> = (messages.iter())
+        .map(|m| {
+            let end = std::iter::repeat(0);
+            m.iter().copied().chain(end).take(longest).collect()
+        })
+        .collect();
+    let as_numbers: Vec<Vec<f64>> = (meanings.iter())
+        .map(|m| m.iter().map(|&v| v as f64).collect())
+        .collect();
+    let config = TopSimConfig {
+        message_distance,
+        ..TopSimConfig::default()
+    };
+    Ok(Measures {
+        topsim: topographic_similarity(&as_numbers, messages, &config)?,
+        posdis: posdis(meanings, &padded)?,
+        bosdis: bosdis(meanings, messages, vocab_size)?,
+        mean_length: messages.iter().map(Vec::len).sum::<usize>() as f64 / messages.len() as f64,
+    })
+}
+
 /// Input that no measure of a language is defined on; the message names the value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LanguageError {
