@@ -376,7 +376,8 @@ fn the_riddle_trains_with_dial_through_its_registrys_cli_and_refuses_what_its_ru
 /// state carried through the episode) with two prisoners and smaller networks. On the second day
 /// the prisoner in the room tells when it was not in the room the day before (it remembers, or
 /// yesterday's prisoner told it so), which earns the oracle's 0.5 on average; doing nothing
-/// earns 0, and so does telling without knowing.
+/// earns 0, and so does telling without knowing. The metrics report the return normalised by
+/// the oracle's of the same episodes.
 #[test]
 fn prisoners_who_remember_solve_the_two_prisoner_riddle_from_the_preset() {
     let tmp = tempdir("switch-riddle-2");
@@ -404,6 +405,10 @@ fn prisoners_who_remember_solve_the_two_prisoner_riddle_from_the_preset() {
     .unwrap();
     let returns = metrics.values("eval_return_mean").unwrap();
     let last = *returns.last().unwrap();
+    // Normalised by the same episodes' oracle (about half of them can be won).
+    let normalised = metrics.values("eval_return_normalised").unwrap();
+    let ratio = last / normalised.last().unwrap();
+    assert!((0.4..0.6).contains(&ratio), "mean oracle {ratio}");
     // 256 episodes: the oracle's mean is 0.5 ± 0.03.
     assert!(
         last >= 0.4,

@@ -33,6 +33,9 @@ pub struct VecEnv<E: Environment> {
     available: Vec<bool>,
     links: Vec<bool>,
     state: Vec<f32>,
+    /// Every episode's [`Environment::oracle_return`] since the last reset, where every one
+    /// has one.
+    oracle: Option<Vec<f32>>,
     scratch_obs: Vec<f64>,
     scratch_rewards: Vec<f64>,
 }
@@ -90,6 +93,11 @@ pub trait BatchEnv: Send {
     /// Checks the environment against its contract ([`crate::check_env`]); every problem
     /// found, each naming its check.
     fn check(&self) -> Result<(), Vec<String>>;
+    /// Every episode's [`Environment::oracle_return`] since the last reset, `[E]`, where each
+    /// has one. Default: None.
+    fn oracle_returns(&self) -> Option<&[f32]> {
+        None
+    }
 }
 
 /// RNG seed of episode `e` of a batch reset with `seed`.
@@ -122,6 +130,7 @@ impl<E: Environment> VecEnv<E> {
             available: vec![false; n_episodes * n * action_width],
             links: vec![true; n_episodes * n_links],
             state: vec![0.0; n_episodes * env.state_size()],
+            oracle: None,
             scratch_obs: vec![0.0; width.max(env.state_size())],
             scratch_rewards: vec![0.0; n],
             envs: vec![env; n_episodes],
@@ -187,6 +196,9 @@ impl<E: Environment> VecEnv<E> {
         for (env, rng) in self.envs.iter_mut().zip(&mut self.rngs) {
             env.reset(rng);
         }
+        self.oracle = (self.envs.iter())
+            .map(|e| e.oracle_return().map(|v| v as f32))
+            .collect();
         self.terminations.fill(false);
         self.truncations.fill(false);
         self.ended.fill(false);
@@ -359,6 +371,10 @@ impl<E: Environment> BatchEnv for VecEnv<E> {
 
     fn one_hot_observations(&self) -> bool {
         self.envs[0].one_hot_observations()
+    }
+
+    fn oracle_returns(&self) -> Option<&[f32]> {
+        self.oracle.as_deref()
     }
 
     fn check(&self) -> Result<(), Vec<String>> {

@@ -89,6 +89,14 @@ pub trait Environment: Clone + Send {
         None
     }
 
+    /// The best return any policy could earn in this episode as it was drawn at reset, per
+    /// agent as the rewards are, where the task knows it (the switch riddle's oracle: +1 where
+    /// every prisoner is in the room on some day, else 0): the trainers then report returns
+    /// normalised by it. Called after [`Environment::reset`]. Default: None.
+    fn oracle_return(&self) -> Option<f64> {
+        None
+    }
+
     /// Whether every observation is a one-hot vector (one entry 1, every other 0), so that
     /// the trainers look up the first layer's weight rows instead of multiplying (the matrix
     /// games). Default: false.

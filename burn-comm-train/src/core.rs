@@ -198,7 +198,14 @@ impl<N: AgentNets> Core<N> {
         (0..n)
             .map(|p| {
                 let returns = played.member_returns(p, n);
-                EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p])
+                let result = EvalResult::from_returns(returns, self.roles.n_agents, amplitudes[p]);
+                match &played.oracle {
+                    Some(oracle) => {
+                        let e = oracle.len() / n;
+                        result.with_oracle(&oracle[p * e..(p + 1) * e])
+                    }
+                    None => result,
+                }
             })
             .collect()
     }
@@ -302,6 +309,7 @@ impl<N: AgentNets> Core<N> {
             });
         }
         let (roles, mut comm) = wire(first, train_env.as_ref(), device)?;
+        comm.silenced = first.dial().is_some_and(|d| d.no_communication);
         if recurrence == Recurrence::Carried {
             check_carried(first, (&roles, train_env.spec()), &nets)?;
             comm.carried = true;

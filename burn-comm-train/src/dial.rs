@@ -742,6 +742,37 @@ mod tests {
         );
     }
 
+    /// The no-communication control: the listeners' Q-values do not move with the speaker's
+    /// C-Net, and no gradient reaches it; the speaker's messages are still made (its unit
+    /// draws as before, so the streams are those of the run with messages).
+    #[test]
+    fn the_no_communication_control_passes_nothing_between_the_agents() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut config = Relay::config("speaker-listener-dial");
+        if let crate::experiment::config::Algorithm::Dial(d) = &mut config.algorithm {
+            d.no_communication = true;
+        }
+        let mut dial = Dial::build(vec![config], &device(), &Relay::setup()).unwrap();
+        let q = |dial: &mut Dial| -> Vec<f32> {
+            let played = dial.losses(None).played;
+            read_host(played.roles[0].outputs.clone())
+        };
+        let before = q(&mut dial);
+        let moved = dial.core.agents.clone().map(&mut Shift);
+        let original = std::mem::replace(
+            &mut dial.core.agents.roles[0].cnet,
+            moved.roles[0].cnet.clone(),
+        );
+        assert_eq!(before, q(&mut dial), "the speaker's C-Net changes nothing");
+        dial.core.agents.roles[0].cnet = original;
+        let loss = dial.losses(Some(LearningPass::OverSteps)).losses;
+        let grads = GradientsParams::from_grads(loss.sum().backward(), &dial.core.agents);
+        let speaker = flat_grads(&dial.core.agents.roles[0].cnet, &grads);
+        assert!(speaker.iter().flatten().all(|&g| g == 0.0), "{speaker:?}");
+        let listener = flat_grads(&dial.core.agents.roles[1].anet, &grads);
+        assert!(listener.iter().flatten().any(|&g| g != 0.0));
+    }
+
     /// Adds 0.5 to every float parameter.
     struct Shift;
     impl burn::module::ModuleMapper for Shift {

@@ -127,6 +127,8 @@ pub(crate) struct Played {
     pub(crate) links: LinkMasks,
     /// The draws of every step, where kept for the learning pass.
     pub(crate) tape: Option<Tape>,
+    /// Every episode's oracle return, `[P · E]`, where the environment has one.
+    pub(crate) oracle: Option<Vec<f32>>,
 }
 
 /// What a play starts from and keeps: each member's episode seeds and device-RNG replica, the
@@ -153,6 +155,7 @@ pub(crate) fn play<N: AgentNets>(
     let (pe, n, width) = (env.n_episodes(), roles.n_agents, env.obs_width());
     let p = setup.episode_seeds.len();
     let mut obs = env.reset_members(setup.episode_seeds).to_vec();
+    let oracle = env.oracle_returns().map(<[f32]>::to_vec);
     let mut in_flight = nets.comm.in_flight(pe);
     let mut memory = nets.comm.carried.then(|| Memory::new(roles.all.len()));
     let mut tape = setup.record.then(Tape::default);
@@ -221,6 +224,7 @@ pub(crate) fn play<N: AgentNets>(
             .collect()
     });
     played.tape = tape;
+    played.oracle = oracle;
     played
 }
 
@@ -251,6 +255,7 @@ impl Played {
             available: None,
             links: LinkMasks::default(),
             tape: None,
+            oracle: None,
         }
     }
 

@@ -45,9 +45,30 @@ pub struct EvalResult {
     /// COMA-DIAL: per acting role, the fraction of the evaluation's greedy actions that were
     /// each action (empty where not measured).
     pub greedy_actions: Vec<Vec<f32>>,
+    /// The team return normalised by the oracle's, where the environment has one
+    /// ([`burn_comm_envs::Environment::oracle_return`]): the mean team return over the mean
+    /// oracle return of the same episodes, 1 where they are equal and 0 where the oracle's is
+    /// 0, as the DIAL code normalises.
+    pub normalised_return: Option<f32>,
 }
 
 impl EvalResult {
+    /// These statistics with the return normalised by the episodes' `oracle` returns (one per
+    /// episode; see [`EvalResult::normalised_return`]).
+    pub fn with_oracle(self, oracle: &[f32]) -> Self {
+        let best = oracle.iter().map(|&o| o as f64).sum::<f64>() / oracle.len() as f64;
+        let mean = self.team_mean as f64;
+        let normalised = match best {
+            b if b == mean => 1.0,
+            0.0 => 0.0,
+            b => mean / b,
+        };
+        Self {
+            normalised_return: Some(normalised as f32),
+            ..self
+        }
+    }
+
     /// The statistics of `[E, N]` returns (`n` agents) and the batch's amplitude.
     pub fn from_returns(returns: &[f32], n: usize, comm_amplitude: f32) -> Self {
         let e = returns.len() / n;
@@ -75,6 +96,7 @@ impl EvalResult {
             per_agent,
             comm_amplitude,
             policy_entropy: None,
+            normalised_return: None,
             greedy_actions: Vec::new(),
         }
     }
@@ -151,6 +173,28 @@ mod tests {
         assert_eq!(r.per_agent, vec![2.0, 2.0, 2.0]);
         assert_eq!(r.sum_mean, 6.0);
         assert_eq!(team_mean(&[3.0, 3.0, 1.0, 1.0], 2), 2.0);
+    }
+
+    /// The DIAL code's normalisation: the mean return over the mean oracle return of the same
+    /// episodes, 1 where they are equal (a perfect protocol, also where both are 0), 0 where
+    /// no episode could be won but some was lost.
+    #[test]
+    fn the_normalised_return_is_the_mean_over_the_oracles_mean() {
+        let of = |returns: &[f32], oracle: &[f32]| {
+            let r = EvalResult::from_returns(returns, 1, 0.0).with_oracle(oracle);
+            r.normalised_return.unwrap()
+        };
+        assert_eq!(
+            of(&[1.0, 0.0, -1.0, 1.0], &[1.0, 1.0, 0.0, 1.0]),
+            0.25 / 0.75
+        );
+        assert_eq!(of(&[1.0, 0.0, 0.0, 1.0], &[1.0, 0.0, 0.0, 1.0]), 1.0);
+        assert_eq!(of(&[0.0, 0.0], &[0.0, 0.0]), 1.0);
+        assert_eq!(of(&[-1.0, 0.0], &[0.0, 0.0]), 0.0);
+        assert_eq!(
+            EvalResult::from_returns(&[1.0], 1, 0.0).normalised_return,
+            None
+        );
     }
 
     #[test]

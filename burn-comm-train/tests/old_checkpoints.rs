@@ -102,7 +102,12 @@ fn resumes_from_the_checkpoint(name: &str, checkpoint: usize, iterations: usize,
     assert_eq!(got.len(), want.len(), "{name}: rows");
     for (g, w) in got.iter().zip(&want) {
         let later = g[0].1.parse::<usize>().unwrap() > checkpoint;
-        for ((column, a), (_, b)) in g.iter().zip(w) {
+        for (column, a) in g {
+            // A column newer than the fixture's schema: empty here (nothing of it measured).
+            let Some((_, b)) = w.iter().find(|(c, _)| c == column) else {
+                assert_eq!(a, "", "{name}: {column}, a column the fixture lacks");
+                continue;
+            };
             if later && !same_draws {
                 let number = a.parse::<f64>().map(f64::is_finite);
                 assert!(number.unwrap_or(true), "{name}: {column} is {a}");

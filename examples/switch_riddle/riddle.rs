@@ -183,6 +183,11 @@ impl Environment for SwitchRiddle {
         t > 0 && t < self.days() && self.in_room[t - 1] == sender && self.in_room[t] == receiver
     }
 
+    /// [`SwitchRiddle::oracle_return`]: the trainers report returns normalised by it.
+    fn oracle_return(&self) -> Option<f64> {
+        Some(SwitchRiddle::oracle_return(self))
+    }
+
     /// Who is in the room today (one-hot), who has been in so far (today included), and the
     /// fraction of the days played: what a centralised critic needs to value a state.
     fn state_size(&self) -> usize {

@@ -77,6 +77,8 @@ pub(crate) struct Comm {
     /// The A-Nets carry their state through the episode and send from it after acting
     /// ([`crate::roles::Recurrence::Carried`]): every step plays through a [`Memory`].
     pub(crate) carried: bool,
+    /// The no-communication control: receivers read zeros (`[dial] no_communication`).
+    pub(crate) silenced: bool,
     device: Device,
 }
 
@@ -147,6 +149,7 @@ impl Comm {
             channel,
             channel_eval_only,
             carried: false,
+            silenced: false,
             device: device.clone(),
         })
     }
@@ -396,6 +399,7 @@ fn act_with(
     let p = draws.n_members();
     let delivered = delivered_members(comm, heard, mode, draws);
     let delivered = match (delivered, links) {
+        (Some(d), _) if comm.silenced => Some(d.zeros_like()),
         (Some(d), Some(mask)) => Some(d * mask),
         (d, _) => d,
     };

@@ -6,23 +6,25 @@
 //! unit's σ_G and τ; for COMA-DIAL the diagnostics (the critic loss over the first and the
 //! second half of the steps, the spread max − min of the critic's counterfactual Q over an
 //! agent's actions, the evaluation's mean policy entropy in nats and its greedy-action
-//! fractions, `a₀;a₁;…` per acting role, roles joined by `|`); each agent's evaluation return.
+//! fractions, `a₀;a₁;…` per acting role, roles joined by `|`); the evaluation's return over the
+//! oracle's, where the environment has one; each agent's evaluation return.
 
 use std::path::Path;
 
 use crate::error::{TrainError, read_err};
 use crate::stats::{EvalResult, IterationStats};
 
-/// The version of the columns a run writes: 5 since `train_q_spread` (COMA-DIAL); 4 added the
+/// The version of the columns a run writes: 6 since `eval_return_normalised` (the return over
+/// the oracle's, where the environment has one); 5 added `train_q_spread` (COMA-DIAL); 4 added the
 /// COMA-DIAL diagnostics
 /// `train_critic_loss_early`, `train_critic_loss_late`, `eval_policy_entropy` and
 /// `eval_greedy_actions`; 3 added `unit_noise_std` and `unit_temperature` (the schedules'
 /// values); 2 added `train_critic_loss` and `actor_lr` (COMA-DIAL); files of version 1 lack
 /// all of them.
-pub const METRICS_SCHEMA: u32 = 5;
+pub const METRICS_SCHEMA: u32 = 6;
 
 /// Columns a file of an older schema may lack; migrated, they are empty ("not recorded").
-const ADDED_SINCE_SCHEMA_1: [&str; 9] = [
+const ADDED_SINCE_SCHEMA_1: [&str; 10] = [
     "train_critic_loss",
     "actor_lr",
     "unit_noise_std",
@@ -32,6 +34,7 @@ const ADDED_SINCE_SCHEMA_1: [&str; 9] = [
     "train_q_spread",
     "eval_policy_entropy",
     "eval_greedy_actions",
+    "eval_return_normalised",
 ];
 
 /// A metrics file read by column name: the one reader of `report`, `plot`, `eval`, resume and
@@ -251,7 +254,7 @@ pub(crate) fn metrics_header(n_agents: usize) -> String {
          eval_return_agent_sum,eval_comm_amplitude,train_loss,train_return,\
          train_comm_amplitude,train_critic_loss,actor_lr,unit_noise_std,unit_temperature,\
          train_critic_loss_early,train_critic_loss_late,train_q_spread,eval_policy_entropy,\
-         eval_greedy_actions",
+         eval_greedy_actions,eval_return_normalised",
     );
     for a in 0..n_agents {
         h.push_str(&format!(",eval_return_agent_{a}"));
@@ -286,6 +289,11 @@ pub(crate) fn metrics_row(
     }
     let entropy = r.policy_entropy.map(|h| h.to_string()).unwrap_or_default();
     row.push_str(&format!(",{entropy},{}", r.greedy_actions_field()));
+    let normalised = r
+        .normalised_return
+        .map(|v| v.to_string())
+        .unwrap_or_default();
+    row.push_str(&format!(",{normalised}"));
     for a in &r.per_agent {
         row.push_str(&format!(",{a}"));
     }
@@ -420,7 +428,7 @@ mod tests {
                    train_comm_amplitude,eval_return_agent_0\n0,0,0.1,1,0,1,0.5,,,,1\n";
         let m = Metrics::parse(old).unwrap().migrate(&today).unwrap();
         assert_eq!(m.columns, today);
-        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,,,,,,1");
+        assert_eq!(m.rows[0].join(","), "0,0,0.1,1,0,1,0.5,,,,,,,,,,,,,,1");
         let bad = Metrics::parse("iteration,eval_return_mean,extra\n0,1,2\n").unwrap();
         let err = bad.migrate(&today).unwrap_err();
         assert!(
@@ -454,7 +462,7 @@ mod tests {
         });
         let row = metrics_row(1, 2, 0.5, &r, Some(&acc), (2.0, 0.5));
         assert_eq!(row.trim_end().split(',').count(), columns);
-        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,,,,,,1,2\n");
+        assert_eq!(row, "1,2,0.500,1.5,0,3,0.5,1,2,3,,,2,0.5,,,,,,,1,2\n");
         let r = r.with_policy(1.25, vec![vec![0.5, 0.25, 0.25], vec![1.0, 0.0]]);
         let mut acc = Accumulator::default();
         acc.add(&IterationStats {
@@ -472,7 +480,7 @@ mod tests {
         assert_eq!(
             row,
             "1,2,0.500,1.5,0,3,0.5,1,2,3,0.5,0.0010000000474974513,2,0.5,0.75,0.25,1.5,1.25,\
-             0.5;0.25;0.25|1;0,1,2\n"
+             0.5;0.25;0.25|1;0,,1,2\n"
         );
     }
 }

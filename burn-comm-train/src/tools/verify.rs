@@ -348,10 +348,13 @@ fn compare(recorded: &Recorded, iterations: usize, got: &[Row]) -> Verdict {
             if column == "wall_time_s" {
                 continue;
             }
-            match (w.get(column), g.get(column)) {
-                (Some(a), Some(b)) if a == b => {}
-                (Some(a), Some(b)) => note(column, difference(a, b), it),
-                _ => note(column, f64::INFINITY, it),
+            // A column one side lacks (a file of an older schema) reads as empty.
+            let (a, b) = (w.get(column), g.get(column));
+            let (a, b) = (a.map_or("", String::as_str), b.map_or("", String::as_str));
+            match (a, b) {
+                (a, b) if a == b => {}
+                ("", _) | (_, "") => note(column, f64::INFINITY, it),
+                (a, b) => note(column, difference(a, b), it),
             }
         }
     }

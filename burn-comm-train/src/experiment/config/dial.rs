@@ -54,6 +54,11 @@ pub struct DialConfig {
     /// absent from the file).
     #[serde(default, skip_serializing_if = "is_false")]
     pub carried_state: bool,
+    /// The no-communication control: every receiver reads zeros where a message would arrive
+    /// (the networks, the unit and every random draw unchanged), so nothing passes between the
+    /// agents (off: absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub no_communication: bool,
     /// μ, RMSprop's momentum (`optimizer = "rmsprop"`); absent: Burn's default, 0.9 (the DIAL
     /// code's switch riddle uses 0.05).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -77,6 +82,7 @@ impl Default for DialConfig {
             agent_index: false,
             recurrent_anet: false,
             carried_state: false,
+            no_communication: false,
             rmsprop_momentum: None,
         }
     }
