@@ -416,3 +416,25 @@ fn prisoners_who_remember_solve_the_two_prisoner_riddle_from_the_preset() {
     );
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// `bench` times the riddle's presets from its registry, single runs and populations.
+#[test]
+fn the_riddles_presets_are_benchmarked_through_its_registrys_cli() {
+    let cell = [
+        "--episodes",
+        "2",
+        "--devices",
+        "flex",
+        "--iterations",
+        "1",
+        "--warmup",
+        "0",
+    ];
+    let mut args = vec!["bench", "--experiments", "switch-riddle-3,switch-riddle-4"];
+    args.extend(cell);
+    riddle_cli(&args).unwrap();
+    args.extend(["--population", "2"]);
+    riddle_cli(&args).unwrap();
+    let e = riddle_cli(&["bench", "--experiments", "switch-riddle-5"]).unwrap_err();
+    assert_eq!(e.exit_code(), 2, "{e}");
+}

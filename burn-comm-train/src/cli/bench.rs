@@ -36,7 +36,7 @@ pub(super) fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> 
             for &e in plan.episodes {
                 for &p in plan.population {
                     let r = crate::tools::bench::bench_population(
-                        exp,
+                        (exp, &plan.setup),
                         name,
                         &dev,
                         e,
@@ -67,6 +67,8 @@ pub(super) fn bench_populations(plan: &BenchPlan<'_>) -> Result<(), TrainError> 
 /// What `burn-comm bench` measures.
 pub(super) struct BenchPlan<'a> {
     pub(super) experiments: &'a [String],
+    /// The environments and presets the experiments are taken from.
+    pub(super) setup: crate::members::Setup,
     pub(super) episodes: &'a [usize],
     pub(super) devices: &'a [String],
     pub(super) iterations: usize,
@@ -181,7 +183,7 @@ fn bench_training(plan: &BenchPlan<'_>) -> Result<(), TrainError> {
         for exp in plan.experiments {
             for &e in plan.episodes {
                 let r = crate::tools::bench::bench_training(
-                    exp,
+                    (exp, &plan.setup),
                     name,
                     &dev,
                     e,

@@ -372,6 +372,10 @@ fn dispatch(cli: Cli, registry: &Registry) -> Result<(), TrainError> {
             population,
         } => bench::bench(bench::BenchPlan {
             experiments: &experiments,
+            setup: crate::members::Setup {
+                registry: registry.clone(),
+                unit: None,
+            },
             episodes: &episodes,
             devices: &devices,
             iterations,

@@ -5,10 +5,11 @@ use std::time::Instant;
 
 use burn::tensor::Device;
 
-use crate::algorithms::build_one;
+use crate::algorithms::build;
 use crate::dial::Dial;
 use crate::error::TrainError;
-use crate::experiment::config::{Algorithm, RunConfig};
+use crate::experiment::config::{Algorithm, RunConfig, Source};
+use crate::members::Setup;
 use crate::trainer::PopulationTrainer;
 
 /// One measured cell.
@@ -43,9 +44,17 @@ impl BenchResult {
     }
 }
 
-/// Times `iterations` training iterations (after `warmup`) of `experiment` with E = `episodes`.
+/// The configuration of `setup`'s preset `experiment` (one of its registry's: the paper's, or
+/// yours).
+fn preset_of(setup: &Setup, experiment: &str) -> Result<RunConfig, TrainError> {
+    let preset = setup.registry.find_preset(experiment)?;
+    RunConfig::read(&preset.toml, Source::Preset(preset.name.clone()), &[])
+}
+
+/// Times `iterations` training iterations (after `warmup`) of `setup`'s preset `experiment`
+/// with E = `episodes`.
 pub fn bench_training(
-    experiment: &str,
+    (experiment, setup): (&str, &Setup),
     backend: &str,
     device: &Device,
     episodes: usize,
@@ -53,9 +62,9 @@ pub fn bench_training(
     iterations: usize,
 ) -> Result<BenchResult, TrainError> {
     burn_comm::bench::settle_allocator();
-    let mut config = RunConfig::preset(experiment)?;
+    let mut config = preset_of(setup, experiment)?;
     config.set_episodes_per_iteration(episodes);
-    let mut trainer = build_one(config.clone(), device)?;
+    let mut trainer = build(vec![config.clone()], device, setup)?;
     for _ in 0..warmup {
         trainer.train_iteration();
     }
@@ -67,7 +76,7 @@ pub fn bench_training(
     let total = start.elapsed().as_secs_f64();
     let flops = burn_comm::flops::matmul_flops() as f64 / iterations as f64;
     let forward = if matches!(config.algorithm, Algorithm::Dial(_)) {
-        let mut dial = Dial::new(config, device)?;
+        let mut dial = Dial::build(vec![config], device, setup)?;
         dial.train_iteration();
         let start = Instant::now();
         for _ in 0..iterations {
@@ -203,10 +212,10 @@ impl PopulationBench {
     }
 }
 
-/// Times `iterations` training iterations (after `warmup`) of a single run of `experiment` at
-/// E = `episodes`, then of a population of `members` seeds (0..P) of it.
+/// Times `iterations` training iterations (after `warmup`) of a single run of `setup`'s preset
+/// `experiment` at E = `episodes`, then of a population of `members` seeds (0..P) of it.
 pub fn bench_population(
-    experiment: &str,
+    (experiment, setup): (&str, &Setup),
     backend: &str,
     device: &Device,
     episodes: usize,
@@ -215,7 +224,7 @@ pub fn bench_population(
     iterations: usize,
 ) -> Result<PopulationBench, TrainError> {
     burn_comm::bench::settle_allocator();
-    let mut config = RunConfig::preset(experiment)?;
+    let mut config = preset_of(setup, experiment)?;
     config.set_episodes_per_iteration(episodes);
     let configs: Vec<RunConfig> = (0..members as u64)
         .map(|s| {
@@ -224,8 +233,8 @@ pub fn bench_population(
             c
         })
         .collect();
-    let mut population = crate::algorithms::build(configs, device, &Default::default())?;
-    let mut single = build_one(config, device)?;
+    let mut population = build(configs, device, setup)?;
+    let mut single = build(vec![config], device, setup)?;
     let time = |step: &mut dyn FnMut()| {
         for _ in 0..warmup {
             step();
