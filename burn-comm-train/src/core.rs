@@ -147,17 +147,25 @@ impl<N: AgentNets> Core<N> {
             }
         };
         let nets = Nets::<N>::of(&self.roles, &self.comm, agents, &self.disc);
+        // RIAL's target network hears the play's messages: its draws are kept for it.
+        let steps = self.train_env.spec().episode_length;
+        let for_target = self.comm.rial.is_some() && !self.comm.carried && steps > 1;
+        let over_steps = pass == Some(LearningPass::OverSteps);
         let setup = PlaySetup {
             episode_seeds: &episode_seeds,
             rngs: &mut rngs,
             mode: Mode::Train,
-            record: pass == Some(LearningPass::OverSteps),
+            record: over_steps,
+            keep_draws: for_target,
             keep_states,
         };
         let policy = exploring.policy(&mut explore);
         let mut played = play(&nets, self.train_env.as_mut(), setup, policy);
         // ---- the learning pass over all steps: the play's draws replayed in one graph ----
-        played.replay(&nets.with(&self.agents), self.configs.len());
+        match over_steps {
+            true => played.replay(&nets.with(&self.agents), self.configs.len()),
+            false => played.target_tape = played.tape.take(),
+        }
         TrainingPlay { played, rngs }
     }
 
@@ -183,6 +191,7 @@ impl<N: AgentNets> Core<N> {
             rngs: &mut rngs,
             mode: Mode::Eval,
             record: false,
+            keep_draws: false,
             keep_states: false,
         };
         play(&nets, self.eval_env.as_mut(), setup, policy)
@@ -310,6 +319,10 @@ impl<N: AgentNets> Core<N> {
         }
         let (roles, mut comm) = wire(first, train_env.as_ref(), device)?;
         comm.silenced = first.dial().is_some_and(|d| d.no_communication);
+        if let Some(d) = first.dial().filter(|d| d.rial) {
+            check_rial(&comm, &nets)?;
+            comm.rial = Some(d.epsilon);
+        }
         if recurrence == Recurrence::Carried {
             check_carried(first, (&roles, train_env.spec()), &nets)?;
             comm.carried = true;
@@ -371,6 +384,34 @@ fn check_carried<N: AgentNets>(
             "false for `{}`: agent {} sends without acting, and only an A-Net has a state to              send from",
             config.env.kind(),
             spec.agents[r.members[0]]
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses RIAL (`[dial] rial`) where its messages are not defined: symbol messages (RIAL's
+/// are the 2^bits bit patterns of a C-Net's Q-values), more than 8 bits (2^bits Q-values per
+/// sender), a factory's networks (whose C-Net gives `bits` outputs).
+fn check_rial<N: AgentNets>(comm: &Comm, nets: &N) -> Result<(), TrainError> {
+    let refuse = |expected: String| TrainError::Value {
+        field: "dial.rial".into(),
+        expected,
+        value: "true".into(),
+    };
+    if comm.vocab.is_some() {
+        return Err(refuse(
+            "false with symbol messages: RIAL chooses among the 2^bits messages of env.bits".into(),
+        ));
+    }
+    if comm.bits > 8 {
+        return Err(refuse(format!(
+            "false for messages of {} bits: RIAL's C-Net gives one Q-value per message, 2^bits              (at most 8 bits)",
+            comm.bits
+        )));
+    }
+    if let Some(name) = nets.name() {
+        return Err(refuse(format!(
+            "false with networks of a NetFactory (`{name}`): RIAL's C-Net gives 2^bits              Q-values, the factory's `message` outputs"
         )));
     }
     Ok(())

@@ -25,6 +25,12 @@
 //! next step; the learning pass is the play's own graph, step by step, and θ⁻ plays along
 //! step by step with a state and messages of its own on the play's observations and actions.
 //!
+//! With `[dial] rial` it is RIAL, the DIAL paper's baseline: a C-Net's outputs are its
+//! messages' Q-values, the message is an ε-greedy choice among them (a constant: nothing flows
+//! back through the channel), and the loss adds each sender's (y_t − Q(m_t))² to the actions';
+//! an agent that acts and sends bootstraps both from the mean of max_u Q⁻ and max_m Q⁻, and θ⁻
+//! hears the messages the play sent (its draws again).
+//!
 //! Read top to bottom: [`Dial`], its `train_iteration` (seeding → play → learning pass → TD
 //! loss → optimizer step → target update), then what that calls in order. The play and the
 //! learning pass are `play.rs`'s, shared with COMA-DIAL: over several steps the play
@@ -182,18 +188,37 @@ impl<N: AgentNets> Dial<N> {
         let exploring = Exploration::EpsilonGreedy(epsilon);
         let mut play = self.core.training_play(it, pass, exploring, false);
         // ---- θ⁻'s max_u Q⁻ over all steps at once, with its own draws ----
+        let mut message_max = None;
         let target = self.target.as_ref().map(|t| {
             let target = t.valid();
             let core = &self.core;
             let nets = crate::comm::Nets::<N>::of(&core.roles, &core.comm, &target, &core.disc);
-            let draws = &mut Draws::streams(&mut play.rngs);
-            let q = match core.comm.carried {
-                true => play.played.outputs_step_by_step(&nets, draws),
-                false => play.played.outputs_over_steps(&nets, draws),
+            // RIAL: θ⁻ hears the messages the play sent (its draws again).
+            let (mut replayed, mut streams);
+            let draws = match play.played.target_tape.take() {
+                Some(tape) => {
+                    replayed = tape.over_steps(self.core.configs.len());
+                    &mut replayed
+                }
+                None => {
+                    streams = Draws::streams(&mut play.rngs);
+                    &mut streams
+                }
             };
+            let (q, sent) = match core.comm.carried {
+                true => play.played.outputs_step_by_step(&nets, draws),
+                false => (play.played.outputs_over_steps(&nets, draws), Vec::new()),
+            };
+            if core.comm.rial.is_some() {
+                message_max = Some(self.message_target_max(&play.played, &target, sent));
+            }
             self.target_max(&play.played, q)
         });
-        let losses = self.td_loss_members(&play.played, target.as_deref());
+        let targets = Targets {
+            actions: target.as_deref(),
+            messages: message_max.as_deref(),
+        };
+        let losses = self.td_loss_members(&play.played, targets);
         TdBatch {
             losses,
             played: play.played,
@@ -220,39 +245,104 @@ impl<N: AgentNets> Dial<N> {
 
     /// The TD loss (Eq. dqn_loss) of every member: member p's mean over its steps and rows of
     /// (y_t − Q)², y_t = r_t + γ max Q⁻ at t + 1 (r_t at an episode's last step), over the
-    /// rows of running episodes, `[P]`. `target_max`: per acting role, max_u Q⁻ of every row,
-    /// `[P, rows]` (none for one-step episodes).
-    fn td_loss_members(&self, played: &Played, target_max: Option<&[Tensor<2>]>) -> Tensor<1> {
-        let (steps, n, device) = (played.steps, self.core.configs.len(), &self.core.device);
+    /// rows of running episodes, `[P]`. `targets`: per acting role, max_u Q⁻ of every row,
+    /// `[P, rows]` (none for one-step episodes). RIAL adds every sending role's messages'
+    /// (y_t − Q(m_t))², where an agent that both acts and sends bootstraps both from the mean of
+    /// its max_u Q⁻ and max_m Q⁻ (the DIAL code's `model_avg_q`).
+    fn td_loss_members(&self, played: &Played, targets: Targets<'_>) -> Tensor<1> {
+        let (n, device, roles) = (self.core.configs.len(), &self.core.device, &self.core.roles);
+        let n_agents = roles.n_agents;
+        let sending: Vec<usize> = (roles.all.iter().enumerate())
+            .filter(|(_, r)| r.sends())
+            .map(|(g, _)| g)
+            .collect();
+        let acting: Vec<usize> = roles.acting().map(|(g, _)| g).collect();
+        // Role g's bootstrap max: its action max, its message max, or (RIAL, both) their mean.
+        let bootstrap = |g: usize| -> Option<Tensor<2>> {
+            let action = (acting.iter().position(|&a| a == g))
+                .and_then(|i| targets.actions.map(|m| m[i].clone()));
+            let message = (sending.iter().position(|&s| s == g))
+                .and_then(|j| targets.messages.map(|m| m[j].clone()));
+            match (action, message) {
+                (Some(a), Some(m)) => Some((a + m) / 2.0),
+                (a, m) => a.or(m),
+            }
+        };
         let (mut errors, mut alive) = (Vec::new(), Vec::new());
-        for (i, (_, r)) in self.core.roles.acting().enumerate() {
+        for (i, (g, r)) in roles.acting().enumerate() {
             let q = played.roles[i].outputs.clone();
             let [p, rows, _] = q.dims();
             let q = q.gather(2, played.taken(i, n, device)).reshape([p, rows]);
             let reward = played.role_rewards(i, n, device);
             let running = played.alive_rows(r, n, device);
-            let y = match target_max {
-                Some(max) if steps > 1 => {
-                    // max Q⁻ of the next step, zeros after the last (and after an episode's end).
-                    let per_step = rows / steps;
-                    let next_step = |x: Tensor<2>| {
-                        let next = x.reshape([p, steps, per_step]).narrow(1, 1, steps - 1);
-                        let last = Tensor::zeros([p, 1, per_step], device);
-                        Tensor::cat(vec![next, last], 1).reshape([p, rows])
-                    };
-                    let next = next_step(max[i].clone());
-                    let next = match &running {
-                        Some(alive) => next * next_step(alive.weights.clone()),
-                        None => next,
-                    };
-                    reward + next * self.hp.gamma
-                }
-                _ => reward,
-            };
+            let y = self.td_target(played.steps, reward, bootstrap(g), running.as_ref());
             errors.push((q - y).powi_scalar(2));
             alive.extend(running);
         }
+        for (j, &g) in sending.iter().enumerate() {
+            let Some(q) = played.message_q.as_ref().map(|m| m[j].clone()) else {
+                break; // not RIAL: messages are not Q-learned
+            };
+            let [p, rows, _] = q.dims();
+            let r = &roles.all[g];
+            let reward = played.rewards_of(r, (n_agents, n), device);
+            let running = played.alive_rows(r, n, device);
+            let y = self.td_target(played.steps, reward, bootstrap(g), running.as_ref());
+            errors.push((q.reshape([p, rows]) - y).powi_scalar(2));
+            alive.extend(running);
+        }
         masked_member_means(Tensor::cat(errors, 1), RowMask::cat(alive).as_ref())
+    }
+
+    /// y_t = r_t + γ `max` of t + 1 (zeros after the last step and after an episode's end,
+    /// `running`), or r_t for one-step episodes or without a target, `[P, rows]`.
+    fn td_target(
+        &self,
+        steps: usize,
+        reward: Tensor<2>,
+        max: Option<Tensor<2>>,
+        running: Option<&RowMask>,
+    ) -> Tensor<2> {
+        let Some(max) = max.filter(|_| steps > 1) else {
+            return reward;
+        };
+        let [p, rows] = reward.dims();
+        let per_step = rows / steps;
+        let device = &self.core.device;
+        let next_step = |x: Tensor<2>| {
+            let next = x.reshape([p, steps, per_step]).narrow(1, 1, steps - 1);
+            let last = Tensor::zeros([p, 1, per_step], device);
+            Tensor::cat(vec![next, last], 1).reshape([p, rows])
+        };
+        let next = next_step(max);
+        let next = match running {
+            Some(alive) => next * next_step(alive.weights.clone()),
+            None => next,
+        };
+        reward + next * self.hp.gamma
+    }
+
+    /// RIAL: per sending role, max_m Q⁻ of every row, `[P, rows]`: θ⁻'s C-Net on the play's
+    /// observations (or, for agents that carry a state, `sent`: the Q⁻ of θ⁻'s own greedy
+    /// messages, which is that max).
+    fn message_target_max(
+        &self,
+        played: &Played,
+        target: &N::Population,
+        sent: Vec<Tensor<3>>,
+    ) -> Vec<Tensor<2>> {
+        let flat = |q: Tensor<3>| {
+            let [p, rows, _] = q.dims();
+            q.max_dim(2).reshape([p, rows]).detach()
+        };
+        if self.core.comm.carried {
+            return sent.into_iter().map(flat).collect();
+        }
+        (self.core.roles.all.iter().enumerate())
+            .filter(|(_, r)| r.sends())
+            .filter_map(|(g, _)| N::send(target, g, &played.inputs[g]))
+            .map(flat)
+            .collect()
     }
 
     build_with!();
@@ -294,6 +384,14 @@ impl<N: AgentNets> Dial<N> {
 
 impl Dial {
     member_constructors!(Dial);
+}
+
+/// What the TD targets bootstrap from: per acting role max_u Q⁻, and (RIAL) per sending role
+/// max_m Q⁻, each `[P, rows]`.
+#[derive(Clone, Copy)]
+struct Targets<'a> {
+    actions: Option<&'a [Tensor<2>]>,
+    messages: Option<&'a [Tensor<2>]>,
 }
 
 /// A played batch and its TD losses.
@@ -353,7 +451,11 @@ pub(crate) fn learned_protocol<N: AgentNets>(
             x[s * m + v] = 1.0;
         }
         let x = Tensor::<2>::from_data(TensorData::new(x, [samples, m]), device);
-        let msg = disc.forward(N::first_cnet(&agents, x)?, Mode::Eval);
+        let out = N::first_cnet(&agents, x)?;
+        let msg = match comm.rial {
+            Some(_) => greedy_message(out, bits),
+            None => disc.forward(out, Mode::Eval),
+        };
         let recv = match &comm.channel {
             Some(c) => c.forward(msg.clone()),
             None => msg.clone(),
@@ -370,6 +472,22 @@ pub(crate) fn learned_protocol<N: AgentNets>(
         sent,
         received,
     })
+}
+
+/// RIAL's evaluation messages: each row's message of the largest Q (`q`: `[rows, 2^bits]`) as
+/// its bit pattern, `[rows, bits]`.
+fn greedy_message(q: Tensor<2>, bits: usize) -> Tensor<2> {
+    let [rows, values] = q.dims();
+    let device = q.device();
+    let q = read_host(q);
+    let mut out = vec![0f32; rows * bits];
+    for (row, message) in out.chunks_mut(bits).enumerate() {
+        let best = crate::roles::argmax(&q[row * values..(row + 1) * values]);
+        for (i, bit) in message.iter_mut().enumerate() {
+            *bit = ((best >> i) & 1) as f32;
+        }
+    }
+    Tensor::from_data(TensorData::new(out, [rows, bits]), &device)
 }
 
 /// Adam with the run's clipping, no state yet.
@@ -444,6 +562,7 @@ mod tests {
                 rngs: &mut rngs,
                 mode,
                 record: false,
+                keep_draws: false,
                 keep_states: false,
             };
             let played = play(&nets, dial.core.train_env.as_mut(), setup, Policy::Greedy);
@@ -771,6 +890,79 @@ mod tests {
         assert!(speaker.iter().flatten().all(|&g| g == 0.0), "{speaker:?}");
         let listener = flat_grads(&dial.core.agents.roles[1].anet, &grads);
         assert!(listener.iter().flatten().any(|&g| g != 0.0));
+    }
+
+    /// `config` trained by RIAL.
+    fn rial(mut config: RunConfig) -> RunConfig {
+        if let crate::experiment::config::Algorithm::Dial(d) = &mut config.algorithm {
+            d.rial = true;
+        }
+        config
+    }
+
+    /// RIAL: a receiver's Q-values have no path back to the speaker's C-Net (its messages are
+    /// chosen, constants), so the speaker learns from its messages' own TD error only: the
+    /// gradient of the listeners' Q-values reaches no C-Net parameter, that of the loss does.
+    /// DIAL, the same batch: the listeners' Q-values reach it.
+    #[test]
+    fn rial_passes_no_gradient_from_a_receiver_to_its_sender() {
+        let _turn = burn_comm::device::rng_lock();
+        let speaker_grads = |config: RunConfig, of_q: bool| {
+            let mut dial = Dial::build(vec![config], &device(), &Relay::setup()).unwrap();
+            let batch = dial.losses(Some(LearningPass::OverSteps));
+            let objective = match of_q {
+                true => batch.played.roles[0].outputs.clone().sum(),
+                false => batch.losses.sum(),
+            };
+            let grads = GradientsParams::from_grads(objective.backward(), &dial.core.agents);
+            flat_grads(&dial.core.agents.roles[0].cnet, &grads)
+        };
+        let any = |g: &[Vec<f32>]| g.iter().flatten().any(|&x| x != 0.0);
+        let config = Relay::config("speaker-listener-dial");
+        assert!(
+            !any(&speaker_grads(rial(config.clone()), true)),
+            "RIAL: from Q"
+        );
+        assert!(
+            any(&speaker_grads(rial(config.clone()), false)),
+            "RIAL: its own TD"
+        );
+        assert!(any(&speaker_grads(config, true)), "DIAL: from Q");
+    }
+
+    /// RIAL's pass over all steps gives the play's Q-values, losses and gradients: its messages
+    /// (ε-greedy from the members' streams) come back from the tape.
+    #[test]
+    fn rials_pass_over_all_steps_sends_the_messages_of_its_play() {
+        let _turn = burn_comm::device::rng_lock();
+        let configs = Relay::noisy_members("speaker-listener-dial", |c| *c = rial(c.clone()));
+        pass_against_step_by_step(configs, &Relay::setup(), 4);
+    }
+
+    /// RIAL with agents that remember: a member trains as its run alone.
+    #[test]
+    fn a_rial_member_with_a_carried_state_trains_as_its_run_alone() {
+        let _turn = burn_comm::device::rng_lock();
+        member_trains_as_its_single_run("speaker-listener-dial", |configs| {
+            let configs = configs.into_iter().map(|c| rial(carried(c))).collect();
+            let setup = Relay::setup_of(Relay::acting_speaker);
+            Box::new(Dial::build(configs, &device(), &setup).unwrap())
+        });
+    }
+
+    /// RIAL learns the simple matrix game: 300 iterations, greedy return above 2 where the
+    /// no-communication control reaches 1.26 after 1 000 (measured; the optimum is 3).
+    #[test]
+    fn rial_learns_the_simple_matrix_game_above_the_no_communication_level() {
+        let _turn = burn_comm::device::rng_lock();
+        let mut config = rial(RunConfig::preset("simple-matrix").unwrap());
+        config.iterations = 300;
+        let mut dial = Dial::new(config, &device()).unwrap();
+        for _ in 0..300 {
+            dial.train_iteration();
+        }
+        let greedy = dial.evaluate()[0].team_mean;
+        assert!(greedy > 2.0, "greedy return {greedy}");
     }
 
     /// Adds 0.5 to every float parameter.

@@ -257,14 +257,14 @@ impl AgentNets for PaperNets {
         seed: u64,
         device: &Device,
     ) -> Result<Agents, TrainError> {
-        let (cnet_hidden, anet_hidden, recurrent) = match (config.dial(), config.coma_dial()) {
-            (Some(d), _) => (&d.cnet_hidden, &d.anet_hidden, d.recurrence()),
-            (_, Some(c)) => (&c.cnet_hidden, &c.anet_hidden, Recurrence::None),
+        let (cnet_hidden, anet_hidden, kind) = match (config.dial(), config.coma_dial()) {
+            (Some(d), _) => (&d.cnet_hidden, &d.anet_hidden, (d.recurrence(), d.rial)),
+            (_, Some(c)) => (&c.cnet_hidden, &c.anet_hidden, (Recurrence::None, false)),
             _ => unreachable!("a configuration has one trainer's table"),
         };
         let unit = config.discretizer();
-        let mut agents =
-            roles.init_agents_with(config.bits(), &unit, cnet_hidden, anet_hidden, recurrent)?;
+        let hidden = (&cnet_hidden[..], &anet_hidden[..]);
+        let mut agents = roles.init_agents_with(config.bits(), &unit, hidden, kind)?;
         agents.disc = disc.clone();
         // Drawn now, from the first evaluation's stream (which that evaluation skips).
         device.seed(stream(seed, EVAL_DEVICE, 0));

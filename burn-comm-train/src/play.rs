@@ -129,6 +129,12 @@ pub(crate) struct Played {
     pub(crate) tape: Option<Tape>,
     /// Every episode's oracle return, `[P · E]`, where the environment has one.
     pub(crate) oracle: Option<Vec<f32>>,
+    /// RIAL: per sending role, the Q-value of the message each row sent, `[P, T · E · k, 1]`
+    /// (in the graph where the play is the learning pass, or once [`Played::replay`] has run).
+    pub(crate) message_q: Option<Vec<Tensor<3>>>,
+    /// RIAL: the play's draws again, for the target network to hear the messages the play
+    /// sent (a pass over all steps).
+    pub(crate) target_tape: Option<Tape>,
 }
 
 /// What a play starts from and keeps: each member's episode seeds and device-RNG replica, the
@@ -137,7 +143,11 @@ pub(crate) struct PlaySetup<'a> {
     pub(crate) episode_seeds: &'a [u64],
     pub(crate) rngs: &'a mut [MemberRng],
     pub(crate) mode: Mode,
+    /// The draws go onto a tape for the learning pass, which gives the outputs.
     pub(crate) record: bool,
+    /// The draws go onto a tape for the target network alone (RIAL's messages), the play
+    /// giving the outputs.
+    pub(crate) keep_draws: bool,
     pub(crate) keep_states: bool,
 }
 
@@ -158,7 +168,8 @@ pub(crate) fn play<N: AgentNets>(
     let oracle = env.oracle_returns().map(<[f32]>::to_vec);
     let mut in_flight = nets.comm.in_flight(pe);
     let mut memory = nets.comm.carried.then(|| Memory::new(roles.all.len()));
-    let mut tape = setup.record.then(Tape::default);
+    let replayed = setup.record;
+    let mut tape = (setup.record || setup.keep_draws).then(Tape::default);
     let mut played = Played::new(roles, p, pe * n, device);
     let mut inputs: Vec<Vec<MemberInput>> = roles.all.iter().map(|_| Vec::new()).collect();
     let (mut alive, mut available) = (Vec::new(), Vec::new());
@@ -211,7 +222,7 @@ pub(crate) fn play<N: AgentNets>(
         played.steps += 1;
     }
     // A play kept for the learning pass gets its outputs from that pass.
-    for trace in played.roles.iter_mut().filter(|_| tape.is_none()) {
+    for trace in played.roles.iter_mut().filter(|_| !replayed) {
         trace.outputs = Tensor::cat(std::mem::take(&mut trace.step_outputs), 1);
     }
     played.inputs = inputs.into_iter().map(MemberInput::cat_steps).collect();
@@ -223,9 +234,25 @@ pub(crate) fn play<N: AgentNets>(
             .map(|a| a.unwrap_or(all.clone()))
             .collect()
     });
+    // A play kept for the learning pass gets RIAL's message Q-values from that pass.
+    if nets.comm.rial.is_some() && !replayed {
+        played.message_q = Some(by_role(&played.logits, played.steps));
+    }
     played.tape = tape;
     played.oracle = oracle;
     played
+}
+
+/// Per-step, per-role tensors (`[P, E · k, w]`, step-major) as one per role over all steps,
+/// `[P, T · E · k, w]` (member-major, then step-major).
+fn by_role(per_step: &[Tensor<3>], steps: usize) -> Vec<Tensor<3>> {
+    let roles = per_step.len() / steps.max(1);
+    (0..roles)
+        .map(|j| {
+            let of_role: Vec<Tensor<3>> = per_step.iter().skip(j).step_by(roles).cloned().collect();
+            Tensor::cat(of_role, 1)
+        })
+        .collect()
 }
 
 impl Played {
@@ -256,6 +283,8 @@ impl Played {
             links: LinkMasks::default(),
             tape: None,
             oracle: None,
+            message_q: None,
+            target_tape: None,
         }
     }
 
@@ -264,10 +293,16 @@ impl Played {
     /// nothing to do).
     pub(crate) fn replay<N: AgentNets>(&mut self, nets: &Nets<'_, N>, n_members: usize) {
         if let Some(tape) = self.tape.take() {
-            let outputs = self.outputs_over_steps(nets, &mut tape.over_steps(n_members));
+            let rial = nets.comm.rial.is_some();
+            if rial {
+                self.target_tape = Some(tape.clone());
+            }
+            let draws = &mut tape.over_steps(n_members);
+            let (outputs, logits) = self.pass_over_steps(nets, draws);
             for (trace, q) in self.roles.iter_mut().zip(outputs) {
                 trace.outputs = q;
             }
+            self.message_q = rial.then_some(logits);
         }
     }
 
@@ -278,23 +313,49 @@ impl Played {
         nets: &Nets<'_, N>,
         draws: &mut Draws<'_>,
     ) -> Vec<Tensor<3>> {
+        self.pass_over_steps(nets, draws).0
+    }
+
+    /// [`Played::outputs_over_steps`] with every sending role's unit inputs, `[P, rows, w]`.
+    fn pass_over_steps<N: AgentNets>(
+        &self,
+        nets: &Nets<'_, N>,
+        draws: &mut Draws<'_>,
+    ) -> (Vec<Tensor<3>>, Vec<Tensor<3>>) {
         let inputs = (self.inputs.as_slice(), self.steps);
         let links = self.links.over_steps(nets.comm);
-        let (q, _) = nets.pass(inputs, links, Mode::Train, draws);
-        q.into_iter().flatten().collect()
+        let (q, logits) = nets.pass(inputs, links, Mode::Train, draws);
+        (q.into_iter().flatten().collect(), logits)
     }
 
     /// Every acting role's outputs over all rows of the play with `nets` (agents whose state
     /// runs through the episode) step by step with a state and messages of their own, on the
-    /// play's observations and actions, with `draws`, `[P, rows, A]`.
+    /// play's observations and actions, with `draws`, `[P, rows, A]`; and every sending role's
+    /// unit inputs, `[P, rows, w]`.
     pub(crate) fn outputs_step_by_step<N: AgentNets>(
         &self,
         nets: &Nets<'_, N>,
         draws: &mut Draws<'_>,
-    ) -> Vec<Tensor<3>> {
+    ) -> (Vec<Tensor<3>>, Vec<Tensor<3>>) {
         let actions: Vec<&[Vec<usize>]> = self.roles.iter().map(|r| &r.actions[..]).collect();
         let inputs = (self.inputs.as_slice(), self.steps, &self.links);
-        nets.replay_carried(inputs, &actions, draws)
+        let (q, logits) = nets.replay_carried(inputs, &actions, draws);
+        (q, by_role(&logits, self.steps))
+    }
+
+    /// The rewards of role `r`'s rows, `[P, rows]` (any role: a sender's own, for RIAL).
+    pub(crate) fn rewards_of(
+        &self,
+        r: &Role,
+        (n_agents, n_members): (usize, usize),
+        device: &Device,
+    ) -> Tensor<2> {
+        let per_step: Vec<Vec<f32>> = (self.rewards.iter())
+            .map(|step| r.rows_of(step, n_agents))
+            .collect();
+        let rows = Self::member_major(&per_step, n_members);
+        let per_member = rows.len() / n_members;
+        Tensor::from_data(TensorData::new(rows, [n_members, per_member]), device)
     }
 
     /// Member-major `[P, T · rows]` host values of per-step `[P · rows]` values (`steps`).

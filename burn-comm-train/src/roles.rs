@@ -195,14 +195,13 @@ impl Roles {
     /// Fresh networks for every role (C-Nets for senders, A-Nets reading `bits`-bit messages
     /// for actors) and the unit, with recurrent A-Nets where `recurrence` says so (see
     /// [`burn_comm::ANet`]); a carried state's A-Net reads the last action too, and its C-Net
-    /// the A-Net's last GRU layer.
+    /// the A-Net's last GRU layer; with `rial`, a C-Net gives one Q-value per message (2^bits).
     pub fn init_agents_with(
         &self,
         bits: usize,
         unit: &DiscretizerConfig,
-        cnet_hidden: &[usize],
-        anet_hidden: &[usize],
-        recurrence: Recurrence,
+        (cnet_hidden, anet_hidden): (&[usize], &[usize]),
+        (recurrence, rial): (Recurrence, bool),
     ) -> Result<Agents, ConfigError> {
         let carried = recurrence == Recurrence::Carried;
         let roles = self
@@ -216,7 +215,8 @@ impl Roles {
                 };
                 RoleNets {
                     cnet: r.sends().then(|| {
-                        CNetConfig::new(cnet_input, r.bits)
+                        let outputs = if rial { 1 << r.bits } else { r.bits };
+                        CNetConfig::new(cnet_input, outputs)
                             .with_hidden(cnet_hidden.to_vec())
                             .init(&self.device)
                     }),

@@ -580,7 +580,7 @@ fn a_failure_while_running_exits_1_and_the_help_documents_the_codes() {
     );
     let train = String::from_utf8_lossy(&burn_comm(&["train", "--help"]).stdout).to_string();
     assert!(
-        train.contains("[possible values: ste, dru, gs, st-dru, st-gs]"),
+        train.contains("[possible values: ste, dru, gs, st-dru, st-gs, rial]"),
         "{train}"
     );
     std::fs::remove_dir_all(tmp).unwrap();

@@ -9,10 +9,22 @@ use burn_comm::device::{BackendKind, default_cpu_device};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// `--method`: the five units by name, listed in `--help` and completions.
-pub(super) fn method_parser() -> impl clap::builder::TypedValueParser<Value = Method> {
+pub(super) fn method_parser() -> impl clap::builder::TypedValueParser<Value = MethodArg> {
     use clap::builder::TypedValueParser as _;
-    clap::builder::PossibleValuesParser::new(Method::ALL.map(Method::name))
-        .map(|s| s.parse::<Method>().expect("a listed method"))
+    let names = Method::ALL.map(Method::name).into_iter().chain(["rial"]);
+    clap::builder::PossibleValuesParser::new(names).map(|s| match s.as_str() {
+        "rial" => MethodArg::Rial,
+        unit => MethodArg::Unit(unit.parse::<Method>().expect("a listed method")),
+    })
+}
+
+/// `--method`: one of the five units, or RIAL (`[dial] rial`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum MethodArg {
+    /// A discretization unit.
+    Unit(Method),
+    /// RIAL's Q-learned messages.
+    Rial,
 }
 
 /// `--device`: `cpu` and the backends compiled into this binary.

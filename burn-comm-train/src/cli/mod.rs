@@ -398,6 +398,40 @@ mod tests {
         run(["burn-comm", "--help"]).unwrap();
     }
 
+    /// `--method rial` trains DIAL's experiments by RIAL (recorded as `[dial] rial`, reported
+    /// as `rial`) and is refused, by name, for COMA-DIAL's, with nothing written.
+    #[test]
+    fn method_rial_trains_a_dial_experiment_and_is_refused_for_coma_dial() {
+        let _turn = burn_comm::device::rng_lock();
+        let out = std::env::temp_dir().join(format!("cli-rial-{}", std::process::id()));
+        let run_dir = out.join("run").display().to_string();
+        let train = |experiment: &str| {
+            let args = [
+                "burn-comm",
+                "train",
+                "--experiment",
+                experiment,
+                "--method",
+                "rial",
+            ];
+            let rest = ["--iterations", "2", "--out", &run_dir, "--quiet"];
+            run(args.into_iter().chain(rest))
+        };
+        let e = train("speaker-listener-coma").unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(
+            e.to_string().contains("--method") && e.to_string().contains("rial"),
+            "{e}"
+        );
+        assert!(!out.exists(), "nothing written");
+        train("simple-matrix").unwrap();
+        let config = std::fs::read_to_string(out.join("run/config.toml")).unwrap();
+        assert!(config.contains("rial = true"), "{config}");
+        let summary = std::fs::read_to_string(out.join("run/summary.json")).unwrap();
+        assert!(summary.contains("\"method\": \"rial\""), "{summary}");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+
     #[test]
     fn a_command_line_that_does_not_parse_is_bad_input() {
         let e = run(["burn-comm", "train", "--no-such-flag"]).unwrap_err();

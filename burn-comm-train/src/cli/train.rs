@@ -20,9 +20,10 @@ pub(super) struct TrainArgs {
     /// Your own configuration file instead of a preset (same keys as the presets).
     #[arg(long, conflicts_with = "resume")]
     pub(super) config: Option<PathBuf>,
-    /// The discretization method (default: the preset's).
+    /// The discretization method (default: the preset's), or `rial`: RIAL's messages chosen
+    /// from their own Q-values (DIAL's experiments only).
     #[arg(long, conflicts_with = "resume", value_parser = method_parser())]
-    pub(super) method: Option<Method>,
+    pub(super) method: Option<MethodArg>,
     /// The run's seed (default: the preset's).
     #[arg(long, conflicts_with_all = ["resume", "seeds"])]
     pub(super) seed: Option<u64>,
@@ -67,7 +68,7 @@ pub(super) struct TrainArgs {
 /// applied).
 pub(super) fn train_config(args: &TrainArgs, registry: &Registry) -> Result<RunConfig, TrainError> {
     let mut overrides: Vec<Override> = args.sets.iter().map(Override::set).collect();
-    if let Some(m) = args.method {
+    if let Some(MethodArg::Unit(m)) = args.method {
         overrides.push(Override::from_flag("--method", format!("method=\"{m}\"")));
     }
     if let Some(s) = args.seed {
@@ -100,6 +101,20 @@ pub(super) fn train_config(args: &TrainArgs, registry: &Registry) -> Result<RunC
     if args.label.is_some() {
         config.label = args.label.clone();
         config.validate()?;
+    }
+    if args.method == Some(MethodArg::Rial) {
+        match &mut config.algorithm {
+            crate::experiment::config::Algorithm::Dial(d) => d.rial = true,
+            crate::experiment::config::Algorithm::ComaDial(_) => {
+                return Err(TrainError::Value {
+                    field: "--method".into(),
+                    expected: "one of the five units for COMA-DIAL (RIAL is DIAL's, with \
+                               Q-learned messages)"
+                        .into(),
+                    value: "rial".into(),
+                });
+            }
+        }
     }
     registry
         .check_table(&config.env)
@@ -196,7 +211,11 @@ pub(super) fn train(args: TrainArgs, registry: &Registry) -> Result<(), TrainErr
             let (configs, dirs) = match &args.seeds {
                 Some(seeds) => {
                     let out = args.out.clone().unwrap_or_else(|| {
-                        Path::new("runs").join(format!("{}-{}", config.experiment, config.method))
+                        Path::new("runs").join(format!(
+                            "{}-{}",
+                            config.experiment,
+                            config.unit_name()
+                        ))
                     });
                     let seeds = parse_seeds(seeds)?;
                     let configs = seeds
@@ -216,7 +235,9 @@ pub(super) fn train(args: TrainArgs, registry: &Registry) -> Result<(), TrainErr
                     let out = args.out.clone().unwrap_or_else(|| {
                         Path::new("runs").join(format!(
                             "{}-{}-s{}",
-                            config.experiment, config.method, config.seed
+                            config.experiment,
+                            config.unit_name(),
+                            config.seed
                         ))
                     });
                     (vec![config], vec![out])
@@ -236,11 +257,11 @@ fn train_members(mut run: Run, args: &TrainArgs) -> Result<(), TrainError> {
     let seeds: Vec<String> = configs.iter().map(|c| c.seed.to_string()).collect();
     let single = configs.len() == 1;
     let prefix = match single {
-        true => format!("{} {} s{}", cfg.experiment, cfg.method, cfg.seed),
+        true => format!("{} {} s{}", cfg.experiment, cfg.unit_name(), cfg.seed),
         false => format!(
             "{} {} seeds {}",
             cfg.experiment,
-            cfg.method,
+            cfg.unit_name(),
             seeds.join(",")
         ),
     };
@@ -251,7 +272,7 @@ fn train_members(mut run: Run, args: &TrainArgs) -> Result<(), TrainError> {
         .iter()
         .filter(|_| !args.quiet && bar.is_hidden())
         .map(|c| EvalLines {
-            name: format!("{} {} seed {}", c.experiment, c.method, c.seed),
+            name: format!("{} {} seed {}", c.experiment, c.unit_name(), c.seed),
             iterations: c.iterations,
             last: (start, std::time::Instant::now()),
         })
@@ -322,6 +343,9 @@ pub(super) fn list(registry: &Registry) {
     for m in Method::ALL {
         say!("  {m}");
     }
+    say!(
+        "  rial     (DIAL's experiments: messages chosen from their own Q-values, no gradient between agents)"
+    );
     let compiled: Vec<String> = BackendKind::compiled()
         .iter()
         .map(|b| b.to_string())

@@ -2,7 +2,7 @@
 //! the tape that keeps a play's draws for its replay over all steps; the unit on every member's
 //! logits with its draws.
 
-use burn::tensor::Tensor;
+use burn::tensor::{Tensor, TensorData};
 use burn_comm::population::{MemberRng, member_categorical_noise, member_noise};
 use burn_comm::{BitFlipChannel, Discretizer, Mode};
 
@@ -72,7 +72,7 @@ impl<'a> Draws<'a> {
 }
 
 /// Every step's draws of a played batch (each `[P, rows, last]`), for its replay.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(crate) struct Tape {
     steps: Vec<Vec<Option<Tensor<3>>>>,
 }
@@ -148,4 +148,59 @@ pub(super) fn discretize_members(
             out.reshape([p, rows, width])
         }
     }
+}
+
+/// RIAL's messages from every member's message Q-values `q`: in training, with probability ε
+/// a uniformly random message and otherwise the one of the largest Q (member p's two uniforms
+/// per row from its stream, onto the tape, so that a replay sends the same messages); in
+/// evaluation the largest. A message is its index's bit pattern (bit i of message v is
+/// (v >> i) & 1), a constant: no gradient flows back from a receiver into `q`.
+///
+/// # Shapes
+/// - `q`: `[P, rows, 2^bits]`; output: `[P, rows, bits]`
+pub(super) fn rial_members(
+    (bits, epsilon): (usize, f64),
+    q: &Tensor<3>,
+    mode: Mode,
+    draws: &mut Draws<'_>,
+) -> Tensor<3> {
+    let [p, rows, values] = q.dims();
+    let device = q.device();
+    let choose = |rngs: Option<&mut [MemberRng]>| {
+        let values_of = crate::host::read_host(q.clone().detach());
+        let uniforms: Option<Vec<Vec<f32>>> = rngs.map(|rngs| {
+            let draw = |r: &mut MemberRng| r.uniform([rows, 2]).try_to_vec::<f32>().expect("f32");
+            rngs.iter_mut().map(draw).collect()
+        });
+        let mut out = vec![0f32; p * rows * bits];
+        for (m, row) in (0..p).flat_map(|m| (0..rows).map(move |row| (m, row))) {
+            let at = m * rows + row;
+            let message = match &uniforms {
+                Some(u) if f64::from(u[m][2 * row]) < epsilon => {
+                    ((u[m][2 * row + 1] * values as f32) as usize).min(values - 1)
+                }
+                _ => crate::roles::argmax(&values_of[at * values..(at + 1) * values]),
+            };
+            for (i, bit) in out[at * bits..(at + 1) * bits].iter_mut().enumerate() {
+                *bit = ((message >> i) & 1) as f32;
+            }
+        }
+        Tensor::<3>::from_data(TensorData::new(out, [p, rows, bits]), &device)
+    };
+    match mode {
+        Mode::Train => {
+            (draws.next([p, rows, bits], |rngs| Some(choose(Some(rngs))))).expect("RIAL's messages")
+        }
+        Mode::Eval => choose(None),
+    }
+}
+
+/// The Q-value of each row's message `message` (`[P, rows, bits]`, a bit pattern) among the
+/// row's message Q-values `q` (`[P, rows, 2^bits]`), `[P, rows, 1]`, in `q`'s graph.
+pub(super) fn q_of_messages(q: Tensor<3>, message: Tensor<3>) -> Tensor<3> {
+    let [p, rows, bits] = message.dims();
+    let powers: Vec<f32> = (0..bits).map(|i| (1u64 << i) as f32).collect();
+    let powers = Tensor::<1>::from_data(TensorData::new(powers, [bits]), &q.device());
+    let index = (message * powers.reshape([1, 1, bits])).sum_dim(2);
+    q.gather(2, index.int().reshape([p, rows, 1]))
 }

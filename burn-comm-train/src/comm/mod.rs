@@ -37,8 +37,8 @@ use burn_comm::population::MemberRng;
 use burn_comm::{BitFlipChannel, Discretizer, Mode};
 use burn_comm_envs::{Delivery, EnvSpec, Inbox};
 
-use self::draws::discretize_members;
 pub(crate) use self::draws::{Draws, Tape};
+use self::draws::{discretize_members, q_of_messages, rial_members};
 use crate::error::TrainError;
 pub use crate::input::MemberInput;
 use crate::networks::AgentNets;
@@ -79,6 +79,8 @@ pub(crate) struct Comm {
     pub(crate) carried: bool,
     /// The no-communication control: receivers read zeros (`[dial] no_communication`).
     pub(crate) silenced: bool,
+    /// RIAL (`[dial] rial`) with its ε: messages chosen from the C-Nets' Q-values.
+    pub(crate) rial: Option<f64>,
     device: Device,
 }
 
@@ -150,6 +152,7 @@ impl Comm {
             channel_eval_only,
             carried: false,
             silenced: false,
+            rial: None,
             device: device.clone(),
         })
     }
@@ -352,11 +355,18 @@ fn send_with(
     let mut messages = Vec::new();
     let mut logits = Vec::new();
     for (role, &k) in comm.role_sizes.iter().enumerate() {
-        if let Some(l) = cnet(role) {
-            let m = discretize_members(comm, disc, l.clone(), mode, draws);
+        let Some(l) = cnet(role) else { continue };
+        if let Some(epsilon) = comm.rial {
+            // RIAL: the C-Net's outputs are the messages' Q-values; the unit input recorded
+            // is the Q-value of the message sent.
+            let m = rial_members((comm.bits, epsilon), &l, mode, draws);
+            logits.push(q_of_messages(l, m.clone()));
             messages.push(m.reshape([p * e, k, comm.bits]));
-            logits.push(l);
+            continue;
         }
+        let m = discretize_members(comm, disc, l.clone(), mode, draws);
+        messages.push(m.reshape([p * e, k, comm.bits]));
+        logits.push(l);
     }
     let sent = if messages.is_empty() {
         Tensor::zeros([p * e, 1, comm.bits], comm.device())
@@ -644,7 +654,7 @@ impl<'a, N: AgentNets> Nets<'a, N> {
         (inputs, steps, links): (&[MemberInput], usize, &LinkMasks),
         actions: &[&[Vec<usize>]],
         draws: &mut Draws<'_>,
-    ) -> Vec<Tensor<3>> {
+    ) -> (Vec<Tensor<3>>, Vec<Tensor<3>>) {
         let Nets {
             roles,
             comm,
@@ -656,19 +666,26 @@ impl<'a, N: AgentNets> Nets<'a, N> {
         let mut in_flight = comm.in_flight(p * e);
         let mut memory = Memory::new(roles.all.len());
         let mut outputs: Vec<Vec<Tensor<3>>> = roles.acting().map(|_| Vec::new()).collect();
+        let mut logits = Vec::new();
+        // RIAL's target sends its own greedy messages.
+        let mode = match comm.rial {
+            Some(_) => Mode::Eval,
+            None => Mode::Train,
+        };
         for t in 0..steps {
             let step: Vec<MemberInput> = inputs.iter().map(|x| x.step(t, steps)).collect();
             let links = links.at(t, comm);
             let flight = (&mut in_flight, links);
             let nets = (comm, agents, disc);
-            let (mut q, _) =
-                carried_step::<N>(nets, (&step, &mut memory), flight, Mode::Train, draws);
+            let (mut q, sent) = carried_step::<N>(nets, (&step, &mut memory), flight, mode, draws);
+            logits.extend(sent);
             for (slot, (g, r)) in roles.acting().enumerate() {
                 outputs[slot].push(q[g].take().expect("acting roles have an A-Net"));
                 memory.took(g, &actions[slot][t], p, r.n_actions, comm.device());
             }
         }
-        outputs.into_iter().map(|q| Tensor::cat(q, 1)).collect()
+        let q = outputs.into_iter().map(|q| Tensor::cat(q, 1)).collect();
+        (q, logits)
     }
 
     /// The learning pass over all steps of a played batch on these networks ([`pass_members`]),

@@ -54,6 +54,13 @@ pub struct DialConfig {
     /// absent from the file).
     #[serde(default, skip_serializing_if = "is_false")]
     pub carried_state: bool,
+    /// RIAL (Foerster et al., 2016) in place of the unit: each sender's C-Net gives one Q-value
+    /// per message (2^bits of them), the message is chosen ε-greedily from them in training and
+    /// greedily in evaluation, and learned by Q-learning on the team's reward with the actions'
+    /// TD target (no gradient passes between agents). `method` and the unit table are then
+    /// unused (off: absent from the file).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub rial: bool,
     /// The no-communication control: every receiver reads zeros where a message would arrive
     /// (the networks, the unit and every random draw unchanged), so nothing passes between the
     /// agents (off: absent from the file).
@@ -82,6 +89,7 @@ impl Default for DialConfig {
             agent_index: false,
             recurrent_anet: false,
             carried_state: false,
+            rial: false,
             no_communication: false,
             rmsprop_momentum: None,
         }

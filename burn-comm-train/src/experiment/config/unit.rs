@@ -44,8 +44,12 @@ pub struct ChannelConfig {
 }
 
 impl RunConfig {
-    /// The unit's name: the user's unit's (`unit.custom`), or the method's.
+    /// The unit's name: `rial` for RIAL (`[dial] rial`), the user's unit's (`unit.custom`), or
+    /// the method's.
     pub fn unit_name(&self) -> String {
+        if self.dial().is_some_and(|d| d.rial) {
+            return "rial".to_string();
+        }
         match &self.unit.custom {
             Some(name) => name.clone(),
             None => self.method.to_string(),
