@@ -9,7 +9,7 @@
 //! 95 % bootstrap interval over seeds, the provenance) and `OUT/figure.svg`.
 //!
 //! ```text
-//! cargo run --release --features train --example signalling_study -- [--seeds 10] [--epochs 300] [--out results/signalling]
+//! cargo run --release --features train --example signalling_study -- [--seeds 10] [--epochs 300] [--out results/signalling] [--estimators gs,st-gs]
 //! ```
 //!
 //! A binary built from a checkout with uncommitted changes refuses to write (its commit could
@@ -43,6 +43,11 @@ struct StudyArgs {
     /// Write although the binary comes from a checkout with uncommitted changes.
     #[arg(long)]
     allow_dirty: bool,
+    /// Run only these estimators (comma-separated names, e.g. `reinforce,st-gs`): a study
+    /// split between processes, each with its own `--out`, whose `runs.jsonl` lines are then
+    /// put together. The table covers the runs of `--out`.
+    #[arg(long, value_delimiter = ',')]
+    estimators: Vec<String>,
 }
 
 /// The measures of one run.
@@ -132,6 +137,12 @@ fn config(unit: Estimator, max_len: Option<usize>, seed: u64, epochs: usize) -> 
 fn main() -> std::process::ExitCode {
     use clap::Parser as _;
     let args = StudyArgs::parse();
+    if let Some(unknown) =
+        (args.estimators.iter()).find(|e| !estimators().iter().any(|(n, _)| n == *e))
+    {
+        eprintln!("signalling_study: --estimators: unknown estimator `{unknown}`");
+        return std::process::ExitCode::from(2);
+    }
     let commit = burn_comm_train::built_from_commit().unwrap_or("unknown");
     if commit.ends_with("-dirty") && !args.allow_dirty {
         eprintln!(
@@ -158,7 +169,9 @@ fn main() -> std::process::ExitCode {
         .append(true)
         .open(&path)
         .expect("runs.jsonl opens for appending");
-    for (name, estimator) in estimators() {
+    let chosen =
+        |name: &str| args.estimators.is_empty() || args.estimators.iter().any(|e| e == name);
+    for (name, estimator) in estimators().into_iter().filter(|(n, _)| chosen(n)) {
         for (kind, max_len) in KINDS {
             for seed in 0..args.seeds {
                 let done = rows.iter().any(|r| {
