@@ -655,19 +655,15 @@ impl<'a, N: AgentNets> Nets<'a, N> {
         actions: &[&[Vec<usize>]],
         draws: &mut Draws<'_>,
     ) -> (Vec<Tensor<3>>, Vec<Tensor<3>>) {
-        let Nets {
-            roles,
-            comm,
-            agents,
-            disc,
-        } = *self;
+        let (roles, comm) = (self.roles, self.comm);
         let p = draws.n_members();
         let e = inputs[0].rows() / steps / roles.all[0].members.len();
         let mut in_flight = comm.in_flight(p * e);
         let mut memory = Memory::new(roles.all.len());
         let mut outputs: Vec<Vec<Tensor<3>>> = roles.acting().map(|_| Vec::new()).collect();
         let mut logits = Vec::new();
-        // RIAL's target sends its own greedy messages.
+        // RIAL's target sends its own greedy messages: evaluation mode, in which RIAL draws
+        // nothing (a channel that corrupts evaluation messages only corrupts these too).
         let mode = match comm.rial {
             Some(_) => Mode::Eval,
             None => Mode::Train,
@@ -676,7 +672,7 @@ impl<'a, N: AgentNets> Nets<'a, N> {
             let step: Vec<MemberInput> = inputs.iter().map(|x| x.step(t, steps)).collect();
             let links = links.at(t, comm);
             let flight = (&mut in_flight, links);
-            let nets = (comm, agents, disc);
+            let nets = (comm, self.agents, self.disc);
             let (mut q, sent) = carried_step::<N>(nets, (&step, &mut memory), flight, mode, draws);
             logits.extend(sent);
             for (slot, (g, r)) in roles.acting().enumerate() {
